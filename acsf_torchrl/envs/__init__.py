@@ -1,0 +1,35 @@
+"""Environments, transforms and scripted experts."""
+
+from __future__ import annotations
+
+import os
+
+# Headless by default: nothing here renders, and CI has no display.
+os.environ.setdefault("MUJOCO_GL", "disable")
+
+from acsf_torchrl.envs.reacher import (
+    REACHER_MAX_GOAL_RADIUS,
+    REACHER_MIN_GOAL_RADIUS,
+    REACHER_SUCCESS_RADIUS,
+    REACHER_TEST_GOALS,
+    REACHER_TRAIN_GOALS,
+    MultiGoalReacherEnv,
+    make_multigoal_reacher,
+    reacher_episode_success,
+)
+from acsf_torchrl.envs.reacher_expert import ReacherExpert
+from acsf_torchrl.envs.transforms import FeatureRewardTransform, FeatureTransform
+
+__all__ = [
+    "REACHER_MAX_GOAL_RADIUS",
+    "REACHER_MIN_GOAL_RADIUS",
+    "REACHER_SUCCESS_RADIUS",
+    "REACHER_TEST_GOALS",
+    "REACHER_TRAIN_GOALS",
+    "FeatureRewardTransform",
+    "FeatureTransform",
+    "MultiGoalReacherEnv",
+    "ReacherExpert",
+    "make_multigoal_reacher",
+    "reacher_episode_success",
+]

@@ -1,0 +1,283 @@
+"""Multi-goal 2D reacher on dm_control's reacher physics (paper section 4).
+
+The env steps dm_control's ``reacher`` MuJoCo model directly (no ``dm_env``
+wrapper, no ``DMControlEnv``): the goal is ours, not the task's, so the only
+part of dm_control we need is the physics, and skipping its wrappers keeps the
+env close to raw physics speed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+from dm_control.suite import reacher as dm_reacher
+from dm_control.suite.utils import randomizers
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from acsf_torchrl import keys
+
+__all__ = [
+    "REACHER_ARM_LENGTHS",
+    "REACHER_MAX_GOAL_RADIUS",
+    "REACHER_MIN_GOAL_RADIUS",
+    "REACHER_SUCCESS_RADIUS",
+    "REACHER_TEST_GOALS",
+    "REACHER_TRAIN_GOALS",
+    "MultiGoalReacherEnv",
+    "make_multigoal_reacher",
+    "reacher_episode_success",
+]
+
+#: Shoulder-to-wrist and wrist-to-finger lengths of dm_control's reacher (reacher.xml).
+REACHER_ARM_LENGTHS = (0.12, 0.12)
+#: The wrist is limited to +-160 deg, so the finger cannot come closer than ~0.042
+#: to the base; the outer edge is 0.24. Goals must sit inside this annulus with a margin.
+REACHER_MIN_GOAL_RADIUS = 0.05
+REACHER_MAX_GOAL_RADIUS = 0.22
+#: reacher-easy's target radius: a step is a success when the finger is this close.
+REACHER_SUCCESS_RADIUS = 0.05
+
+
+def _ring(radius: float, n: int, offset_deg: float) -> list[list[float]]:
+    angles = [math.radians(offset_deg + 360.0 * k / n) for k in range(n)]
+    return [[radius * math.cos(a), radius * math.sin(a)] for a in angles]
+
+
+#: 8 training goals: 4 on a ring of radius 0.10 (at 0, 90, 180, 270 deg) and 4 on a
+#: ring of radius 0.18 (at 45, 135, 225, 315 deg).
+REACHER_TRAIN_GOALS = torch.tensor(_ring(0.10, 4, 0.0) + _ring(0.18, 4, 45.0))
+#: 12 held-out goals, none closer than 0.05 to a training goal: *between* the train
+#: rings (radius 0.14, at 22.5 + 90k deg), *beyond* them (radius 0.21, at 67.5 + 90k deg)
+#: and *inside* them (radius 0.06, at 22.5 + 90k deg).
+REACHER_TEST_GOALS = torch.tensor(
+    _ring(0.14, 4, 22.5) + _ring(0.21, 4, 67.5) + _ring(0.06, 4, 22.5)
+)
+
+_SPLITS = {"train": REACHER_TRAIN_GOALS, "test": REACHER_TEST_GOALS}
+
+
+def _check_goals(goals: torch.Tensor | Sequence) -> torch.Tensor:
+    goals = torch.as_tensor(goals, dtype=torch.float32)
+    if goals.ndim != 2 or goals.shape[-1] != 2 or goals.shape[0] == 0:
+        raise ValueError(
+            f"goals must be a non-empty [N, 2] tensor of xy positions, got shape {tuple(goals.shape)}."
+        )
+    radius = goals.norm(dim=-1)
+    bad = (radius < REACHER_MIN_GOAL_RADIUS) | (radius > REACHER_MAX_GOAL_RADIUS)
+    if bad.any():
+        idx = int(bad.nonzero()[0])
+        raise ValueError(
+            f"goal {goals[idx].tolist()} (radius {radius[idx]:.3f}) is outside the reachable "
+            f"annulus: its radius must lie in [{REACHER_MIN_GOAL_RADIUS}, {REACHER_MAX_GOAL_RADIUS}]."
+        )
+    return goals
+
+
+class MultiGoalReacherEnv(EnvBase):
+    """dm_control's two-link reacher with a goal drawn from a fixed set on each reset.
+
+    Observation (8 dims, no goal in it): ``cos`` and ``sin`` of the shoulder and
+    wrist angles, the two joint velocities, and the finger's xy position. The goal
+    xy is under ``"goal"`` at the root and in ``"next"``. The reward is the dense
+    ``-||finger - goal||^2`` after the step (the paper replaces dm_control's sparse
+    reward with it). ``("next", "terminated")`` is always False; the time limit
+    shows as ``truncated``. ``("next", "success")`` is True on steps where the
+    finger is within :data:`REACHER_SUCCESS_RADIUS` of the goal;
+    :func:`reacher_episode_success` turns it into the episode metric.
+
+    A reset may pick the goal: pass ``"goal"`` in the reset tensordict.
+
+    Args:
+        goals: ``[N, 2]`` goal positions to sample from on reset.
+
+    Keyword Args:
+        frame_skip: physics steps (of 0.02 s) per env step.
+        max_episode_steps: env steps before ``truncated``.
+        seed: seed for goal sampling and the initial arm pose.
+        device: device of the output tensors.
+
+    Examples:
+        >>> env = MultiGoalReacherEnv(REACHER_TRAIN_GOALS, seed=0)
+        >>> td = env.rollout(3)
+        >>> td["observation"].shape, td["next", "goal"].shape, td["next", "reward"].shape
+        (torch.Size([3, 8]), torch.Size([3, 2]), torch.Size([3, 1]))
+        >>> bool(td["next", "terminated"].any())
+        False
+    """
+
+    # frame_skip is done in _step: stop EnvBase from wrapping us in a FrameSkipTransform.
+    _has_frame_skip = True
+
+    def __init__(
+        self,
+        goals: torch.Tensor,
+        *,
+        frame_skip: int = 2,
+        max_episode_steps: int = 100,
+        seed: int | None = None,
+        device: torch.device | str = "cpu",
+    ) -> None:
+        super().__init__(device=device, batch_size=torch.Size([]))
+        if frame_skip < 1 or max_episode_steps < 1:
+            raise ValueError(
+                f"frame_skip and max_episode_steps must be >= 1, got {frame_skip} and {max_episode_steps}."
+            )
+        self.goals = _check_goals(goals)
+        self.frame_skip = frame_skip
+        self.max_episode_steps = max_episode_steps
+        self.physics = dm_reacher.Physics.from_xml_string(*dm_reacher.get_model_and_assets())
+        self._rng = np.random.RandomState(seed)
+        self._goal = self.goals[0].clone()
+        self._steps = 0
+        self._make_specs()
+
+    def _make_specs(self) -> None:
+        f32 = torch.float32
+        self.observation_spec = Composite(
+            {
+                keys.OBSERVATION: Unbounded(shape=(8,), dtype=f32, device=self.device),
+                keys.GOAL: Unbounded(shape=(2,), dtype=f32, device=self.device),
+            },
+        )
+        self.action_spec = Bounded(low=-1.0, high=1.0, shape=(2,), dtype=f32, device=self.device)
+        self.reward_spec = Unbounded(shape=(1,), dtype=f32, device=self.device)
+        bool_spec = Categorical(2, shape=(1,), dtype=torch.bool, device=self.device)
+        self.full_done_spec = Composite(
+            {
+                keys.DONE: bool_spec.clone(),
+                keys.TERMINATED: bool_spec.clone(),
+                keys.TRUNCATED: bool_spec.clone(),
+            },
+        )
+        # success lives with the observations so that it is in the spec at reset too.
+        self.observation_spec[keys.SUCCESS] = bool_spec.clone()
+
+    def _finger(self) -> np.ndarray:
+        return self.physics.named.data.geom_xpos["finger", :2].copy()
+
+    def _observe(self) -> tuple[TensorDict, float]:
+        qpos = self.physics.data.qpos
+        obs = np.concatenate([np.cos(qpos), np.sin(qpos), self.physics.data.qvel, self._finger()])
+        finger = torch.as_tensor(obs[-2:], dtype=torch.float32)
+        dist2 = float(((finger - self._goal) ** 2).sum())
+        success = dist2 <= REACHER_SUCCESS_RADIUS**2
+        td = TensorDict(
+            {
+                keys.OBSERVATION: torch.as_tensor(obs, dtype=torch.float32),
+                keys.GOAL: self._goal.clone(),
+                keys.SUCCESS: torch.tensor([success]),
+            },
+        )
+        return td, dist2
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        goal = None if tensordict is None else tensordict.get(keys.GOAL, None)
+        if goal is not None:
+            self._goal = _check_goals(goal.reshape(1, 2).cpu())[0]
+        else:
+            self._goal = self.goals[self._rng.randint(len(self.goals))].clone()
+        physics = self.physics
+        with physics.reset_context():
+            randomizers.randomize_limited_and_rotational_joints(physics, self._rng)
+            physics.named.model.geom_pos["target", "x"] = float(self._goal[0])
+            physics.named.model.geom_pos["target", "y"] = float(self._goal[1])
+        self._steps = 0
+        td, _ = self._observe()
+        false = torch.zeros(1, dtype=torch.bool)
+        td.update({keys.DONE: false, keys.TERMINATED: false.clone(), keys.TRUNCATED: false.clone()})
+        return td.to(self.device)
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = tensordict.get(keys.ACTION).detach().cpu().clamp(-1.0, 1.0).numpy()
+        physics = self.physics
+        physics.set_control(action)
+        for _ in range(self.frame_skip):
+            physics.step()
+        self._steps += 1
+        td, dist2 = self._observe()
+        truncated = torch.tensor([self._steps >= self.max_episode_steps])
+        td.update(
+            {
+                keys.REWARD: torch.tensor([-dist2], dtype=torch.float32),
+                keys.DONE: truncated.clone(),
+                keys.TERMINATED: torch.zeros(1, dtype=torch.bool),
+                keys.TRUNCATED: truncated,
+            }
+        )
+        return td.to(self.device)
+
+    def _set_seed(self, seed: int | None) -> None:
+        self._rng = np.random.RandomState(seed)
+
+
+def make_multigoal_reacher(
+    split: str = "train",
+    *,
+    goals: torch.Tensor | None = None,
+    seed: int | None = None,
+    device: torch.device | str = "cpu",
+    max_episode_steps: int = 100,
+    frame_skip: int = 2,
+) -> MultiGoalReacherEnv:
+    """Builds the multi-goal reacher on a goal split.
+
+    Args:
+        split: ``"train"`` (:data:`REACHER_TRAIN_GOALS`) or ``"test"``
+            (:data:`REACHER_TEST_GOALS`, held out). Ignored when ``goals`` is given.
+
+    Keyword Args:
+        goals: ``[N, 2]`` goals to use instead of the split's.
+        seed: seed for goal sampling and initial poses.
+        device: device of the output tensors.
+        max_episode_steps: env steps per episode (time limit, reported as ``truncated``).
+        frame_skip: physics steps of 0.02 s per env step.
+
+    Examples:
+        >>> env = make_multigoal_reacher("test", seed=0)
+        >>> td = env.reset()
+        >>> any(torch.equal(td["goal"], g) for g in REACHER_TEST_GOALS)
+        True
+        >>> make_multigoal_reacher("val")
+        Traceback (most recent call last):
+        ...
+        ValueError: unknown split 'val': expected one of ['train', 'test'].
+    """
+    if goals is None:
+        if split not in _SPLITS:
+            raise ValueError(f"unknown split {split!r}: expected one of {list(_SPLITS)}.")
+        goals = _SPLITS[split]
+    return MultiGoalReacherEnv(
+        goals, frame_skip=frame_skip, max_episode_steps=max_episode_steps, seed=seed, device=device
+    )
+
+
+def reacher_episode_success(success: torch.Tensor, *, tail_fraction: float = 0.1) -> torch.Tensor:
+    """Episode success: the finger stays within the target radius over the episode's tail.
+
+    Args:
+        success: per-step success flags of whole episodes, ``[*B, T]`` or ``[*B, T, 1]``
+            (``rollout["next", "success"]``).
+
+    Keyword Args:
+        tail_fraction: the share of the last steps that must all be successes.
+
+    Returns:
+        A boolean tensor of shape ``[*B]``.
+
+    Examples:
+        >>> flags = torch.tensor([[False] * 9 + [True], [True] * 9 + [False]])
+        >>> reacher_episode_success(flags)
+        tensor([ True, False])
+    """
+    if not 0.0 < tail_fraction <= 1.0:
+        raise ValueError(f"tail_fraction must be in (0, 1], got {tail_fraction}.")
+    if success.ndim >= 2 and success.shape[-1] == 1:
+        success = success.squeeze(-1)
+    horizon = success.shape[-1]
+    tail = max(1, math.ceil(tail_fraction * horizon))
+    return success[..., -tail:].all(dim=-1)

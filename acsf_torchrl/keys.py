@@ -1,0 +1,55 @@
+"""Tensordict key names used across acsf_torchrl, spelled once.
+
+Every component takes overrides for these (``set_keys`` on losses, ``*_key``
+arguments on modules and transforms); these are only the defaults, matching
+the table in DESIGN.md.
+
+Examples:
+    >>> from acsf_torchrl import keys
+    >>> keys.FEATURES
+    ('next', 'features')
+    >>> keys.NEXT_OBSERVATION
+    ('next', 'observation')
+"""
+
+from __future__ import annotations
+
+OBSERVATION = "observation"
+GOAL = "goal"
+ACTION = "action"
+REWARD = "reward"
+DONE = "done"
+TERMINATED = "terminated"
+TRUNCATED = "truncated"
+SUCCESS = "success"
+TASK_ID = "task_id"
+FEATURES_LEAF = "features"
+FEATURES = ("next", FEATURES_LEAF)
+TASK_WEIGHTS = "task_weights"
+SUCCESSOR_FEATURES = "successor_features"
+NEXT_OBSERVATION = ("next", OBSERVATION)
+NEXT_REWARD = ("next", REWARD)
+NEXT_TERMINATED = ("next", TERMINATED)
+SAMPLE_LOG_PROB = "action_log_prob"
+PRIORITY = "td_error"
+
+__all__ = [
+    "ACTION",
+    "DONE",
+    "FEATURES",
+    "FEATURES_LEAF",
+    "GOAL",
+    "NEXT_OBSERVATION",
+    "NEXT_REWARD",
+    "NEXT_TERMINATED",
+    "OBSERVATION",
+    "PRIORITY",
+    "REWARD",
+    "SAMPLE_LOG_PROB",
+    "SUCCESS",
+    "SUCCESSOR_FEATURES",
+    "TASK_ID",
+    "TASK_WEIGHTS",
+    "TERMINATED",
+    "TRUNCATED",
+]

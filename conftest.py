@@ -1,0 +1,6 @@
+"""Pytest set-up shared by tests/ and the doctests of acsf_torchrl/."""
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "disable")  # no display on CI
+os.environ.setdefault("WANDB_MODE", "offline")  # never touch the network
