@@ -7,6 +7,15 @@ import os
 # Headless by default: nothing here renders, and CI has no display.
 os.environ.setdefault("MUJOCO_GL", "disable")
 
+from acsf_torchrl.envs.goal_transform import GoalTransform
+from acsf_torchrl.envs.metaworld import (
+    METAWORLD_GOAL_DIM,
+    METAWORLD_OBS_DIM,
+    METAWORLD_TASKS,
+    MetaWorldMultiTaskEnv,
+    make_metaworld,
+)
+from acsf_torchrl.envs.metaworld_experts import METAWORLD_EXPERT_POLICIES, MetaWorldExpert
 from acsf_torchrl.envs.reacher import (
     REACHER_MAX_GOAL_RADIUS,
     REACHER_MIN_GOAL_RADIUS,
@@ -21,6 +30,10 @@ from acsf_torchrl.envs.reacher_expert import ReacherExpert
 from acsf_torchrl.envs.transforms import FeatureRewardTransform, FeatureTransform
 
 __all__ = [
+    "METAWORLD_EXPERT_POLICIES",
+    "METAWORLD_GOAL_DIM",
+    "METAWORLD_OBS_DIM",
+    "METAWORLD_TASKS",
     "REACHER_MAX_GOAL_RADIUS",
     "REACHER_MIN_GOAL_RADIUS",
     "REACHER_SUCCESS_RADIUS",
@@ -28,8 +41,12 @@ __all__ = [
     "REACHER_TRAIN_GOALS",
     "FeatureRewardTransform",
     "FeatureTransform",
+    "GoalTransform",
+    "MetaWorldExpert",
+    "MetaWorldMultiTaskEnv",
     "MultiGoalReacherEnv",
     "ReacherExpert",
+    "make_metaworld",
     "make_multigoal_reacher",
     "reacher_episode_success",
 ]

@@ -90,7 +90,10 @@ class MultiGoalReacherEnv(EnvBase):
     finger is within :data:`REACHER_SUCCESS_RADIUS` of the goal;
     :func:`reacher_episode_success` turns it into the episode metric.
 
-    A reset may pick the goal: pass ``"goal"`` in the reset tensordict.
+    A reset may pick the goal: ``env.reset(TensorDict(goal=g), set_state=True)``
+    (TorchRL's way to pass state to a reset; ``"goal"`` is in the state spec, so
+    this also works through a ``TransformedEnv``). Without ``set_state=True`` the
+    goal is drawn from the goal set, so a goal left over in a rollout never pins it.
 
     Args:
         goals: ``[N, 2]`` goal positions to sample from on reset.
@@ -112,6 +115,8 @@ class MultiGoalReacherEnv(EnvBase):
 
     # frame_skip is done in _step: stop EnvBase from wrapping us in a FrameSkipTransform.
     _has_frame_skip = True
+    # reset(td, set_state=True) honours a goal in td.
+    _supports_set_state = True
 
     def __init__(
         self,
@@ -156,6 +161,10 @@ class MultiGoalReacherEnv(EnvBase):
         )
         # success lives with the observations so that it is in the spec at reset too.
         self.observation_spec[keys.SUCCESS] = bool_spec.clone()
+        # the goal is also state, so that TransformedEnv forwards it to _reset.
+        self.state_spec = Composite(
+            {keys.GOAL: Unbounded(shape=(2,), dtype=f32, device=self.device)}
+        )
 
     def _finger(self) -> np.ndarray:
         return self.physics.named.data.geom_xpos["finger", :2].copy()
@@ -175,8 +184,12 @@ class MultiGoalReacherEnv(EnvBase):
         )
         return td, dist2
 
-    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
-        goal = None if tensordict is None else tensordict.get(keys.GOAL, None)
+    def _reset(
+        self, tensordict: TensorDictBase | None = None, *, set_state: bool = False, **kwargs
+    ) -> TensorDictBase:
+        goal = None
+        if set_state and tensordict is not None:
+            goal = tensordict.get(keys.GOAL, None)
         if goal is not None:
             self._goal = _check_goals(goal.reshape(1, 2).cpu())[0]
         else:

@@ -20,7 +20,10 @@ from acsf_torchrl.modules import ReacherL2Features, ReacherL2TaskWeights
 
 def _rollout_to(env, goal, steps, policy=None, seed=0):
     env.set_seed(seed)
-    return env.rollout(steps, policy, auto_reset=False, tensordict=env.reset(TensorDict(goal=goal)))
+    start = env.reset(TensorDict(goal=goal), set_state=True)
+    td = env.rollout(steps, policy, auto_reset=False, tensordict=start)
+    assert torch.equal(td["goal"][0], goal)
+    return td
 
 
 class TestGoalSets:
@@ -84,7 +87,13 @@ class TestMultiGoalReacher:
     def test_reset_with_goal(self):
         env = make_multigoal_reacher(seed=0)
         goal = torch.tensor([0.0, -0.15])
-        assert torch.equal(env.reset(TensorDict(goal=goal))["goal"], goal)
+        assert torch.equal(env.reset(TensorDict(goal=goal), set_state=True)["goal"], goal)
+        # through a transform too
+        wrapped = TransformedEnv(env, FeatureTransform(ReacherL2Features()))
+        assert torch.equal(wrapped.reset(TensorDict(goal=goal), set_state=True)["goal"], goal)
+        # without set_state a leftover goal does not pin the next episode
+        goals = {tuple(env.reset(TensorDict(goal=goal))["goal"].tolist()) for _ in range(10)}
+        assert tuple(goal.tolist()) not in goals
 
     @pytest.mark.parametrize(
         "kwargs, match",
@@ -106,7 +115,7 @@ class TestMultiGoalReacher:
     def test_bad_reset_goal(self):
         env = make_multigoal_reacher(seed=0)
         with pytest.raises(ValueError, match="outside the reachable"):
-            env.reset(TensorDict(goal=torch.tensor([0.5, 0.5])))
+            env.reset(TensorDict(goal=torch.tensor([0.5, 0.5])), set_state=True)
 
 
 class TestEpisodeSuccess:
