@@ -32,10 +32,18 @@ NEXT_REWARD = ("next", REWARD)
 NEXT_TERMINATED = ("next", TERMINATED)
 SAMPLE_LOG_PROB = "action_log_prob"
 PRIORITY = "td_error"
+PRIORITY_WEIGHT = "priority_weight"
+# Offline reward-decomposition data (acsf_torchrl.data) and reward models.
+TASK_INDEX = "task_index"
+EPISODE = "episode"
+EXPERT = "expert"
+PREDICTED_REWARD = ("next", "predicted_reward")
 
 __all__ = [
     "ACTION",
     "DONE",
+    "EPISODE",
+    "EXPERT",
     "FEATURES",
     "FEATURES_LEAF",
     "GOAL",
@@ -43,12 +51,15 @@ __all__ = [
     "NEXT_REWARD",
     "NEXT_TERMINATED",
     "OBSERVATION",
+    "PREDICTED_REWARD",
     "PRIORITY",
+    "PRIORITY_WEIGHT",
     "REWARD",
     "SAMPLE_LOG_PROB",
     "SUCCESS",
     "SUCCESSOR_FEATURES",
     "TASK_ID",
+    "TASK_INDEX",
     "TASK_WEIGHTS",
     "TERMINATED",
     "TRUNCATED",

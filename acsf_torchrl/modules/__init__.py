@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from acsf_torchrl.modules.actor import GaussianHead, make_actor
+from acsf_torchrl.modules.networks import FeatureNet, SuccessorFeatureNet, TaskWeightNet
 from acsf_torchrl.modules.reacher_features import (
     REACHER_L2_DIM,
     ReacherL2Features,
@@ -10,6 +12,11 @@ from acsf_torchrl.modules.reacher_features import (
 
 __all__ = [
     "REACHER_L2_DIM",
+    "FeatureNet",
+    "GaussianHead",
     "ReacherL2Features",
     "ReacherL2TaskWeights",
+    "SuccessorFeatureNet",
+    "TaskWeightNet",
+    "make_actor",
 ]

@@ -1,0 +1,135 @@
+"""The goal-conditioned SAC actor: a TorchRL ProbabilisticActor with a TanhNormal head."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from tensordict.nn import NormalParamExtractor, TensorDictModule
+from tensordict.utils import NestedKey
+from torch import nn
+from torchrl.data import Bounded
+from torchrl.modules import MLP, ProbabilisticActor, TanhNormal
+
+from acsf_torchrl import keys
+
+__all__ = ["GaussianHead", "make_actor"]
+
+
+class GaussianHead(nn.Module):
+    """An MLP over concatenated inputs that outputs a Gaussian's ``(loc, scale)``.
+
+    Args:
+        in_features: size of the concatenated input.
+        action_dim: size of the action.
+
+    Keyword Args:
+        num_cells: hidden layer sizes.
+        activation: activation class between layers.
+        scale_lb: lower bound of the scale (after the softplus mapping).
+
+    Examples:
+        >>> import torch
+        >>> head = GaussianHead(5, 2, num_cells=(8,))
+        >>> loc, scale = head(torch.randn(4, 3), torch.randn(4, 2))
+        >>> loc.shape, bool((scale > 0).all())
+        (torch.Size([4, 2]), True)
+    """
+
+    def __init__(
+        self,
+        in_features: int,
+        action_dim: int,
+        *,
+        num_cells: Sequence[int] = (1024, 1024),
+        activation: type[nn.Module] = nn.ReLU,
+        scale_lb: float = 1e-4,
+    ) -> None:
+        super().__init__()
+        self.mlp = MLP(
+            in_features=in_features,
+            out_features=2 * action_dim,
+            num_cells=list(num_cells),
+            activation_class=activation,
+        )
+        self.extractor = NormalParamExtractor(scale_lb=scale_lb)
+
+    def forward(self, *inputs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Concatenate ``inputs`` on the last dimension and return ``(loc, scale)``."""
+        return self.extractor(self.mlp(*inputs))
+
+
+def make_actor(
+    observation_dim: int,
+    goal_dim: int,
+    *,
+    action_spec: Bounded | None = None,
+    action_dim: int | None = None,
+    low: float | torch.Tensor = -1.0,
+    high: float | torch.Tensor = 1.0,
+    num_cells: Sequence[int] = (1024, 1024),
+    activation: type[nn.Module] = nn.ReLU,
+    observation_key: NestedKey = keys.OBSERVATION,
+    goal_key: NestedKey = keys.GOAL,
+    action_key: NestedKey = keys.ACTION,
+) -> ProbabilisticActor:
+    """Build the SAC actor ``pi(a | s, g)``: a TanhNormal over ``(observation, goal)``.
+
+    The actor samples with ``return_log_prob=True`` (the log-probability is written
+    next to the action, ``"action_log_prob"`` by default) and carries the action
+    spec, so :class:`~acsf_torchrl.objectives.SFSACLoss` can infer the target entropy.
+
+    Args:
+        observation_dim: size of the last dimension of the observation.
+        goal_dim: size of the last dimension of the goal.
+
+    Keyword Args:
+        action_spec: a bounded action spec; if given, ``action_dim``, ``low`` and
+            ``high`` are read from it.
+        action_dim: size of the action, when no ``action_spec`` is given.
+        low: lower action bound, when no ``action_spec`` is given.
+        high: upper action bound, when no ``action_spec`` is given.
+        num_cells: hidden layer sizes (Table 1: 1024).
+        activation: activation class between layers.
+        observation_key: key of ``s``.
+        goal_key: key of ``g``.
+        action_key: where the action is written.
+
+    Returns:
+        A :class:`torchrl.modules.ProbabilisticActor`.
+
+    Raises:
+        ValueError: if neither ``action_spec`` nor ``action_dim`` is given.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from acsf_torchrl.modules import make_actor
+        >>> actor = make_actor(3, 2, action_dim=2, num_cells=(16,))
+        >>> actor.in_keys
+        ['observation', 'goal']
+        >>> td = actor(TensorDict(
+        ...     {"observation": torch.randn(5, 3), "goal": torch.randn(5, 2)}, batch_size=[5]))
+        >>> td["action"].shape, td["action_log_prob"].shape
+        (torch.Size([5, 2]), torch.Size([5]))
+        >>> bool(td["action"].abs().max() <= 1)
+        True
+    """
+    if action_spec is None:
+        if action_dim is None:
+            raise ValueError("make_actor needs an action_spec or an action_dim.")
+        action_spec = Bounded(low=low, high=high, shape=(action_dim,))
+    action_dim = action_spec.shape[-1]
+    head = GaussianHead(
+        observation_dim + goal_dim, action_dim, num_cells=num_cells, activation=activation
+    )
+    module = TensorDictModule(head, in_keys=[observation_key, goal_key], out_keys=["loc", "scale"])
+    return ProbabilisticActor(
+        module,
+        in_keys=["loc", "scale"],
+        out_keys=[action_key],
+        spec=action_spec,
+        distribution_class=TanhNormal,
+        distribution_kwargs={"low": action_spec.space.low, "high": action_spec.space.high},
+        return_log_prob=True,
+    )

@@ -1,0 +1,210 @@
+"""The three ACSF networks as TensorDictModules: phi, w and psi.
+
+Each is a thin :class:`~tensordict.nn.TensorDictModule` around a plain
+:class:`torchrl.modules.MLP` (which concatenates its inputs along the last
+dimension), so the math stays a plain ``nn.Module`` and the keys are declared
+once, with defaults from :mod:`acsf_torchrl.keys`:
+
+- :class:`FeatureNet` ``phi(s, a, s')`` -> ``("next", "features")``, ``[*B, D]``;
+- :class:`TaskWeightNet` ``w(g)`` -> ``"task_weights"``, ``[*B, D]``;
+- :class:`SuccessorFeatureNet` ``psi(s, a, g)`` -> ``"successor_features"``, ``[*B, D]``
+  (``D + 1`` with ``entropy_component=True``, see :class:`~acsf_torchrl.objectives.SFSACLoss`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from tensordict.nn import TensorDictModule
+from tensordict.utils import NestedKey
+from torch import nn
+from torch.nn.utils.parametrizations import weight_norm as _weight_norm
+from torchrl.modules import MLP
+
+from acsf_torchrl import keys
+
+__all__ = ["FeatureNet", "SuccessorFeatureNet", "TaskWeightNet"]
+
+
+def _mlp(
+    in_features: int, out_features: int, num_cells: Sequence[int], activation: type[nn.Module]
+) -> MLP:
+    return MLP(
+        in_features=in_features,
+        out_features=out_features,
+        num_cells=list(num_cells),
+        activation_class=activation,
+    )
+
+
+class FeatureNet(TensorDictModule):
+    """Reward features ``phi(s, a, s')``: an MLP over observation, action and next observation.
+
+    ``phi`` sees the dynamics only, never the goal (DESIGN.md). Together with
+    :class:`TaskWeightNet` it decomposes the reward as ``r = phi . w`` (eq. 2, 11).
+
+    Args:
+        observation_dim: size of the last dimension of the observation.
+        action_dim: size of the last dimension of the action.
+        feature_dim: ``D``, the number of features.
+
+    Keyword Args:
+        num_cells: hidden layer sizes.
+        activation: activation class between layers.
+        observation_key: key of ``s``.
+        action_key: key of ``a``.
+        next_observation_key: key of ``s'``.
+        out_key: where ``phi`` is written.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from acsf_torchrl.modules import FeatureNet
+        >>> phi = FeatureNet(3, 2, 4, num_cells=(8,))
+        >>> phi.in_keys, phi.out_keys
+        (['observation', 'action', ('next', 'observation')], [('next', 'features')])
+        >>> td = TensorDict(
+        ...     {"observation": torch.randn(5, 3), "action": torch.randn(5, 2),
+        ...      ("next", "observation"): torch.randn(5, 3)},
+        ...     batch_size=[5],
+        ... )
+        >>> phi(td)["next", "features"].shape
+        torch.Size([5, 4])
+    """
+
+    def __init__(
+        self,
+        observation_dim: int,
+        action_dim: int,
+        feature_dim: int,
+        *,
+        num_cells: Sequence[int] = (256, 256),
+        activation: type[nn.Module] = nn.ReLU,
+        observation_key: NestedKey = keys.OBSERVATION,
+        action_key: NestedKey = keys.ACTION,
+        next_observation_key: NestedKey = keys.NEXT_OBSERVATION,
+        out_key: NestedKey = keys.FEATURES,
+    ) -> None:
+        module = _mlp(2 * observation_dim + action_dim, feature_dim, num_cells, activation)
+        super().__init__(
+            module,
+            in_keys=[observation_key, action_key, next_observation_key],
+            out_keys=[out_key],
+        )
+        self.feature_dim = feature_dim
+
+
+class TaskWeightNet(TensorDictModule):
+    """Task weights ``w(g)``: a weight-normalised MLP over the goal.
+
+    ``w`` sees the task only. Every ``Linear`` layer is reparameterised with
+    :func:`torch.nn.utils.parametrizations.weight_norm` (paper appendix A.1,
+    Salimans & Kingma 2016); hidden size 64 as in Table 1.
+
+    Args:
+        goal_dim: size of the last dimension of the goal.
+        feature_dim: ``D``, the number of features (and weights).
+
+    Keyword Args:
+        num_cells: hidden layer sizes.
+        activation: activation class between layers.
+        weight_norm: apply weight normalisation to every ``Linear`` layer.
+        goal_key: key of ``g``.
+        out_key: where ``w`` is written.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from acsf_torchrl.modules import TaskWeightNet
+        >>> w = TaskWeightNet(2, 4)
+        >>> w.in_keys, w.out_keys
+        (['goal'], ['task_weights'])
+        >>> sorted(name for name, _ in w.named_parameters())[:2]
+        ['module.0.bias', 'module.0.parametrizations.weight.original0']
+        >>> w(TensorDict({"goal": torch.randn(5, 2)}, batch_size=[5]))["task_weights"].shape
+        torch.Size([5, 4])
+    """
+
+    def __init__(
+        self,
+        goal_dim: int,
+        feature_dim: int,
+        *,
+        num_cells: Sequence[int] = (64, 64),
+        activation: type[nn.Module] = nn.ReLU,
+        weight_norm: bool = True,
+        goal_key: NestedKey = keys.GOAL,
+        out_key: NestedKey = keys.TASK_WEIGHTS,
+    ) -> None:
+        module = _mlp(goal_dim, feature_dim, num_cells, activation)
+        if weight_norm:
+            for layer in module:
+                if isinstance(layer, nn.Linear):
+                    _weight_norm(layer)
+        super().__init__(module, in_keys=[goal_key], out_keys=[out_key])
+        self.feature_dim = feature_dim
+
+
+class SuccessorFeatureNet(TensorDictModule):
+    """Successor features ``psi(s, a, g)``: an MLP over observation, action and goal.
+
+    One critic; :class:`~acsf_torchrl.objectives.SFSACLoss` stacks
+    ``num_qvalue_nets`` copies of it (twin psi) and runs them with ``vmap``.
+
+    Args:
+        observation_dim: size of the last dimension of the observation.
+        action_dim: size of the last dimension of the action.
+        goal_dim: size of the last dimension of the goal.
+        feature_dim: ``D``, the number of features ``psi`` predicts the discounted sum of.
+
+    Keyword Args:
+        num_cells: hidden layer sizes (Table 1: 1024).
+        activation: activation class between layers.
+        entropy_component: add one output, the entropy successor component used by
+            ``SFSACLoss(entropy_in="separate")``; the output is then ``[*B, D + 1]``.
+        observation_key: key of ``s``.
+        action_key: key of ``a``.
+        goal_key: key of ``g``.
+        out_key: where ``psi`` is written.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from acsf_torchrl.modules import SuccessorFeatureNet
+        >>> psi = SuccessorFeatureNet(3, 2, 2, 4, num_cells=(16, 16))
+        >>> psi.in_keys, psi.out_keys
+        (['observation', 'action', 'goal'], ['successor_features'])
+        >>> td = TensorDict(
+        ...     {"observation": torch.randn(5, 3), "action": torch.randn(5, 2),
+        ...      "goal": torch.randn(5, 2)},
+        ...     batch_size=[5],
+        ... )
+        >>> psi(td)["successor_features"].shape
+        torch.Size([5, 4])
+        >>> psi_h = SuccessorFeatureNet(3, 2, 2, 4, num_cells=(16,), entropy_component=True)
+        >>> psi_h(td)["successor_features"].shape
+        torch.Size([5, 5])
+    """
+
+    def __init__(
+        self,
+        observation_dim: int,
+        action_dim: int,
+        goal_dim: int,
+        feature_dim: int,
+        *,
+        num_cells: Sequence[int] = (1024, 1024),
+        activation: type[nn.Module] = nn.ReLU,
+        entropy_component: bool = False,
+        observation_key: NestedKey = keys.OBSERVATION,
+        action_key: NestedKey = keys.ACTION,
+        goal_key: NestedKey = keys.GOAL,
+        out_key: NestedKey = keys.SUCCESSOR_FEATURES,
+    ) -> None:
+        out_features = feature_dim + int(entropy_component)
+        module = _mlp(observation_dim + action_dim + goal_dim, out_features, num_cells, activation)
+        super().__init__(
+            module, in_keys=[observation_key, action_key, goal_key], out_keys=[out_key]
+        )
+        self.feature_dim = feature_dim
+        self.entropy_component = entropy_component

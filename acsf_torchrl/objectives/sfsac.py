@@ -1,0 +1,401 @@
+"""SF-SAC: Soft Actor-Critic whose critic learns successor features (paper 3.2.1, A.1, Alg. 1)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+import torch
+from tensordict import TensorDict, TensorDictBase, TensorDictParams
+from tensordict.nn import ProbabilisticTensorDictSequential, TensorDictModule, dispatch
+from tensordict.utils import NestedKey
+from torch import Tensor
+from torchrl.data import Composite, TensorSpec
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.objectives import LossModule
+from torchrl.objectives.common import _make_target_param
+from torchrl.objectives.sac import compute_rsample_log_prob
+from torchrl.objectives.utils import (
+    ValueEstimators,
+    _vmap_func,
+    dispatch_value_estimator,
+    distance_loss,
+)
+
+from acsf_torchrl import keys
+from acsf_torchrl.objectives._checks import check_batch, check_keys, check_psi
+
+__all__ = ["SFSACLoss"]
+
+TWIN_RULES = ("feature_mean", "q", "elementwise")
+ENTROPY_PLACEMENTS = ("features", "separate")
+
+
+class SFSACLoss(LossModule):
+    r"""The ACSF loss: SAC with a twin successor-feature critic ``psi`` and ``Q = psi . w``.
+
+    The critic regresses ``psi(s, a, g)`` (a ``D``-vector) on the features
+    ``phi(s, a, s')`` instead of the reward (eq. 12-13)::
+
+        y = phi + gamma * (1 - terminated) * (psi_target(s', a', g) - alpha * log pi(a'|s', g))
+        a' ~ pi(.|s', g)
+
+    and the actor maximises ``min_i psi_i(s, a~, g) . w(g) - alpha * log pi(a~|s, g)`` with the
+    reparameterisation trick (Algorithm 1). Temperature tuning is SAC's. With ``D = 1``,
+    ``phi = r``, ``w = 1``, ``entropy_in="features"`` and ``twin_rule="elementwise"`` every
+    loss and gradient equals :class:`torchrl.objectives.SACLoss` with ``loss_function="l2"``.
+
+    Twin selection (``twin_rule``), used to build the target from the ``num_qvalue_nets`` targets:
+
+    - ``"feature_mean"`` (paper, 3.2.1): the twin whose psi has the lower mean over features.
+    - ``"q"``: the twin with the lower ``psi . w`` (GPI-PD, controllable_agent).
+    - ``"elementwise"``: the element-wise minimum per feature (mixes twins across features).
+
+    The actor always uses the lower ``Q_i = psi_i . w`` (Algorithm 1's ``min_i Q``).
+    Entropy placement (``entropy_in``):
+
+    - ``"features"`` (paper, eq. 5): ``-alpha * log pi`` is added to *every* component of the
+      target, so ``Q = psi . w`` carries the entropy bonus scaled by ``sum(w)``. It is the soft Q
+      of the task only when ``sum(w) = 1`` (the paper's convex combinations); otherwise the
+      effective temperature is ``alpha * sum(w)`` (negative when ``sum(w) < 0``), and ``psi``
+      mixes dynamics with the policy's entropy, which a new ``w`` inherits.
+    - ``"separate"``: ``psi`` has ``D + 1`` outputs (``SuccessorFeatureNet(...,
+      entropy_component=True)``); the first ``D`` are entropy-free successor features of
+      ``phi``, the last one ``psi_H`` learns the discounted entropy bonus alone, with a fixed
+      weight of 1, so ``Q = psi[:D] . w + psi_H`` is the true soft Q for *any* ``w``.
+
+    Task weights come from ``task_weight_network`` (frozen by default: its parameters are
+    buffers; with ``train_task_weights=True`` they are trained by ``loss_task_weights``, the
+    eq. 9 least-squares fit ``(phi . w - r)^2`` on ``("next", "reward")``) or, without a
+    network, from the ``"task_weights"`` entry of the batch. psi and the actor always see
+    ``w`` detached. Features are read from ``("next", "features")`` (attach them with a
+    transform or :class:`~acsf_torchrl.modules.FeatureNet`). The next goal is read from
+    ``("next", "goal")`` and falls back on ``"goal"`` (the task does not change in a step).
+
+    The psi loss is the squared error averaged over features and summed over twins (what
+    ``SACLoss`` and pytorch_sac do for Q; eq. 12's factor 1/2 is dropped, as in SAC). Inputs
+    are checked first: a missing key raises ``KeyError``, a ``D`` of psi, phi and w that
+    disagree or a NaN in the features, weights or reward raises ``ValueError``; nothing is
+    written to the input before that. Only the priority key (``"td_error"``, the largest
+    twin's L2 norm of ``psi - y``) is written to the input tensordict.
+
+    Args:
+        actor_network: a probabilistic actor over ``(observation, goal)``
+            (:func:`~acsf_torchrl.modules.make_actor`).
+        psi_network: one successor feature critic (:class:`~acsf_torchrl.modules.SuccessorFeatureNet`);
+            ``num_qvalue_nets`` freshly initialised copies are stacked and run with vmap.
+
+    Keyword Args:
+        task_weight_network: ``w(g)``; ``None`` reads ``"task_weights"`` from the batch.
+        train_task_weights: train ``task_weight_network`` with ``loss_task_weights``.
+        num_qvalue_nets: number of psi twins.
+        twin_rule: ``"feature_mean"``, ``"q"`` or ``"elementwise"``, see above.
+        entropy_in: ``"features"`` or ``"separate"``, see above.
+        loss_function: distance for the psi regression: ``"l2"``, ``"l1"`` or ``"smooth_l1"``.
+        alpha_init: initial temperature.
+        fixed_alpha: keep alpha at ``alpha_init`` (``loss_alpha`` then carries no gradient).
+        target_entropy: ``"auto"`` (``-action_dim``, from ``action_spec`` or the actor's spec)
+            or a number.
+        action_spec: the action spec, when the actor has none.
+        reduction: ``"mean"`` or ``"sum"`` over the batch.
+        deactivate_vmap: loop over the twins instead of vmap.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from torchrl.objectives import SoftUpdate
+        >>> from acsf_torchrl.modules import SuccessorFeatureNet, TaskWeightNet, make_actor
+        >>> from acsf_torchrl.objectives import SFSACLoss
+        >>> actor = make_actor(3, 2, action_dim=2, num_cells=(16,))
+        >>> psi = SuccessorFeatureNet(3, 2, 2, 4, num_cells=(16,))
+        >>> loss = SFSACLoss(actor, psi, task_weight_network=TaskWeightNet(2, 4))
+        >>> loss.make_value_estimator(gamma=0.9)
+        >>> updater = SoftUpdate(loss, tau=0.005)
+        >>> batch = TensorDict({
+        ...     "observation": torch.randn(8, 3), "action": torch.rand(8, 2), "goal": torch.randn(8, 2),
+        ...     "next": {"observation": torch.randn(8, 3), "features": torch.randn(8, 4),
+        ...              "terminated": torch.zeros(8, 1, dtype=torch.bool)},
+        ... }, batch_size=[8])
+        >>> out = loss(batch)
+        >>> sorted(out.keys())
+        ['alpha', 'entropy', 'loss_actor', 'loss_alpha', 'loss_psi', 'psi_td_error', 'q_value']
+        >>> sum(v for k, v in out.items() if k.startswith("loss_")).backward()
+        >>> batch["td_error"].shape
+        torch.Size([8])
+        >>> updater.step()
+    """
+
+    @dataclass
+    class _AcceptedKeys:
+        """Tensordict keys the loss reads and writes (change them with ``set_keys``).
+
+        Attributes:
+            action: the action (and where the resampled action goes).
+            goal: the task description; ``("next", goal)`` falls back on it.
+            features: ``phi``, read under ``"next"``.
+            task_weights: ``w``, read from the batch when there is no ``task_weight_network``.
+            successor_features: the psi network's output.
+            log_prob: the actor's log-probability key.
+            reward: the reward, read under ``"next"`` (only for ``loss_task_weights`` and NaN checks).
+            terminated: bootstrapping stops on it only (never on truncation), read under ``"next"``.
+            priority: where the priority for prioritised replay is written.
+            priority_weight: importance weights of prioritised replay, if present.
+        """
+
+        action: NestedKey = keys.ACTION
+        goal: NestedKey = keys.GOAL
+        features: NestedKey = keys.FEATURES_LEAF
+        task_weights: NestedKey = keys.TASK_WEIGHTS
+        successor_features: NestedKey = keys.SUCCESSOR_FEATURES
+        log_prob: NestedKey = keys.SAMPLE_LOG_PROB
+        reward: NestedKey = keys.REWARD
+        terminated: NestedKey = keys.TERMINATED
+        priority: NestedKey = keys.PRIORITY
+        priority_weight: NestedKey = keys.PRIORITY_WEIGHT
+
+    default_keys = _AcceptedKeys
+    tensor_keys: _AcceptedKeys
+    default_value_estimator = ValueEstimators.TD0
+    SUPPORTED_VALUE_ESTIMATORS: ClassVar[tuple[ValueEstimators, ...]] = (ValueEstimators.TD0,)
+
+    actor_network: TensorDictModule
+    actor_network_params: TensorDictParams
+    target_actor_network_params: TensorDictParams
+    psi_network: TensorDictModule
+    psi_network_params: TensorDictParams
+    target_psi_network_params: TensorDictParams
+    task_weight_network: TensorDictModule | None
+    task_weight_network_params: TensorDictParams | None
+    target_task_weight_network_params: TensorDictParams | None
+
+    def __init__(
+        self,
+        actor_network: ProbabilisticTensorDictSequential,
+        psi_network: TensorDictModule,
+        *,
+        task_weight_network: TensorDictModule | None = None,
+        train_task_weights: bool = False,
+        num_qvalue_nets: int = 2,
+        twin_rule: str = "feature_mean",
+        entropy_in: str = "features",
+        loss_function: str = "l2",
+        alpha_init: float = 1.0,
+        fixed_alpha: bool = False,
+        target_entropy: str | float = "auto",
+        action_spec: TensorSpec | None = None,
+        reduction: str = "mean",
+        deactivate_vmap: bool = False,
+    ) -> None:
+        for name, value, allowed in (
+            ("twin_rule", twin_rule, TWIN_RULES),
+            ("entropy_in", entropy_in, ENTROPY_PLACEMENTS),
+            ("reduction", reduction, ("mean", "sum")),
+        ):
+            if value not in allowed:
+                raise ValueError(f"{name} must be one of {allowed}, got {value!r}.")
+        super().__init__()
+        self.twin_rule, self.entropy_in, self.reduction = twin_rule, entropy_in, reduction
+        self.num_qvalue_nets, self.loss_function = num_qvalue_nets, loss_function
+        self.deactivate_vmap, self.train_task_weights = deactivate_vmap, train_task_weights
+        self.convert_to_functional(actor_network, "actor_network")
+        self.convert_to_functional(
+            psi_network, "psi_network", num_qvalue_nets, create_target_params=True
+        )
+        if task_weight_network is None:
+            if train_task_weights:
+                raise ValueError("train_task_weights=True needs a task_weight_network.")
+            self.__dict__["task_weight_network"] = None
+            self.task_weight_network_params = None
+        else:
+            self.convert_to_functional(task_weight_network, "task_weight_network")
+            if not train_task_weights:  # frozen: keep the weights as buffers, not parameters
+                frozen = self.task_weight_network_params.apply(_make_target_param(clone=True))
+                self.task_weight_network_params = TensorDictParams(frozen, no_convert=True)
+        device = next(self.parameters()).device
+        if fixed_alpha:
+            self.register_buffer("log_alpha", torch.tensor(math.log(alpha_init), device=device))
+        else:
+            self.log_alpha = torch.nn.Parameter(torch.tensor(math.log(alpha_init), device=device))
+        self.register_buffer(
+            "target_entropy",
+            torch.tensor(self._target_entropy(target_entropy, action_spec), device=device),
+        )
+        self._make_vmap()
+        self.set_keys(
+            log_prob=getattr(actor_network, "log_prob_keys", [keys.SAMPLE_LOG_PROB])[0],
+            action=getattr(actor_network, "dist_sample_keys", [keys.ACTION])[0],
+            successor_features=psi_network.out_keys[0],
+        )
+        if task_weight_network is not None:
+            self.set_keys(task_weights=task_weight_network.out_keys[0])
+
+    def _target_entropy(self, target_entropy: str | float, action_spec: TensorSpec | None) -> float:
+        if target_entropy != "auto":
+            return float(target_entropy)
+        spec = action_spec if action_spec is not None else getattr(self.actor_network, "spec", None)
+        if spec is None:
+            raise ValueError("target_entropy='auto' needs an action_spec or an actor with a spec.")
+        if isinstance(spec, Composite):
+            spec = spec[self.tensor_keys.action]
+        return -float(spec.shape[-1:].numel())
+
+    def _make_vmap(self) -> None:
+        self._vmap_psi = _vmap_func(
+            self.psi_network,
+            (None, 0),
+            randomness=self.vmap_randomness,
+            pseudo_vmap=self.deactivate_vmap,
+        )
+
+    def make_value_estimator(
+        self, value_type: ValueEstimators | None = None, **hyperparams
+    ) -> None:
+        """Set the discount: ``make_value_estimator(gamma=0.99)``; only TD(0) is supported."""
+        value_type, hp = self._prepare_value_estimator_kwargs(value_type, **hyperparams)
+        if value_type is not None:
+            supported = self.SUPPORTED_VALUE_ESTIMATORS
+            dispatch_value_estimator(self, value_type, supported=supported, **hp)
+
+    def _forward_value_estimator_keys(self, **kwargs) -> None:
+        pass  # the estimator only holds gamma; the target is computed in _psi_target
+
+    @property
+    def in_keys(self) -> list[NestedKey]:
+        """Every key the loss reads (the next goal is optional, it falls back on the goal)."""
+        k = self.tensor_keys
+        root = dict.fromkeys([*self.actor_network.in_keys, *self.psi_network.in_keys])
+        root = [key for key in root if key != k.action]
+        found = [k.action, *root, ("next", k.features), ("next", k.terminated)]
+        found += [("next", key) for key in root if key != k.goal]
+        if self.task_weight_network is None:
+            found.append(k.task_weights)
+        else:
+            found += self.task_weight_network.in_keys
+        if self.train_task_weights:
+            found.append(("next", k.reward))
+        return list(dict.fromkeys(found))
+
+    @property
+    def out_keys(self) -> list[str]:
+        """The entries of the output: ``loss_*`` (trainable) and detached diagnostics."""
+        losses = ["loss_psi", "loss_actor", "loss_alpha"]
+        losses += ["loss_task_weights"] if self.train_task_weights else []
+        return [*losses, "alpha", "entropy", "q_value", "psi_td_error"]
+
+    @property
+    def _alpha(self) -> Tensor:
+        return self.log_alpha.detach().exp()
+
+    def _reduce(self, loss: Tensor, tensordict: TensorDictBase) -> Tensor:
+        weights = self._maybe_get_priority_weight(tensordict)
+        return self._reduce_loss(loss, tensordict=tensordict, weights=weights)
+
+    def _task_weights(self, tensordict: TensorDictBase) -> Tensor:
+        if self.task_weight_network is None:
+            return tensordict.get(self.tensor_keys.task_weights)
+        td_w = tensordict.select(*self.task_weight_network.in_keys)
+        with self.task_weight_network_params.to_module(
+            self.task_weight_network, preserve_module_state=False
+        ):
+            return self.task_weight_network(td_w).get(self.task_weight_network.out_keys[0])
+
+    def _check_inputs(self, tensordict: TensorDictBase) -> tuple[Tensor, Tensor]:
+        check_keys(tensordict, self.in_keys)
+        phi = tensordict.get(("next", self.tensor_keys.features))
+        w = self._task_weights(tensordict)
+        check_batch(tensordict, phi, w, self.tensor_keys)
+        return phi, w
+
+    # ---- the SF math --------------------------------------------------------------------------
+    def _q(self, psi: Tensor, w: Tensor) -> Tensor:
+        """``Q = psi . w`` (eq. 4), plus the entropy component for ``entropy_in="separate"``."""
+        d = w.shape[-1]
+        return (psi[..., :d] * w).sum(-1) + (psi[..., d] if psi.shape[-1] > d else 0.0)
+
+    def _select_twin(self, psi: Tensor, w: Tensor) -> Tensor:
+        """One ``[*B, D']`` psi out of the ``[n, *B, D']`` twins, by ``twin_rule``."""
+        if self.twin_rule == "elementwise":
+            return psi.min(0).values
+        # Section 3.2.1 takes the twin with the lower *mean* over features, Algorithm 1 writes a
+        # *sum* over d: the same twin (mean = sum / D).
+        score = psi.mean(-1) if self.twin_rule == "feature_mean" else self._q(psi, w)
+        return psi.take_along_dim(score.argmin(0)[None, ..., None], dim=0)[0]
+
+    @torch.no_grad()
+    def _psi_target(self, tensordict: TensorDictBase, phi: Tensor, w: Tensor) -> Tensor:
+        k = self.tensor_keys
+        next_td = tensordict.get("next").copy()
+        if next_td.get(k.goal, None) is None and tensordict.get(k.goal, None) is not None:
+            next_td.set(k.goal, tensordict.get(k.goal))
+        with (
+            set_exploration_type(ExplorationType.RANDOM),
+            self.actor_network_params.to_module(self.actor_network, preserve_module_state=False),
+        ):
+            next_action, next_log_prob = compute_rsample_log_prob(
+                self.actor_network.get_dist(next_td.select(*self.actor_network.in_keys))
+            )
+        next_td.set(k.action, next_action)
+        next_td = next_td.select(*self.psi_network.in_keys)
+        next_psi = self._vmap_psi(next_td, self.target_psi_network_params).get(k.successor_features)
+        check_psi(next_psi, phi, psi_key=k.successor_features, entropy_in=self.entropy_in)
+        bonus = -self._alpha * next_log_prob.unsqueeze(-1)  # [*B, 1]
+        if self.entropy_in == "features":  # eq. 5: the bonus enters every feature
+            target_phi, next_value = phi, next_psi + bonus
+        else:  # the bonus is the last, separate component (its phi is 0)
+            target_phi = torch.cat([phi, torch.zeros_like(phi[..., :1])], -1)
+            next_value = next_psi + torch.cat([torch.zeros_like(phi), bonus], -1)
+        not_terminated = (~tensordict.get(("next", k.terminated))).int()
+        # eq. 12-13: y = phi + gamma (1 - d) (psi_target(s', a', g) - alpha log pi(a'|s', g)).
+        # The paper's eq. 13 writes psi(s, a) inside the target: a typo, it must be
+        # psi_target(s', a') with a' ~ pi(.|s', g), as in Algorithm 1 and SAC.
+        gamma = self.value_estimator.gamma
+        return target_phi + gamma * not_terminated * self._select_twin(next_value, w)
+
+    def _psi_loss(
+        self, tensordict: TensorDictBase, phi: Tensor, w: Tensor
+    ) -> tuple[Tensor, Tensor]:
+        target = self._psi_target(tensordict, phi, w)
+        td_psi = tensordict.select(*self.psi_network.in_keys)
+        psi = self._vmap_psi(td_psi, self.psi_network_params)[self.tensor_keys.successor_features]
+        loss = distance_loss(psi, target.expand_as(psi), loss_function=self.loss_function)
+        td_error = (psi - target).detach().norm(dim=-1).max(0).values
+        return self._reduce(loss.mean(-1).sum(0), tensordict), td_error
+
+    def _actor_loss(self, tensordict: TensorDictBase, w: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        with (
+            set_exploration_type(ExplorationType.RANDOM),
+            self.actor_network_params.to_module(self.actor_network, preserve_module_state=False),
+        ):
+            dist = self.actor_network.get_dist(tensordict.select(*self.actor_network.in_keys))
+            action, log_prob = compute_rsample_log_prob(dist)
+        td_q = tensordict.select(*self.psi_network.in_keys, strict=False)
+        td_q.set(self.tensor_keys.action, action)
+        # Algorithm 1 evaluates the actor's Q with psi_target; like SAC and pytorch_sac (which
+        # the paper extends) we use the online psi, detached, so the actor trains psi not at all.
+        psi = self._vmap_psi(td_q, self.psi_network_params.detach())
+        q = self._q(psi.get(self.tensor_keys.successor_features), w).min(0).values
+        loss = self._reduce(self._alpha * log_prob - q, tensordict)
+        return loss, log_prob.detach(), q.detach()
+
+    @dispatch
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Compute the losses; writes only the priority key into ``tensordict``."""
+        phi, w_graph = self._check_inputs(tensordict)
+        w = w_graph.detach()
+        loss_psi, td_error = self._psi_loss(tensordict, phi, w)
+        loss_actor, log_prob, q = self._actor_loss(tensordict, w)
+        loss_alpha = self._reduce(-self.log_alpha * (log_prob + self.target_entropy), tensordict)
+        out = {"loss_psi": loss_psi, "loss_actor": loss_actor, "loss_alpha": loss_alpha}
+        if self.train_task_weights:  # eq. 9 with p = 2: fit w to the reward, phi fixed
+            reward = tensordict.get(("next", self.tensor_keys.reward)).squeeze(-1)
+            residual = (phi.detach() * w_graph).sum(-1) - reward
+            out["loss_task_weights"] = self._reduce(residual.pow(2), tensordict)
+        tensordict.set(self.tensor_keys.priority, td_error)
+        out.update(
+            alpha=self._alpha,
+            entropy=-log_prob.mean(),
+            q_value=q.mean(),
+            psi_td_error=td_error.mean(),
+        )
+        return TensorDict(out, batch_size=[])

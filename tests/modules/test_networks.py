@@ -1,0 +1,121 @@
+"""Tests for acsf_torchrl.modules.networks: phi, w and psi."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torch import nn
+
+from acsf_torchrl import keys
+from acsf_torchrl.modules import FeatureNet, SuccessorFeatureNet, TaskWeightNet
+
+OBS, ACT, GOAL, D, B = 3, 2, 2, 4, 5
+
+
+def _batch() -> TensorDict:
+    torch.manual_seed(0)
+    return TensorDict(
+        {
+            keys.OBSERVATION: torch.randn(B, OBS),
+            keys.ACTION: torch.randn(B, ACT),
+            keys.GOAL: torch.randn(B, GOAL),
+            keys.NEXT_OBSERVATION: torch.randn(B, OBS),
+        },
+        batch_size=[B],
+    )
+
+
+def _linears(module: nn.Module) -> list[nn.Linear]:
+    return [m for m in module.modules() if isinstance(m, nn.Linear)]
+
+
+class TestFeatureNet:
+    def test_keys_and_shape(self) -> None:
+        phi = FeatureNet(OBS, ACT, D, num_cells=(8,))
+        assert phi.in_keys == [keys.OBSERVATION, keys.ACTION, keys.NEXT_OBSERVATION]
+        assert phi.out_keys == [keys.FEATURES]
+        assert phi(_batch()).get(keys.FEATURES).shape == (B, D)
+
+    def test_depends_on_next_observation_not_goal(self) -> None:
+        phi = FeatureNet(OBS, ACT, D, num_cells=(8,))
+        td = _batch()
+        out = phi(td.clone()).get(keys.FEATURES)
+        td_goal = td.clone().set(keys.GOAL, torch.randn(B, GOAL))
+        torch.testing.assert_close(phi(td_goal).get(keys.FEATURES), out)
+        td_next = td.clone().set(keys.NEXT_OBSERVATION, torch.randn(B, OBS))
+        assert not torch.allclose(phi(td_next).get(keys.FEATURES), out)
+
+    def test_key_overrides(self) -> None:
+        phi = FeatureNet(
+            OBS,
+            ACT,
+            D,
+            num_cells=(8,),
+            observation_key="s",
+            action_key="a",
+            next_observation_key=("next", "s"),
+            out_key="phi",
+        )
+        td = TensorDict(
+            {
+                "s": torch.randn(B, OBS),
+                "a": torch.randn(B, ACT),
+                ("next", "s"): torch.randn(B, OBS),
+            },
+            batch_size=[B],
+        )
+        assert phi(td)["phi"].shape == (B, D)
+
+
+class TestTaskWeightNet:
+    def test_defaults_hidden_64_and_weight_norm_on_every_linear(self) -> None:
+        w = TaskWeightNet(GOAL, D)
+        linears = _linears(w)
+        assert [layer.out_features for layer in linears] == [64, 64, D]
+        assert all(hasattr(layer, "parametrizations") for layer in linears)
+        assert all(set(layer.parametrizations) == {"weight"} for layer in linears)
+        assert w.in_keys == [keys.GOAL] and w.out_keys == [keys.TASK_WEIGHTS]
+        assert w(_batch()).get(keys.TASK_WEIGHTS).shape == (B, D)
+
+    def test_weight_norm_decouples_magnitude(self) -> None:
+        w = TaskWeightNet(GOAL, D, num_cells=(8,))
+        first = _linears(w)[0]
+        with torch.no_grad():  # scaling the direction leaves the weight unchanged
+            before = first.weight.clone()
+            first.parametrizations.weight.original1.mul_(3.0)
+        torch.testing.assert_close(first.weight, before)
+
+    def test_weight_norm_can_be_disabled(self) -> None:
+        w = TaskWeightNet(GOAL, D, num_cells=(8,), weight_norm=False)
+        assert not any(hasattr(layer, "parametrizations") for layer in _linears(w))
+
+    def test_depends_on_goal_only(self) -> None:
+        w = TaskWeightNet(GOAL, D, num_cells=(8,))
+        td = _batch()
+        out = w(td.clone()).get(keys.TASK_WEIGHTS)
+        td_obs = td.clone().set(keys.OBSERVATION, torch.randn(B, OBS))
+        torch.testing.assert_close(w(td_obs).get(keys.TASK_WEIGHTS), out)
+
+
+class TestSuccessorFeatureNet:
+    def test_default_hidden_1024(self) -> None:
+        psi = SuccessorFeatureNet(OBS, ACT, GOAL, D)
+        assert [layer.out_features for layer in _linears(psi)] == [1024, 1024, D]
+        assert psi.in_keys == [keys.OBSERVATION, keys.ACTION, keys.GOAL]
+        assert psi.out_keys == [keys.SUCCESSOR_FEATURES]
+
+    @pytest.mark.parametrize(("entropy_component", "width"), [(False, D), (True, D + 1)])
+    def test_entropy_component_adds_one_output(self, entropy_component: bool, width: int) -> None:
+        psi = SuccessorFeatureNet(
+            OBS, ACT, GOAL, D, num_cells=(8, 8), entropy_component=entropy_component
+        )
+        assert psi(_batch()).get(keys.SUCCESSOR_FEATURES).shape == (B, width)
+        assert psi.feature_dim == D
+
+    def test_depends_on_goal(self) -> None:
+        psi = SuccessorFeatureNet(OBS, ACT, GOAL, D, num_cells=(8,))
+        td = _batch()
+        out = psi(td.clone()).get(keys.SUCCESSOR_FEATURES)
+        td_goal = td.clone().set(keys.GOAL, torch.randn(B, GOAL))
+        assert not torch.allclose(psi(td_goal).get(keys.SUCCESSOR_FEATURES), out)

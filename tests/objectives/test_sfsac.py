@@ -1,0 +1,419 @@
+"""Tests for acsf_torchrl.objectives.SFSACLoss."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import pytest
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModule
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.objectives import SACLoss, SoftUpdate
+
+from acsf_torchrl import keys
+from acsf_torchrl.modules import SuccessorFeatureNet, TaskWeightNet, make_actor
+from acsf_torchrl.objectives import SFSACLoss
+
+OBS, ACT, GOAL, D, B = 3, 2, 2, 4, 8
+RULES = ("feature_mean", "q", "elementwise")
+PLACEMENTS = ("features", "separate")
+
+
+@pytest.fixture(autouse=True)
+def _one_thread() -> Iterator[None]:
+    """Tiny nets: a second intra-op thread only adds contention on a shared CPU (30x slower)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def make_batch(*, d: int = D, batch: int = B, seed: int = 0, with_w: bool = True) -> TensorDict:
+    g = torch.Generator().manual_seed(seed)
+    goal = torch.randn(batch, GOAL, generator=g)
+    terminated = torch.rand(batch, 1, generator=g) < 0.3
+    td = TensorDict(
+        {
+            keys.OBSERVATION: torch.randn(batch, OBS, generator=g),
+            keys.ACTION: torch.rand(batch, ACT, generator=g) * 2 - 1,
+            keys.GOAL: goal,
+            "next": {
+                keys.OBSERVATION: torch.randn(batch, OBS, generator=g),
+                keys.GOAL: goal,
+                keys.FEATURES_LEAF: torch.randn(batch, d, generator=g),
+                keys.REWARD: torch.randn(batch, 1, generator=g),
+                keys.TERMINATED: terminated,
+                keys.TRUNCATED: torch.zeros_like(terminated),
+                keys.DONE: terminated.clone(),
+            },
+        },
+        batch_size=[batch],
+    )
+    if with_w:
+        td.set(keys.TASK_WEIGHTS, torch.randn(batch, d, generator=g))
+    return td
+
+
+def make_loss(
+    *, d: int = D, seed: int = 0, w_net: bool = False, updater: bool = True, **kwargs
+) -> SFSACLoss:
+    torch.manual_seed(seed)
+    actor = make_actor(OBS, GOAL, action_dim=ACT, num_cells=(16,))
+    separate = kwargs.get("entropy_in") == "separate"
+    psi = SuccessorFeatureNet(OBS, ACT, GOAL, d, num_cells=(16,), entropy_component=separate)
+    task_net = TaskWeightNet(GOAL, d, num_cells=(8,)) if w_net else None
+    loss = SFSACLoss(actor, psi, task_weight_network=task_net, **kwargs)
+    loss.make_value_estimator(gamma=0.9)
+    if updater:
+        loss._test_updater = SoftUpdate(loss, tau=0.1)  # silences the target-net warning
+    return loss
+
+
+def leaves(params: TensorDictBase) -> list[torch.Tensor]:
+    return [params.get(k) for k in sorted(params.keys(True, True), key=str)]
+
+
+class TestSFSACLossReductionToSAC:
+    """D = 1, phi = r, w = 1, entropy in features, element-wise min: exactly SACLoss("l2")."""
+
+    @pytest.mark.parametrize("fixed_alpha", [False, True])
+    def test_losses_gradients_and_priority_equal_sac(self, fixed_alpha: bool) -> None:
+        torch.manual_seed(0)
+        actor = make_actor(OBS, GOAL, action_dim=ACT, num_cells=(16,))
+        psi = SuccessorFeatureNet(OBS, ACT, GOAL, 1, num_cells=(16,))
+        qvalue = TensorDictModule(psi.module, in_keys=psi.in_keys, out_keys=["state_action_value"])
+        common = {"alpha_init": 0.7, "fixed_alpha": fixed_alpha}
+        sac = SACLoss(actor, qvalue, num_qvalue_nets=2, loss_function="l2", **common)
+        sf = SFSACLoss(actor, psi, twin_rule="elementwise", entropy_in="features", **common)
+        sac.make_value_estimator(gamma=0.9)
+        sf.make_value_estimator(gamma=0.9)
+        updaters = [SoftUpdate(sac, tau=0.1), SoftUpdate(sf, tau=0.1)]
+        assert len(updaters) == 2
+        # same twin weights; targets moved off the online weights so a mix-up shows
+        sac.target_qvalue_network_params.data.apply_(lambda x: x + 0.1 * torch.randn_like(x))
+        sf.psi_network_params.data.update_(sac.qvalue_network_params.data)
+        sf.target_psi_network_params.data.update_(sac.target_qvalue_network_params.data)
+
+        batch = make_batch(d=1, batch=16, with_w=False)
+        batch.set(("next", keys.FEATURES_LEAF), batch.get(("next", keys.REWARD)).clone())
+        batch.set(keys.TASK_WEIGHTS, torch.ones(16, 1))
+        assert batch.get(("next", keys.TERMINATED)).any()  # both branches of the bootstrap
+        td_sac, td_sf = batch.clone(), batch.clone()
+        torch.manual_seed(1)
+        out_sac = sac(td_sac)
+        torch.manual_seed(1)
+        out_sf = sf(td_sf)
+
+        tol = {"rtol": 1e-5, "atol": 1e-6}
+        pairs = {"loss_qvalue": "loss_psi", "loss_actor": "loss_actor", "loss_alpha": "loss_alpha"}
+        for k_sac, k_sf in pairs.items():
+            torch.testing.assert_close(out_sf[k_sf], out_sac[k_sac], **tol)
+        torch.testing.assert_close(out_sf["entropy"], out_sac["entropy"], **tol)
+        torch.testing.assert_close(td_sf[keys.PRIORITY], td_sac["td_error"], **tol)
+        groups = {
+            "loss_qvalue": (sac.qvalue_network_params, sf.psi_network_params),
+            "loss_actor": (sac.actor_network_params, sf.actor_network_params),
+        }
+        for k_sac, (p_sac, p_sf) in groups.items():
+            g_sac = torch.autograd.grad(out_sac[k_sac], leaves(p_sac), retain_graph=True)
+            g_sf = torch.autograd.grad(out_sf[pairs[k_sac]], leaves(p_sf), retain_graph=True)
+            assert any(g.abs().sum() > 0 for g in g_sac)
+            for a, b in zip(g_sf, g_sac, strict=True):
+                torch.testing.assert_close(a, b, **tol)
+        if not fixed_alpha:
+            (g_sac,) = torch.autograd.grad(out_sac["loss_alpha"], [sac.log_alpha])
+            (g_sf,) = torch.autograd.grad(out_sf["loss_alpha"], [sf.log_alpha])
+            torch.testing.assert_close(g_sf, g_sac, **tol)
+
+
+class TestSFSACLossGradients:
+    @pytest.mark.parametrize("twin_rule", RULES)
+    @pytest.mark.parametrize("entropy_in", PLACEMENTS)
+    def test_each_loss_reaches_only_its_parameters(self, twin_rule: str, entropy_in: str) -> None:
+        loss = make_loss(
+            w_net=True, train_task_weights=True, twin_rule=twin_rule, entropy_in=entropy_in
+        )
+        out = loss(make_batch(with_w=False))
+        groups = {
+            "actor": leaves(loss.actor_network_params),
+            "psi": leaves(loss.psi_network_params),
+            "alpha": [loss.log_alpha],
+            "w": leaves(loss.task_weight_network_params),
+        }
+        expected = {
+            "loss_psi": {"psi"},
+            "loss_actor": {"actor"},
+            "loss_alpha": {"alpha"},
+            "loss_task_weights": {"w"},
+        }
+        assert {k for k in out.keys() if k.startswith("loss_")} == set(expected)
+        for name, owners in expected.items():
+            reached = set()
+            for group, params in groups.items():
+                grads = torch.autograd.grad(out[name], params, retain_graph=True, allow_unused=True)
+                if any(g is not None and g.abs().sum() > 0 for g in grads):
+                    reached.add(group)
+            assert reached == owners, name
+        for k in ("alpha", "entropy", "q_value", "psi_td_error"):
+            assert not out[k].requires_grad
+
+    def test_targets_and_frozen_task_weights_get_no_gradient(self) -> None:
+        loss = make_loss(w_net=True)
+        assert not any(p.requires_grad for p in leaves(loss.target_psi_network_params))
+        assert not any(p.requires_grad for p in leaves(loss.task_weight_network_params))
+        n_params = len(list(loss.parameters()))
+        assert (
+            n_params
+            == len(leaves(loss.actor_network_params)) + len(leaves(loss.psi_network_params)) + 1
+        )
+        out = loss(make_batch(with_w=False))
+        sum(v for k, v in out.items() if k.startswith("loss_")).backward()
+        assert all(p.grad is None for p in leaves(loss.target_psi_network_params))
+        assert all(p.grad is not None for p in leaves(loss.psi_network_params))
+
+    def test_soft_update_moves_targets(self) -> None:
+        loss = make_loss(updater=False)
+        updater = SoftUpdate(loss, tau=0.25)
+        target_before = leaves(loss.target_psi_network_params.clone())
+        with torch.no_grad():
+            for p in leaves(loss.psi_network_params):
+                p.add_(1.0)
+        updater.step()
+        for before, after in zip(
+            target_before, leaves(loss.target_psi_network_params), strict=True
+        ):
+            torch.testing.assert_close(after, before + 0.25)
+
+
+class TestSFSACLossKeys:
+    def test_set_keys_round_trip_and_rejects_unknown_names(self) -> None:
+        loss = make_loss()
+        loss.set_keys(features="phi", terminated="term", priority="prio")
+        assert (loss.tensor_keys.features, loss.tensor_keys.terminated) == ("phi", "term")
+        assert ("next", "phi") in loss.in_keys and ("next", "term") in loss.in_keys
+        loss.set_keys(features=None, terminated=None, priority=None)
+        assert loss.tensor_keys == SFSACLoss.default_keys()
+        with pytest.raises(ValueError, match="not_a_key"):
+            loss.set_keys(not_a_key="x")
+
+    def test_renamed_keys_give_the_same_losses(self) -> None:
+        renamed = make_loss()
+        renamed.set_keys(features="phi", terminated="term", task_weights="w", priority="prio")
+        default = make_loss()
+        batch = make_batch()
+        moved = batch.clone()
+        moved.rename_key_(("next", keys.FEATURES_LEAF), ("next", "phi"))
+        moved.rename_key_(("next", keys.TERMINATED), ("next", "term"))
+        moved.rename_key_(keys.TASK_WEIGHTS, "w")
+        torch.manual_seed(3)
+        out_default = default(batch)
+        torch.manual_seed(3)
+        out_renamed = renamed(moved)
+        for k in ("loss_psi", "loss_actor", "loss_alpha"):
+            torch.testing.assert_close(out_renamed[k], out_default[k])
+        torch.testing.assert_close(moved["prio"], batch[keys.PRIORITY])
+
+    @pytest.mark.parametrize("w_net", [False, True])
+    def test_input_unchanged_but_priority(self, w_net: bool) -> None:
+        loss = make_loss(w_net=w_net)
+        batch = make_batch(with_w=not w_net)
+        before = batch.clone()
+        loss(batch)
+        assert set(batch.keys(True, True)) == set(before.keys(True, True)) | {keys.PRIORITY}
+        assert (batch.exclude(keys.PRIORITY) == before).all()
+        assert batch[keys.PRIORITY].shape == (B,)
+
+    def test_next_goal_falls_back_on_goal(self) -> None:
+        loss = make_loss()
+        batch = make_batch()
+        torch.manual_seed(0)
+        out = loss(batch.clone())
+        torch.manual_seed(0)
+        out_no_next_goal = loss(batch.exclude(("next", keys.GOAL)))
+        torch.testing.assert_close(out_no_next_goal["loss_psi"], out["loss_psi"])
+
+
+class TestSFSACLossOptions:
+    def test_priority_weights_reweight_the_batch(self) -> None:
+        loss = make_loss(alpha_init=0.5)  # log(alpha) != 0, so loss_alpha is not 0
+        batch = make_batch()
+
+        def losses(weights: torch.Tensor | None) -> TensorDict:
+            td = batch.clone()
+            if weights is not None:
+                td.set(keys.PRIORITY_WEIGHT, weights)
+            torch.manual_seed(0)
+            return loss(td)
+
+        plain = losses(None)
+        uniform, skewed = losses(torch.full((B,), 3.0)), losses(torch.eye(B)[0])
+        for k in ("loss_psi", "loss_actor", "loss_alpha"):
+            torch.testing.assert_close(uniform[k], plain[k])
+            assert not torch.allclose(skewed[k], plain[k])
+
+    def test_pseudo_vmap_matches_vmap(self) -> None:
+        batch = make_batch()
+        torch.manual_seed(0)
+        out = make_loss()(batch.clone())
+        torch.manual_seed(0)
+        out_loop = make_loss(deactivate_vmap=True)(batch.clone())
+        for k in ("loss_psi", "loss_actor", "loss_alpha", "q_value"):
+            torch.testing.assert_close(out_loop[k], out[k])
+
+
+class TestSFSACLossTarget:
+    @pytest.mark.parametrize(
+        ("rule", "expected"),
+        [("feature_mean", [1.0, 1.0]), ("q", [0.0, 3.0]), ("elementwise", [0.0, 1.0])],
+    )
+    def test_twin_rules_select_differently(self, rule: str, expected: list[float]) -> None:
+        loss = make_loss(d=2, twin_rule=rule)
+        psi = torch.tensor([[[0.0, 3.0]], [[1.0, 1.0]]])  # [twins=2, B=1, D=2]
+        w = torch.tensor([[1.0, -1.0]])  # Q_1 = -3 < Q_2 = 0; mean_1 = 1.5 > mean_2 = 1
+        torch.testing.assert_close(loss._select_twin(psi, w), torch.tensor([expected]))
+
+    def test_bootstrap_only_on_terminated(self) -> None:
+        loss = make_loss()
+        batch = make_batch()
+        batch.set(("next", keys.TRUNCATED), torch.ones(B, 1, dtype=torch.bool))
+        batch.set(("next", keys.DONE), torch.ones(B, 1, dtype=torch.bool))
+
+        def psi_loss(td: TensorDict) -> torch.Tensor:
+            torch.manual_seed(0)
+            return loss(td.clone())["loss_psi"]
+
+        for terminated, depends_on_target in ((False, True), (True, False)):
+            batch.set(("next", keys.TERMINATED), torch.full((B, 1), terminated))
+            before = psi_loss(batch)
+            saved = loss.target_psi_network_params.clone()
+            loss.target_psi_network_params.data.apply_(lambda x: x + 1.0)
+            changed = not torch.allclose(psi_loss(batch), before)
+            loss.target_psi_network_params.data.update_(saved.data)
+            assert changed == depends_on_target
+
+
+class TestSFSACLossConvergence:
+    """One state, constant phi, fixed policy and alpha: psi has a closed form."""
+
+    @pytest.mark.parametrize("twin_rule", RULES)
+    @pytest.mark.parametrize("entropy_in", PLACEMENTS)
+    def test_psi_converges_to_closed_form(self, twin_rule: str, entropy_in: str) -> None:
+        gamma, alpha, n = 0.5, 0.5, 128
+        phi = torch.tensor([1.0, -2.0, 0.5])
+        loss = make_loss(
+            d=3,
+            updater=False,
+            twin_rule=twin_rule,
+            entropy_in=entropy_in,
+            alpha_init=alpha,
+            fixed_alpha=True,
+        )
+        loss.make_value_estimator(gamma=gamma)
+        updater = SoftUpdate(loss, tau=0.2)
+        obs, goal = torch.ones(n, OBS), torch.full((n, GOAL), 0.5)
+        batch = TensorDict(
+            {
+                keys.OBSERVATION: obs,
+                keys.GOAL: goal,
+                keys.TASK_WEIGHTS: torch.tensor([[1.0, 0.5, 2.0]]).expand(n, 3),
+                "next": {
+                    keys.OBSERVATION: obs,
+                    keys.FEATURES_LEAF: phi.expand(n, 3),
+                    keys.TERMINATED: torch.zeros(n, 1, dtype=torch.bool),
+                },
+            },
+            batch_size=[n],
+        )
+        with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+            big = TensorDict({keys.OBSERVATION: torch.ones(1, OBS), keys.GOAL: goal[:1]}, [1])
+            entropy = -loss.actor_network(big.expand(20000).clone())[keys.SAMPLE_LOG_PROB].mean()
+        optim = torch.optim.Adam(loss.psi_network_params.values(True, True), lr=2e-2)
+        torch.manual_seed(0)
+        for _ in range(250):
+            batch.set(keys.ACTION, torch.rand(n, ACT) * 2 - 1)
+            optim.zero_grad()
+            loss(batch)["loss_psi"].backward()
+            optim.step()
+            updater.step()
+        # eq. 5 with one state: psi = (phi + gamma * alpha * H) / (1 - gamma) for the bonus in
+        # every feature; separate: psi = phi / (1 - gamma), psi_H = gamma * alpha * H / (1 - gamma)
+        bonus = gamma * alpha * entropy / (1 - gamma)
+        if entropy_in == "features":
+            expected = phi / (1 - gamma) + bonus
+        else:
+            expected = torch.cat([phi / (1 - gamma), bonus.reshape(1)])
+        with torch.no_grad():
+            psi = loss._vmap_psi(batch.select(*loss.psi_network.in_keys), loss.psi_network_params)
+        learned = psi[keys.SUCCESSOR_FEATURES].mean((0, 1))
+        torch.testing.assert_close(learned, expected, atol=0.03, rtol=0.0)
+
+
+class TestSFSACLossBadInputs:
+    def test_psi_and_phi_dimension_mismatch(self) -> None:
+        loss = make_loss(d=3)
+        batch = make_batch(d=D)
+        with pytest.raises(ValueError, match=r"successor_features.*\(2, 8, 3\).*D=4"):
+            loss(batch)
+        assert keys.PRIORITY not in batch.keys()
+
+    def test_separate_entropy_needs_one_more_output(self) -> None:
+        torch.manual_seed(0)
+        actor = make_actor(OBS, GOAL, action_dim=ACT, num_cells=(8,))
+        psi = SuccessorFeatureNet(OBS, ACT, GOAL, D, num_cells=(8,))  # no entropy component
+        loss = SFSACLoss(actor, psi, entropy_in="separate")
+        loss.updater = SoftUpdate(loss, tau=0.1)
+        with pytest.raises(ValueError, match="5 outputs"):
+            loss(make_batch())
+
+    @pytest.mark.parametrize("w_net", [False, True])
+    def test_task_weights_and_phi_dimension_mismatch(self, w_net: bool) -> None:
+        loss = make_loss(w_net=w_net)
+        batch = make_batch(with_w=not w_net)
+        batch.set(("next", keys.FEATURES_LEAF), torch.randn(B, D + 1))
+        with pytest.raises(ValueError, match=r"task_weights.*\(8, 4\).*features.*\(8, 5\)"):
+            loss(batch)
+        assert keys.PRIORITY not in batch.keys()
+
+    @pytest.mark.parametrize("missing", [keys.GOAL, keys.TASK_WEIGHTS, ("next", keys.TERMINATED)])
+    def test_missing_key(self, missing: str | tuple[str, str]) -> None:
+        loss = make_loss()
+        batch = make_batch().exclude(missing)
+        with pytest.raises(KeyError, match=str(missing).replace("(", r"\(").replace(")", r"\)")):
+            loss(batch)
+
+    @pytest.mark.parametrize("key", [("next", keys.FEATURES_LEAF), ("next", keys.REWARD)])
+    def test_nan_raises_before_anything_changes(self, key: tuple[str, str]) -> None:
+        loss = make_loss()
+        batch = make_batch()
+        batch.get(key)[0, 0] = float("nan")
+        params = loss.psi_network_params.clone()
+        with pytest.raises(ValueError, match=rf"'{key[1]}'.*NaN"):
+            loss(batch)
+        assert keys.PRIORITY not in batch.keys()
+        assert (loss.psi_network_params == params).all()
+
+    def test_terminated_shape(self) -> None:
+        loss = make_loss()
+        batch = make_batch()
+        batch.set(("next", keys.TERMINATED), torch.zeros(B, 2, dtype=torch.bool))
+        with pytest.raises(ValueError, match="terminated"):
+            loss(batch)
+
+    @pytest.mark.parametrize(
+        ("kwargs", "match"),
+        [
+            ({"twin_rule": "max"}, "twin_rule"),
+            ({"entropy_in": "reward"}, "entropy_in"),
+            ({"train_task_weights": True}, "task_weight_network"),
+        ],
+    )
+    def test_bad_options(self, kwargs: dict[str, object], match: str) -> None:
+        with pytest.raises(ValueError, match=match):
+            make_loss(**kwargs)
+
+    def test_only_td0(self) -> None:
+        from torchrl.objectives.utils import ValueEstimators
+
+        with pytest.raises(NotImplementedError, match="TD0"):
+            make_loss().make_value_estimator(ValueEstimators.TDLambda)
