@@ -1,0 +1,68 @@
+# Multi-goal reacher (paper section 4, Figures 2 and 6): ACSF vs goal-conditioned SAC.
+# Every field can be overridden on the command line, e.g.
+#   python recipes/multigoal_reacher.py agent=both collector.total_frames=50000
+# The default finishes in a few minutes on a 2-core CPU.
+defaults:
+  - _self_
+  - preset: null            # preset=paper: Table 1's sizes (hidden 1024, batch 256, lr 1e-4)
+
+agent: acsf                 # acsf (SF-SAC on phi) | sac (SACLoss on the true reward) | both (one after the other)
+features: handcrafted       # handcrafted (eq. 8) | learned (phi, w from features_checkpoint) | phi_fixed_w_regressed | w_fixed_phi_regressed (Figure 2)
+features_checkpoint: null   # phi / w checkpoint written by recipes/pretrain_features.py (features=learned)
+seed: 0                     # seeds torch, numpy, the envs and the evaluation poses
+device: cpu                 # cpu | cuda | auto (cuda when available)
+threads: 1                  # torch CPU threads; more than 1 is slower for these small nets on a busy 2-core machine
+run_dir: runs/reacher_${agent}_${features}_s${seed}  # eval CSV, plot, checkpoints, logs go here
+resume: false               # continue from run_dir's last checkpoint (it must exist)
+stop_after_frames: null     # stop as if interrupted after this many frames (time-boxed jobs, tests)
+
+env:
+  max_episode_steps: 100    # env steps per episode (time limit: truncated, never terminated)
+  frame_skip: 2             # physics steps of 0.02 s per env step
+
+collector:
+  total_frames: 30000       # env steps in the whole run
+  frames_per_batch: 200     # env steps per collector batch
+  init_random_frames: 2000  # uniform random actions before the policy acts
+
+replay_buffer:
+  size: 100000              # transitions kept (LazyTensorStorage)
+
+optim:
+  batch_size: 256           # transitions per gradient update
+  lr: 3.0e-4                # Adam learning rate (all networks)
+  gamma: 0.99               # discount
+  tau: 0.005                # SoftUpdate rate of the critic target
+  utd_ratio: 0.5            # gradient updates per collected frame
+  actor_every: 1            # actor and alpha step every this many critic updates (Table 1: 1)
+  target_every: 1           # critic target moves every this many critic updates (Table 1: 4)
+
+network:
+  num_cells: [256, 256]     # hidden sizes of actor and critic (psi or Q), the same for both agents
+
+loss:
+  twin_rule: feature_mean   # feature_mean (paper) | q | elementwise, see SFSACLoss
+  entropy_in: separate      # separate (psi_H with weight 1) | features (paper eq. 5), see SFSACLoss
+  alpha_init: 0.05          # initial SAC temperature (tuned automatically after that)
+
+eval:
+  every_frames: 5000        # evaluate after every this many frames (and at the end)
+  seed: 1000                # seeds of the evaluation poses (one per goal)
+
+checkpoint:
+  every_frames: 10000       # write run_dir/<agent>/checkpoint every this many frames (and at the end)
+
+logger:
+  backend: csv              # csv | wandb | tensorboard | "" (none); wandb without wandb installed falls back on csv
+  exp_name: multigoal_reacher  # run name in the logger
+  project: acsf_torchrl     # wandb project
+  entity: null              # wandb entity
+  group: null               # wandb group
+  mode: offline             # wandb mode; the WANDB_MODE environment variable wins
+
+hydra:
+  run:
+    dir: ${run_dir}
+  output_subdir: .hydra
+  job:
+    chdir: false

@@ -1,0 +1,297 @@
+"""Helpers shared by the RL recipes: agent and loss factories, logging, evaluation, checkpoints, plots.
+
+The library never sees the config object: these helpers turn config fields into
+constructor calls; the recipes keep the training loop visible.
+"""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import os
+import shutil
+import warnings
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModule
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.envs import EnvBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.modules import MLP
+from torchrl.objectives import LossModule, SACLoss
+from torchrl.record.loggers import Logger, get_logger
+
+from acsf_torchrl import keys
+from acsf_torchrl.modules import SuccessorFeatureNet, make_actor
+from acsf_torchrl.objectives import SFSACLoss
+from acsf_torchrl.utils import get_rng_state, load_checkpoint, save_checkpoint, set_rng_state
+
+AGENTS = ("acsf", "sac")
+
+
+def get_device(name: str | None) -> torch.device:
+    if name in (None, "", "auto"):
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    device = torch.device(name)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device={name!r} was asked for but CUDA is not available here.")
+    return device
+
+
+# ---------------------------------------------------------------- agent and loss
+def make_agent_and_loss(
+    agent: str,
+    *,
+    observation_dim: int,
+    goal_dim: int,
+    action_spec: Any,
+    feature_dim: int,
+    task_weights: TensorDictModule | None,
+    train_task_weights: bool,
+    num_cells: list[int],
+    twin_rule: str,
+    entropy_in: str,
+    alpha_init: float,
+    gamma: float,
+    device: torch.device,
+) -> tuple[TensorDictModule, LossModule, tuple[str, ...]]:
+    """Actor and loss for ``agent``: SF-SAC on the features, or SAC on the true reward.
+
+    Both use the same actor and critic sizes, so ACSF and SAC compare on equal terms.
+    Returns the actor, the loss module and the names of the critic losses.
+    """
+    if agent not in AGENTS:
+        raise ValueError(f"unknown agent {agent!r}: expected one of {AGENTS}.")
+    action_dim = action_spec.shape[-1]
+    actor = make_actor(observation_dim, goal_dim, action_spec=action_spec, num_cells=num_cells)
+    if agent == "acsf":
+        psi = SuccessorFeatureNet(
+            observation_dim,
+            action_dim,
+            goal_dim,
+            feature_dim,
+            num_cells=num_cells,
+            entropy_component=entropy_in == "separate",
+        )
+        loss = SFSACLoss(
+            actor,
+            psi,
+            task_weight_network=task_weights,
+            train_task_weights=train_task_weights,
+            twin_rule=twin_rule,
+            entropy_in=entropy_in,
+            alpha_init=alpha_init,
+        )
+        critic_losses = ("loss_psi",) + (("loss_task_weights",) if train_task_weights else ())
+    else:
+        qvalue = TensorDictModule(
+            MLP(
+                in_features=observation_dim + action_dim + goal_dim,
+                out_features=1,
+                num_cells=num_cells,
+            ),
+            in_keys=[keys.OBSERVATION, keys.ACTION, keys.GOAL],
+            out_keys=["state_action_value"],
+        )
+        loss = SACLoss(actor, qvalue, num_qvalue_nets=2, loss_function="l2", alpha_init=alpha_init)
+        critic_losses = ("loss_qvalue",)
+    loss.make_value_estimator(gamma=gamma)
+    return actor.to(device), loss.to(device), critic_losses
+
+
+def make_replay_buffer(size: int, batch_size: int, device: torch.device) -> TensorDictReplayBuffer:
+    return TensorDictReplayBuffer(
+        storage=LazyTensorStorage(size, device=device), batch_size=batch_size
+    )
+
+
+# ---------------------------------------------------------------- logging
+def make_logger(
+    backend: str | None,
+    run_dir: Path,
+    *,
+    exp_name: str,
+    config: Mapping[str, Any],
+    wandb: Mapping[str, Any],
+) -> Logger | None:
+    """TorchRL's logger for ``backend``; wandb runs offline unless ``WANDB_MODE`` says otherwise.
+
+    A ``wandb`` backend without wandb installed falls back on the CSV logger, with a warning.
+    """
+    if backend == "wandb" and importlib.util.find_spec("wandb") is None:
+        warnings.warn("wandb is not installed: logging to CSV instead.", stacklevel=2)
+        backend = "csv"
+    if not backend:
+        return None
+    wandb_kwargs = {
+        "mode": os.environ.get("WANDB_MODE", wandb.get("mode") or "offline"),
+        "project": wandb.get("project"),
+        "entity": wandb.get("entity"),
+        "group": wandb.get("group"),
+        "config": dict(config),
+        "dir": str(run_dir),
+    }
+    logger = get_logger(
+        backend,
+        logger_name=str(run_dir / "logs"),
+        experiment_name=exp_name,
+        wandb_kwargs=wandb_kwargs,
+    )
+    logger.log_hparams(dict(config))
+    return logger
+
+
+def log_metrics(logger: Logger | None, metrics: Mapping[str, float], step: int) -> None:
+    if logger is None:
+        return
+    for name, value in metrics.items():
+        logger.log_scalar(name, float(value), step=step)
+
+
+def append_csv(path: Path, row: Mapping[str, Any]) -> None:
+    new = not path.exists()
+    with path.open("a", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(row))
+        if new:
+            writer.writeheader()
+        writer.writerow(row)
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+# ---------------------------------------------------------------- evaluation
+@torch.no_grad()
+def evaluate_goals(
+    env: EnvBase,
+    policy: TensorDictModule,
+    goals: torch.Tensor,
+    *,
+    max_steps: int,
+    seed: int,
+    success_fn: Callable[[TensorDictBase], torch.Tensor],
+    distance_fn: Callable[[TensorDictBase], torch.Tensor] | None = None,
+) -> dict[str, float]:
+    """One deterministic episode per goal from seeded initial states; mean return, distance, success.
+
+    Reseeding per goal makes successive evaluations start from the same poses, so a
+    learning curve moves with the policy only.
+    """
+    returns, successes, distances = [], [], []
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        for i, goal in enumerate(goals):
+            env.set_seed(seed + i)
+            start = env.reset(TensorDict({keys.GOAL: goal.to(env.device)}), set_state=True)
+            rollout = env.rollout(max_steps, policy, auto_reset=False, tensordict=start)
+            returns.append(rollout["next", keys.REWARD].sum().item())
+            successes.append(float(success_fn(rollout)))
+            if distance_fn is not None:
+                distances.append(float(distance_fn(rollout)))
+    metrics = {
+        "return": sum(returns) / len(returns),
+        "success": sum(successes) / len(successes),
+    }
+    if distances:
+        metrics["final_distance"] = sum(distances) / len(distances)
+    return metrics
+
+
+# ---------------------------------------------------------------- checkpoints
+def save_run(
+    ckpt_dir: Path,
+    *,
+    state: Mapping[str, Any],
+    replay_buffer: TensorDictReplayBuffer,
+) -> None:
+    """Writes ``state.pt`` and the replay buffer (tensordict memmap) atomically as one folder.
+
+    The new checkpoint is built beside the old one and swapped in by renames; a crash
+    at any point leaves a complete checkpoint (``checkpoint`` or ``checkpoint.old``).
+    """
+    tmp = ckpt_dir.with_name(ckpt_dir.name + ".tmp")
+    old = ckpt_dir.with_name(ckpt_dir.name + ".old")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    size = len(replay_buffer)
+    if size:
+        replay_buffer.storage[:size].memmap(tmp / "replay")
+    writer = replay_buffer._writer
+    save_checkpoint(
+        {**state, "replay": {"size": size, "cursor": int(writer._cursor)}, "rng": get_rng_state()},
+        tmp / "state.pt",
+    )
+    if ckpt_dir.exists():
+        shutil.rmtree(old, ignore_errors=True)
+        ckpt_dir.rename(old)
+    tmp.rename(ckpt_dir)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def find_checkpoint(ckpt_dir: Path) -> Path | None:
+    for candidate in (ckpt_dir, ckpt_dir.with_name(ckpt_dir.name + ".old")):
+        if (candidate / "state.pt").is_file():
+            return candidate
+    return None
+
+
+def load_run(ckpt_dir: Path, replay_buffer: TensorDictReplayBuffer) -> dict[str, Any]:
+    """Restores the replay buffer and the RNG states; returns the rest of the state."""
+    state = load_checkpoint(ckpt_dir / "state.pt")
+    size = state["replay"]["size"]
+    if size:
+        # extend from an empty buffer puts items back at the same storage indices
+        replay_buffer.extend(TensorDict.load_memmap(ckpt_dir / "replay").to_tensordict())
+        replay_buffer._writer._cursor = state["replay"]["cursor"]
+    set_rng_state(state["rng"])
+    return state
+
+
+def check_compatible(
+    saved: Mapping[str, Any], current: Mapping[str, Any], names: Iterable[str]
+) -> None:
+    """Raises when a checkpoint was written with other sizes than the current config."""
+    for name in names:
+        if saved.get(name) != current.get(name):
+            raise ValueError(
+                f"checkpoint was written with {name}={saved.get(name)!r} but the config has "
+                f"{name}={current.get(name)!r}: resume with the same settings or use another run_dir."
+            )
+
+
+# ---------------------------------------------------------------- plots
+def plot_learning_curves(run_dir: Path, out: Path, *, metric: str = "success") -> Path | None:
+    """One panel per goal split, one line per agent, from every ``<run_dir>/*/eval.csv``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = sorted(run_dir.glob("*/eval.csv"))
+    if not runs:
+        return None
+    splits = sorted({row["split"] for path in runs for row in read_csv(path)})
+    fig, axes = plt.subplots(1, len(splits), figsize=(5 * len(splits), 3.5), squeeze=False)
+    for ax, split in zip(axes[0], splits, strict=True):
+        for path in runs:
+            rows = [r for r in read_csv(path) if r["split"] == split]
+            ax.plot(
+                [int(r["frames"]) for r in rows],
+                [float(r[metric]) for r in rows],
+                marker="o",
+                label=path.parent.name,
+            )
+        ax.set_title(f"{split} goals")
+        ax.set_xlabel("frames")
+        ax.set_ylabel(metric)
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
