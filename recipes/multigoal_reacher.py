@@ -24,7 +24,6 @@ from torchrl.collectors import Collector
 from torchrl.envs import Compose, RewardSum, TransformedEnv
 from torchrl.objectives import SoftUpdate
 
-import utils
 from acsf_torchrl import keys
 from acsf_torchrl.envs import (
     REACHER_TEST_GOALS,
@@ -42,6 +41,8 @@ from acsf_torchrl.modules import (
 )
 from acsf_torchrl.objectives import UpdateSchedule
 from acsf_torchrl.utils import check_feature_dim, load_checkpoint
+
+import utils
 
 FEATURES = ("handcrafted", "learned", "phi_fixed_w_regressed", "w_fixed_phi_regressed")
 OBS_DIM, GOAL_DIM = 8, 2
@@ -124,20 +125,23 @@ def train(cfg: DictConfig, agent: str, out: Path) -> None:
         for split in ("train", "test")
     }
     eval_goals = {"train": REACHER_TRAIN_GOALS, "test": REACHER_TEST_GOALS}
-    actor, loss_module, critic_losses = utils.make_agent_and_loss(
+    agent_kwargs = {
+        "observation_dim": OBS_DIM,
+        "goal_dim": GOAL_DIM,
+        "feature_dim": feature_dim,
+        "train_task_weights": train_w,
+        "num_cells": list(cfg.network.num_cells),
+        "twin_rule": cfg.loss.twin_rule,
+        "entropy_in": cfg.loss.entropy_in,
+        "alpha_init": cfg.loss.alpha_init,
+        "gamma": cfg.optim.gamma,
+    }
+    actor, loss_module, _ = utils.make_agent_and_loss(
         agent,
-        observation_dim=OBS_DIM,
-        goal_dim=GOAL_DIM,
         action_spec=train_env.action_spec,
-        feature_dim=feature_dim,
         task_weights=task_weights,
-        train_task_weights=train_w,
-        num_cells=list(cfg.network.num_cells),
-        twin_rule=cfg.loss.twin_rule,
-        entropy_in=cfg.loss.entropy_in,
-        alpha_init=cfg.loss.alpha_init,
-        gamma=cfg.optim.gamma,
         device=device,
+        **agent_kwargs,
     )
     target_updater = SoftUpdate(loss_module, tau=cfg.optim.tau)
     optimizer = torch.optim.Adam(loss_module.parameters(), lr=cfg.optim.lr)
@@ -149,12 +153,8 @@ def train(cfg: DictConfig, agent: str, out: Path) -> None:
     )
     replay_buffer = utils.make_replay_buffer(cfg.replay_buffer.size, cfg.optim.batch_size, device)
     config = OmegaConf.to_container(cfg, resolve=True)
-    sizes = {
-        "agent": agent,
-        "features": cfg.features,
-        "num_cells": list(cfg.network.num_cells),
-        "feature_dim": feature_dim,
-    }
+    # what a checkpoint must agree on to be resumed (and what rebuilds the agent from it)
+    sizes = {"agent": agent, "features": cfg.features, **agent_kwargs}
 
     frames, updates = 0, 0
     if found is not None:
@@ -198,6 +198,7 @@ def train(cfg: DictConfig, agent: str, out: Path) -> None:
             "frames": frames,
             "updates": updates,
             "sizes": sizes,
+            "features_checkpoint": cfg.features_checkpoint,
             "loss": loss_module.state_dict(),
             "optimizer": optimizer.state_dict(),
         }

@@ -252,6 +252,36 @@ def load_run(ckpt_dir: Path, replay_buffer: TensorDictReplayBuffer) -> dict[str,
     return state
 
 
+def load_agent(
+    ckpt_dir: Path,
+    *,
+    action_spec: Any,
+    task_weights: TensorDictModule | None,
+    device: torch.device | str = "cpu",
+) -> tuple[TensorDictModule, LossModule, dict[str, Any]]:
+    """Rebuilds a trained agent (actor and loss with psi or Q) from a recipe checkpoint.
+
+    ``task_weights`` must be the kind of ``w`` the run used (e.g. ``ReacherL2TaskWeights()``
+    for hand-crafted features); trained ``w`` parameters are restored from the loss state.
+    """
+    found = find_checkpoint(Path(ckpt_dir))
+    if found is None:
+        raise FileNotFoundError(f"no checkpoint in {ckpt_dir}")
+    state = load_checkpoint(found / "state.pt")
+    sizes = dict(state["sizes"])
+    agent = sizes.pop("agent")
+    sizes.pop("features")
+    actor, loss, _ = make_agent_and_loss(
+        agent,
+        action_spec=action_spec,
+        task_weights=task_weights,
+        device=torch.device(device),
+        **sizes,
+    )
+    loss.load_state_dict(state["loss"])
+    return actor, loss, state
+
+
 def check_compatible(
     saved: Mapping[str, Any], current: Mapping[str, Any], names: Iterable[str]
 ) -> None:
