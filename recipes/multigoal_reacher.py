@@ -5,8 +5,9 @@
     python recipes/multigoal_reacher.py preset=paper          # Table 1's sizes
     python recipes/multigoal_reacher.py resume=true           # continue run_dir's last checkpoint
 
-One visible loop: collect -> extend -> sample -> update -> log (-> evaluate, checkpoint).
-Helpers live in ``utils.py`` beside this file; the config in ``multigoal_reacher.yaml``.
+One visible loop in :func:`train`: collect -> extend -> sample -> update -> log (-> evaluate,
+checkpoint). :func:`train` takes a :class:`utils.TaskSetup`, so the Meta-World recipe
+reuses it with its own envs and evaluation. Config: ``multigoal_reacher.yaml`` beside this file.
 """
 
 from __future__ import annotations
@@ -40,56 +41,68 @@ from acsf_torchrl.modules import (
     TaskWeightNet,
 )
 from acsf_torchrl.objectives import UpdateSchedule
-from acsf_torchrl.utils import check_feature_dim, load_checkpoint
 
 import utils
 
 FEATURES = ("handcrafted", "learned", "phi_fixed_w_regressed", "w_fixed_phi_regressed")
-OBS_DIM, GOAL_DIM = 8, 2
+OBS_DIM, GOAL_DIM, ACTION_DIM = 8, 2, 2
 
 
-def make_features(cfg: DictConfig, device: torch.device):
-    """phi for the env, w, whether w trains, phi trained online (or None), feature dim."""
+def reacher_setup(cfg: DictConfig, device: torch.device) -> utils.TaskSetup:
+    """Features (Figure 2's variants included), envs and evaluation of the multi-goal reacher."""
     if cfg.features not in FEATURES:
         raise ValueError(f"unknown features {cfg.features!r}: expected one of {FEATURES}.")
-    if cfg.features == "handcrafted":
-        return ReacherL2Features(), ReacherL2TaskWeights(), False, None, REACHER_L2_DIM
-    if cfg.features == "phi_fixed_w_regressed":
-        w = TaskWeightNet(GOAL_DIM, REACHER_L2_DIM).to(device)
-        return ReacherL2Features(), w, True, None, REACHER_L2_DIM
-    if cfg.features == "w_fixed_phi_regressed":
-        phi = FeatureNet(OBS_DIM, 2, REACHER_L2_DIM, num_cells=(256, 256)).to(device)
-        return None, ReacherL2TaskWeights(), False, phi, REACHER_L2_DIM
-    if cfg.features_checkpoint is None:
-        raise ValueError(
-            "features=learned needs features_checkpoint=<path from pretrain_features.py>."
-        )
-    ckpt = load_checkpoint(cfg.features_checkpoint)
-    dim = ckpt["feature_dim"]
-    check_feature_dim(ckpt, dim, source=str(cfg.features_checkpoint))
-    phi = FeatureNet(OBS_DIM, 2, dim, **ckpt.get("phi_kwargs", {}))
-    w = TaskWeightNet(GOAL_DIM, dim, **ckpt.get("w_kwargs", {}))
-    phi.load_state_dict(ckpt["phi"])
-    w.load_state_dict(ckpt["w"])
-    return (
-        phi.to(device).requires_grad_(False),
-        w.to(device).requires_grad_(False),
+    phi, w, train_w, online_phi, dim = (
+        ReacherL2Features(),
+        ReacherL2TaskWeights(),
         False,
         None,
-        dim,
+        REACHER_L2_DIM,
     )
+    if cfg.features == "phi_fixed_w_regressed":
+        w, train_w = TaskWeightNet(GOAL_DIM, dim).to(device), True
+    elif cfg.features == "w_fixed_phi_regressed":
+        phi, online_phi = None, FeatureNet(OBS_DIM, ACTION_DIM, dim).to(device)
+    elif cfg.features == "learned":
+        phi, w, dim = utils.load_features(cfg.features_checkpoint, cfg.feature_dim, device)
 
+    def make_env(split: str, seed: int | None):
+        return make_multigoal_reacher(
+            split,
+            seed=seed,
+            device=device,
+            max_episode_steps=cfg.env.max_episode_steps,
+            frame_skip=cfg.env.frame_skip,
+        )
 
-def make_env(split: str, cfg: DictConfig, phi, *, seed: int, device: torch.device):
-    env = make_multigoal_reacher(
-        split,
-        seed=seed,
-        device=device,
-        max_episode_steps=cfg.env.max_episode_steps,
-        frame_skip=cfg.env.frame_skip,
+    eval_envs = {split: make_env(split, None) for split in ("train", "test")}
+    eval_goals = {"train": REACHER_TRAIN_GOALS, "test": REACHER_TEST_GOALS}
+
+    def evaluate(actor) -> dict[str, dict[str, float]]:
+        return {
+            split: utils.evaluate_goals(
+                env,
+                actor,
+                eval_goals[split],
+                max_steps=cfg.env.max_episode_steps,
+                seed=cfg.eval.seed,
+                success_fn=lambda r: reacher_episode_success(r["next", keys.SUCCESS]),
+                distance_fn=final_distance,
+            )
+            for split, env in eval_envs.items()
+        }
+
+    return utils.TaskSetup(
+        observation_dim=OBS_DIM,
+        goal_dim=GOAL_DIM,
+        feature_dim=dim,
+        make_train_env=lambda: make_env("train", cfg.seed),
+        evaluate=evaluate,
+        phi=phi,
+        task_weights=w,
+        train_task_weights=train_w,
+        online_phi=online_phi,
     )
-    transforms = [RewardSum()] + ([FeatureTransform(phi)] if phi is not None else [])
-    return TransformedEnv(env, Compose(*transforms))
 
 
 def final_distance(rollout: TensorDictBase) -> torch.Tensor:
@@ -97,11 +110,11 @@ def final_distance(rollout: TensorDictBase) -> torch.Tensor:
     return (finger - rollout["next", keys.GOAL][-1]).norm()
 
 
-def train(cfg: DictConfig, agent: str, out: Path) -> None:
+def train(cfg: DictConfig, agent: str, out: Path, setup: utils.TaskSetup) -> None:
+    """Trains ``agent`` ("acsf" or "sac") on ``setup``; writes eval.csv, logs and checkpoints in ``out``."""
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed)
     device = utils.get_device(cfg.device)
-    out.mkdir(parents=True, exist_ok=True)
     ckpt_dir = out / "checkpoint"
     found = utils.find_checkpoint(ckpt_dir)
     if found is not None and not cfg.resume:
@@ -110,26 +123,19 @@ def train(cfg: DictConfig, agent: str, out: Path) -> None:
         )
     if cfg.resume and found is None:
         raise FileNotFoundError(f"resume=true but {ckpt_dir} holds no checkpoint.")
+    out.mkdir(parents=True, exist_ok=True)
 
-    # --- features, envs, agent, loss, buffer, logger
-    phi, task_weights, train_w, online_phi, feature_dim = make_features(cfg, device)
-    env_phi = phi if agent == "acsf" else None
-    train_env = make_env("train", cfg, env_phi, seed=cfg.seed, device=device)
-    eval_envs = {
-        split: make_multigoal_reacher(
-            split,
-            device=device,
-            max_episode_steps=cfg.env.max_episode_steps,
-            frame_skip=cfg.env.frame_skip,
-        )
-        for split in ("train", "test")
-    }
-    eval_goals = {"train": REACHER_TRAIN_GOALS, "test": REACHER_TEST_GOALS}
+    # --- env (phi attached at every step for ACSF), agent, loss, optimiser, buffer, logger
+    env = setup.make_train_env()
+    transforms = [RewardSum()]
+    if agent == "acsf" and setup.phi is not None:
+        transforms.append(FeatureTransform(setup.phi))
+    train_env = TransformedEnv(env, Compose(*transforms))
     agent_kwargs = {
-        "observation_dim": OBS_DIM,
-        "goal_dim": GOAL_DIM,
-        "feature_dim": feature_dim,
-        "train_task_weights": train_w,
+        "observation_dim": setup.observation_dim,
+        "goal_dim": setup.goal_dim,
+        "feature_dim": setup.feature_dim,
+        "train_task_weights": setup.train_task_weights,
         "num_cells": list(cfg.network.num_cells),
         "twin_rule": cfg.loss.twin_rule,
         "entropy_in": cfg.loss.entropy_in,
@@ -139,12 +145,13 @@ def train(cfg: DictConfig, agent: str, out: Path) -> None:
     actor, loss_module, _ = utils.make_agent_and_loss(
         agent,
         action_spec=train_env.action_spec,
-        task_weights=task_weights,
+        task_weights=setup.task_weights,
         device=device,
         **agent_kwargs,
     )
     target_updater = SoftUpdate(loss_module, tau=cfg.optim.tau)
     optimizer = torch.optim.Adam(loss_module.parameters(), lr=cfg.optim.lr)
+    online_phi = setup.online_phi if agent == "acsf" else None
     phi_optimizer = (
         torch.optim.Adam(online_phi.parameters(), lr=cfg.optim.lr) if online_phi else None
     )
@@ -152,8 +159,7 @@ def train(cfg: DictConfig, agent: str, out: Path) -> None:
         actor_every=cfg.optim.actor_every, target_every=cfg.optim.target_every
     )
     replay_buffer = utils.make_replay_buffer(cfg.replay_buffer.size, cfg.optim.batch_size, device)
-    config = OmegaConf.to_container(cfg, resolve=True)
-    # what a checkpoint must agree on to be resumed (and what rebuilds the agent from it)
+    # what a checkpoint must agree on to be resumed, and what rebuilds the agent from it
     sizes = {"agent": agent, "features": cfg.features, **agent_kwargs}
 
     frames, updates = 0, 0
@@ -166,6 +172,7 @@ def train(cfg: DictConfig, agent: str, out: Path) -> None:
             online_phi.load_state_dict(state["phi"])
             phi_optimizer.load_state_dict(state["phi_optimizer"])
         frames, updates = state["frames"], state["updates"]
+    config = OmegaConf.to_container(cfg, resolve=True)
     logger = utils.make_logger(
         cfg.logger.backend,
         out,
@@ -177,10 +184,9 @@ def train(cfg: DictConfig, agent: str, out: Path) -> None:
     def update(batch: TensorDictBase, step: int) -> TensorDictBase:
         if online_phi is not None:  # Figure 2: w fixed, phi regressed on the reward, then used
             phi_optimizer.zero_grad(set_to_none=True)
-            predicted = (
-                online_phi(batch.copy())[keys.FEATURES]
-                * task_weights(batch.copy())[keys.TASK_WEIGHTS]
-            ).sum(-1, keepdim=True)
+            features = online_phi(batch.copy())[keys.FEATURES]
+            weights = setup.task_weights(batch.copy())[keys.TASK_WEIGHTS]
+            predicted = (features * weights).sum(-1, keepdim=True)
             ((predicted - batch[keys.NEXT_REWARD]) ** 2).mean().backward()
             phi_optimizer.step()
             with torch.no_grad():
@@ -192,6 +198,14 @@ def train(cfg: DictConfig, agent: str, out: Path) -> None:
         if schedule.update_target(step):
             target_updater.step()
         return loss_td.detach()
+
+    def evaluate() -> dict[str, float]:
+        metrics = {}
+        for split, result in setup.evaluate(actor).items():
+            utils.append_csv(out / "eval.csv", {"frames": frames, "split": split, **result})
+            metrics.update({f"eval/{split}/{k}": v for k, v in result.items()})
+        utils.log_metrics(logger, metrics, frames)
+        return metrics
 
     def checkpoint() -> None:
         state = {
@@ -206,33 +220,13 @@ def train(cfg: DictConfig, agent: str, out: Path) -> None:
             state.update(phi=online_phi.state_dict(), phi_optimizer=phi_optimizer.state_dict())
         utils.save_run(ckpt_dir, state=state, replay_buffer=replay_buffer)
 
-    def evaluate() -> dict[str, float]:
-        metrics = {}
-        for split, env in eval_envs.items():
-            result = utils.evaluate_goals(
-                env,
-                actor,
-                eval_goals[split],
-                max_steps=cfg.env.max_episode_steps,
-                seed=cfg.eval.seed,
-                success_fn=lambda r: reacher_episode_success(r["next", keys.SUCCESS]),
-                distance_fn=final_distance,
-            )
-            utils.append_csv(out / "eval.csv", {"frames": frames, "split": split, **result})
-            metrics.update({f"eval/{split}/{k}": v for k, v in result.items()})
-        log_metrics(metrics)
-        return metrics
-
-    def log_metrics(metrics: dict[str, float]) -> None:
-        utils.log_metrics(logger, metrics, frames)
-
     # --- the loop: collect -> extend -> sample -> update -> log
     total = cfg.collector.total_frames
     collector = Collector(
         train_env,
         actor,
         frames_per_batch=cfg.collector.frames_per_batch,
-        total_frames=max(total - frames, 0) or 1,
+        total_frames=max(total - frames, 1),
         init_random_frames=max(cfg.collector.init_random_frames - frames, 0),
         device=device,
         auto_register_policy_transforms=False,  # a feed-forward actor needs no InitTracker
@@ -246,35 +240,29 @@ def train(cfg: DictConfig, agent: str, out: Path) -> None:
         replay_buffer.extend(data.reshape(-1))
         new_frames = data.numel()
         frames += new_frames
+        metrics = {}
         if frames >= cfg.collector.init_random_frames:
             losses = []
             for _ in range(max(1, int(new_frames * cfg.optim.utd_ratio))):
                 losses.append(update(replay_buffer.sample(), updates))
                 updates += 1
-            loss_td = torch.stack(losses).mean()
-            log_metrics({f"train/{k}": v.item() for k, v in loss_td.items()})
+            metrics.update({f"train/{k}": v.item() for k, v in torch.stack(losses).mean().items()})
         ended = data["next", keys.DONE].squeeze(-1)
         if ended.any():
-            log_metrics(
-                {"train/episode_return": data["next", "episode_reward"][ended].mean().item()}
-            )
-        if (
-            frames // cfg.eval.every_frames > (frames - new_frames) // cfg.eval.every_frames
-            or frames >= total
-        ):
+            metrics["train/episode_return"] = data["next", "episode_reward"][ended].mean().item()
+        utils.log_metrics(logger, metrics, frames)
+        if utils.crossed(frames, new_frames, cfg.eval.every_frames) or frames >= total:
             last_eval = evaluate()
-        if (
-            frames // cfg.checkpoint.every_frames
-            > (frames - new_frames) // cfg.checkpoint.every_frames
-            or frames >= total
-        ):
+        if utils.crossed(frames, new_frames, cfg.checkpoint.every_frames) or frames >= total:
             checkpoint()
-        fps = (frames - start_frames) / (time.perf_counter() - start)
         pbar.update(new_frames)
         pbar.set_postfix(
-            fps=f"{fps:.0f}",
-            eval_train=f"{last_eval.get('eval/train/return', float('nan')):.2f}",
-            eval_test=f"{last_eval.get('eval/test/return', float('nan')):.2f}",
+            fps=f"{(frames - start_frames) / (time.perf_counter() - start):.0f}",
+            **{
+                k.split("/", 1)[1]: f"{v:.2f}"
+                for k, v in last_eval.items()
+                if k.endswith("/return")
+            },
         )
         if cfg.stop_after_frames is not None and frames >= cfg.stop_after_frames:
             break  # as if interrupted: no final checkpoint
@@ -282,15 +270,21 @@ def train(cfg: DictConfig, agent: str, out: Path) -> None:
     collector.shutdown()
 
 
-@hydra.main(version_base="1.3", config_path=".", config_name="multigoal_reacher")
-def main(cfg: DictConfig) -> None:
+def run(cfg: DictConfig, make_setup) -> Path:
+    """Trains the configured agent(s) into ``cfg.run_dir`` and plots their learning curves."""
     torch.set_num_threads(cfg.threads)
     run_dir = Path(cfg.run_dir)
     agents = list(utils.AGENTS) if cfg.agent == "both" else [cfg.agent]
     for agent in agents:
-        train(cfg, agent, run_dir / agent)
+        train(cfg, agent, run_dir / agent, make_setup(cfg, utils.get_device(cfg.device)))
     plot = utils.plot_learning_curves(run_dir, run_dir / "learning_curves.png")
-    print(f"eval CSV, checkpoints and {plot} in {run_dir}")
+    print(f"eval.csv, checkpoints and {plot.name} in {run_dir}")
+    return run_dir
+
+
+@hydra.main(version_base="1.3", config_path=".", config_name="multigoal_reacher")
+def main(cfg: DictConfig) -> None:
+    run(cfg, reacher_setup)
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ defaults:
 agent: acsf                 # acsf (SF-SAC on phi) | sac (SACLoss on the true reward) | both (one after the other)
 features: handcrafted       # handcrafted (eq. 8) | learned (phi, w from features_checkpoint) | phi_fixed_w_regressed | w_fixed_phi_regressed (Figure 2)
 features_checkpoint: null   # phi / w checkpoint written by recipes/pretrain_features.py (features=learned)
+feature_dim: 4              # D of the learned features; must match features_checkpoint (hand-crafted: 4)
 seed: 0                     # seeds torch, numpy, the envs and the evaluation poses
 device: cpu                 # cpu | cuda | auto (cuda when available)
 threads: 1                  # torch CPU threads; more than 1 is slower for these small nets on a busy 2-core machine

@@ -7,6 +7,7 @@ constructor calls; the recipes keep the training loop visible.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import importlib.util
 import os
 import shutil
@@ -31,6 +32,52 @@ from acsf_torchrl.objectives import SFSACLoss
 from acsf_torchrl.utils import get_rng_state, load_checkpoint, save_checkpoint, set_rng_state
 
 AGENTS = ("acsf", "sac")
+
+
+@dataclasses.dataclass
+class TaskSetup:
+    """What a recipe's environment family gives the shared training loop.
+
+    Attributes:
+        observation_dim, goal_dim, feature_dim: input sizes and ``D``.
+        make_train_env: builds the training env (without feature transform: the loop adds it).
+        evaluate: ``actor -> {split: {metric: value}}``, deterministic.
+        phi: features attached at every step (None: ``online_phi`` computes them at update time).
+        task_weights: ``w`` for the loss (None: read ``"task_weights"`` from the batch).
+        train_task_weights: whether the loss trains ``w`` (Figure 2: phi fixed, w regressed).
+        online_phi: a phi trained by reward regression during RL (Figure 2: w fixed, phi regressed).
+    """
+
+    observation_dim: int
+    goal_dim: int
+    feature_dim: int
+    make_train_env: Callable[[], EnvBase]
+    evaluate: Callable[[TensorDictModule], dict[str, dict[str, float]]]
+    phi: TensorDictModule | None
+    task_weights: TensorDictModule | None
+    train_task_weights: bool = False
+    online_phi: TensorDictModule | None = None
+
+
+def load_features(
+    path: str | None, feature_dim: int, device: torch.device
+) -> tuple[TensorDictModule, TensorDictModule, int]:
+    """Frozen phi and w from a ``recipes/pretrain_features.py`` checkpoint (``features=learned``)."""
+    if path is None:
+        raise ValueError(
+            "features=learned needs features_checkpoint=<file written by pretrain_features.py>."
+        )
+    from acsf_torchrl.objectives.feature_checkpoint import load_decomposition
+
+    phi, w, _ = load_decomposition(path, feature_dim=feature_dim, device=device)
+    if w is None:
+        raise ValueError(f"{path} has no w(g) network (a stage-wise checkpoint?): ACSF needs one.")
+    return phi.requires_grad_(False), w.requires_grad_(False), feature_dim
+
+
+def crossed(frames: int, new_frames: int, every: int) -> bool:
+    """Whether the last ``new_frames`` frames crossed a multiple of ``every``."""
+    return frames // every > (frames - new_frames) // every
 
 
 def get_device(name: str | None) -> torch.device:

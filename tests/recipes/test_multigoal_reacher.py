@@ -1,0 +1,250 @@
+"""End-to-end runs of recipes/multigoal_reacher.py on tiny budgets (subprocesses, seconds each)."""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from acsf_torchrl.envs import REACHER_TRAIN_GOALS, make_multigoal_reacher
+from acsf_torchrl.utils import load_checkpoint
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "recipes"))
+import utils  # noqa: E402  (recipes/utils.py)
+
+TINY = [
+    "collector.total_frames=600",
+    "collector.init_random_frames=200",
+    "collector.frames_per_batch=100",
+    "eval.every_frames=300",
+    "checkpoint.every_frames=200",
+    "network.num_cells=[32,32]",
+    "optim.batch_size=32",
+    "env.max_episode_steps=50",
+    "logger.backend=csv",
+]
+
+
+def run_recipe(
+    run_dir: Path, *overrides: str, script: str = "multigoal_reacher.py"
+) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable", "WANDB_MODE": "offline"}
+    cmd = [sys.executable, str(ROOT / "recipes" / script), f"run_dir={run_dir}", *overrides]
+    result = subprocess.run(
+        cmd, cwd=run_dir.parent, env=env, capture_output=True, text=True, timeout=600
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    return result
+
+
+def read_rows(path: Path) -> list[dict[str, str]]:
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+class TestMultiGoalReacherRecipe:
+    def test_acsf_and_sac_end_to_end(self, tmp_path):
+        run_dir = tmp_path / "run"
+        run_recipe(run_dir, "agent=both", *TINY)
+        assert (run_dir / "learning_curves.png").stat().st_size > 0
+        for agent in ("acsf", "sac"):
+            rows = read_rows(run_dir / agent / "eval.csv")
+            assert [(r["frames"], r["split"]) for r in rows] == [
+                (f, s) for f in ("0", "300", "600") for s in ("train", "test")
+            ]
+            assert all(0.0 <= float(r["success"]) <= 1.0 for r in rows)
+            state = load_checkpoint(run_dir / agent / "checkpoint" / "state.pt")
+            assert state["frames"] == 600 and state["replay"]["size"] == 600
+            assert state["sizes"]["agent"] == agent
+        logs = run_dir / "acsf" / "logs" / "multigoal_reacher_acsf" / "scalars"
+        assert (logs / "train" / "loss_psi.csv").is_file()
+        assert (logs / "eval" / "test" / "success.csv").is_file()
+
+    def test_refuses_to_overwrite_and_resume_needs_a_checkpoint(self, tmp_path):
+        run_dir = tmp_path / "run"
+        run_recipe(run_dir, *TINY, "collector.total_frames=200", "collector.init_random_frames=100")
+        before = (run_dir / "acsf" / "eval.csv").read_text()
+        env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable"}
+        again = subprocess.run(
+            [
+                sys.executable,
+                str(ROOT / "recipes" / "multigoal_reacher.py"),
+                f"run_dir={run_dir}",
+                *TINY,
+            ],
+            cwd=tmp_path,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
+        assert again.returncode != 0 and "pass resume=true" in again.stderr
+        assert (run_dir / "acsf" / "eval.csv").read_text() == before  # nothing lost
+        fresh = subprocess.run(
+            [
+                sys.executable,
+                str(ROOT / "recipes" / "multigoal_reacher.py"),
+                f"run_dir={tmp_path / 'new'}",
+                "resume=true",
+                *TINY,
+            ],
+            cwd=tmp_path,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
+        assert fresh.returncode != 0 and "holds no checkpoint" in fresh.stderr
+
+    def test_resume_reaches_the_same_frame_count(self, tmp_path):
+        whole, cut = tmp_path / "whole", tmp_path / "cut"
+        run_recipe(whole, *TINY)
+        # interrupted after 300 frames: the last checkpoint is the one at 200
+        run_recipe(cut, *TINY, "stop_after_frames=300")
+        assert load_checkpoint(cut / "acsf" / "checkpoint" / "state.pt")["frames"] == 200
+        run_recipe(cut, *TINY, "resume=true")
+        a = load_checkpoint(whole / "acsf" / "checkpoint" / "state.pt")
+        b = load_checkpoint(cut / "acsf" / "checkpoint" / "state.pt")
+        assert a["frames"] == b["frames"] == 600
+        assert a["replay"]["size"] == b["replay"]["size"] == 600
+        assert b["updates"] == a["updates"]
+        assert read_rows(cut / "acsf" / "eval.csv")[-1]["frames"] == "600"
+
+    def test_resume_rejects_other_sizes(self, tmp_path):
+        run_dir = tmp_path / "run"
+        run_recipe(run_dir, *TINY, "stop_after_frames=300")
+        env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable"}
+        bad = subprocess.run(
+            [
+                sys.executable,
+                str(ROOT / "recipes" / "multigoal_reacher.py"),
+                f"run_dir={run_dir}",
+                *TINY,
+                "resume=true",
+                "network.num_cells=[16,16]",
+            ],
+            cwd=tmp_path,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
+        assert bad.returncode != 0 and "num_cells=[32, 32]" in bad.stderr
+
+    @pytest.mark.parametrize("features", ["phi_fixed_w_regressed", "w_fixed_phi_regressed"])
+    def test_figure2_variants_run(self, tmp_path, features):
+        run_dir = tmp_path / "run"
+        run_recipe(run_dir, *TINY, f"features={features}", "collector.total_frames=300")
+        state = load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")
+        assert state["frames"] == 300
+        if features == "w_fixed_phi_regressed":
+            assert "phi" in state
+        else:
+            assert any("task_weight" in k for k in state["loss"])
+
+    def test_learned_features_need_a_matching_checkpoint(self, tmp_path):
+        env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable"}
+        result = subprocess.run(
+            [
+                sys.executable,
+                str(ROOT / "recipes" / "multigoal_reacher.py"),
+                f"run_dir={tmp_path / 'r'}",
+                *TINY,
+                "features=learned",
+            ],
+            cwd=tmp_path,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
+        assert result.returncode != 0 and "features_checkpoint" in result.stderr
+
+    def test_learns_with_handcrafted_features(self, tmp_path):
+        """A short ACSF run beats the random policy by a margin a broken loss would not reach."""
+        run_dir = tmp_path / "run"
+        run_recipe(
+            run_dir,
+            "collector.total_frames=4000",
+            "collector.init_random_frames=1000",
+            "network.num_cells=[64,64]",
+            "optim.batch_size=128",
+            "optim.lr=1e-3",
+            "eval.every_frames=4000",
+            "checkpoint.every_frames=4000",
+        )
+        final = [r for r in read_rows(run_dir / "acsf" / "eval.csv") if r["frames"] == "4000"]
+        train_return = next(float(r["return"]) for r in final if r["split"] == "train")
+        # the random policy on the same goals and poses
+        env = make_multigoal_reacher("train", max_episode_steps=100)
+        torch.manual_seed(0)
+        random_returns = []
+        for i, goal in enumerate(REACHER_TRAIN_GOALS):
+            env.set_seed(1000 + i)
+            start = env.reset(TensorDict(goal=goal), set_state=True)
+            random_returns.append(
+                env.rollout(100, auto_reset=False, tensordict=start)["next", "reward"].sum().item()
+            )
+        random_return = sum(random_returns) / len(random_returns)
+        assert train_return > random_return + 1.5, (train_return, random_return)
+        losses = [
+            float(r[1])
+            for r in csv.reader(
+                (
+                    run_dir
+                    / "acsf"
+                    / "logs"
+                    / "multigoal_reacher_acsf"
+                    / "scalars"
+                    / "train"
+                    / "loss_psi.csv"
+                ).open()
+            )
+        ]
+        assert sum(losses[-3:]) / 3 < losses[0] / 3, losses
+
+
+class TestReplayBufferCheckpoint:
+    def test_round_trip_after_wrap_around(self, tmp_path):
+        rb = utils.make_replay_buffer(50, 8, torch.device("cpu"))
+        data = TensorDict(
+            {"x": torch.arange(70.0).unsqueeze(-1), "next": {"y": torch.randn(70, 2)}},
+            batch_size=[70],
+        )
+        rb.extend(data)
+        utils.save_run(tmp_path / "ckpt", state={"frames": 70}, replay_buffer=rb)
+        restored = utils.make_replay_buffer(50, 8, torch.device("cpu"))
+        state = utils.load_run(tmp_path / "ckpt", restored)
+        assert state["frames"] == 70 and len(restored) == len(rb) == 50
+        torch.manual_seed(3)
+        a = rb.sample()
+        torch.manual_seed(3)
+        b = restored.sample()
+        assert (a == b).all()
+        # the next write lands where the original's would
+        more = TensorDict(
+            {"x": torch.full((1, 1), -1.0), "next": {"y": torch.zeros(1, 2)}}, batch_size=[1]
+        )
+        rb.extend(more)
+        restored.extend(more.clone())
+        assert torch.equal(rb.storage[:50]["x"], restored.storage[:50]["x"])
+
+    def test_interrupted_write_keeps_the_previous_checkpoint(self, tmp_path):
+        rb = utils.make_replay_buffer(10, 2, torch.device("cpu"))
+        rb.extend(TensorDict({"x": torch.ones(4, 1)}, batch_size=[4]))
+        utils.save_run(tmp_path / "ckpt", state={"frames": 4}, replay_buffer=rb)
+        # a crash after the old checkpoint was moved aside, before the new one was in place
+        (tmp_path / "ckpt").rename(tmp_path / "ckpt.old")
+        found = utils.find_checkpoint(tmp_path / "ckpt")
+        assert found == tmp_path / "ckpt.old"
+        assert (
+            utils.load_run(found, utils.make_replay_buffer(10, 2, torch.device("cpu")))["frames"]
+            == 4
+        )
