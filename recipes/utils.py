@@ -218,7 +218,7 @@ def read_csv(path: Path) -> list[dict[str, str]]:
 def evaluate_goals(
     env: EnvBase,
     policy: TensorDictModule,
-    goals: torch.Tensor,
+    goals: torch.Tensor | Iterable[TensorDictBase],
     *,
     max_steps: int,
     seed: int,
@@ -227,14 +227,18 @@ def evaluate_goals(
 ) -> dict[str, float]:
     """One deterministic episode per goal from seeded initial states; mean return, distance, success.
 
-    Reseeding per goal makes successive evaluations start from the same poses, so a
-    learning curve moves with the policy only.
+    ``goals`` is a ``[N, g]`` tensor of goals or reset tensordicts (e.g. a Meta-World
+    ``task_id``), each passed as ``env.reset(td, set_state=True)``. Reseeding per
+    episode makes successive evaluations start from the same states, so a learning
+    curve moves with the policy only.
     """
+    if isinstance(goals, torch.Tensor):
+        goals = [TensorDict({keys.GOAL: goal}) for goal in goals]
     returns, successes, distances = [], [], []
     with set_exploration_type(ExplorationType.DETERMINISTIC):
-        for i, goal in enumerate(goals):
+        for i, start in enumerate(goals):
             env.set_seed(seed + i)
-            start = env.reset(TensorDict({keys.GOAL: goal.to(env.device)}), set_state=True)
+            start = env.reset(start.clone().to(env.device), set_state=True)
             rollout = env.rollout(max_steps, policy, auto_reset=False, tensordict=start)
             returns.append(rollout["next", keys.REWARD].sum().item())
             successes.append(float(success_fn(rollout)))

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import csv
-import os
-import subprocess
 import sys
 from pathlib import Path
 
@@ -17,6 +15,9 @@ from acsf_torchrl.utils import load_checkpoint
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "recipes"))
+sys.path.insert(0, str(Path(__file__).parent))
+from recipe_runner import read_rows, run_recipe  # noqa: E402
+
 import utils  # noqa: E402  (recipes/utils.py)
 
 TINY = [
@@ -30,23 +31,6 @@ TINY = [
     "env.max_episode_steps=50",
     "logger.backend=csv",
 ]
-
-
-def run_recipe(
-    run_dir: Path, *overrides: str, script: str = "multigoal_reacher.py"
-) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable", "WANDB_MODE": "offline"}
-    cmd = [sys.executable, str(ROOT / "recipes" / script), f"run_dir={run_dir}", *overrides]
-    result = subprocess.run(
-        cmd, cwd=run_dir.parent, env=env, capture_output=True, text=True, timeout=600
-    )
-    assert result.returncode == 0, result.stderr[-3000:]
-    return result
-
-
-def read_rows(path: Path) -> list[dict[str, str]]:
-    with path.open() as f:
-        return list(csv.DictReader(f))
 
 
 class TestMultiGoalReacherRecipe:
@@ -71,37 +55,11 @@ class TestMultiGoalReacherRecipe:
         run_dir = tmp_path / "run"
         run_recipe(run_dir, *TINY, "collector.total_frames=200", "collector.init_random_frames=100")
         before = (run_dir / "acsf" / "eval.csv").read_text()
-        env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable"}
-        again = subprocess.run(
-            [
-                sys.executable,
-                str(ROOT / "recipes" / "multigoal_reacher.py"),
-                f"run_dir={run_dir}",
-                *TINY,
-            ],
-            cwd=tmp_path,
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=600,
-        )
-        assert again.returncode != 0 and "pass resume=true" in again.stderr
+        again = run_recipe(run_dir, *TINY, fails=True)
+        assert "pass resume=true" in again.stderr
         assert (run_dir / "acsf" / "eval.csv").read_text() == before  # nothing lost
-        fresh = subprocess.run(
-            [
-                sys.executable,
-                str(ROOT / "recipes" / "multigoal_reacher.py"),
-                f"run_dir={tmp_path / 'new'}",
-                "resume=true",
-                *TINY,
-            ],
-            cwd=tmp_path,
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=600,
-        )
-        assert fresh.returncode != 0 and "holds no checkpoint" in fresh.stderr
+        fresh = run_recipe(tmp_path / "new", "resume=true", *TINY, fails=True)
+        assert "holds no checkpoint" in fresh.stderr
 
     def test_resume_reaches_the_same_frame_count(self, tmp_path):
         whole, cut = tmp_path / "whole", tmp_path / "cut"
@@ -120,23 +78,8 @@ class TestMultiGoalReacherRecipe:
     def test_resume_rejects_other_sizes(self, tmp_path):
         run_dir = tmp_path / "run"
         run_recipe(run_dir, *TINY, "stop_after_frames=300")
-        env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable"}
-        bad = subprocess.run(
-            [
-                sys.executable,
-                str(ROOT / "recipes" / "multigoal_reacher.py"),
-                f"run_dir={run_dir}",
-                *TINY,
-                "resume=true",
-                "network.num_cells=[16,16]",
-            ],
-            cwd=tmp_path,
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=600,
-        )
-        assert bad.returncode != 0 and "num_cells=[32, 32]" in bad.stderr
+        bad = run_recipe(run_dir, *TINY, "resume=true", "network.num_cells=[16,16]", fails=True)
+        assert "num_cells=[32, 32]" in bad.stderr
 
     @pytest.mark.parametrize("features", ["phi_fixed_w_regressed", "w_fixed_phi_regressed"])
     def test_figure2_variants_run(self, tmp_path, features):
@@ -150,22 +93,8 @@ class TestMultiGoalReacherRecipe:
             assert any("task_weight" in k for k in state["loss"])
 
     def test_learned_features_need_a_matching_checkpoint(self, tmp_path):
-        env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable"}
-        result = subprocess.run(
-            [
-                sys.executable,
-                str(ROOT / "recipes" / "multigoal_reacher.py"),
-                f"run_dir={tmp_path / 'r'}",
-                *TINY,
-                "features=learned",
-            ],
-            cwd=tmp_path,
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=600,
-        )
-        assert result.returncode != 0 and "features_checkpoint" in result.stderr
+        result = run_recipe(tmp_path / "r", *TINY, "features=learned", fails=True)
+        assert "features_checkpoint" in result.stderr
 
     def test_learns_with_handcrafted_features(self, tmp_path):
         """A short ACSF run beats the random policy by a margin a broken loss would not reach."""

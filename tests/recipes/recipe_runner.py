@@ -1,0 +1,29 @@
+"""Runs a recipe script in a subprocess, as a user would."""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def run_recipe(
+    run_dir: Path, *overrides: str, script: str = "multigoal_reacher.py", fails: bool = False
+) -> subprocess.CompletedProcess:
+    """Runs ``recipes/<script> run_dir=<run_dir> <overrides>``; asserts it succeeds (or fails)."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable", "WANDB_MODE": "offline"}
+    cmd = [sys.executable, str(ROOT / "recipes" / script), f"run_dir={run_dir}", *overrides]
+    result = subprocess.run(
+        cmd, cwd=run_dir.parent, env=env, capture_output=True, text=True, timeout=600
+    )
+    assert (result.returncode != 0) == fails, result.stderr[-3000:]
+    return result
+
+
+def read_rows(path: Path) -> list[dict[str, str]]:
+    with path.open() as f:
+        return list(csv.DictReader(f))
