@@ -49,6 +49,9 @@ class SFSACLoss(LossModule):
     Twin selection (``twin_rule``), used to build the target from the ``num_qvalue_nets`` targets:
 
     - ``"feature_mean"`` (paper, 3.2.1): the twin whose psi has the lower mean over features.
+      It is pessimistic in Q only when ``w >= 0``: with negative weights (the reacher's eq. 8
+      ``w = (-||g||^2, 2g, -1)``) the lower-mean twin can be the one with the *higher* Q, so
+      the target can overestimate; we saw ``q_value`` drift upward with it on the reacher.
     - ``"q"``: the twin with the lower ``psi . w`` (GPI-PD, controllable_agent).
     - ``"elementwise"``: the element-wise minimum per feature (mixes twins across features).
 
