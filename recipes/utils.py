@@ -28,7 +28,7 @@ from torchrl.record.loggers import Logger, get_logger
 
 from acsf_torchrl import keys
 from acsf_torchrl.modules import SuccessorFeatureNet, make_actor
-from acsf_torchrl.objectives import SFSACLoss
+from acsf_torchrl.objectives import SFSACLoss, load_decomposition
 from acsf_torchrl.utils import get_rng_state, load_checkpoint, save_checkpoint, set_rng_state
 
 AGENTS = ("acsf", "sac")
@@ -67,8 +67,6 @@ def load_features(
         raise ValueError(
             "features=learned needs features_checkpoint=<file written by pretrain_features.py>."
         )
-    from acsf_torchrl.objectives.feature_checkpoint import load_decomposition
-
     phi, w, _ = load_decomposition(path, feature_dim=feature_dim, device=device)
     if w is None:
         raise ValueError(f"{path} has no w(g) network (a stage-wise checkpoint?): ACSF needs one.")

@@ -1,0 +1,22 @@
+"""Transfer to new tasks: task-weight inference (eq. 9), GPI over a policy library, zero-shot evaluation."""
+
+from __future__ import annotations
+
+from acsf_torchrl.transfer.gpi import GPIPolicy, TwinSuccessorFeatures
+from acsf_torchrl.transfer.task_inference import infer_task_weights
+from acsf_torchrl.transfer.zero_shot import (
+    FixedTaskWeights,
+    collect_transitions,
+    evaluate_episodes,
+    zero_shot_transfer,
+)
+
+__all__ = [
+    "FixedTaskWeights",
+    "GPIPolicy",
+    "TwinSuccessorFeatures",
+    "collect_transitions",
+    "evaluate_episodes",
+    "infer_task_weights",
+    "zero_shot_transfer",
+]

@@ -1,0 +1,290 @@
+"""Generalised policy improvement (GPI, Barreto et al. 2017) over a library of SF policies.
+
+A goal-conditioned ACSF agent is a whole family of policies ``pi(.|s, g)`` with their
+successor features ``psi(s, a, g)``. For a new task ``w`` (e.g. from
+:func:`~acsf_torchrl.transfer.infer_task_weights`), ``Q_i(s, a) = psi(s, a, g_i) . w`` is
+the value of ``pi_i = pi(.|s, g_i)`` on that task (eq. 4), and GPI acts with::
+
+    pi_GPI(s) = argmax_a max_i Q_i(s, a)
+
+With continuous actions the ``argmax_a`` runs over candidate actions proposed by the
+library itself: each ``pi_i``'s mean and ``num_samples`` samples. Because every
+``pi_i``'s own action is a candidate, the GPI theorem still holds for this restricted
+argmax: ``Q^{pi_GPI} >= max_i Q^{pi_i}`` (up to the error in ``psi``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from tensordict import TensorDict, TensorDictBase, TensorDictParams
+from tensordict.nn import TensorDictModuleBase
+from tensordict.utils import NestedKey
+from torch import Tensor, nn
+
+from acsf_torchrl import keys
+
+__all__ = ["GPIPolicy", "TwinSuccessorFeatures"]
+
+
+class TwinSuccessorFeatures(nn.Module):
+    """One psi network run with each of its twin parameter sets: ``[n, *B, D']``.
+
+    Args:
+        psi_network: a :class:`~acsf_torchrl.modules.SuccessorFeatureNet` (or any
+            TensorDictModule writing successor features).
+
+    Keyword Args:
+        params: parameters stacked on a leading twin dimension (an ``SFSACLoss``'s
+            ``psi_network_params``); ``None`` uses the network's own parameters (``n = 1``).
+            The parameters are held detached, sharing storage with ``params``.
+
+    Examples:
+        >>> from acsf_torchrl.modules import SuccessorFeatureNet
+        >>> psi = TwinSuccessorFeatures(SuccessorFeatureNet(3, 2, 2, 4, num_cells=(8,)))
+        >>> td = TensorDict(observation=torch.zeros(5, 3), action=torch.zeros(5, 2),
+        ...                 goal=torch.zeros(5, 2), batch_size=[5])
+        >>> psi(td).shape, psi.num_twins
+        (torch.Size([1, 5, 4]), 1)
+    """
+
+    def __init__(
+        self, psi_network: TensorDictModuleBase, *, params: TensorDictBase | None = None
+    ) -> None:
+        super().__init__()
+        self.psi_network = psi_network
+        if params is None:
+            params = TensorDict.from_module(psi_network).expand(1)
+        if params.ndim != 1:
+            raise ValueError(f"params must have one leading twin dim, got {params.batch_size}.")
+        self.params = TensorDictParams(params.detach(), no_convert=True)
+        self.in_keys = list(psi_network.in_keys)
+        self.out_key = psi_network.out_keys[0]
+
+    @classmethod
+    def from_loss(cls, loss: nn.Module) -> TwinSuccessorFeatures:
+        """The online twin psi of a trained :class:`~acsf_torchrl.objectives.SFSACLoss`."""
+        return cls(loss.psi_network, params=loss.psi_network_params)
+
+    @property
+    def num_twins(self) -> int:
+        return self.params.batch_size[0]
+
+    def forward(self, tensordict: TensorDictBase) -> Tensor:
+        out = []
+        for i in range(self.num_twins):  # two twins: a loop is as fast as vmap and simpler
+            with self.params[i].to_module(self.psi_network):
+                out.append(self.psi_network(tensordict.select(*self.in_keys)).get(self.out_key))
+        return torch.stack(out)
+
+
+def _as_list(value: object) -> list:
+    return list(value) if isinstance(value, (list, tuple)) else [value]
+
+
+class GPIPolicy(TensorDictModuleBase):
+    """GPI over the policies ``pi(.|s, g_i)`` of one or more goal-conditioned SF agents.
+
+    For each state: every library policy proposes its mean action and ``num_samples``
+    sampled ones; each candidate ``a`` is scored by ``max_i Q_i(s, a)`` with
+    ``Q_i = min_twins psi(s, a, g_i)[:D] . w`` (plus ``entropy_weight * psi_H`` when psi
+    has the extra entropy component of ``SFSACLoss(entropy_in="separate")``); the best
+    candidate is the action. The policy is greedy whatever the exploration type; it reads
+    only the observation (never the env's goal: the new task is ``w`` alone) and works on
+    any batch shape, so it runs in collectors and ``env.rollout``.
+
+    Args:
+        actors: a probabilistic actor over ``(observation, goal)`` (``get_dist`` is used),
+            or one per agent.
+        critics: the matching :class:`TwinSuccessorFeatures`, or one per agent.
+        goals: ``[K, goal_dim]`` library goals of the agent, or one tensor per agent.
+
+    Keyword Args:
+        task_weights: ``w`` of the task to act on, ``[D]``; change it with
+            :meth:`set_task_weights`.
+        num_samples: sampled candidate actions per library policy (besides its mean).
+        include_mean: add each policy's deterministic action to the candidates.
+        entropy_weight: weight of the entropy component ``psi_H`` in ``Q`` (1: the soft
+            value the agent was trained with; 0: the task's reward alone).
+        top_k: per agent and state, keep only the ``top_k`` policies whose own mean action
+            has the highest ``Q_i`` (the cost of scoring grows as ``K^2`` without it); ``None``
+            keeps all. The best of them is always kept, so the GPI guarantee over the
+            library's mean actions still holds.
+        observation_key: the observation the actors and critics read.
+        goal_key: the key under which actors and critics expect the goal.
+        action_key: where the action is written.
+        value_key: where ``max_i Q_i(s, a)`` of the chosen action is written.
+        index_key: where the index of the library policy (over all agents' goals, in
+            order) that proposed the chosen action is written.
+
+    Examples:
+        >>> from acsf_torchrl.modules import SuccessorFeatureNet, make_actor
+        >>> torch.manual_seed(0)  # doctest: +ELLIPSIS
+        <torch._C.Generator object at ...>
+        >>> actor = make_actor(3, 2, action_dim=2, num_cells=(8,))
+        >>> psi = TwinSuccessorFeatures(SuccessorFeatureNet(3, 2, 2, 4, num_cells=(8,)))
+        >>> goals = torch.tensor([[0.1, 0.0], [0.0, 0.1]])
+        >>> policy = GPIPolicy(actor, psi, goals, task_weights=torch.ones(4), num_samples=3)
+        >>> len(policy), policy.num_candidates
+        (2, 8)
+        >>> out = policy(TensorDict(observation=torch.randn(5, 3), batch_size=[5]))
+        >>> out["action"].shape, out["gpi_value"].shape, out["gpi_index"].shape
+        (torch.Size([5, 2]), torch.Size([5]), torch.Size([5]))
+        >>> policy(TensorDict(observation=torch.randn(3)))["action"].shape  # batch []
+        torch.Size([2])
+    """
+
+    def __init__(
+        self,
+        actors: TensorDictModuleBase | Sequence[TensorDictModuleBase],
+        critics: TwinSuccessorFeatures | Sequence[TwinSuccessorFeatures],
+        goals: Tensor | Sequence[Tensor],
+        *,
+        task_weights: Tensor,
+        num_samples: int = 8,
+        include_mean: bool = True,
+        entropy_weight: float = 0.0,
+        top_k: int | None = None,
+        observation_key: NestedKey = keys.OBSERVATION,
+        goal_key: NestedKey = keys.GOAL,
+        action_key: NestedKey = keys.ACTION,
+        value_key: NestedKey = "gpi_value",
+        index_key: NestedKey = "gpi_index",
+    ) -> None:
+        super().__init__()
+        actors, critics, goals = _as_list(actors), _as_list(critics), _as_list(goals)
+        if not len(actors) == len(critics) == len(goals) >= 1:
+            raise ValueError(
+                f"need one actor, critic and goal set per agent, got {len(actors)} actors, "
+                f"{len(critics)} critics and {len(goals)} goal sets."
+            )
+        if any(g.ndim != 2 or g.shape[0] == 0 for g in goals):
+            raise ValueError("each goal set must be a non-empty [K, goal_dim] tensor.")
+        if num_samples < 0 or (num_samples == 0 and not include_mean):
+            raise ValueError("need num_samples >= 0 and at least one candidate per policy.")
+        self.actors, self.critics = nn.ModuleList(actors), nn.ModuleList(critics)
+        for j, g in enumerate(goals):
+            self.register_buffer(f"goals_{j}", torch.as_tensor(g, dtype=torch.float32))
+        self.register_buffer("task_weights", torch.empty(0))
+        self.set_task_weights(task_weights)
+        self.num_samples, self.include_mean = num_samples, include_mean
+        self.entropy_weight = float(entropy_weight)
+        if top_k is not None and top_k < 1:
+            raise ValueError(f"top_k must be >= 1 or None, got {top_k}.")
+        self.top_k = top_k
+        self.observation_key, self.goal_key, self.action_key = observation_key, goal_key, action_key
+        self.in_keys = [observation_key]
+        self.out_keys = [action_key, value_key, index_key]
+
+    def set_task_weights(self, task_weights: Tensor) -> None:
+        """Sets the ``w`` GPI acts for, ``[D]``."""
+        if task_weights.ndim != 1 or not torch.isfinite(task_weights).all():
+            raise ValueError(f"task_weights must be a finite [D] tensor, got {task_weights}.")
+        self.task_weights = task_weights.detach().to(self.goals_0.device, torch.float32).clone()
+
+    @property
+    def goals(self) -> list[Tensor]:
+        return [getattr(self, f"goals_{j}") for j in range(len(self.actors))]
+
+    def __len__(self) -> int:
+        """The number of library policies, over all agents."""
+        return sum(g.shape[0] for g in self.goals)
+
+    @property
+    def num_candidates(self) -> int:
+        """Candidate actions scored per state."""
+        kept = sum(min(g.shape[0], self.top_k or g.shape[0]) for g in self.goals)
+        return kept * (self.num_samples + int(self.include_mean))
+
+    def _batch(self, obs: Tensor, goal: Tensor, lead: tuple[int, ...] = ()) -> TensorDict:
+        # obs [N, o], goal [K, N, g] (per-state goals) -> a [K, *lead, N] batch of pairs
+        k, n = goal.shape[0], obs.shape[0]
+        shape = (k, *lead, n)
+        goal = goal.reshape(k, *[1] * len(lead), n, -1)
+        return TensorDict(
+            {self.observation_key: obs.expand(*shape, -1), self.goal_key: goal.expand(*shape, -1)},
+            batch_size=shape,
+        )
+
+    def _q(self, critic: TwinSuccessorFeatures, td: TensorDict) -> Tensor:
+        w, d = self.task_weights, self.task_weights.shape[-1]
+        psi = critic(td)  # [twins, *td.batch_size, D']
+        if psi.shape[-1] not in (d, d + 1):
+            raise ValueError(
+                f"psi has {psi.shape[-1]} components but w has D = {d}: expected D or D + 1 "
+                "(the entropy component)."
+            )
+        q = (psi[..., :d] * w).sum(-1)  # eq. 4 with the new task's w
+        if psi.shape[-1] == d + 1 and self.entropy_weight:
+            q = q + self.entropy_weight * psi[..., d]
+        return q.min(0).values  # the pessimistic twin, as in the actor's loss
+
+    def _library(self, obs: Tensor) -> list[tuple[Tensor, Tensor]]:
+        """Per agent: ``[k, N, g]`` goals of the policies kept at each state, their ``[k, N]`` index."""
+        out, offset = [], 0
+        for actor, critic, goals in zip(self.actors, self.critics, self.goals, strict=True):
+            n, k = obs.shape[0], goals.shape[0]
+            index = torch.arange(k, device=obs.device)[:, None].expand(k, n)
+            per_state = goals[:, None].expand(k, n, -1)
+            if self.top_k is not None and self.top_k < k:
+                # keep the policies whose own mean action is worth most here: the best of
+                # them is kept, so max_i Q_i(s, a_GPI) >= max_i Q_i(s, mean_i) still holds.
+                td = self._batch(obs, per_state)
+                td.set(self.action_key, actor.get_dist(td).deterministic_sample)
+                index = self._q(critic, td).topk(self.top_k, dim=0).indices
+                per_state = goals[index]
+            out.append((per_state, index + offset))
+            offset += k
+        return out
+
+    def _candidates(self, obs: Tensor, library: list) -> tuple[Tensor, Tensor]:
+        """``[C, N, A]`` candidate actions and ``[C, N]`` the library index that proposed each."""
+        actions, sources = [], []
+        for actor, (goals, index) in zip(self.actors, library, strict=True):
+            dist = actor.get_dist(self._batch(obs, goals))
+            parts = [dist.deterministic_sample[None]] if self.include_mean else []
+            if self.num_samples:
+                parts.append(dist.sample((self.num_samples,)))
+            proposed = torch.cat(parts)  # [S, k, N, A]
+            actions.append(proposed.flatten(0, 1))
+            sources.append(index.repeat(proposed.shape[0], 1))
+        return torch.cat(actions), torch.cat(sources)
+
+    def _scores(self, obs: Tensor, actions: Tensor, library: list) -> Tensor:
+        out = []
+        for critic, (goals, _) in zip(self.critics, library, strict=True):
+            td = self._batch(obs, goals, (actions.shape[0],))
+            td.set(self.action_key, actions.expand(goals.shape[0], *actions.shape))
+            out.append(self._q(critic, td))  # [k, C, N]
+        return torch.cat(out)
+
+    @torch.no_grad()
+    def q_values(self, observation: Tensor, actions: Tensor) -> Tensor:
+        """``Q_i(s, a) = min_twins psi(s, a, g_i)[:D] . w (+ entropy_weight psi_H)``, every i.
+
+        Args:
+            observation: ``[N, obs]``.
+            actions: ``[C, N, A]`` actions to score at each of the ``N`` states.
+
+        Returns:
+            ``[K, C, N]``, one row per library policy (all agents' goals, in order).
+        """
+        n = observation.shape[0]
+        library = [(g[:, None].expand(-1, n, -1), None) for g in self.goals]
+        return self._scores(observation, actions, library)
+
+    @torch.no_grad()
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        obs = tensordict.get(self.observation_key)
+        batch = obs.shape[:-1]
+        flat = obs.reshape(-1, obs.shape[-1])
+        library = self._library(flat)
+        actions, sources = self._candidates(flat, library)
+        value = self._scores(flat, actions, library).max(0).values  # max_i Q_i(s, a): [C, N]
+        best = value.argmax(0)  # the GPI argmax over candidates: [N]
+        cols = torch.arange(flat.shape[0], device=flat.device)
+        tensordict.set(self.action_key, actions[best, cols].reshape(*batch, -1))
+        tensordict.set(self.out_keys[1], value[best, cols].reshape(batch))
+        tensordict.set(self.out_keys[2], sources[best, cols].reshape(batch))
+        return tensordict

@@ -1,0 +1,127 @@
+"""Inferring a new task's weights ``w`` from a few rewarded transitions (paper eq. 9).
+
+``min_w sum_i |phi_i . w - r_i|^p (+ l2 ||w||^2)``: for ``p = 2`` this is (ridge) least
+squares, solved in closed form by :func:`~acsf_torchrl.objectives.solve_task_weights`;
+for ``1 <= p < 2`` it is solved by iteratively reweighted least squares (IRLS), which
+for ``p = 1`` is the least-absolute-deviations fit, robust to a fraction of corrupted
+rewards. Everything is computed in float64 and returned in the features' dtype.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from acsf_torchrl.objectives.decomposition import reward_metrics, solve_task_weights
+
+__all__ = ["infer_task_weights"]
+
+
+def _check_inputs(features: Tensor, rewards: Tensor, p: float, l2: float) -> Tensor:
+    if features.ndim != 2:
+        raise ValueError(f"features must be [N, D], got shape {tuple(features.shape)}.")
+    if features.shape[0] == 0:
+        raise ValueError("cannot infer task weights from an empty batch (N = 0 transitions).")
+    if rewards.shape not in ((features.shape[0],), (features.shape[0], 1)):
+        raise ValueError(
+            f"rewards must be [N] or [N, 1] with N = {features.shape[0]} (the rows of features), "
+            f"got shape {tuple(rewards.shape)}."
+        )
+    if not (torch.isfinite(features).all() and torch.isfinite(rewards).all()):
+        raise ValueError("features and rewards must be finite: found NaN or inf.")
+    if not 1.0 <= p <= 2.0:
+        raise ValueError(f"p must lie in [1, 2] (2: least squares, 1: robust), got {p}.")
+    if l2 < 0:
+        raise ValueError(f"l2 must be >= 0, got {l2}.")
+    if l2 == 0:
+        # Without ridge, w is unidentifiable along the null space of phi: refuse to guess.
+        rank = int(torch.linalg.matrix_rank(features.double()))
+        if rank < features.shape[1]:
+            raise ValueError(
+                f"features are rank deficient (rank {rank} < D = {features.shape[1]} from "
+                f"N = {features.shape[0]} transitions): w is not identifiable; collect more "
+                "varied transitions or pass l2 > 0."
+            )
+    return rewards.reshape(-1)
+
+
+def _irls(phi: Tensor, r: Tensor, *, p: float, l2: float, max_iter: int, tol: float) -> Tensor:
+    # IRLS: |e|^p <= (p/2) |e0|^(p-2) e^2 + const, so each weighted ridge solve decreases
+    # sum |e|^p + l2 ||w||^2. Residuals are floored at eps so that points the fit passes
+    # through exactly do not get infinite weight.
+    w = solve_task_weights(phi, r, l2=l2)
+    eps = 1e-8 * max(float(r.abs().max()), 1.0)
+    for _ in range(max_iter):
+        residual = (phi @ w - r).abs().clamp_min(eps)
+        sqrt_weight = (0.5 * p * residual.pow(p - 2.0)).sqrt()
+        new = solve_task_weights(phi * sqrt_weight[:, None], r * sqrt_weight, l2=l2)
+        done = (new - w).norm() <= tol * max(float(w.norm()), 1.0)
+        w = new
+        if done:
+            break
+    return w
+
+
+def infer_task_weights(
+    features: Tensor,
+    rewards: Tensor,
+    *,
+    p: float = 2.0,
+    l2: float = 0.0,
+    max_iter: int = 100,
+    tol: float = 1e-8,
+) -> tuple[Tensor, float]:
+    """Eq. 9: the task weights ``w`` that best explain ``rewards`` as ``features . w``.
+
+    Args:
+        features: ``[N, D]`` features ``phi(s, a, s')`` of ``N`` transitions of the new task.
+        rewards: ``[N]`` or ``[N, 1]`` rewards of those transitions.
+
+    Keyword Args:
+        p: the exponent of eq. 9, in ``[1, 2]``. ``2``: least squares in closed form
+            (equal to :func:`torch.linalg.lstsq` when ``l2 = 0``); ``1``: least absolute
+            deviations by IRLS, robust to outlying rewards; in between: IRLS as well.
+        l2: ridge coefficient on ``||w||^2`` (for every ``p``); ``l2 > 0`` also makes a
+            rank-deficient batch solvable.
+        max_iter: IRLS iterations at most (``p < 2``).
+        tol: IRLS stops when ``w`` moves by less than ``tol`` relative to its norm.
+
+    Returns:
+        ``(w, r2)``: ``w`` of shape ``[D]`` in the features' dtype, and the fit's coefficient
+        of determination ``R^2 = 1 - SSE / SST`` on the given transitions (NaN when the
+        rewards are all equal).
+
+    Raises:
+        ValueError: on an empty batch, mismatched shapes, NaN / inf inputs, ``p`` outside
+            ``[1, 2]``, ``l2 < 0``, or features of rank below ``D`` when ``l2 = 0``.
+
+    Examples:
+        >>> g = torch.Generator().manual_seed(0)
+        >>> phi = torch.randn(100, 3, generator=g, dtype=torch.float64)
+        >>> w_true = torch.tensor([1.0, -2.0, 0.5], dtype=torch.float64)
+        >>> rewards = phi @ w_true
+        >>> w, r2 = infer_task_weights(phi, rewards)
+        >>> torch.allclose(w, w_true), round(r2, 6)
+        (True, 1.0)
+
+        With a tenth of the rewards corrupted, ``p = 1`` still finds ``w``; ``p = 2`` does not:
+
+        >>> corrupted = rewards.clone()
+        >>> corrupted[::10] += 50.0
+        >>> bool((infer_task_weights(phi, corrupted, p=1)[0] - w_true).norm() < 1e-4)
+        True
+        >>> bool((infer_task_weights(phi, corrupted, p=2)[0] - w_true).norm() > 1.0)
+        True
+        >>> infer_task_weights(phi[:2], rewards[:2])
+        Traceback (most recent call last):
+        ...
+        ValueError: features are rank deficient (rank 2 < D = 3 from N = 2 transitions): w is not identifiable; collect more varied transitions or pass l2 > 0.
+    """
+    r = _check_inputs(features, rewards, p, l2)
+    phi, r = features.double(), r.double()
+    if p == 2.0:
+        w = solve_task_weights(phi, r, l2=l2)
+    else:
+        w = _irls(phi, r, p=p, l2=l2, max_iter=max_iter, tol=tol)
+    r2 = reward_metrics(phi @ w, r)["r2"]
+    return w.to(features.dtype), r2

@@ -1,0 +1,149 @@
+"""Few-shot transfer to Meta-World reach-wall-v3: fine-tuning a reach + door-close agent vs scratch.
+
+    python recipes/metaworld_multitask.py agent=both            # pretrain ACSF and SAC first
+    python recipes/transfer_metaworld.py pretrained_dir=<that run_dir>
+
+The paper's appendix A.3 found fine-tuning to the reacher-with-a-wall unstable. For each arm
+(``acsf`` / ``sac`` x ``finetune`` / ``scratch``) this trains ``finetune.frames`` env steps on
+reach-wall with the shared loop (:func:`multigoal_reacher.train`) and evaluates reach-wall and
+door-close (forgetting) as it goes. reach-wall takes the one-hot slot of ``new_task_slot``
+(reach), so the pretrained networks' input sizes fit. A fine-tuned arm starts from the
+pretrained checkpoint (``finetune.keep_replay`` keeps or drops its replay buffer; the random
+warm-up is skipped, the policy acts from the first step) and is evaluated once before training:
+the zero-shot point of its curve. Config: ``transfer_metaworld.yaml`` beside this file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import shutil
+from pathlib import Path
+
+import hydra
+import torch
+from metaworld_multitask import metaworld_setup
+from multigoal_reacher import train
+from omegaconf import DictConfig, OmegaConf
+
+from acsf_torchrl.envs import make_metaworld
+from acsf_torchrl.utils import load_checkpoint, save_checkpoint
+
+import utils
+
+
+def new_task_setup(cfg: DictConfig, device: torch.device) -> tuple[utils.TaskSetup, tuple]:
+    """metaworld_multitask's setup with the new task in its slot, training on the new task only."""
+    tasks = list(cfg.env.tasks)
+    tasks[cfg.new_task_slot] = cfg.new_task
+    cfg = OmegaConf.merge(cfg, {"env": {"tasks": tasks}})
+    setup = metaworld_setup(cfg, device)
+
+    def make_train_env():
+        return make_metaworld(
+            tuple(tasks),
+            task=cfg.new_task,
+            seed=cfg.seed,
+            device=device,
+            max_episode_steps=cfg.env.max_episode_steps,
+        )
+
+    return dataclasses.replace(setup, make_train_env=make_train_env), tuple(tasks)
+
+
+def start_from_pretrained(src: Path, dst: Path, *, keep_replay: bool) -> int:
+    """Copies a pretrained checkpoint to ``dst`` (optionally without its replay); returns its frames."""
+    found = utils.find_checkpoint(src)
+    if found is None:
+        raise FileNotFoundError(
+            f"no pretrained checkpoint in {src}: run metaworld_multitask.py first."
+        )
+    shutil.copytree(found, dst, ignore=None if keep_replay else shutil.ignore_patterns("replay"))
+    state = load_checkpoint(dst / "state.pt")
+    if not keep_replay:
+        state["replay"] = {"size": 0, "cursor": 0}
+        save_checkpoint(state, dst / "state.pt")
+    return int(state["frames"])
+
+
+def curve(path: Path, task: str, offset: int) -> list[tuple[int, float]]:
+    rows = [r for r in utils.read_csv(path) if r["split"] == task] if path.exists() else []
+    return [(int(r["frames"]) - offset, float(r["success"])) for r in rows]
+
+
+@hydra.main(version_base="1.3", config_path=".", config_name="transfer_metaworld")
+def main(cfg: DictConfig) -> None:
+    torch.set_num_threads(cfg.threads)
+    device = utils.get_device(cfg.device)
+    setup, tasks = new_task_setup(cfg, device)
+    run_dir, pretrained = Path(cfg.run_dir), Path(cfg.pretrained_dir)
+    curves: dict[str, dict[str, list]] = {}
+    for arm in cfg.arms:
+        agent, mode = arm.split("_")
+        out = run_dir / arm
+        offset, arm_cfg = 0, OmegaConf.merge(cfg, {"resume": False})
+        if mode == "finetune":
+            offset = start_from_pretrained(
+                pretrained / agent / "checkpoint",
+                out / "checkpoint",
+                keep_replay=cfg.finetune.keep_replay,
+            )
+            actor, _, _ = utils.load_agent(
+                out / "checkpoint",
+                action_spec=setup.make_train_env().action_spec,
+                task_weights=setup.task_weights,
+                device=device,
+            )
+            for split, result in setup.evaluate(actor).items():  # the zero-shot point
+                utils.append_csv(out / "eval.csv", {"frames": offset, "split": split, **result})
+            arm_cfg = OmegaConf.merge(cfg, {"resume": True})
+        elif mode != "scratch":
+            raise ValueError(f"arm {arm!r}: expected <acsf|sac>_<finetune|scratch>.")
+        arm_cfg.collector.total_frames = offset + cfg.finetune.frames
+        train(arm_cfg, agent, out, setup)
+        curves[arm] = {task: curve(out / "eval.csv", task, offset) for task in tasks}
+    write_results(cfg, curves, tasks, run_dir)
+
+
+def write_results(cfg: DictConfig, curves: dict, tasks: tuple, run_dir: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 3.5), squeeze=False)
+    for ax, task in zip(axes[0], tasks, strict=True):
+        for arm, per_task in curves.items():
+            points = per_task[task]
+            ax.plot([f for f, _ in points], [s for _, s in points], marker="o", label=arm)
+        ax.set(title=task, xlabel="frames on the new task", ylabel="success")
+        ax.grid(alpha=0.3)
+        ax.legend()
+    out = Path(cfg.results)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    plot = out.with_suffix(".png")
+    fig.tight_layout()
+    fig.savefig(plot, dpi=100)
+    plt.close(fig)
+    lines = [
+        "# Few-shot transfer to Meta-World reach-wall-v3",
+        "",
+        f"Written by `recipes/transfer_metaworld.py`. Pretrained on {list(cfg.env.tasks)} "
+        f"(`{cfg.pretrained_dir}`, features={cfg.features}); {cfg.finetune.frames} frames on "
+        f"{cfg.new_task} (in slot {cfg.new_task_slot}); keep_replay={cfg.finetune.keep_replay}; "
+        f"seed {cfg.seed}; {cfg.eval.episodes_per_task} evaluation episodes per task and point.",
+        "",
+        f"![curves]({plot.name})",
+        "",
+        "| arm | task | success at frames (on the new task) |",
+        "|---|---|---|",
+    ]
+    for arm, per_task in curves.items():
+        for task, points in per_task.items():
+            cells = ", ".join(f"{f}: {s:.2f}" for f, s in points)
+            lines.append(f"| {arm} | {task} | {cells} |")
+    out.write_text("\n".join(lines) + "\n")
+    print(f"wrote {out} and {plot} (runs in {run_dir})")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,336 @@
+"""Zero-shot transfer on the multi-goal reacher: inferred ``w`` (eq. 9) + GPI over ACSF's policies.
+
+    python recipes/multigoal_reacher.py run_dir=runs/xfer agent=both   # train ACSF and SAC first
+    python recipes/transfer_reacher.py run_dir=runs/xfer              # writes docs/results/transfer.md
+
+For each held-out goal and each N: collect N transitions of the new task with uniformly random
+actions, infer ``w`` from their eq. 8 features and rewards, and act with :class:`GPIPolicy` over
+(a) the 8 train goals' policies ``pi(.|s, g_i)`` and (b) those plus a random cover of the goal
+annulus. Baselines, given the true goal: the ACSF actor and goal-conditioned SAC. Then two
+rewards that are not a goal, both linear in eq. 8's ``phi = (1, mu, ||mu||^2)``:
+
+- ``mix``: ``a r_g1 + (1 - a) r_g2``. With eq. 8 this equals ``-||mu - m||^2 - const`` with
+  ``m = a g1 + (1 - a) g2``: a goal in disguise, which only a hand derivation turns into a goal
+  a goal-conditioned policy can be given; GPI needs ``w`` alone.
+- ``direction``: ``r = u . mu``, ``w = (0, u, 0)``: reach as far as possible along ``u``. No goal
+  has this reward; its optimum (full extension, radius 0.24) lies outside the goal set.
+
+Config: ``transfer_reacher.yaml`` beside this file.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import hydra
+import torch
+from omegaconf import DictConfig
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModuleBase
+from torchrl.envs import Compose, TransformedEnv
+
+from acsf_torchrl import keys
+from acsf_torchrl.envs import (
+    REACHER_MAX_GOAL_RADIUS,
+    REACHER_MIN_GOAL_RADIUS,
+    REACHER_TEST_GOALS,
+    REACHER_TRAIN_GOALS,
+    FeatureRewardTransform,
+    FeatureTransform,
+    make_multigoal_reacher,
+    reacher_episode_success,
+)
+from acsf_torchrl.modules import ReacherL2Features, ReacherL2TaskWeights
+from acsf_torchrl.transfer import (
+    FixedTaskWeights,
+    GPIPolicy,
+    TwinSuccessorFeatures,
+    evaluate_episodes,
+    zero_shot_transfer,
+)
+
+import utils
+
+
+def task_env(cfg: DictConfig, goal: torch.Tensor, *, w: torch.Tensor | None, seed: int, device):
+    """The reacher pinned to ``goal`` (success is measured there); reward ``phi . w`` if given."""
+    base = make_multigoal_reacher(
+        goals=goal[None],
+        seed=seed,
+        device=device,
+        max_episode_steps=cfg.env.max_episode_steps,
+        frame_skip=cfg.env.frame_skip,
+    )
+    transforms = [FeatureTransform(ReacherL2Features())]
+    if w is not None:
+        transforms.append(FeatureRewardTransform(task_weights=FixedTaskWeights(w)))
+    return TransformedEnv(base, Compose(*transforms))
+
+
+def cover_goals(n: int, seed: int) -> torch.Tensor:
+    """``n`` goals uniform in the reachable annulus (uniform in area), independent of the test set."""
+    g = torch.Generator().manual_seed(seed)
+    lo, hi = REACHER_MIN_GOAL_RADIUS**2, REACHER_MAX_GOAL_RADIUS**2
+    radius = (lo + (hi - lo) * torch.rand(n, generator=g)).sqrt()
+    angle = 2 * math.pi * torch.rand(n, generator=g)
+    return torch.stack([radius * angle.cos(), radius * angle.sin()], -1)
+
+
+def success(rollout) -> torch.Tensor:
+    return reacher_episode_success(rollout["next", keys.SUCCESS])
+
+
+def w_of(goal: torch.Tensor) -> torch.Tensor:
+    return ReacherL2TaskWeights()(TensorDict(goal=goal))[keys.TASK_WEIGHTS]
+
+
+def goal_from_w(w: torch.Tensor) -> torch.Tensor:
+    """Eq. 8 read backwards: ``w = c (-||g||^2, 2g, -1)`` gives ``g = w[1:3] / (-2 w[3])``."""
+    return (w[1:3] / (-2.0 * w[3])).clamp(-REACHER_MAX_GOAL_RADIUS, REACHER_MAX_GOAL_RADIUS)
+
+
+class WithGoal(TensorDictModuleBase):
+    """Runs a goal-conditioned policy on a goal of our choosing instead of the env's."""
+
+    def __init__(self, policy: TensorDictModuleBase, goal: torch.Tensor) -> None:
+        super().__init__()
+        self.policy, self.goal = policy, goal
+        self.in_keys = [k for k in policy.in_keys if k != keys.GOAL]
+        self.out_keys = list(policy.out_keys)
+
+    def forward(self, tensordict):
+        inner = tensordict.select(*self.in_keys)
+        inner.set(keys.GOAL, self.goal.expand(*inner.batch_size, -1).to(inner.device))
+        return tensordict.update(self.policy(inner).select(*self.out_keys, strict=False))
+
+
+def summarise(rows: list[dict], group: tuple[str, ...]) -> list[dict]:
+    """Mean of every float column over the rows sharing ``group``'s values, in first-seen order."""
+    out: dict[tuple, list[dict]] = {}
+    for row in rows:
+        out.setdefault(tuple(row[k] for k in group), []).append(row)
+    table = []
+    for key, members in out.items():
+        cols = [k for k in members[0] if isinstance(members[0][k], float)]
+        table.append(
+            dict(zip(group, key, strict=True))
+            | {c: sum(m[c] for m in members) / len(members) for c in cols}
+        )
+    return table
+
+
+def markdown(table: list[dict], columns: list[str]) -> str:
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    for row in table:
+        cells = [
+            f"{row[c]:.3f}" if isinstance(row.get(c), float) else str(row.get(c, ""))
+            for c in columns
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+@hydra.main(version_base="1.3", config_path=".", config_name="transfer_reacher")
+def main(cfg: DictConfig) -> None:
+    torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    device = utils.get_device(cfg.device)
+    run_dir, start = Path(cfg.run_dir), time.perf_counter()
+    spec = make_multigoal_reacher("test").action_spec.to(device)
+    actor, loss, state = utils.load_agent(
+        run_dir / "acsf" / "checkpoint",
+        action_spec=spec,
+        task_weights=ReacherL2TaskWeights(),
+        device=device,
+    )
+    sac_actor = None
+    if utils.find_checkpoint(run_dir / "sac" / "checkpoint") is not None:
+        sac_actor, _, _ = utils.load_agent(
+            run_dir / "sac" / "checkpoint", action_spec=spec, task_weights=None, device=device
+        )
+    critic = TwinSuccessorFeatures.from_loss(loss)
+    cover = cover_goals(cfg.gpi.cover_goals, cfg.seed + 1)
+    libraries = {"GPI, train goals (8)": REACHER_TRAIN_GOALS}
+    if cfg.gpi.cover_goals:
+        name = f"GPI, train + cover goals ({8 + cfg.gpi.cover_goals})"
+        libraries[name] = torch.cat([REACHER_TRAIN_GOALS, cover])
+    gpis = {
+        name: GPIPolicy(
+            actor,
+            critic,
+            goals.to(device),
+            task_weights=torch.zeros(4),
+            num_samples=cfg.gpi.num_samples,
+            top_k=cfg.gpi.top_k,
+            entropy_weight=cfg.gpi.entropy_weight,
+        )
+        for name, goals in libraries.items()
+    }
+    horizon = cfg.env.max_episode_steps
+
+    def evaluate(env, policy, goal, episodes: int) -> dict:
+        torch.manual_seed(cfg.seed)  # GPI's candidate samples: the same draw for every method
+        return evaluate_episodes(
+            env,
+            policy,
+            num_episodes=episodes,
+            max_steps=horizon,
+            seed=cfg.eval.seed,
+            goal=goal,
+            success_fn=success,
+        )
+
+    def transfer(gpi, env, goal, n: int, episodes: int, data_seed: int) -> dict:
+        env.set_seed(data_seed)  # the exploration data: the same for every library
+        torch.manual_seed(data_seed)
+        return zero_shot_transfer(
+            gpi,
+            env,
+            num_transitions=n,
+            num_episodes=episodes,
+            max_steps=horizon,
+            seed=cfg.eval.seed,
+            p=cfg.inference.p,
+            l2=cfg.inference.l2,
+            reward_noise=cfg.inference.reward_noise,
+            goal=goal,
+            success_fn=success,
+        )
+
+    # --- held-out goals: baselines given the true goal, then inferred w + GPI for each N
+    rows: list[dict] = []
+    episodes = cfg.eval.episodes_per_goal
+    for gi, goal in enumerate(REACHER_TEST_GOALS):
+        env = task_env(cfg, goal, w=None, seed=cfg.seed + gi, device=device)
+        baselines = [("ACSF actor, true goal", actor), ("SAC actor, true goal", sac_actor)]
+        for name, policy in baselines:
+            if policy is not None:
+                rows.append({"method": name, "N": "-", **evaluate(env, policy, goal, episodes)})
+        for n in cfg.inference.num_transitions:
+            for name, gpi in gpis.items():
+                out = transfer(gpi, env, goal, n, episodes, cfg.seed * 1000 + gi)
+                w_error = float((out["w"].cpu() - w_of(goal)).norm())
+                rows.append(
+                    {
+                        "method": name,
+                        "N": n,
+                        "return": out["return"],
+                        "success": out["success"],
+                        "r2": out["r2"],
+                        "w_error": w_error,
+                    }
+                )
+            decoded = WithGoal(actor, goal_from_w(out["w"].cpu()))  # same data, same w
+            name = "ACSF actor, goal decoded from inferred w"
+            rows.append({"method": name, "N": n, **evaluate(env, decoded, goal, episodes)})
+        print(f"held-out goal {gi}: done ({time.perf_counter() - start:.0f} s)", flush=True)
+    held_out = summarise(rows, ("method", "N"))
+
+    # --- rewards that are not a goal, linear in eq. 8's phi (so an inferred w expresses them)
+    i1, i2 = cfg.nongoal.mix_goals
+    g1, g2, a = REACHER_TRAIN_GOALS[i1], REACHER_TRAIN_GOALS[i2], cfg.nongoal.mix_weight
+    angle = math.radians(cfg.nongoal.direction_deg)
+    u = torch.tensor([math.cos(angle), math.sin(angle)])
+    tasks = {  # name: (true w, where success is measured: the hand-derived optimum)
+        f"mix {a} r(g{i1}) + {1 - a:.1f} r(g{i2})": (
+            a * w_of(g1) + (1 - a) * w_of(g2),
+            a * g1 + (1 - a) * g2,
+        ),
+        f"direction u . mu, u at {cfg.nongoal.direction_deg:.0f} deg": (
+            torch.cat([torch.zeros(1), u, torch.zeros(1)]),
+            0.215 * u,  # inside the goal annulus (0.22 would round past it),
+        ),
+    }
+    nongoal: list[dict] = []
+    n_ng, episodes = cfg.nongoal.num_transitions, cfg.nongoal.episodes
+    for ti, (task, (w_true, goal)) in enumerate(tasks.items()):
+        env = task_env(cfg, goal, w=w_true, seed=cfg.seed + 100 + ti, device=device)
+        for name, gpi in gpis.items():
+            out = transfer(gpi, env, goal, n_ng, episodes, cfg.seed * 1000 + 100 + ti)
+            nongoal.append(
+                {
+                    "task": task,
+                    "method": f"{name}, N={n_ng}",
+                    "return": out["return"],
+                    "success": out["success"],
+                    "r2": out["r2"],
+                }
+            )
+        singles = [evaluate(env, WithGoal(actor, g), goal, episodes) for g in REACHER_TRAIN_GOALS]
+        best = max(singles, key=lambda m: m["return"])
+        nongoal.append(
+            {"task": task, "method": "best single train-goal policy (hindsight)", **best}
+        )
+        for label, policy in (("ACSF", actor), ("SAC", sac_actor)):
+            if policy is not None:
+                m = evaluate(env, WithGoal(policy, goal), goal, episodes)
+                nongoal.append({"task": task, "method": f"{label} actor, hand-derived goal", **m})
+        print(f"{task}: done ({time.perf_counter() - start:.0f} s)", flush=True)
+
+    for row in rows:
+        utils.append_csv(
+            Path(cfg.raw_csv),
+            {k: row.get(k, "") for k in ("method", "N", "return", "success", "r2", "w_error")},
+        )
+    write_results(cfg, state, held_out, nongoal, cover, time.perf_counter() - start)
+
+
+def write_results(cfg, state, held_out, nongoal, cover, seconds: float) -> None:
+    oracle = next(r for r in held_out if r["method"] == "ACSF actor, true goal")
+    for row in held_out:
+        row["success / ACSF true goal"] = (
+            row["success"] / oracle["success"] if oracle["success"] else float("nan")
+        )
+    near = "no cover goals"
+    if len(cover):
+        d = torch.cdist(REACHER_TEST_GOALS, cover).min(-1).values
+        near = f"min {d.min():.3f}, mean {d.mean():.3f}, max {d.max():.3f}"
+    sizes = state["sizes"]
+    text = f"""# Zero-shot transfer on the multi-goal reacher
+
+Written by `recipes/transfer_reacher.py` (do not edit by hand). Agents: `{cfg.run_dir}`
+(ACSF trained {state["frames"]} frames on the 8 train goals with hand-crafted eq. 8 features,
+`entropy_in={sizes["entropy_in"]}`, `twin_rule={sizes["twin_rule"]}`, hidden {list(sizes["num_cells"])};
+SAC with the same sizes), training seed 0. Transfer seed {cfg.seed}; evaluation poses seeded from
+{cfg.eval.seed}; {cfg.eval.episodes_per_goal} deterministic episodes of {cfg.env.max_episode_steps} steps per held-out goal
+(12 goals). Success: the finger within 0.05 of the goal over the last 10% of the episode.
+
+For each held-out goal, `w` is inferred by `infer_task_weights` (eq. 9, p={cfg.inference.p}, l2={cfg.inference.l2},
+reward noise {cfg.inference.reward_noise}) from N transitions of that task collected with uniformly random actions,
+features from eq. 8's `phi = (1, mu, ||mu||^2)`; the policy never sees the goal. `GPIPolicy` scores
+{cfg.gpi.num_samples} samples + the mean of each of the top {cfg.gpi.top_k} library policies per state by
+`max_i min_twins psi(s, a, g_i)[:4] . w` (entropy weight {cfg.gpi.entropy_weight}). Libraries: the 8 train goals'
+policies `pi(.|s, g_i)`, and those plus {len(cover)} goals drawn uniformly in the reachable annulus
+(seed {cfg.seed + 1}, independent of the held-out set; distance from each held-out goal to its nearest
+cover goal: {near}).
+"ACSF actor, goal decoded from inferred w" reads eq. 8 backwards (`g = w[1:3] / (-2 w[3])`), which only
+hand-crafted features allow. `w_error` is `||w - w(g)||`; `r2` the fit's R^2 on the N transitions.
+
+## Held-out goals
+
+{markdown(held_out, ["method", "N", "return", "success", "success / ACSF true goal", "r2", "w_error"])}
+
+## Rewards that are not a goal (N = {cfg.nongoal.num_transitions}, {cfg.nongoal.episodes} episodes each)
+
+Both are linear in eq. 8's features, so an inferred `w` expresses them exactly. `mix` is
+`a r_g1 + (1 - a) r_g2`, which with eq. 8 equals `-||mu - m||^2 - a(1-a)||g1 - g2||^2` with
+`m = a g1 + (1 - a) g2`: success is measured at `m`, and the goal-conditioned actors are given `m`,
+which a person derived by hand. `direction` is `r = u . mu`: no goal has this reward; success is
+measured within 0.05 of the point at radius 0.215 along `u` (the finger reaches 0.24), and the
+actors are given that point. "best single train-goal policy" is the best of the 8 `pi(.|s, g_i)`
+by return, picked in hindsight (what GPI must at least match).
+
+{markdown(nongoal, ["task", "method", "return", "success"])}
+
+Total time: {seconds:.0f} s on CPU.
+"""
+    out = Path(cfg.results)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,42 @@
+"""recipes/transfer_reacher.py end to end on a tiny trained agent."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+from recipe_runner import run_recipe
+
+
+class TestTransferReacherRecipe:
+    def test_zero_shot_table_from_tiny_agents(self, tmp_path):
+        run_dir = tmp_path / "agents"
+        run_recipe(
+            run_dir,
+            "agent=both",
+            "collector.total_frames=200",
+            "collector.init_random_frames=100",
+            "collector.frames_per_batch=100",
+            "network.num_cells=[16,16]",
+            "optim.batch_size=16",
+            "env.max_episode_steps=20",
+            "eval.every_frames=200",
+        )
+        results = tmp_path / "transfer.md"
+        run_recipe(
+            run_dir,
+            f"results={results}",
+            "inference.num_transitions=[10]",
+            "gpi.cover_goals=2",
+            "gpi.num_samples=1",
+            "eval.episodes_per_goal=1",
+            "nongoal.episodes=1",
+            "nongoal.num_transitions=10",
+            "env.max_episode_steps=20",
+            script="transfer_reacher.py",
+        )
+        text = results.read_text()
+        assert "| GPI, train goals (8) | 10 |" in text
+        assert "| SAC actor, true goal |" in text
+        assert (run_dir / "transfer.csv").stat().st_size > 0

@@ -1,0 +1,106 @@
+from __future__ import annotations
+
+import pytest
+import torch
+
+from acsf_torchrl.objectives import solve_task_weights
+from acsf_torchrl.transfer import infer_task_weights
+
+D = 4
+
+
+def synthetic(n: int, *, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    g = torch.Generator().manual_seed(seed)
+    phi = torch.randn(n, D, generator=g, dtype=torch.float64)
+    w = torch.randn(D, generator=g, dtype=torch.float64)
+    return phi, w, phi @ w
+
+
+class TestInferTaskWeights:
+    def test_recovers_true_w(self):
+        phi, w, r = synthetic(30)
+        for p in (2.0, 1.5, 1.0):
+            w_hat, r2 = infer_task_weights(phi, r, p=p)
+            torch.testing.assert_close(w_hat, w, atol=1e-6, rtol=0)
+            assert r2 == pytest.approx(1.0)
+
+    def test_recovers_reacher_eq8_weights(self):
+        # eq. 8: phi = (1, mu, ||mu||^2), w(g) = (-||g||^2, 2g, -1)
+        g = torch.Generator().manual_seed(1)
+        mu, goal = 0.2 * torch.rand(40, 2, generator=g), torch.tensor([0.1, -0.05])
+        phi = torch.cat([torch.ones(40, 1), mu, (mu**2).sum(-1, keepdim=True)], -1)
+        w_hat, _ = infer_task_weights(phi, -((mu - goal) ** 2).sum(-1, keepdim=True))
+        expected = torch.tensor([-(goal**2).sum(), 2 * goal[0], 2 * goal[1], -1.0])
+        torch.testing.assert_close(w_hat, expected, atol=1e-4, rtol=0)
+        assert w_hat.dtype == torch.float32
+
+    def test_p2_equals_lstsq(self):
+        phi, _, r = synthetic(50)
+        noisy = r + 0.3 * torch.randn(50, generator=torch.Generator().manual_seed(2), dtype=r.dtype)
+        w_hat, r2 = infer_task_weights(phi, noisy)
+        reference = torch.linalg.lstsq(phi, noisy[:, None]).solution[:, 0]
+        torch.testing.assert_close(w_hat, reference)
+        residual = noisy - phi @ reference
+        expected_r2 = 1 - residual.pow(2).sum() / (noisy - noisy.mean()).pow(2).sum()
+        assert r2 == pytest.approx(float(expected_r2))
+        assert r2 < 1.0
+
+    def test_ridge_matches_the_decomposition_solver(self):
+        phi, _, r = synthetic(20)
+        w_hat, _ = infer_task_weights(phi, r, l2=0.5)
+        torch.testing.assert_close(w_hat, solve_task_weights(phi, r, l2=0.5))
+        assert w_hat.norm() < infer_task_weights(phi, r)[0].norm()
+
+    def test_p1_is_robust_to_corrupted_rewards_p2_is_not(self):
+        phi, w, r = synthetic(200, seed=3)
+        corrupted = r.clone()
+        bad = torch.randperm(200, generator=torch.Generator().manual_seed(4))[:30]  # 15%
+        corrupted[bad] += (
+            20.0 * torch.randn(30, generator=torch.Generator().manual_seed(5)).double()
+        )
+        w1, r2_1 = infer_task_weights(phi, corrupted, p=1)
+        w2, _ = infer_task_weights(phi, corrupted, p=2)
+        assert (w1 - w).norm() < 1e-4
+        assert (w2 - w).norm() > 0.5
+        assert r2_1 < 1.0  # R^2 is that of the fit on the corrupted data
+
+    def test_p1_minimises_the_absolute_error(self):
+        phi, _, r = synthetic(40, seed=6)
+        noisy = r + torch.randn(40, generator=torch.Generator().manual_seed(7), dtype=r.dtype)
+        w1, _ = infer_task_weights(phi, noisy, p=1)
+        best = (phi @ w1 - noisy).abs().sum()
+        g = torch.Generator().manual_seed(8)
+        for _ in range(20):  # no nearby w does better
+            nearby = w1 + 1e-2 * torch.randn(D, generator=g, dtype=w1.dtype)
+            assert (phi @ nearby - noisy).abs().sum() >= best - 1e-9
+
+    def test_constant_rewards_give_nan_r2(self):
+        phi, _, _ = synthetic(10)
+        phi[:, 0] = 1.0
+        w_hat, r2 = infer_task_weights(phi, torch.full((10,), 2.0, dtype=phi.dtype))
+        torch.testing.assert_close(w_hat, torch.tensor([2.0, 0, 0, 0], dtype=phi.dtype))
+        assert r2 != r2  # NaN: R^2 is undefined without variance
+
+    @pytest.mark.parametrize(
+        ("features", "rewards", "kwargs", "match"),
+        [
+            (torch.zeros(0, D), torch.zeros(0), {}, "empty batch"),
+            (torch.randn(3, D), torch.zeros(3), {}, "rank deficient"),
+            (torch.randn(10, 2).repeat(1, 2), torch.zeros(10), {}, "rank deficient"),
+            (torch.randn(10, D), torch.zeros(9), {}, "rewards must be"),
+            (torch.randn(10, D), torch.zeros(10, 2), {}, "rewards must be"),
+            (torch.randn(10), torch.zeros(10), {}, r"features must be \[N, D\]"),
+            (torch.randn(10, D), torch.tensor([float("nan")] * 10), {}, "NaN"),
+            (torch.full((10, D), float("inf")), torch.zeros(10), {}, "NaN or inf"),
+            (torch.randn(10, D), torch.zeros(10), {"p": 3.0}, "p must lie"),
+            (torch.randn(10, D), torch.zeros(10), {"l2": -1.0}, "l2 must be"),
+        ],
+    )
+    def test_errors(self, features, rewards, kwargs, match):
+        with pytest.raises(ValueError, match=match):
+            infer_task_weights(features, rewards, **kwargs)
+
+    def test_ridge_solves_a_rank_deficient_batch(self):
+        phi = torch.randn(3, D, dtype=torch.float64)
+        w_hat, _ = infer_task_weights(phi, torch.ones(3, dtype=torch.float64), l2=1e-3)
+        assert torch.isfinite(w_hat).all() and w_hat.shape == (D,)
