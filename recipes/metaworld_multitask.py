@@ -11,6 +11,8 @@ says what Meta-World's envs, features and evaluation are.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import hydra
 import torch
 from multigoal_reacher import run
@@ -50,7 +52,14 @@ def metaworld_setup(cfg: DictConfig, device: torch.device) -> utils.TaskSetup:
         phi.feature_dim = 1
         w, dim = TensorDictModule(_Constant(), in_keys=[keys.GOAL], out_keys=[keys.TASK_WEIGHTS]), 1
     else:
-        phi, w, dim = utils.load_features(cfg.features_checkpoint, cfg.feature_dim, device)
+        path = cfg.features_checkpoint or utils.pretrain_features(
+            Path(cfg.run_dir) / "features.pt",
+            env_name="metaworld",
+            feature_dim=cfg.feature_dim,
+            seed=cfg.seed,
+            overrides={"env": {"metaworld_tasks": list(tasks)}, **cfg.pretrain},
+        )
+        phi, w, dim = utils.load_features(path, cfg.feature_dim, device)
 
     def make_env(seed: int | None, task: str | None = None):
         return make_metaworld(

@@ -64,7 +64,14 @@ def reacher_setup(cfg: DictConfig, device: torch.device) -> utils.TaskSetup:
     elif cfg.features == "w_fixed_phi_regressed":
         phi, online_phi = None, FeatureNet(OBS_DIM, ACTION_DIM, dim).to(device)
     elif cfg.features == "learned":
-        phi, w, dim = utils.load_features(cfg.features_checkpoint, cfg.feature_dim, device)
+        path = cfg.features_checkpoint or utils.pretrain_features(
+            Path(cfg.run_dir) / "features.pt",
+            env_name="reacher",
+            feature_dim=cfg.feature_dim,
+            seed=cfg.seed,
+            overrides=cfg.pretrain,
+        )
+        phi, w, dim = utils.load_features(path, cfg.feature_dim, device)
 
     def make_env(split: str, seed: int | None):
         return make_multigoal_reacher(

@@ -8,7 +8,8 @@ defaults:
 
 agent: acsf                 # acsf (SF-SAC on phi) | sac (SACLoss on the true reward) | both (one after the other)
 features: handcrafted       # handcrafted (eq. 8) | learned (phi, w from features_checkpoint) | phi_fixed_w_regressed | w_fixed_phi_regressed (Figure 2)
-features_checkpoint: null   # phi / w checkpoint written by recipes/pretrain_features.py (features=learned)
+features_checkpoint: null   # phi / w checkpoint written by recipes/pretrain_features.py (features=learned); null: pretrain them first, in this run
+pretrain: {}                # overrides of pretrain_features.yaml for that in-run pretraining, e.g. +pretrain.optim.steps=2000
 feature_dim: 4              # D of the learned features; must match features_checkpoint (hand-crafted: 4)
 seed: 0                     # seeds torch, numpy, the envs and the evaluation poses
 device: cpu                 # cpu | cuda | auto (cuda when available)

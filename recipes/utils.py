@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
+from omegaconf import OmegaConf
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
@@ -59,8 +60,38 @@ class TaskSetup:
     online_phi: TensorDictModule | None = None
 
 
+def pretrain_features(
+    out: Path, *, env_name: str, feature_dim: int, seed: int, overrides: Mapping[str, Any]
+) -> Path:
+    """Runs ``recipes/pretrain_features.py`` (joint decomposition, eq. 11) into ``out``.
+
+    For ``features=learned`` without a ``features_checkpoint``: phi and w are pretrained
+    in the same run, on the expert / random mixture, then frozen for RL. A checkpoint
+    already at ``out`` (a resumed run) is reused.
+    """
+    if out.is_file():
+        return out
+    import pretrain_features as pretrain  # recipes/pretrain_features.py
+
+    cfg = OmegaConf.load(Path(__file__).with_name("pretrain_features.yaml"))
+    cfg.merge_with(
+        {
+            "seed": seed,
+            "method": "joint",
+            "checkpoint": str(out),
+            "threads": torch.get_num_threads(),
+            "env": {"name": env_name},
+            "model": {"feature_dim": feature_dim},
+            "data": {"progress": False},
+        }
+    )
+    cfg.merge_with(dict(overrides))
+    pretrain.run(cfg)
+    return out
+
+
 def load_features(
-    path: str | None, feature_dim: int, device: torch.device
+    path: str | os.PathLike | None, feature_dim: int, device: torch.device
 ) -> tuple[TensorDictModule, TensorDictModule, int]:
     """Frozen phi and w from a ``recipes/pretrain_features.py`` checkpoint (``features=learned``)."""
     if path is None:

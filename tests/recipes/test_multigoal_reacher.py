@@ -92,9 +92,29 @@ class TestMultiGoalReacherRecipe:
         else:
             assert any("task_weight" in k for k in state["loss"])
 
-    def test_learned_features_need_a_matching_checkpoint(self, tmp_path):
-        result = run_recipe(tmp_path / "r", *TINY, "features=learned", fails=True)
-        assert "features_checkpoint" in result.stderr
+    def test_learned_features_pretrained_in_run_then_reused(self, tmp_path):
+        run_dir = tmp_path / "run"
+        pretrain = [
+            "+pretrain.optim.steps=50",
+            "+pretrain.data.episodes_per_task=2",
+            "+pretrain.data.test_episodes_per_task=2",
+            "+pretrain.env.max_episode_steps=20",
+        ]
+        run_recipe(run_dir, *TINY, "features=learned", "collector.total_frames=200", *pretrain)
+        features = run_dir / "features.pt"
+        assert load_checkpoint(features)["feature_dim"] == 4
+        state = load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")
+        assert state["sizes"]["features"] == "learned" and state["sizes"]["feature_dim"] == 4
+        # the same phi / w from a file, with a config that expects another D: a clear error
+        bad = run_recipe(
+            tmp_path / "other",
+            *TINY,
+            "features=learned",
+            f"features_checkpoint={features}",
+            "feature_dim=6",
+            fails=True,
+        )
+        assert "feature_dim=4 but the config expects feature_dim=6" in bad.stderr
 
     def test_learns_with_handcrafted_features(self, tmp_path):
         """A short ACSF run beats the random policy by a margin a broken loss would not reach."""
