@@ -129,3 +129,24 @@ class TestMetaWorldExpert:
             rollout = env.rollout(150, expert)
             successes += bool(rollout["next", "success"][-1])  # still successful at the end
         assert successes >= 9, f"{task}: expert succeeded on {successes}/10 episodes"
+
+
+class TestMetaWorldWithFeatureTransforms:
+    def test_specs_with_learned_phi_and_reward_replaced(self) -> None:
+        from torchrl.envs import Compose, TransformedEnv
+
+        from acsf_torchrl.envs import FeatureRewardTransform, FeatureTransform
+        from acsf_torchrl.modules import FeatureNet, TaskWeightNet
+
+        base = make_metaworld(seed=0, max_episode_steps=20)
+        phi = FeatureNet(36, 4, 8, num_cells=(16,))
+        env = TransformedEnv(
+            base,
+            Compose(
+                FeatureTransform(phi), FeatureRewardTransform(task_weights=TaskWeightNet(5, 8))
+            ),
+        )
+        check_env_specs(env)
+        td = env.rollout(5)
+        assert td["next", "features"].shape == (5, 8)
+        assert td["next", "reward"].shape == (5, 1)
