@@ -64,8 +64,9 @@ class TestCollectMixture:
             _collect(episodes_per_task=0)
 
     def test_metaworld_tasks(self):
-        metaworld = pytest.importorskip("acsf_torchrl.envs.metaworld")
-        experts = pytest.importorskip("acsf_torchrl.envs.metaworld_experts")
+        from acsf_torchrl.envs import metaworld
+        from acsf_torchrl.envs import metaworld_experts as experts
+
         tasks = ("reach-v3", "door-close-v3")
         env = metaworld.make_metaworld(tasks, seed=0, randomize_goals=False, max_episode_steps=5)
         resets = [TensorDict(task_id=torch.tensor([i])) for i in range(2)]
