@@ -1,19 +1,28 @@
 """Prints one of the README Quickstart commands: `install` (the main job) or `test`.
 
-The README marks them with `<!-- quickstart:NAME -->` on the line before their code block,
-so that CI and tests run exactly what a user copies.
+The README's Quickstart holds one code block, marked `<!-- quickstart -->` on the line
+before it, with exactly two commands: the main job first, the tests second. CI and the tests
+run exactly what a user copies.
 """
 
 import re
 import sys
 
+ORDER = ("install", "test")
+
 
 def quickstart_command(name: str, readme: str) -> str:
-    pattern = rf"<!-- quickstart:{name} -->\s*```(?:bash|sh|shell)?\n(.*?)\n```"
-    match = re.search(pattern, readme, flags=re.S)
+    match = re.search(
+        r"<!-- quickstart -->\s*```(?:bash|sh|shell)?\n(.*?)\n```", readme, flags=re.S
+    )
     if match is None:
-        raise SystemExit(f"README has no quickstart:{name} block")
-    return match.group(1).strip()
+        raise SystemExit("README has no <!-- quickstart --> code block")
+    commands = [line.strip() for line in match.group(1).splitlines() if line.strip()]
+    if len(commands) != len(ORDER):
+        raise SystemExit(
+            f"the Quickstart block must hold {len(ORDER)} commands, it holds {len(commands)}"
+        )
+    return commands[ORDER.index(name)]
 
 
 if __name__ == "__main__":
