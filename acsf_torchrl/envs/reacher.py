@@ -136,6 +136,7 @@ class MultiGoalReacherEnv(EnvBase):
         self.frame_skip = frame_skip
         self.max_episode_steps = max_episode_steps
         self.physics = dm_reacher.Physics.from_xml_string(*dm_reacher.get_model_and_assets())
+        self._finger_id = self.physics.model.name2id("finger", "geom")
         self._rng = np.random.RandomState(seed)
         self._goal = self.goals[0].clone()
         self._steps = 0
@@ -166,23 +167,19 @@ class MultiGoalReacherEnv(EnvBase):
             {keys.GOAL: Unbounded(shape=(2,), dtype=f32, device=self.device)}
         )
 
-    def _finger(self) -> np.ndarray:
-        return self.physics.named.data.geom_xpos["finger", :2].copy()
-
-    def _observe(self) -> tuple[TensorDict, float]:
-        qpos = self.physics.data.qpos
-        obs = np.concatenate([np.cos(qpos), np.sin(qpos), self.physics.data.qvel, self._finger()])
-        finger = torch.as_tensor(obs[-2:], dtype=torch.float32)
-        dist2 = float(((finger - self._goal) ** 2).sum())
-        success = dist2 <= REACHER_SUCCESS_RADIUS**2
-        td = TensorDict(
-            {
-                keys.OBSERVATION: torch.as_tensor(obs, dtype=torch.float32),
-                keys.GOAL: self._goal.clone(),
-                keys.SUCCESS: torch.tensor([success]),
-            },
+    def _observe(self, **extra: torch.Tensor) -> tuple[TensorDict, float]:
+        data = self.physics.data
+        finger = data.geom_xpos[self._finger_id, :2]
+        obs = torch.from_numpy(
+            np.concatenate([np.cos(data.qpos), np.sin(data.qpos), data.qvel, finger]).astype(
+                np.float32
+            )
         )
-        return td, dist2
+        dist2 = float(((obs[-2:] - self._goal) ** 2).sum())
+        success = torch.tensor([dist2 <= REACHER_SUCCESS_RADIUS**2])
+        fields = {keys.OBSERVATION: obs, keys.GOAL: self._goal.clone(), keys.SUCCESS: success}
+        # one TensorDict built on the right device: cheaper than update() then to()
+        return TensorDict({**fields, **extra}, device=self.device), dist2
 
     def _reset(
         self, tensordict: TensorDictBase | None = None, *, set_state: bool = False, **kwargs
@@ -200,10 +197,11 @@ class MultiGoalReacherEnv(EnvBase):
             physics.named.model.geom_pos["target", "x"] = float(self._goal[0])
             physics.named.model.geom_pos["target", "y"] = float(self._goal[1])
         self._steps = 0
-        td, _ = self._observe()
         false = torch.zeros(1, dtype=torch.bool)
-        td.update({keys.DONE: false, keys.TERMINATED: false.clone(), keys.TRUNCATED: false.clone()})
-        return td.to(self.device)
+        td, _ = self._observe(
+            **{keys.DONE: false, keys.TERMINATED: false.clone(), keys.TRUNCATED: false.clone()}
+        )
+        return td
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get(keys.ACTION).detach().cpu().clamp(-1.0, 1.0).numpy()
@@ -212,17 +210,16 @@ class MultiGoalReacherEnv(EnvBase):
         for _ in range(self.frame_skip):
             physics.step()
         self._steps += 1
-        td, dist2 = self._observe()
         truncated = torch.tensor([self._steps >= self.max_episode_steps])
-        td.update(
-            {
-                keys.REWARD: torch.tensor([-dist2], dtype=torch.float32),
+        td, dist2 = self._observe(
+            **{
                 keys.DONE: truncated.clone(),
                 keys.TERMINATED: torch.zeros(1, dtype=torch.bool),
                 keys.TRUNCATED: truncated,
             }
         )
-        return td.to(self.device)
+        td.set(keys.REWARD, torch.tensor([-dist2], dtype=torch.float32, device=self.device))
+        return td
 
     def _set_seed(self, seed: int | None) -> None:
         self._rng = np.random.RandomState(seed)
