@@ -165,12 +165,16 @@ def plan() -> list[Run]:
     # stage 3: the rest of twin rule x entropy placement, one seed, same budget
     runs += [Run(m, 0, 30_000) for m in ABLATIONS]
     runs += [Run(MW_ACSF_REWARD, 0, 30_000)]
-    # stage 4: the budget (SAC converged on train goals): extend stage 1 to 100k
-    for seed in range(3):
-        runs += [Run(m, seed, 100_000) for m in (*main, q_rule)]
-    # stage 5: a second ablation seed, then 100k ablations, then more Meta-World seeds
+    # stage 4: the budget (SAC converged on train goals): the main comparison at
+    # 100k, 3 seeds, with the q rule's seed 0; then every twin rule x entropy placement at
+    # 100k on seed 0 (the same budget); then the q rule's other seeds
+    runs += [Run(m, 0, 100_000) for m in (*main, q_rule)]
+    runs += [Run(m, seed, 100_000) for seed in (1, 2) for m in main]
+    runs += [Run(m, 0, 100_000) for m in ABLATIONS]
+    runs += [Run(q_rule, seed, 100_000) for seed in (1, 2)]
+    # stage 5: a second ablation seed, then more Meta-World seeds
     runs += [Run(m, 1, 30_000) for m in ABLATIONS]
-    runs += [Run(m, seed, 100_000) for seed in (0, 1) for m in ABLATIONS]
+    runs += [Run(m, 1, 100_000) for m in ABLATIONS]
     runs += [Run(m, seed, 30_000) for seed in (1, 2) for m in MW_METHODS]
     runs += [Run(m, seed, 100_000) for seed in (0, 1, 2) for m in MW_METHODS]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
