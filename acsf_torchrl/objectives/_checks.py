@@ -43,8 +43,21 @@ def check_batch(tensordict: TensorDictBase, phi: Tensor, w: Tensor, tensor_keys:
     named = ((features_key, phi), (tensor_keys.task_weights, w), (reward_key, None))
     for key, value in named:
         value = tensordict.get(key, None) if value is None else value
-        if value is not None and not torch.isfinite(value).all():
-            raise ValueError(f"SFSACLoss: {key!r} (shape {tuple(value.shape)}) holds NaN or inf.")
+        if value is not None:
+            check_finite(value, key)
+
+
+def check_finite(value: Tensor, key: NestedKey) -> None:
+    """Raise on NaN or inf in ``value``: ``ValueError`` eagerly, ``RuntimeError`` when compiled.
+
+    Under ``torch.compile`` a Python ``if`` on a tensor's value splits the graph (dynamo runs
+    the rest of the frame eagerly); an async assert stays inside the compiled graph.
+    """
+    message = f"SFSACLoss: {key!r} (shape {tuple(value.shape)}) holds NaN or inf."
+    if torch.compiler.is_compiling():
+        torch._assert_async(torch.isfinite(value).all(), message)
+    elif not torch.isfinite(value).all():
+        raise ValueError(message)
 
 
 def check_psi(psi: Tensor, phi: Tensor, *, psi_key: NestedKey, entropy_in: str) -> None:

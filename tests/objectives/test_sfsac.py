@@ -393,6 +393,28 @@ class TestSFSACLossBadInputs:
         assert keys.PRIORITY not in batch.keys()
         assert (loss.psi_network_params == params).all()
 
+    def test_compiled_nan_check_stays_in_graph(self) -> None:
+        # a Python `if` on a tensor value would split the compiled graph (the compile target of
+        # issue 7): the finite checks must be graph-safe asserts that still fire
+        from torch._dynamo.utils import counters
+
+        loss = make_loss()
+        batch = make_batch()
+        torch._dynamo.reset()
+        counters.clear()
+        compiled = torch.compile(loss, backend="eager")  # dynamo only: no inductor build
+        torch.manual_seed(0)
+        want = loss(batch.clone())
+        torch.manual_seed(0)
+        got = compiled(batch.clone())
+        breaks = [r.splitlines()[0] for r in counters["graph_break"]]
+        assert not [r for r in breaks if "data-dependent" in r.lower()], breaks
+        torch.testing.assert_close(got["loss_psi"], want["loss_psi"])
+        batch.get(("next", keys.FEATURES_LEAF))[0, 0] = float("nan")
+        with pytest.raises(RuntimeError, match=r"'features'.*NaN"):
+            compiled(batch)
+        torch._dynamo.reset()
+
     def test_terminated_shape(self) -> None:
         loss = make_loss()
         batch = make_batch()
