@@ -266,7 +266,10 @@ def matmul_peak(seconds: float = 2.0) -> dict[str, float]:
 
 
 # ------------------------------------------------------------------------------ env steps
-def env_rates(steps: int, chunk: int = 200) -> dict[str, dict[str, float]]:
+BATCHED = (8, 32)  # num_envs of the batched reacher rows (chunk must be a multiple)
+
+
+def env_rates(steps: int, chunk: int = 256) -> dict[str, dict[str, float]]:
     """Env steps/s (frame_skip 2 everywhere, random actions) and collector frames/s.
 
     Every candidate does ``chunk`` steps per call; the calls are interleaved round-robin
@@ -299,17 +302,21 @@ def env_rates(steps: int, chunk: int = 200) -> dict[str, dict[str, float]]:
                 if suite_env.step(a).last():
                     suite_env.reset()
 
+    frames: dict[str, int] = {}  # frames per call where not ``chunk`` (batched envs)
+
     def rollout(env) -> Callable:
+        # chunk steps a call, each call starting with a reset: a batched env makes N frames a
+        # step, so it resets as often per frame as the unbatched one
         env.set_seed(0)
         return lambda: env.rollout(chunk, break_when_any_done=False)
 
-    def reacher(*transforms) -> TransformedEnv:
-        env = make_multigoal_reacher("train", seed=0, frame_skip=2)
+    def reacher(*transforms, num_envs: int | None = None) -> TransformedEnv:
+        env = make_multigoal_reacher("train", seed=0, frame_skip=2, num_envs=num_envs)
         return TransformedEnv(env, Compose(*transforms)) if transforms else env
 
-    def collect(policy) -> Callable:
+    def collect(policy, num_envs: int | None = None) -> Callable:
         collector = Collector(
-            reacher(RewardSum(), FeatureTransform(ReacherL2Features())),
+            reacher(RewardSum(), FeatureTransform(ReacherL2Features()), num_envs=num_envs),
             policy,
             frames_per_batch=chunk,
             total_frames=-1,  # endless: one batch per call
@@ -338,6 +345,18 @@ def env_rates(steps: int, chunk: int = 200) -> dict[str, dict[str, float]]:
             make_actor(8, 2, action_dim=2, num_cells=[256, 256])
         ),
     }
+    # batched: N physics per step call, TorchRL's per-step cost paid once per N frames
+    for n in BATCHED:
+        name = f"MultiGoalReacherEnv num_envs={n} (rollout, frames/s)"
+        fns[name], frames[name] = rollout(reacher(num_envs=n)), chunk * n
+    n = BATCHED[-1]
+    name = f"+ RewardSum + FeatureTransform num_envs={n} (rollout, frames/s)"
+    fns[name] = rollout(reacher(RewardSum(), FeatureTransform(ReacherL2Features()), num_envs=n))
+    frames[name] = chunk * n
+    # the collector's batch stays chunk frames ([N, chunk / N])
+    fns[f"Collector, actor hidden 256, num_envs={n} (frames/s)"] = collect(
+        make_actor(8, 2, action_dim=2, num_cells=[256, 256]), num_envs=n
+    )
     try:
         from acsf_torchrl.envs import make_metaworld
 
@@ -348,7 +367,7 @@ def env_rates(steps: int, chunk: int = 200) -> dict[str, dict[str, float]]:
     rates = interleaved(fns, repeats=max(steps // chunk, 3), inner=1, warmup=1)
     out: dict[str, dict[str, float]] = {}
     for name, r in rates.items():
-        stats = {k: v * chunk for k, v in summary(r).items()}
+        stats = {k: v * frames.get(name, chunk) for k, v in summary(r).items()}
         out[name] = {"steps_per_s": stats["median"], **stats}
     if mw_error is not None:
         out["Meta-World reach + door-close (rollout)"] = {"error": mw_error}
@@ -541,9 +560,13 @@ def write_report(res: dict, out: Path) -> None:
         "",
         "## Env steps per second",
         "",
-        f"Random actions, {res['env_steps']} steps each in calls of 200, interleaved round-robin;",
+        f"Random actions, {res['env_steps']} frames each in calls of {res.get('env_chunk', 200)}, "
+        "interleaved round-robin;",
         "frame_skip 2 (two 0.02 s physics steps per env step) everywhere; each rollout call starts",
         "with a reset, and our env also resets every 100 steps. Cells: median [min–max] over calls.",
+        "`num_envs=N` rows: one batched env stepping N physics per step call (a frame is one",
+        "env's step; its rollouts take the same number of steps, N times the frames), so",
+        "TorchRL's per-step cost is paid once per N frames.",
         "",
         "| what | steps/s | vs raw physics (medians) |",
         "|---|---|---|",
@@ -652,6 +675,22 @@ def targets(res: dict) -> list[str]:
         f"{1e6 / raw:.0f} us of a ~{1e6 / bare:.0f} us env step: the rest is TorchRL's per-step"
         " machinery (spec checks, tensordict building, `step_mdp`) and ours."
     )
+    batched = {
+        n: env[k]["steps_per_s"]
+        for n in BATCHED
+        if "steps_per_s"
+        in env.get(k := f"MultiGoalReacherEnv num_envs={n} (rollout, frames/s)", {})
+    }
+    if batched:
+        n, best = max(batched.items(), key=lambda kv: kv[1])
+        full = env.get(f"+ RewardSum + FeatureTransform num_envs={n} (rollout, frames/s)", {})
+        lines.append(
+            "  Batched (`num_envs=N`, one step call for N physics): "
+            + ", ".join(f"N={k} {raw / v:.1f}x" for k, v in batched.items())
+            + " slower than raw physics per frame"
+            + (f", {raw / full['steps_per_s']:.1f}x with the transforms at N={n}" if full else "")
+            + f" ({'met' if raw / best <= 2 else 'not met'} at N={n})."
+        )
     return lines
 
 
@@ -734,7 +773,8 @@ def _updates_section(args, repeats: int) -> dict:
 
 def _env_section(args, repeats: int) -> dict:
     steps = 500 if args.quick else 3000
-    res = {"env_steps": steps, "env": env_rates(steps)}
+    chunk = 256
+    res = {"env_steps": steps, "env_chunk": chunk, "env": env_rates(steps, chunk)}
     print(json.dumps(res["env"]), flush=True)
     return res
 

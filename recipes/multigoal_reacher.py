@@ -73,10 +73,11 @@ def reacher_setup(cfg: DictConfig, device: torch.device) -> utils.TaskSetup:
         )
         phi, w, dim = utils.load_features(path, cfg.feature_dim, device)
 
-    def make_env(split: str, seed: int | None):
+    def make_env(split: str, seed: int | None, num_envs: int | None = None):
         return make_multigoal_reacher(
             split,
             seed=seed,
+            num_envs=num_envs,
             device=device,
             max_episode_steps=cfg.env.max_episode_steps,
             frame_skip=cfg.env.frame_skip,
@@ -103,7 +104,7 @@ def reacher_setup(cfg: DictConfig, device: torch.device) -> utils.TaskSetup:
         observation_dim=OBS_DIM,
         goal_dim=GOAL_DIM,
         feature_dim=dim,
-        make_train_env=lambda: make_env("train", cfg.seed),
+        make_train_env=lambda: make_env("train", cfg.seed, cfg.env.num_envs),
         evaluate=evaluate,
         phi=phi,
         task_weights=w,

@@ -21,6 +21,8 @@ stop_after_frames: null     # stop as if interrupted after this many frames (tim
 env:
   max_episode_steps: 100    # env steps per episode (time limit: truncated, never terminated)
   frame_skip: 2             # physics steps of 0.02 s per env step
+  num_envs: null            # training envs stepped as one batch (null: one unbatched env);
+                            # N envs cost TorchRL's per-step overhead once per N frames
 
 collector:
   total_frames: 30000       # env steps in the whole run

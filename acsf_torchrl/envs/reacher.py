@@ -95,10 +95,16 @@ class MultiGoalReacherEnv(EnvBase):
     this also works through a ``TransformedEnv``). Without ``set_state=True`` the
     goal is drawn from the goal set, so a goal left over in a rollout never pins it.
 
+    With ``num_envs=N`` the env is batched (``batch_size=[N]``): N physics stepped in one
+    ``step`` call, so TorchRL's per-step cost (specs, tensordict building, ``step_mdp``) is
+    paid once for N frames. Partial resets follow TorchRL's ``"_reset"`` mask (what
+    collectors send when some episodes end).
+
     Args:
-        goals: ``[N, 2]`` goal positions to sample from on reset.
+        goals: ``[G, 2]`` goal positions to sample from on reset.
 
     Keyword Args:
+        num_envs: ``None`` for an unbatched env, else the batch size N.
         frame_skip: physics steps (of 0.02 s) per env step.
         max_episode_steps: env steps before ``truncated``.
         seed: seed for goal sampling and the initial arm pose.
@@ -111,6 +117,8 @@ class MultiGoalReacherEnv(EnvBase):
         (torch.Size([3, 8]), torch.Size([3, 2]), torch.Size([3, 1]))
         >>> bool(td["next", "terminated"].any())
         False
+        >>> MultiGoalReacherEnv(REACHER_TRAIN_GOALS, num_envs=4, seed=0).rollout(3).shape
+        torch.Size([4, 3])
     """
 
     # frame_skip is done in _step: stop EnvBase from wrapping us in a FrameSkipTransform.
@@ -122,104 +130,142 @@ class MultiGoalReacherEnv(EnvBase):
         self,
         goals: torch.Tensor,
         *,
+        num_envs: int | None = None,
         frame_skip: int = 2,
         max_episode_steps: int = 100,
         seed: int | None = None,
         device: torch.device | str = "cpu",
     ) -> None:
-        super().__init__(device=device, batch_size=torch.Size([]))
+        if num_envs is not None and (isinstance(num_envs, bool) or num_envs < 1):
+            raise ValueError(f"num_envs must be None or an int >= 1, got {num_envs!r}.")
+        batch = torch.Size([]) if num_envs is None else torch.Size([num_envs])
+        super().__init__(device=device, batch_size=batch)
         if frame_skip < 1 or max_episode_steps < 1:
             raise ValueError(
                 f"frame_skip and max_episode_steps must be >= 1, got {frame_skip} and {max_episode_steps}."
             )
         self.goals = _check_goals(goals)
+        self.num_envs = num_envs
         self.frame_skip = frame_skip
         self.max_episode_steps = max_episode_steps
-        self.physics = dm_reacher.Physics.from_xml_string(*dm_reacher.get_model_and_assets())
+        n = 1 if num_envs is None else num_envs
+        model = dm_reacher.get_model_and_assets()
+        self._physics = [dm_reacher.Physics.from_xml_string(*model) for _ in range(n)]
         self._finger_id = self.physics.model.name2id("finger", "geom")
         self._rng = np.random.RandomState(seed)
-        self._goal = self.goals[0].clone()
-        self._steps = 0
+        self._goal = self.goals[:1].expand(n, 2).clone()  # [n, 2]
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._state = np.zeros((n, 6))
         self._make_specs()
 
+    @property
+    def physics(self):
+        """The (first) env's dm_control ``Physics``."""
+        return self._physics[0]
+
     def _make_specs(self) -> None:
-        f32 = torch.float32
+        f32, b, dev = torch.float32, self.batch_size, self.device
         self.observation_spec = Composite(
             {
-                keys.OBSERVATION: Unbounded(shape=(8,), dtype=f32, device=self.device),
-                keys.GOAL: Unbounded(shape=(2,), dtype=f32, device=self.device),
+                keys.OBSERVATION: Unbounded(shape=(*b, 8), dtype=f32, device=dev),
+                keys.GOAL: Unbounded(shape=(*b, 2), dtype=f32, device=dev),
             },
+            shape=b,
         )
-        self.action_spec = Bounded(low=-1.0, high=1.0, shape=(2,), dtype=f32, device=self.device)
-        self.reward_spec = Unbounded(shape=(1,), dtype=f32, device=self.device)
-        bool_spec = Categorical(2, shape=(1,), dtype=torch.bool, device=self.device)
+        self.action_spec = Bounded(low=-1.0, high=1.0, shape=(*b, 2), dtype=f32, device=dev)
+        self.reward_spec = Unbounded(shape=(*b, 1), dtype=f32, device=dev)
+        bool_spec = Categorical(2, shape=(*b, 1), dtype=torch.bool, device=dev)
         self.full_done_spec = Composite(
             {
                 keys.DONE: bool_spec.clone(),
                 keys.TERMINATED: bool_spec.clone(),
                 keys.TRUNCATED: bool_spec.clone(),
             },
+            shape=b,
         )
         # success lives with the observations so that it is in the spec at reset too.
         self.observation_spec[keys.SUCCESS] = bool_spec.clone()
         # the goal is also state, so that TransformedEnv forwards it to _reset.
         self.state_spec = Composite(
-            {keys.GOAL: Unbounded(shape=(2,), dtype=f32, device=self.device)}
+            {keys.GOAL: Unbounded(shape=(*b, 2), dtype=f32, device=dev)}, shape=b
         )
 
-    def _observe(self, **extra: torch.Tensor) -> tuple[TensorDict, float]:
-        data = self.physics.data
-        finger = data.geom_xpos[self._finger_id, :2]
+    def _observe(self, *, reward: bool, **extra: torch.Tensor) -> TensorDict:
+        """Observations of every env (and ``-||finger - goal||^2`` as reward), batch-shaped."""
+        state = self._state  # [n, 6]: qpos, qvel, finger xy; gathered per env, math batched
+        for i, physics in enumerate(self._physics):
+            data = physics.data
+            state[i, :2], state[i, 2:4] = data.qpos, data.qvel
+            state[i, 4:] = data.geom_xpos[self._finger_id, :2]
+        qpos = state[:, :2]
         obs = torch.from_numpy(
-            np.concatenate([np.cos(data.qpos), np.sin(data.qpos), data.qvel, finger]).astype(
-                np.float32
-            )
-        )
-        dist2 = float(((obs[-2:] - self._goal) ** 2).sum())
-        success = torch.tensor([dist2 <= REACHER_SUCCESS_RADIUS**2])
-        fields = {keys.OBSERVATION: obs, keys.GOAL: self._goal.clone(), keys.SUCCESS: success}
+            np.concatenate([np.cos(qpos), np.sin(qpos), state[:, 2:]], axis=1).astype(np.float32)
+        )  # [n, 8]
+        dist2 = ((obs[:, -2:] - self._goal) ** 2).sum(-1, keepdim=True)  # [n, 1]
+        fields = {
+            keys.OBSERVATION: obs,
+            keys.GOAL: self._goal.clone(),
+            keys.SUCCESS: dist2 <= REACHER_SUCCESS_RADIUS**2,
+            **extra,
+        }
+        if reward:
+            fields[keys.REWARD] = -dist2
+        if self.num_envs is None:  # unbatched: drop the env dimension of size 1
+            fields = {k: v[0] for k, v in fields.items()}
         # one TensorDict built on the right device: cheaper than update() then to()
-        return TensorDict({**fields, **extra}, device=self.device), dist2
+        return TensorDict(fields, batch_size=self.batch_size, device=self.device)
 
     def _reset(
         self, tensordict: TensorDictBase | None = None, *, set_state: bool = False, **kwargs
     ) -> TensorDictBase:
+        n = len(self._physics)
+        mask = None if tensordict is None else tensordict.get("_reset", None)
+        envs = range(n) if mask is None else mask.reshape(n).nonzero().squeeze(-1).tolist()
         goal = None
         if set_state and tensordict is not None:
             goal = tensordict.get(keys.GOAL, None)
         if goal is not None:
-            self._goal = _check_goals(goal.reshape(1, 2).cpu())[0]
-        else:
-            self._goal = self.goals[self._rng.randint(len(self.goals))].clone()
-        physics = self.physics
-        with physics.reset_context():
-            randomizers.randomize_limited_and_rotational_joints(physics, self._rng)
-            physics.named.model.geom_pos["target", "x"] = float(self._goal[0])
-            physics.named.model.geom_pos["target", "y"] = float(self._goal[1])
-        self._steps = 0
-        false = torch.zeros(1, dtype=torch.bool)
-        td, _ = self._observe(
-            **{keys.DONE: false, keys.TERMINATED: false.clone(), keys.TRUNCATED: false.clone()}
+            goal = _check_goals(goal.reshape(-1, 2).cpu())
+            if len(goal) not in (1, n):
+                raise ValueError(
+                    f"reset got {len(goal)} goals for {n} envs: expected one goal or one per env."
+                )
+            goal = goal.expand(n, 2)
+        for i in envs:
+            if goal is not None:
+                self._goal[i] = goal[i]
+            else:
+                self._goal[i] = self.goals[self._rng.randint(len(self.goals))]
+            physics = self._physics[i]
+            with physics.reset_context():
+                randomizers.randomize_limited_and_rotational_joints(physics, self._rng)
+                physics.named.model.geom_pos["target", "x"] = float(self._goal[i, 0])
+                physics.named.model.geom_pos["target", "y"] = float(self._goal[i, 1])
+            self._steps[i] = 0
+        # envs not in the mask report their current state; TorchRL keeps theirs from the input
+        false = torch.zeros(n, 1, dtype=torch.bool)
+        return self._observe(
+            reward=False,
+            **{keys.DONE: false, keys.TERMINATED: false.clone(), keys.TRUNCATED: false.clone()},
         )
-        return td
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        action = tensordict.get(keys.ACTION).detach().cpu().clamp(-1.0, 1.0).numpy()
-        physics = self.physics
-        physics.set_control(action)
-        for _ in range(self.frame_skip):
-            physics.step()
+        n = len(self._physics)
+        actions = tensordict.get(keys.ACTION).detach().cpu().clamp(-1.0, 1.0).reshape(n, 2)
+        for physics, action in zip(self._physics, actions.numpy(), strict=True):
+            physics.set_control(action)
+            for _ in range(self.frame_skip):
+                physics.step()
         self._steps += 1
-        truncated = torch.tensor([self._steps >= self.max_episode_steps])
-        td, dist2 = self._observe(
+        truncated = torch.from_numpy(self._steps >= self.max_episode_steps).reshape(n, 1)
+        return self._observe(
+            reward=True,
             **{
                 keys.DONE: truncated.clone(),
-                keys.TERMINATED: torch.zeros(1, dtype=torch.bool),
+                keys.TERMINATED: torch.zeros(n, 1, dtype=torch.bool),
                 keys.TRUNCATED: truncated,
-            }
+            },
         )
-        td.set(keys.REWARD, torch.tensor([-dist2], dtype=torch.float32, device=self.device))
-        return td
 
     def _set_seed(self, seed: int | None) -> None:
         self._rng = np.random.RandomState(seed)
@@ -229,6 +275,7 @@ def make_multigoal_reacher(
     split: str = "train",
     *,
     goals: torch.Tensor | None = None,
+    num_envs: int | None = None,
     seed: int | None = None,
     device: torch.device | str = "cpu",
     max_episode_steps: int = 100,
@@ -242,6 +289,8 @@ def make_multigoal_reacher(
 
     Keyword Args:
         goals: ``[N, 2]`` goals to use instead of the split's.
+        num_envs: ``None`` (unbatched) or the number of envs stepped together
+            (``batch_size=[num_envs]``, see :class:`MultiGoalReacherEnv`).
         seed: seed for goal sampling and initial poses.
         device: device of the output tensors.
         max_episode_steps: env steps per episode (time limit, reported as ``truncated``).
@@ -262,7 +311,12 @@ def make_multigoal_reacher(
             raise ValueError(f"unknown split {split!r}: expected one of {list(_SPLITS)}.")
         goals = _SPLITS[split]
     return MultiGoalReacherEnv(
-        goals, frame_skip=frame_skip, max_episode_steps=max_episode_steps, seed=seed, device=device
+        goals,
+        num_envs=num_envs,
+        frame_skip=frame_skip,
+        max_episode_steps=max_episode_steps,
+        seed=seed,
+        device=device,
     )
 
 

@@ -4,7 +4,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 from torchrl.envs import Compose, TransformedEnv
-from torchrl.envs.utils import check_env_specs
+from torchrl.envs.utils import check_env_specs, step_mdp
 
 from acsf_torchrl.envs import (
     REACHER_TEST_GOALS,
@@ -116,6 +116,76 @@ class TestMultiGoalReacher:
         env = make_multigoal_reacher(seed=0)
         with pytest.raises(ValueError, match="outside the reachable"):
             env.reset(TensorDict(goal=torch.tensor([0.5, 0.5])), set_state=True)
+
+
+class TestBatchedReacher:
+    """``num_envs=N``: N physics in one env of ``batch_size=[N]``."""
+
+    def test_specs_with_transforms(self):
+        env = make_multigoal_reacher(num_envs=3, seed=0)
+        assert env.batch_size == (3,)
+        check_env_specs(env)
+        check_env_specs(TransformedEnv(env, FeatureTransform(ReacherL2Features())))
+
+    def test_each_env_is_the_unbatched_env_under_the_same_actions(self):
+        # env i of the batch is a reacher of its own: the same goal, joint state and actions
+        # on an unbatched env give the same observations and rewards
+        env = make_multigoal_reacher(num_envs=3, seed=0)
+        start = env.reset()
+        states = [(p.data.qpos.copy(), p.data.qvel.copy()) for p in env._physics]
+        actions = torch.rand(20, 3, 2, generator=torch.Generator().manual_seed(0)) * 2 - 1
+        steps = [env.step(start.set("action", a))["next"].clone() for a in actions]
+        batched = torch.stack(steps, dim=1)  # [3, 20]
+        assert not torch.equal(batched["observation"][0], batched["observation"][1])
+        single = make_multigoal_reacher(seed=0)
+        for i, (qpos, qvel) in enumerate(states):
+            single.reset(TensorDict(goal=start["goal"][i]), set_state=True)
+            with single.physics.reset_context():
+                single.physics.data.qpos[:] = qpos
+                single.physics.data.qvel[:] = qvel
+            for t in range(20):
+                out = single.step(TensorDict(action=actions[t, i]))["next"]
+                torch.testing.assert_close(out["observation"], batched["observation"][i, t])
+                torch.testing.assert_close(out["reward"], batched["reward"][i, t])
+
+    def test_partial_reset_keeps_the_other_envs(self):
+        env = make_multigoal_reacher(num_envs=3, seed=0, max_episode_steps=5)
+        td = step_mdp(env.rollout(3)[:, -1])
+        before = td.clone()
+        td["_reset"] = torch.tensor([[False], [True], [False]])
+        after = env.reset(td)
+        for i in (0, 2):
+            assert torch.equal(after["observation"][i], before["observation"][i])
+        assert not torch.equal(after["observation"][1], before["observation"][1])
+        assert env._steps.tolist() == [3, 0, 3]
+
+    def test_auto_reset_in_rollout_and_collector(self):
+        from torchrl.collectors import Collector
+
+        env = make_multigoal_reacher(num_envs=2, seed=0, max_episode_steps=4)
+        td = env.rollout(10, break_when_any_done=False)
+        assert td["next", "truncated"].squeeze(-1).sum(-1).tolist() == [2, 2]
+        collector = Collector(env, None, frames_per_batch=20, total_frames=40)
+        batches = list(collector)
+        collector.shutdown()
+        assert [b.shape for b in batches] == [torch.Size([2, 10])] * 2
+        assert batches[1]["next", "done"].any()
+
+    def test_reset_goals_per_env(self):
+        env = make_multigoal_reacher(num_envs=2, seed=0)
+        goals = torch.tensor([[0.0, -0.15], [0.1, 0.1]])
+        td = env.reset(TensorDict(goal=goals, batch_size=[2]), set_state=True)
+        assert torch.equal(td["goal"], goals)
+        one = torch.tensor([0.12, 0.0])
+        td = env.reset(TensorDict(goal=one.expand(2, 2), batch_size=[2]), set_state=True)
+        assert torch.equal(td["goal"], one.expand(2, 2))
+        with pytest.raises(ValueError, match="6 goals for 2 envs"):
+            env.reset(TensorDict(goal=torch.full((2, 3, 2), 0.1), batch_size=[2]), set_state=True)
+
+    @pytest.mark.parametrize("num_envs", [0, -1, True])
+    def test_bad_num_envs(self, num_envs):
+        with pytest.raises(ValueError, match=f"num_envs.*{num_envs!r}"):
+            make_multigoal_reacher(num_envs=num_envs)
 
 
 class TestEpisodeSuccess:

@@ -51,6 +51,15 @@ class TestMultiGoalReacherRecipe:
         assert (logs / "train" / "loss_psi.csv").is_file()
         assert (logs / "eval" / "test" / "success.csv").is_file()
 
+    def test_batched_train_env(self, tmp_path):
+        # 4 envs per step: the collector's batch of 100 frames is [4, 25], counted as 100
+        run_dir = tmp_path / "run"
+        run_recipe(run_dir, *TINY, "env.num_envs=4", "collector.total_frames=400")
+        rows = read_rows(run_dir / "acsf" / "eval.csv")
+        assert [r["frames"] for r in rows][-2:] == ["400", "400"]
+        state = load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")
+        assert state["frames"] == 400 and state["replay"]["size"] == 400
+
     def test_refuses_to_overwrite_and_resume_needs_a_checkpoint(self, tmp_path):
         run_dir = tmp_path / "run"
         run_recipe(run_dir, *TINY, "collector.total_frames=200", "collector.init_random_frames=100")
