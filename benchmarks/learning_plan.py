@@ -1,0 +1,210 @@
+"""The learning benchmark's plan: the methods compared, the runs in order, and what they have
+produced so far (``eval.csv`` rows), for ``learning.py`` (running) and ``learning_report.py``.
+
+``RUNS`` and ``RESULTS`` are read at call time everywhere (``learning_plan.RUNS``, never bound
+by ``from learning_plan import RUNS``): ``learning.py --dry-run`` points them elsewhere.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RUNS = ROOT / "benchmarks" / "runs"
+RESULTS = ROOT / "docs" / "results"
+REACHER_RECIPE = ROOT / "recipes" / "multigoal_reacher.py"
+METAWORLD_RECIPE = ROOT / "recipes" / "metaworld_multitask.py"
+PRETRAIN_RECIPE = ROOT / "recipes" / "pretrain_features.py"
+
+
+# pretrain_features.py overrides per env family (joint decomposition, eq. 11, seed 0);
+# Meta-World uses D = 16 (the recipe docstring's example)
+FEATURES = {
+    "reacher": ("env.name=reacher", "model.feature_dim=4"),
+    "metaworld": ("env.name=metaworld", "model.feature_dim=16"),
+}
+FEATURE_DIM = {"reacher": 4, "metaworld": 16}
+
+
+def features_ckpt(family: str) -> Path:
+    """Where the learned phi / w checkpoint of ``family`` is written and read."""
+    return RUNS / "features" / f"{family}_joint_s0.pt"
+
+
+# frame counts at which the tables report (those reached by at least one run are shown)
+REPORT_FRAMES = (10_000, 20_000, 30_000, 50_000, 100_000)
+
+
+@dataclass(frozen=True)
+class Method:
+    """One configuration compared in the benchmark (seeds vary, nothing else does).
+
+    Attributes:
+        name: label in tables and plots (also the run folder prefix).
+        recipe: the recipe script.
+        agent: the recipe's ``agent`` (the subfolder the recipe writes ``eval.csv`` into).
+        overrides: extra Hydra overrides.
+        group: ``main`` (paper comparison), ``ablation`` (twin rule x entropy) or ``metaworld``.
+        learned: the env family (``reacher`` / ``metaworld``) whose pretrained features it uses.
+    """
+
+    name: str
+    recipe: Path
+    agent: str
+    overrides: tuple[str, ...] = ()
+    group: str = "main"
+    learned: str | None = None  # env family whose pretrained phi / w the run loads
+
+
+@dataclass(frozen=True)
+class Run:
+    """One method, one seed, trained up to ``frames`` frames."""
+
+    method: Method
+    seed: int
+    frames: int
+
+    @property
+    def run_dir(self) -> Path:
+        return RUNS / f"{self.method.name}_s{self.seed}"
+
+    @property
+    def eval_csv(self) -> Path:
+        return self.run_dir / self.method.agent / "eval.csv"
+
+    @property
+    def checkpoint(self) -> Path:
+        return self.run_dir / self.method.agent / "checkpoint"
+
+
+ACSF = Method("acsf_handcrafted", REACHER_RECIPE, "acsf", ("features=handcrafted",))
+SAC = Method("sac", REACHER_RECIPE, "sac")
+ACSF_LEARNED = Method(
+    "acsf_learned",
+    REACHER_RECIPE,
+    "acsf",
+    ("features=learned",),  # features_checkpoint= and feature_dim= are added by command()
+    learned="reacher",
+)
+# twin rule x entropy placement; (feature_mean, separate) is the recipe default, i.e. ACSF above
+ABLATIONS = tuple(
+    Method(
+        f"acsf_{twin}_{entropy}",
+        REACHER_RECIPE,
+        "acsf",
+        ("features=handcrafted", f"loss.twin_rule={twin}", f"loss.entropy_in={entropy}"),
+        group="ablation",
+    )
+    for twin, entropy in (
+        ("feature_mean", "features"),  # the paper's exact setting (eq. 5)
+        ("q", "separate"),
+        ("elementwise", "separate"),
+        ("q", "features"),
+        ("elementwise", "features"),
+    )
+)
+MW_ACSF = Method(
+    "mw_acsf_learned", METAWORLD_RECIPE, "acsf", ("features=learned",), "metaworld", "metaworld"
+)
+MW_SAC = Method("mw_sac", METAWORLD_RECIPE, "sac", group="metaworld")
+# phi = r, w = 1 (D = 1): the ACSF code path with SAC's information, a sanity baseline
+MW_ACSF_REWARD = Method(
+    "mw_acsf_reward", METAWORLD_RECIPE, "acsf", ("features=reward",), "metaworld"
+)
+MW_METHODS = (MW_ACSF, MW_SAC, MW_ACSF_REWARD)
+MW_SPLITS = ("reach-v3", "door-close-v3")  # the Meta-World recipe's eval.csv "split" column
+REACHER_SPLITS = ("train", "test")
+SPLIT_LABEL = {"train": "train", "test": "held-out"}
+
+
+def plan() -> list[Run]:
+    """Every run, in the order it runs; a run listed again with more frames extends it."""
+    main = [ACSF, SAC, ACSF_LEARNED]
+    q_rule = next(m for m in ABLATIONS if m.name == "acsf_q_separate")
+    runs: list[Run] = []
+    # stage 1: the paper's comparison at 30k frames, seeds interleaved across methods. The
+    # twin rule "q" comes early: with eq. 8's signed w (-1 on ||mu||^2) the paper's
+    # feature-mean rule need not pick the pessimistic twin (seed 0's value estimate was far
+    # above what rewards <= 0 allow, and its success decayed after 10k frames)
+    runs += [Run(m, 0, 30_000) for m in main]
+    runs += [Run(q_rule, 0, 30_000)]
+    for seed in (1, 2):
+        runs += [Run(m, seed, 30_000) for m in main]
+    runs += [Run(q_rule, seed, 30_000) for seed in (1, 2)]
+    # stage 2: Meta-World reach + door-close at the recipe's default budget, one seed
+    runs += [Run(m, 0, 30_000) for m in (MW_ACSF, MW_SAC)]
+    # stage 3: the rest of twin rule x entropy placement, one seed, same budget
+    runs += [Run(m, 0, 30_000) for m in ABLATIONS]
+    runs += [Run(MW_ACSF_REWARD, 0, 30_000)]
+    # stage 4: the issue's budget (SAC converged on train goals): the main comparison at
+    # 100k, 3 seeds, with the q rule's seed 0; then every twin rule x entropy placement at
+    # 100k on seed 0 (the same budget); then the q rule's other seeds
+    runs += [Run(m, 0, 100_000) for m in (*main, q_rule)]
+    runs += [Run(m, seed, 100_000) for seed in (1, 2) for m in main]
+    runs += [Run(m, 0, 100_000) for m in ABLATIONS]
+    runs += [Run(q_rule, seed, 100_000) for seed in (1, 2)]
+    # stage 5: a second ablation seed, then more Meta-World seeds
+    runs += [Run(m, 1, 30_000) for m in ABLATIONS]
+    runs += [Run(m, 1, 100_000) for m in ABLATIONS]
+    runs += [Run(m, seed, 30_000) for seed in (1, 2) for m in MW_METHODS]
+    runs += [Run(m, seed, 100_000) for seed in (0, 1, 2) for m in MW_METHODS]
+    return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
+
+
+# ------------------------------------------------------------------------------ reading results
+def _snap(frames: int) -> int:
+    """An evaluation just past a reported frame count counts as at it (Meta-World's batches of
+    300 frames evaluate at 10200, 20100, ... instead of 10000, 20000)."""
+    return next((f for f in REPORT_FRAMES if f <= frames < f + 500), frames)
+
+
+def read_eval(path: Path) -> dict[tuple[int, str], dict[str, float]]:
+    """``(frames, split) -> metrics``; a later row wins (a resumed run re-evaluates the same frames)."""
+    if not path.is_file():
+        return {}
+    rows = {}
+    with path.open() as f:
+        for row in csv.DictReader(f):
+            metrics = {k: float(v) for k, v in row.items() if k not in ("frames", "split") and v}
+            rows[(_snap(int(row["frames"])), row["split"])] = metrics
+    return rows
+
+
+def frames_done(run: Run) -> int:
+    """The largest frame count evaluated on every split of the run (0 when none)."""
+    rows = read_eval(run.eval_csv)
+    splits = MW_SPLITS if run.method.group == "metaworld" else REACHER_SPLITS
+    every = [f for (f, s) in rows if s == splits[0] and all((f, sp) in rows for sp in splits)]
+    return max(every, default=0)
+
+
+# families whose pretraining failed in this process (``learning.pretrain_features`` adds them)
+FAILED_PRETRAIN: set[str] = set()
+
+
+def unavailable(run: Run) -> str | None:
+    """Why ``run`` cannot run now (a missing recipe or features checkpoint), else None."""
+    if not run.method.recipe.is_file():
+        return f"{run.method.recipe.relative_to(ROOT)} does not exist yet"
+    family = run.method.learned
+    if family is not None and not features_ckpt(family).is_file() and family in FAILED_PRETRAIN:
+        return f"pretrain_features.py failed for {family} (see benchmarks/runs/learning.log)"
+    return None
+
+
+def collect_results() -> dict[str, dict[int, dict[int, dict[tuple[int, str], dict[str, float]]]]]:
+    """``method name -> seed -> eval rows`` for every run folder with an ``eval.csv``."""
+    methods = {m.name: m for m in (ACSF, SAC, ACSF_LEARNED, *ABLATIONS, *MW_METHODS)}
+    results: dict = defaultdict(dict)
+    for name, method in methods.items():
+        for run_dir in sorted(RUNS.glob(f"{name}_s*")):
+            seed = run_dir.name.rsplit("_s", 1)[-1]
+            if not seed.isdigit():
+                continue
+            rows = read_eval(run_dir / method.agent / "eval.csv")
+            if rows:
+                results[name][int(seed)] = rows
+    return results

@@ -1,0 +1,275 @@
+"""``docs/results/throughput.md`` from the raw numbers of ``throughput.py`` (its JSON): the
+tables, the fraction of the matmul peak, and the targets of issue 7 vs what was reached."""
+
+from __future__ import annotations
+
+import os
+import platform
+import statistics
+from pathlib import Path
+
+import torch
+from throughput_updates import BATCHED, ENVS, update_flops
+
+
+def machine() -> list[str]:
+    model = "?"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return [
+        f"- CPU: {model}, nproc {os.cpu_count()}, {platform.machine()}, {platform.system()}",
+        f"- torch {torch.__version__}, torch threads {torch.get_num_threads()} (set to 1: on this"
+        f" shared 2-core machine more threads oversubscribe the cores, see the threads section),"
+        f" Python {platform.python_version()}",
+    ]
+
+
+def fmt_rate(s: dict[str, float]) -> str:
+    return f"{s['median']:.1f} [{s['min']:.1f}–{s['max']:.1f}]"
+
+
+def write_report(res: dict, out: Path) -> None:
+    lines = [
+        "# Throughput",
+        "",
+        "Written by `benchmarks/throughput.py` (`--report-only` rewrites it from the raw JSON).",
+        "",
+        "## Machine",
+        "",
+        *res["machine"],
+    ]
+    for name, meta in res.get("sections", {}).items():
+        lines.append(
+            f"- section `{name}` measured {meta['at']} in {meta['wall_s'] / 60:.1f} min, load average "
+            f"at its start {', '.join(map(str, meta['load']))}"
+            + (f". {meta['note']}" if meta["note"] else "")
+        )
+    lines += [
+        "",
+        "## Gradient updates per second (eager)",
+        "",
+        "Batch 256, Adam, soft target update every update, actor every update, twin critics.",
+        "`SACLoss` = TorchRL's loss as the recipe uses it; `SFSACLoss` = ours (`twin_rule=feature_mean`,",
+        "`entropy_in=separate`, so the critic has `D + 1` outputs; `w` read from the batch);",
+        "`hand-written` = CleanRL-shaped plain PyTorch (three Adams, separate critic and actor",
+        "backward passes, as CleanRL its actor backward also fills the critics' gradients, which",
+        "are then discarded; `lerp_` target update). Cells: median [min–max] over interleaved repeats",
+        f"({res['repeats']} repeats); ratio = median / median of `SACLoss` in the same row. Rows ran",
+        "one after the other while the machine's load changed: compare within a row, not across.",
+        "",
+        "| env | hidden | D | SACLoss | SFSACLoss | hand-written | SFSAC / SAC | hand-written / SAC |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for row in res["updates"]:
+        r = row["rates"]
+        base = r["SACLoss"]["median"]
+        lines.append(
+            f"| {row['env']} | {row['hidden']} | {row['d']} | {fmt_rate(r['SACLoss'])} | "
+            f"{fmt_rate(r['SFSACLoss'])} | {fmt_rate(r['hand-written'])} | "
+            f"{r['SFSACLoss']['median'] / base:.2f} | {r['hand-written']['median'] / base:.2f} |"
+        )
+    lines += ["", "## torch.compile of the whole update", ""]
+    lines += [
+        "`torch.compile(update)` (default mode, inductor on CPU) of the full update (loss, backward,",
+        "optimizer step, target update), each configuration in a fresh process next to eager `SACLoss`.",
+        "Warm-up times depend on inductor's on-disk cache (`/tmp/torchinductor_<user>`), which",
+        "persists between runs: a first, cold compile is slower than what a rerun shows.",
+        "",
+    ]
+    for row in res["compile"]:
+        head = f"- {row['env']}, hidden {row['hidden']}, D {row['d']}: "
+        if "failed" in row:
+            lines.append(head + row["failed"])
+            continue
+        r = row["rates"]
+        base = r["SACLoss"]["median"]
+        parts = [
+            f"{n} {fmt_rate(s)} ({s['median'] / base:.2f}x eager SACLoss)"
+            for n, s in r.items()
+            if n != "SACLoss"
+        ]
+        lines.append(
+            head + f"eager SACLoss {fmt_rate(r['SACLoss'])} updates/s; " + "; ".join(parts)
+        )
+        lines.append(
+            "  compile warm-up: "
+            + ", ".join(f"{n} {s:.0f} s" for n, s in row["compile_s"].items())
+            + (f"; failed: {row['errors']}" if row["errors"] else "")
+        )
+        for impl, breaks in row.get("graph_breaks", {}).items():
+            total = sum(breaks.values())
+            reasons = "; ".join(f"{n}x {r}" for r, n in breaks.items())
+            lines.append(f"  graph breaks, {impl}: {total}" + (f" ({reasons})" if reasons else ""))
+            if any(r.startswith("Data-dependent branching") for r in breaks):
+                lines.append(
+                    f"  ({impl}: a Python `if` on a tensor value, e.g. the finite-input checks in"
+                    " `acsf_torchrl/objectives/_checks.py`, splits the graph, and dynamo falls back"
+                    " to eager for the frames holding it, so much of the loss forward runs"
+                    " uncompiled; see `TORCH_LOGS=graph_breaks`.)"
+                )
+    peak = res["peak"]
+    best = max(peak.values())
+    lines += [
+        "",
+        "## Fraction of the matmul peak at hidden 1024",
+        "",
+        "Peak: plain float32 matmuls in the same run, 1 thread: "
+        + ", ".join(f"{k} {v:.1f} GFLOP/s" for k, v in peak.items())
+        + f"; the larger ({best:.1f}) is the peak below. FLOPs per update from the layer sizes",
+        "(`update_flops`: `4 A + 12 Q` forward passes of the actor A and one critic Q, batch 256).",
+        "",
+        "| env | D | impl | GFLOP / update | updates/s | GFLOP/s | fraction of peak |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for row in res["updates"]:
+        if row["hidden"] != 1024:
+            continue
+        obs, goal, act = ENVS[row["env"]]
+        for impl, s in row["rates"].items():
+            flops = update_flops(obs, goal, act, row["d"], 1024, sf=impl == "SFSACLoss")
+            gflops = flops * s["median"] / 1e9
+            lines.append(
+                f"| {row['env']} | {row['d']} | {impl} | {flops / 1e9:.2f} | {s['median']:.2f} | "
+                f"{gflops:.1f} | {gflops / best:.0%} |"
+            )
+    lines += [
+        "",
+        "## Env steps per second",
+        "",
+        f"Random actions, {res['env_steps']} frames each in calls of {res.get('env_chunk', 200)}, "
+        "interleaved round-robin;",
+        "frame_skip 2 (two 0.02 s physics steps per env step) everywhere; each rollout call starts",
+        "with a reset, and our env also resets every 100 steps. Cells: median [min–max] over calls.",
+        "`num_envs=N` rows: one batched env stepping N physics per step call (a frame is one",
+        "env's step; its rollouts take the same number of steps, N times the frames), so",
+        "TorchRL's per-step cost is paid once per N frames.",
+        "",
+        "| what | steps/s | vs raw physics (medians) |",
+        "|---|---|---|",
+    ]
+    raw = res["env"]["raw dm_control physics (2 physics steps)"]["steps_per_s"]
+    for name, s in res["env"].items():
+        if "error" in s:
+            lines.append(f"| {name} | {s['error']} | |")
+        else:
+            cell = f"{s['steps_per_s']:.0f}"
+            if "min" in s:
+                cell += f" [{s['min']:.0f}–{s['max']:.0f}]"
+            if name.startswith("raw"):
+                ratio = "1x (reference)"
+            elif name.startswith("Meta-World"):  # other physics: no reacher reference
+                ratio = "–"
+            else:
+                ratio = f"{raw / s['steps_per_s']:.1f}x slower"
+            lines.append(f"| {name} | {cell} | {ratio} |")
+    if "vmap" in res:
+        lines += [
+            "",
+            "## Twin critics: vmap vs a Python loop",
+            "",
+            "Reacher sizes, D = 4; `(loop)` = `deactivate_vmap=True`. Median [min–max] updates/s,",
+            "interleaved; ratio to vmapped `SACLoss` of the same row.",
+            "",
+            "| hidden | SACLoss | SACLoss (loop) | SFSACLoss | SFSACLoss (loop) |",
+            "|---|---|---|---|---|",
+        ]
+        for row in res["vmap"]:
+            r = row["rates"]
+            base = r["SACLoss"]["median"]
+            cells = [
+                f"{fmt_rate(r[n])} ({r[n]['median'] / base:.2f})"
+                for n in ("SACLoss", "SACLoss (loop)", "SFSACLoss", "SFSACLoss (loop)")
+            ]
+            lines.append(f"| {row['hidden']} | " + " | ".join(cells) + " |")
+    if "threads" in res:
+        lines += [
+            "",
+            "## Threads",
+            "",
+            "Calls per second at 1 and 2 torch threads, interleaved (median [min–max]); what",
+            "`torch.set_num_threads(1)` in the recipes and here is based on.",
+            "",
+            "| what | calls/s |",
+            "|---|---|",
+            *(f"| {n} | {fmt_rate(v)} |" for n, v in res["threads"].items()),
+        ]
+    lines += ["", "## Targets of issue 7 vs reached", "", *targets(res), ""]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("\n".join(lines) + "\n")
+
+
+def targets(res: dict) -> list[str]:
+    ratios = [
+        r["rates"]["SFSACLoss"]["median"] / r["rates"]["SACLoss"]["median"] for r in res["updates"]
+    ]
+    lines = [
+        f"- `SFSACLoss` at least as fast as `SACLoss` at equal sizes: SFSAC / SAC ranges "
+        f"{min(ratios):.2f}–{max(ratios):.2f} over the {len(ratios)} configurations, median "
+        f"{statistics.median(ratios):.2f} "
+        f"({'met' if min(ratios) >= 0.95 else 'not met everywhere'} within the noise: 5% counts"
+        " as equal, the min–max spread of a cell is often wider)."
+    ]
+    for row in res.get("vmap", []):
+        r = row["rates"]
+        lines.append(
+            f"  At hidden {row['hidden']} the twins in a Python loop instead of vmap run "
+            f"{r['SACLoss (loop)']['median'] / r['SACLoss']['median']:.2f}x (SACLoss) and "
+            f"{r['SFSACLoss (loop)']['median'] / r['SFSACLoss']['median']:.2f}x (SFSACLoss) "
+            "as fast on this CPU (the issue expected vmap to help)."
+        )
+    c256 = [r for r in res["compile"] if r["hidden"] == 256 and "rates" in r]
+    if c256:
+        r = c256[0]["rates"]
+        if "SFSACLoss compiled" in r:
+            x = r["SFSACLoss compiled"]["median"] / r["SACLoss"]["median"]
+            lines.append(
+                f"- compiled `SFSACLoss` at least 1.3x eager `SACLoss` at hidden 256: {x:.2f}x "
+                f"({'met' if x >= 1.3 else 'not met'})."
+            )
+        else:
+            lines.append(
+                "- compiled `SFSACLoss` >= 1.3x `SACLoss` at hidden 256: compile failed (see above)."
+            )
+    else:
+        lines.append(
+            "- compiled `SFSACLoss` >= 1.3x `SACLoss` at hidden 256: not measured (see above)."
+        )
+    env = res["env"]
+    raw = env["raw dm_control physics (2 physics steps)"]["steps_per_s"]
+    suite = env["dm_control suite env (2 steps, obs dict)"]["steps_per_s"]
+    ours = env["+ RewardSum + FeatureTransform (rollout)"]["steps_per_s"]
+    bare = env["MultiGoalReacherEnv (rollout)"]["steps_per_s"]
+    dmc = env["TorchRL DMControlEnv('reacher', 'easy', frame_skip=2) (rollout)"]["steps_per_s"]
+    lines.append(
+        f"- our reacher env within 2x of raw physics: bare env {raw / bare:.1f}x, with the "
+        f"recipe's transforms {raw / ours:.1f}x slower than raw physics steps "
+        f"({'met' if raw / ours <= 2 else 'not met'}). Against dm_control's own suite env "
+        f"(the likely meaning of the issue's \"raw dm_control\": TorchRL's `DMControlEnv` is "
+        f"{suite / dmc:.1f}x slower than it here, the issue quotes ~6x) ours is "
+        f"{suite / bare:.1f}x slower bare and {suite / ours:.1f}x with the transforms; "
+        f"`DMControlEnv` is {raw / dmc:.1f}x slower than raw physics. The physics is ~"
+        f"{1e6 / raw:.0f} us of a ~{1e6 / bare:.0f} us env step: the rest is TorchRL's per-step"
+        " machinery (spec checks, tensordict building, `step_mdp`) and ours."
+    )
+    batched = {
+        n: env[k]["steps_per_s"]
+        for n in BATCHED
+        if "steps_per_s"
+        in env.get(k := f"MultiGoalReacherEnv num_envs={n} (rollout, frames/s)", {})
+    }
+    if batched:
+        n, best = max(batched.items(), key=lambda kv: kv[1])
+        full = env.get(f"+ RewardSum + FeatureTransform num_envs={n} (rollout, frames/s)", {})
+        lines.append(
+            "  Batched (`num_envs=N`, one step call for N physics): "
+            + ", ".join(f"N={k} {raw / v:.1f}x" for k, v in batched.items())
+            + " slower than raw physics per frame"
+            + (f", {raw / full['steps_per_s']:.1f}x with the transforms at N={n}" if full else "")
+            + f" ({'met' if raw / best <= 2 else 'not met'} at N={n})."
+        )
+    return lines
