@@ -80,8 +80,10 @@ class SFSACLoss(LossModule):
     ``SACLoss`` and pytorch_sac do for Q; eq. 12's factor 1/2 is dropped, as in SAC). Inputs
     are checked first: a missing key raises ``KeyError``, a ``D`` of psi, phi and w that
     disagree or a NaN in the features, weights or reward raises ``ValueError``; nothing is
-    written to the input before that. Only the priority key (``"td_error"``, the largest
-    twin's L2 norm of ``psi - y``) is written to the input tensordict.
+    written to the input before that. Under ``torch.compile`` the NaN check is an async assert
+    inside the graph (a ``RuntimeError`` with the same message), so the forward compiles
+    without graph breaks. Only the priority key (``"td_error"``, the largest twin's L2 norm
+    of ``psi - y``) is written to the input tensordict.
 
     Args:
         actor_network: a probabilistic actor over ``(observation, goal)``
