@@ -196,7 +196,7 @@ def compile_child(env: str, hidden: int, d: int, repeats: int, inner: int) -> di
     torch.set_num_threads(1)
     obs, goal, act = ENVS[env]
     eager = make_updates(obs, goal, act, d, hidden)
-    fns: dict[str, Callable] = {"SACLoss": eager["SACLoss"]}
+    fns: dict[str, Callable] = {"SACLoss": eager["SACLoss"], "SFSACLoss": eager["SFSACLoss"]}
     from torch._dynamo.utils import counters
 
     result: dict = {"compile_s": {}, "errors": {}, "graph_breaks": {}}
@@ -219,7 +219,24 @@ def compile_child(env: str, hidden: int, d: int, repeats: int, inner: int) -> di
         print(f"compiled {name} in {result['compile_s'][name]:.0f}s", file=sys.stderr, flush=True)
     rates = interleaved(fns, repeats=repeats, inner=inner, warmup=2)
     result["rates"] = {n: summary(r) for n, r in rates.items()}
+    # what is left for compile to remove: the share of the update spent in matmuls
+    result["matmul_share"] = {n: matmul_share(fn) for n, fn in fns.items()}
     return result
+
+
+MATMUL_OPS = ("aten::mm", "aten::addmm", "aten::bmm", "aten::baddbmm")
+
+
+def matmul_share(fn: Callable, calls: int = 5) -> float:
+    """Fraction of ``fn``'s CPU time (torch.profiler, self time) spent in matmul kernels."""
+    from torch.profiler import profile
+
+    with profile() as prof:
+        for _ in range(calls):
+            fn()
+    events = prof.key_averages()
+    total = sum(e.self_cpu_time_total for e in events)
+    return sum(e.self_cpu_time_total for e in events if e.key in MATMUL_OPS) / total
 
 
 def run_compile(env: str, hidden: int, d: int, repeats: int, inner: int, timeout: float) -> dict:

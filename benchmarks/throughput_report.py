@@ -96,6 +96,12 @@ def write_report(res: dict, out: Path) -> None:
         lines.append(
             head + f"eager SACLoss {fmt_rate(r['SACLoss'])} updates/s; " + "; ".join(parts)
         )
+        if "matmul_share" in row:
+            lines.append(
+                "  share of the update in matmul kernels (torch.profiler self CPU time of "
+                "`aten::mm/addmm/bmm`): "
+                + ", ".join(f"{n} {v:.0%}" for n, v in row["matmul_share"].items())
+            )
         lines.append(
             "  compile warm-up: "
             + ", ".join(f"{n} {s:.0f} s" for n, s in row["compile_s"].items())
@@ -227,10 +233,25 @@ def targets(res: dict) -> list[str]:
         r = c256[0]["rates"]
         if "SFSACLoss compiled" in r:
             x = r["SFSACLoss compiled"]["median"] / r["SACLoss"]["median"]
-            lines.append(
+            line = (
                 f"- compiled `SFSACLoss` at least 1.3x eager `SACLoss` at hidden 256: {x:.2f}x "
                 f"({'met' if x >= 1.3 else 'not met'})."
             )
+            if "SFSACLoss" in r:  # eager SFSACLoss measured in the same child
+                own = r["SFSACLoss compiled"]["median"] / r["SFSACLoss"]["median"]
+                line += f" Compile gives `SFSACLoss` {own:.2f}x its own eager speed"
+                share = c256[0].get("matmul_share", {}).get("SFSACLoss compiled")
+                if share is not None:
+                    line += f"; matmul kernels, which compile does not speed up, take {share:.0%} of its compiled update"
+                breaks = c256[0].get("graph_breaks", {}).get("SFSACLoss", {})
+                if not any(b.startswith("Data-dependent") for b in breaks):
+                    line += (
+                        " (no data-dependent graph break is left in the loss: the breaks listed"
+                        " are in the update around it, `zero_grad`, `backward`, `Adam.step`, as"
+                        " for `SACLoss`)"
+                    )
+                line += "."
+            lines.append(line)
         else:
             lines.append(
                 "- compiled `SFSACLoss` >= 1.3x `SACLoss` at hidden 256: compile failed (see above)."
