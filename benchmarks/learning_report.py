@@ -123,8 +123,11 @@ def _overestimation_note(values: dict[str, dict[str, list[float]]]) -> list[str]
         "Overestimation: the value estimates of "
         + ", ".join(f"`{n}` (n={len(values[n]['q'])})" for n in over)
         + " lie far above what rewards `<= 0` allow, while "
-        + (", ".join(f"`{n}`" for n in fine) or "no method")
-        + " stay near the bound.",
+        + (
+            ", ".join(f"`{n}`" for n in fine) + " stay near the bound."
+            if fine
+            else "no other method has logs at this budget."
+        ),
         "A likely cause: the paper's twin rule (`twin_rule=feature_mean`) picks the twin with the",
         "lower *mean* of psi: the lower-Q twin for sure only when w weighs all features alike.",
         "Eq. 8's `w = (-||g||^2, 2g, -1)` puts -1 on `psi_||mu||^2` (learned `w` have mixed signs",
@@ -325,16 +328,20 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         "Not run yet (see Status).",
         "",
     ]
-    diag_frames = max((f for f in report_frames if f <= 30_000), default=None)
-    values = critic_values([*main_names, *ablation_names[1:]], diag_frames) if diag_frames else {}
-    diag = critic_diagnostics(values)
-    if diag:
+    # at the first budget and at the issue's (30k, 100k), where logs of the runs exist
+    for diag_frames in [f for f in report_frames if f in (30_000, 100_000)]:
+        values = critic_values([*main_names, *ablation_names[1:]], diag_frames)
+        diag = critic_diagnostics(values)
+        if not diag:
+            continue
         lines += [
             f"## Critic diagnostics (last 2k frames before {diag_frames / 1000:g}k)",
             "",
-            "Mean over seeds of what the critic believes at the end, from the training logs. All",
-            "rewards are `<= 0`, so the true soft Q is at most `alpha H / (1 - gamma)` (gamma 0.99);",
-            "a value estimate well above that bound is overestimation.",
+            "Mean over seeds of what the critic believes, from the training logs (kept in",
+            "`benchmarks/runs/*/*/logs/*/scalars/train/`; runs trained on an earlier machine",
+            "have none). All rewards are `<= 0`, so the true soft Q is at most",
+            "`alpha H / (1 - gamma)` (gamma 0.99); a value estimate well above that bound is",
+            "overestimation.",
             "",
             *diag,
             "",
