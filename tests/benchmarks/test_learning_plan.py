@@ -1,0 +1,71 @@
+"""The learning benchmark's resumable bookkeeping (benchmarks/learning_plan.py): run order and
+what counts as done. The benchmark itself trains for hours and is not run here."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+import learning_plan as lp
+
+
+@pytest.fixture
+def runs_dir(tmp_path, monkeypatch):
+    monkeypatch.setattr(lp, "RUNS", tmp_path)
+    return tmp_path
+
+
+def write_eval(path: Path, rows: list[tuple[int, str, float]]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lines = ["frames,split,return,success,final_distance"]
+    lines += [f"{f},{s},{r},0.5,0.1" for f, s, r in rows]
+    path.write_text("\n".join(lines) + "\n")
+
+
+class TestPlan:
+    def test_every_run_once_and_budgets_grow_per_run(self):
+        runs = lp.plan()
+        assert len(runs) == len(set(runs))
+        budgets: dict[tuple[str, int], list[int]] = {}
+        for run in runs:
+            budgets.setdefault((run.method.name, run.seed), []).append(run.frames)
+        # a run listed again only extends its budget, never shrinks it
+        assert all(b == sorted(b) for b in budgets.values())
+
+    def test_issue_budget_for_the_main_comparison(self):
+        runs = lp.plan()
+        for method in (lp.ACSF, lp.SAC, lp.ACSF_LEARNED):
+            seeds = {r.seed for r in runs if r.method == method and r.frames == 100_000}
+            assert seeds == {0, 1, 2}, method.name
+
+    def test_seed_zero_of_every_main_method_before_any_seed_one(self):
+        runs = lp.plan()
+        main = (lp.ACSF, lp.SAC, lp.ACSF_LEARNED)
+        for frames in (30_000, 100_000):
+            order = [r for r in runs if r.method in main and r.frames == frames]
+            first_seed_one = next(i for i, r in enumerate(order) if r.seed == 1)
+            assert {r.method for r in order[:first_seed_one]} == set(main)
+
+
+class TestDone:
+    def test_later_row_wins_and_late_evaluations_snap(self, runs_dir):
+        run = lp.Run(lp.MW_SAC, 0, 20_000)
+        # Meta-World's 300-frame batches evaluate at 10200 instead of 10000; a resumed run
+        # evaluates the same frame count again
+        split_a = lp.MW_SPLITS[0]
+        write_eval(run.eval_csv, [(10_200, split_a, 1.0), (10_200, split_a, 2.0)])
+        rows = lp.read_eval(run.eval_csv)
+        assert rows[(10_000, split_a)]["return"] == 2.0
+
+    def test_done_needs_every_split(self, runs_dir):
+        run = lp.Run(lp.SAC, 1, 30_000)
+        assert lp.frames_done(run) == 0  # no eval.csv yet
+        write_eval(
+            run.eval_csv,
+            [(20_000, "train", -1.0), (20_000, "test", -1.0), (30_000, "train", -0.5)],
+        )
+        assert lp.frames_done(run) == 20_000  # 30k lacks its held-out row
+        assert run.eval_csv == runs_dir / "sac_s1" / "sac" / "eval.csv"
