@@ -80,16 +80,19 @@ class Run:
         return self.run_dir / self.method.agent / "checkpoint"
 
 
-ACSF = Method("acsf_handcrafted", REACHER_RECIPE, "acsf", ("features=handcrafted",))
+# the ACSF rows pin the paper's twin rule and the separate entropy component (what these runs
+# used when they were the recipe default), whatever the recipe default is now
+PAPER_LOSS = ("loss.twin_rule=feature_mean", "loss.entropy_in=separate")
+ACSF = Method("acsf_handcrafted", REACHER_RECIPE, "acsf", ("features=handcrafted", *PAPER_LOSS))
 SAC = Method("sac", REACHER_RECIPE, "sac")
 ACSF_LEARNED = Method(
     "acsf_learned",
     REACHER_RECIPE,
     "acsf",
-    ("features=learned",),  # features_checkpoint= and feature_dim= are added by command()
+    ("features=learned", *PAPER_LOSS),  # features_checkpoint=, feature_dim= added by command()
     learned="reacher",
 )
-# twin rule x entropy placement; (feature_mean, separate) is the recipe default, i.e. ACSF above
+# twin rule x entropy placement; (feature_mean, separate) is ACSF above
 ABLATIONS = tuple(
     Method(
         f"acsf_{twin}_{entropy}",
@@ -107,12 +110,17 @@ ABLATIONS = tuple(
     )
 )
 MW_ACSF = Method(
-    "mw_acsf_learned", METAWORLD_RECIPE, "acsf", ("features=learned",), "metaworld", "metaworld"
+    "mw_acsf_learned",
+    METAWORLD_RECIPE,
+    "acsf",
+    ("features=learned", *PAPER_LOSS),
+    "metaworld",
+    "metaworld",
 )
 MW_SAC = Method("mw_sac", METAWORLD_RECIPE, "sac", group="metaworld")
 # phi = r, w = 1 (D = 1): the ACSF code path with SAC's information, a sanity baseline
 MW_ACSF_REWARD = Method(
-    "mw_acsf_reward", METAWORLD_RECIPE, "acsf", ("features=reward",), "metaworld"
+    "mw_acsf_reward", METAWORLD_RECIPE, "acsf", ("features=reward", *PAPER_LOSS), "metaworld"
 )
 MW_METHODS = (MW_ACSF, MW_SAC, MW_ACSF_REWARD)
 MW_SPLITS = ("reach-v3", "door-close-v3")  # the Meta-World recipe's eval.csv "split" column
