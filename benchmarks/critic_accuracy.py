@@ -1,0 +1,190 @@
+"""How right is a trained critic? Its Q (ACSF: ``psi . w``) against Monte Carlo returns.
+
+    python benchmarks/critic_accuracy.py            # every learning-benchmark run with a checkpoint
+    python benchmarks/critic_accuracy.py RUN_DIR..  # only these (``benchmarks/runs/<name>_s<seed>``)
+
+For each reacher goal (train and held-out) it rolls the trained, stochastic policy out for
+``HORIZON`` steps from a seeded start and compares, at the first ``STATES`` states, the
+critic's value with the discounted soft return that followed: ``sum_k gamma^k r_k`` plus
+SAC's entropy bonus ``sum_{k>=1} gamma^k (-alpha log pi(a_k | s_k))``. Steps past the
+episode limit of training are fine: truncation never stops bootstrapping, so the critic
+estimates the infinite-horizon value, and ``gamma^(HORIZON - STATES)`` bounds what is cut.
+For ACSF it also compares every component of ``psi`` with the discounted sum of that
+feature, and the constant feature's ``psi_1`` with its exact value ``1 / (1 - gamma)``
+and with what Polyak-averaged bootstrapping reaches after ``U`` updates from 0,
+``(1 - (1 - tau (1 - gamma))^U) / (1 - gamma)``, to show how much of the error is plain
+under-convergence. One single-sample return per state: noisy per state, unbiased on
+average over the 2000 states of a split.
+
+Writes ``docs/results/critic_accuracy.md``; needs the checkpoints (not committed), so it
+reports the runs trained on this machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import learning_plan as lp
+import torch
+from tensordict import TensorDict
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+sys.path.insert(0, str(lp.ROOT / "recipes"))
+from acsf_torchrl import keys
+from acsf_torchrl.envs import (
+    REACHER_TEST_GOALS,
+    REACHER_TRAIN_GOALS,
+    make_multigoal_reacher,
+)
+from acsf_torchrl.modules import ReacherL2Features, ReacherL2TaskWeights
+
+import utils
+
+HORIZON, STATES = 600, 100
+GOALS = {"train": REACHER_TRAIN_GOALS, "held-out": REACHER_TEST_GOALS}
+FEATURE_NAMES = ("1", "mu_x", "mu_y", "norm(mu)^2")  # no "|": it would split a table cell
+
+
+def discounted_tail(x: torch.Tensor, gamma: float, n: int) -> torch.Tensor:
+    """``out[t] = sum_{k >= t} gamma^(k - t) x[k]`` for the first ``n`` steps of ``x`` ``[T, ...]``."""
+    out = torch.zeros_like(x)
+    acc = torch.zeros_like(x[0])
+    for t in range(x.shape[0] - 1, -1, -1):
+        acc = x[t] + gamma * acc
+        out[t] = acc
+    return out[:n]
+
+
+@torch.no_grad()
+def critic_vs_returns(run_dir: Path) -> dict | None:
+    """Per split: the critic's Q against the Monte Carlo soft return (and psi per feature)."""
+    agent = "sac" if run_dir.name.startswith("sac") else "acsf"
+    ckpt = run_dir / agent / "checkpoint"
+    if utils.find_checkpoint(ckpt) is None:
+        return None
+    env = make_multigoal_reacher("train", max_episode_steps=HORIZON)
+    state = utils.load_checkpoint(utils.find_checkpoint(ckpt) / "state.pt")
+    if agent == "acsf" and state["sizes"]["features"] != "handcrafted":
+        return None  # learned phi: no exact feature sums to compare psi with here
+    w_net = ReacherL2TaskWeights() if agent == "acsf" else None
+    actor, loss, state = utils.load_agent(ckpt, action_spec=env.action_spec, task_weights=w_net)
+    gamma = float(state["sizes"]["gamma"])
+    alpha = float(loss.log_alpha.exp())
+    phi_net = ReacherL2Features()
+    out = {"agent": agent, "frames": state["frames"], "updates": state["updates"], "splits": {}}
+    out["twin_rule"] = state["sizes"].get("twin_rule") if agent == "acsf" else "min (SAC)"
+    for split, goals in GOALS.items():
+        q_hat, q_mc, psi_err, psi_1 = [], [], [], []
+        for i, goal in enumerate(goals):
+            env.set_seed(1000 + i)
+            start = env.reset(TensorDict(goal=goal), set_state=True)
+            with set_exploration_type(ExplorationType.RANDOM):
+                ro = env.rollout(HORIZON, actor, auto_reset=False, tensordict=start)
+            bonus = -alpha * ro[keys.SAMPLE_LOG_PROB].reshape(-1)  # at s_k, for k >= 1 below
+            soft = ro["next", keys.REWARD].reshape(-1) + gamma * torch.cat(
+                [bonus[1:], bonus.new_zeros(1)]
+            )
+            q_mc.append(discounted_tail(soft, gamma, STATES))
+            td = ro[:STATES].select(keys.OBSERVATION, keys.ACTION, keys.GOAL)
+            if agent == "sac":
+                q = loss._vmap_qnetworkN0(td, loss.qvalue_network_params)
+                q_hat.append(q["state_action_value"].squeeze(-1).min(0).values)
+                continue
+            psi = loss._vmap_psi(td, loss.psi_network_params)[loss.tensor_keys.successor_features]
+            w = w_net(TensorDict(goal=goal))[keys.TASK_WEIGHTS]
+            q_twins = loss._q(psi, w)  # psi . w (+ psi_H): what the actor maximises, per twin
+            q_hat.append(q_twins.min(0).values)
+            phi = phi_net(ro.clone())["next", keys.FEATURES_LEAF]
+            mc = discounted_tail(phi, gamma, STATES)
+            psi_err.append((psi[..., :4].mean(0) - mc).abs().mean(0))
+            psi_1.append(psi[..., 0].mean())
+        q_hat, q_mc = torch.cat(q_hat), torch.cat(q_mc)
+        row = {
+            "q_hat": q_hat.mean().item(),
+            "q_mc": q_mc.mean().item(),
+            "abs_err": (q_hat - q_mc).abs().mean().item(),
+            "corr": torch.corrcoef(torch.stack([q_hat, q_mc]))[0, 1].item(),
+        }
+        if psi_err:
+            row["psi_abs_err"] = torch.stack(psi_err).mean(0).tolist()
+            row["psi_1"] = torch.stack(psi_1).mean().item()
+        out["splits"][split] = row
+    out["gamma"] = gamma
+    return out
+
+
+def polyak_reach(updates: int, gamma: float, tau: float = 0.005) -> float:
+    """psi_1 after ``updates`` Polyak-averaged TD updates from 0 (online net exact each step)."""
+    return (1 - (1 - tau * (1 - gamma)) ** updates) / (1 - gamma)
+
+
+def write_report(results: dict[str, dict], out: Path) -> None:
+    lines = [
+        "# Critic accuracy",
+        "",
+        "Written by `benchmarks/critic_accuracy.py` (see its docstring for the method). Trained",
+        "agents of the learning benchmark (`benchmarks/runs/`), stochastic policy, one rollout",
+        f"of {HORIZON} steps per goal, the first {STATES} states each. `Q` is what the actor",
+        "maximises (the smaller twin); `MC` the discounted soft return that followed.",
+        "",
+        "| run | frames | twin rule | split | mean Q | mean MC | mean abs(Q - MC) | corr(Q, MC) over states |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, r in results.items():
+        for split, s in r["splits"].items():
+            lines.append(
+                f"| {name} | {r['frames'] / 1000:g}k | {r['twin_rule']} | {split} | "
+                f"{s['q_hat']:.2f} | {s['q_mc']:.2f} | {s['abs_err']:.2f} | {s['corr']:.2f} |"
+            )
+    acsf = {n: r for n, r in results.items() if r["agent"] == "acsf"}
+    if acsf:
+        lines += [
+            "",
+            "## psi per feature (hand-crafted features, eq. 8)",
+            "",
+            "Mean abs(psi_d - MC_d) per feature; `psi_1` is the constant feature's successor",
+            "feature (exact: 1 / (1 - gamma)), next to what Polyak-averaged bootstrapping from 0",
+            "reaches after the run's updates (tau 0.005).",
+            "",
+            "| run | split | " + " | ".join(f"err {f}" for f in FEATURE_NAMES) + " | psi_1 | "
+            "exact | Polyak after U updates |",
+            "|---|---|" + "---|" * len(FEATURE_NAMES) + "---|---|---|",
+        ]
+        for name, r in acsf.items():
+            for split, s in r["splits"].items():
+                errs = " | ".join(f"{e:.2f}" for e in s["psi_abs_err"])
+                lines.append(
+                    f"| {name} | {split} | {errs} | {s['psi_1']:.1f} | "
+                    f"{1 / (1 - r['gamma']):.1f} | {polyak_reach(r['updates'], r['gamma']):.1f} "
+                    f"(U = {r['updates']}) |"
+                )
+    out.write_text("\n".join(lines) + "\n")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="*", type=Path, help="run folders (default: all)")
+    parser.add_argument("--out", type=Path, default=lp.RESULTS / "critic_accuracy.md")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    run_dirs = args.runs or sorted(p for p in lp.RUNS.glob("*_s[0-9]*") if p.is_dir())
+    results = {}
+    for run_dir in run_dirs:
+        if run_dir.name.startswith("mw_"):
+            continue  # Meta-World: no hand-crafted features, other env
+        got = critic_vs_returns(run_dir)
+        if got is not None:
+            results[run_dir.name] = got
+            print(run_dir.name, {s: round(v["abs_err"], 3) for s, v in got["splits"].items()})
+    if not results:
+        print("no run with a checkpoint found")
+        return
+    write_report(results, args.out)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
