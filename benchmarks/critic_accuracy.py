@@ -66,15 +66,23 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
         return None
     env = make_multigoal_reacher("train", max_episode_steps=HORIZON)
     state = utils.load_checkpoint(utils.find_checkpoint(ckpt) / "state.pt")
-    if agent == "acsf" and state["sizes"]["features"] != "handcrafted":
-        return None  # learned phi: no exact feature sums to compare psi with here
-    w_net = ReacherL2TaskWeights() if agent == "acsf" else None
+    features = state["sizes"]["features"] if agent == "acsf" else None
+    if features not in (None, "handcrafted", "learned"):
+        return None  # Figure 2's regressed variants: not in the benchmark
+    w_net = None
+    if features == "handcrafted":
+        w_net = ReacherL2TaskWeights()
+    elif features == "learned":  # the frozen w(g) the run trained with; its psi has no exact sums
+        w_net = utils.load_features(lp.features_ckpt("reacher"), lp.FEATURE_DIM["reacher"], "cpu")[
+            1
+        ]
     actor, loss, state = utils.load_agent(ckpt, action_spec=env.action_spec, task_weights=w_net)
     gamma = float(state["sizes"]["gamma"])
     alpha = float(loss.log_alpha.exp())
     phi_net = ReacherL2Features()
     out = {"agent": agent, "frames": state["frames"], "updates": state["updates"], "splits": {}}
     out["twin_rule"] = state["sizes"].get("twin_rule") if agent == "acsf" else "min (SAC)"
+    out["features"] = features or "true reward"
     for split, goals in GOALS.items():
         q_hat, q_mc, psi_err, psi_1 = [], [], [], []
         for i, goal in enumerate(goals):
@@ -96,6 +104,8 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
             w = w_net(TensorDict(goal=goal))[keys.TASK_WEIGHTS]
             q_twins = loss._q(psi, w)  # psi . w (+ psi_H): what the actor maximises, per twin
             q_hat.append(q_twins.min(0).values)
+            if features != "handcrafted":
+                continue
             phi = phi_net(ro.clone())["next", keys.FEATURES_LEAF]
             mc = discounted_tail(phi, gamma, STATES)
             psi_err.append((psi[..., :4].mean(0) - mc).abs().mean(0))
@@ -129,16 +139,16 @@ def write_report(results: dict[str, dict], out: Path) -> None:
         f"of {HORIZON} steps per goal, the first {STATES} states each. `Q` is what the actor",
         "maximises (the smaller twin); `MC` the discounted soft return that followed.",
         "",
-        "| run | frames | twin rule | split | mean Q | mean MC | mean abs(Q - MC) | corr(Q, MC) over states |",
-        "|---|---|---|---|---|---|---|---|",
+        "| run | frames | features | twin rule | split | mean Q | mean MC | mean abs(Q - MC) | corr(Q, MC) over states |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in results.items():
         for split, s in r["splits"].items():
             lines.append(
-                f"| {name} | {r['frames'] / 1000:g}k | {r['twin_rule']} | {split} | "
+                f"| {name} | {r['frames'] / 1000:g}k | {r['features']} | {r['twin_rule']} | {split} | "
                 f"{s['q_hat']:.2f} | {s['q_mc']:.2f} | {s['abs_err']:.2f} | {s['corr']:.2f} |"
             )
-    acsf = {n: r for n, r in results.items() if r["agent"] == "acsf"}
+    acsf = {n: r for n, r in results.items() if r["features"] == "handcrafted"}
     if acsf:
         lines += [
             "",
