@@ -49,9 +49,12 @@ class SFSACLoss(LossModule):
     Twin selection (``twin_rule``), used to build the target from the ``num_qvalue_nets`` targets:
 
     - ``"feature_mean"`` (paper, 3.2.1): the twin whose psi has the lower mean over features.
-      It is pessimistic in Q only when ``w >= 0``: with negative weights (the reacher's eq. 8
-      ``w = (-||g||^2, 2g, -1)``) the lower-mean twin can be the one with the *higher* Q, so
-      the target can overestimate; we saw ``q_value`` drift upward with it on the reacher.
+      It is pessimistic in Q only when ``w`` weighs the features alike. With the reacher's
+      eq. 8 (``phi = (1, mu, ||mu||^2)``, ``w = (-||g||^2, 2g, -1)``) the mean is dominated
+      by ``psi_1 ~ 1 / (1 - gamma)``, the constant feature's, which is action-independent and
+      weighs little in Q: the rule then picks a twin nearly at random for Q and the target
+      overestimates (``benchmarks/critic_accuracy.py``: Q above the Monte Carlo return by
+      ~3 at 100k frames on the reacher, vs ~0.8 with ``"q"``; one seed each).
     - ``"q"``: the twin with the lower ``psi . w`` (GPI-PD, controllable_agent).
     - ``"elementwise"``: the element-wise minimum per feature (mixes twins across features).
 
