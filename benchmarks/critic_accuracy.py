@@ -84,7 +84,7 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
     out["twin_rule"] = state["sizes"].get("twin_rule") if agent == "acsf" else "min (SAC)"
     out["features"] = features or "true reward"
     for split, goals in GOALS.items():
-        q_hat, q_mc, psi_err, psi_1 = [], [], [], []
+        q_hat, q_mc, psi_err, psi_1, agree = [], [], [], [], []
         for i, goal in enumerate(goals):
             env.set_seed(1000 + i)
             start = env.reset(TensorDict(goal=goal), set_state=True)
@@ -104,6 +104,8 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
             w = w_net(TensorDict(goal=goal))[keys.TASK_WEIGHTS]
             q_twins = loss._q(psi, w)  # psi . w (+ psi_H): what the actor maximises, per twin
             q_hat.append(q_twins.min(0).values)
+            # the twin the paper's rule takes (lower mean over psi's outputs) vs the lower-Q twin
+            agree.append((psi.mean(-1).argmin(0) == q_twins.argmin(0)).float())
             if features != "handcrafted":
                 continue
             phi = phi_net(ro.clone())["next", keys.FEATURES_LEAF]
@@ -117,6 +119,8 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
             "abs_err": (q_hat - q_mc).abs().mean().item(),
             "corr": torch.corrcoef(torch.stack([q_hat, q_mc]))[0, 1].item(),
         }
+        if agree:
+            row["twin_agreement"] = torch.cat(agree).mean().item()
         if psi_err:
             row["psi_abs_err"] = torch.stack(psi_err).mean(0).tolist()
             row["psi_1"] = torch.stack(psi_1).mean().item()
@@ -139,14 +143,18 @@ def write_report(results: dict[str, dict], out: Path) -> None:
         f"of {HORIZON} steps per goal, the first {STATES} states each. `Q` is what the actor",
         "maximises (the smaller twin); `MC` the discounted soft return that followed.",
         "",
-        "| run | frames | features | twin rule | split | mean Q | mean MC | mean abs(Q - MC) | corr(Q, MC) over states |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "`same twin`: how often the paper's rule (lower mean of psi) picks the lower-Q twin",
+        "(0.5 = a coin flip for Q).",
+        "",
+        "| run | frames | features | twin rule | split | mean Q | mean MC | mean abs(Q - MC) | corr(Q, MC) over states | same twin |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in results.items():
         for split, s in r["splits"].items():
             lines.append(
                 f"| {name} | {r['frames'] / 1000:g}k | {r['features']} | {r['twin_rule']} | {split} | "
-                f"{s['q_hat']:.2f} | {s['q_mc']:.2f} | {s['abs_err']:.2f} | {s['corr']:.2f} |"
+                f"{s['q_hat']:.2f} | {s['q_mc']:.2f} | {s['abs_err']:.2f} | {s['corr']:.2f} | "
+                + (f"{s['twin_agreement']:.2f} |" if "twin_agreement" in s else "– |")
             )
     acsf = {n: r for n, r in results.items() if r["features"] == "handcrafted"}
     if acsf:
