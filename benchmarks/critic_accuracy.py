@@ -62,20 +62,23 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
     """Per split: the critic's Q against the Monte Carlo soft return (and psi per feature)."""
     agent = "sac" if run_dir.name.startswith("sac") else "acsf"
     ckpt = run_dir / agent / "checkpoint"
-    if utils.find_checkpoint(ckpt) is None:
+    torch.manual_seed(0)  # each run's rollouts the same, whichever runs are reported with it
+    found = utils.find_checkpoint(ckpt)
+    if found is None:
         return None
     env = make_multigoal_reacher("train", max_episode_steps=HORIZON)
-    state = utils.load_checkpoint(utils.find_checkpoint(ckpt) / "state.pt")
-    features = state["sizes"]["features"] if agent == "acsf" else None
+    # the features decide which w to rebuild the agent with, so read the sizes first
+    sizes = utils.load_checkpoint(found / "state.pt")["sizes"]
+    features = sizes["features"] if agent == "acsf" else None
     if features not in (None, "handcrafted", "learned"):
         return None  # Figure 2's regressed variants: not in the benchmark
     w_net = None
     if features == "handcrafted":
         w_net = ReacherL2TaskWeights()
     elif features == "learned":  # the frozen w(g) the run trained with; its psi has no exact sums
-        w_net = utils.load_features(lp.features_ckpt("reacher"), lp.FEATURE_DIM["reacher"], "cpu")[
-            1
-        ]
+        _, w_net, _ = utils.load_features(
+            lp.features_ckpt("reacher"), lp.FEATURE_DIM["reacher"], "cpu"
+        )
     actor, loss, state = utils.load_agent(ckpt, action_spec=env.action_spec, task_weights=w_net)
     gamma = float(state["sizes"]["gamma"])
     alpha = float(loss.log_alpha.exp())
@@ -187,7 +190,6 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=lp.RESULTS / "critic_accuracy.md")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    torch.manual_seed(0)
     run_dirs = args.runs or sorted(p for p in lp.RUNS.glob("*_s[0-9]*") if p.is_dir())
     results = {}
     for run_dir in run_dirs:
