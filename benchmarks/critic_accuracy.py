@@ -2,6 +2,7 @@
 
     python benchmarks/critic_accuracy.py            # every learning-benchmark run with a checkpoint
     python benchmarks/critic_accuracy.py RUN_DIR..  # only these (``benchmarks/runs/<name>_s<seed>``)
+    python benchmarks/critic_accuracy.py --report-only  # only rewrite the page from saved results
 
 For each reacher goal (train and held-out) it rolls the trained, stochastic policy out for
 ``HORIZON`` steps from a seeded start and compares, at the first ``STATES`` states, the
@@ -16,13 +17,18 @@ and with what Polyak-averaged bootstrapping reaches after ``U`` updates from 0,
 under-convergence. One single-sample return per state: noisy per state, unbiased on
 average over the 2000 states of a split.
 
-Writes ``docs/results/critic_accuracy.md``; needs the checkpoints (not committed), so it
-reports the runs trained on this machine.
+It needs a run's checkpoint, which is not committed, so each run's numbers are saved beside
+its ``eval.csv`` as ``<run>/critic_accuracy.json`` (committed) when first measured, and
+recomputed only when the checkpoint has more frames than the saved numbers.
+``docs/results/critic_accuracy.md`` lists every saved run, whichever runs this call measured.
+``learning.py`` calls this script on each reacher run it finishes.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import sys
 from pathlib import Path
 
@@ -45,6 +51,7 @@ import utils
 HORIZON, STATES = 600, 100
 GOALS = {"train": REACHER_TRAIN_GOALS, "held-out": REACHER_TEST_GOALS}
 FEATURE_NAMES = ("1", "mu_x", "mu_y", "norm(mu)^2")  # no "|": it would split a table cell
+RESULT_NAME = "critic_accuracy.json"
 
 
 def discounted_tail(x: torch.Tensor, gamma: float, n: int) -> torch.Tensor:
@@ -155,7 +162,7 @@ def write_report(results: dict[str, dict], out: Path) -> None:
     for name, r in results.items():
         for split, s in r["splits"].items():
             lines.append(
-                f"| {name} | {r['frames'] / 1000:g}k | {r['features']} | {r['twin_rule']} | {split} | "
+                f"| {name}{' *' if 'source' in r else ''} | {r['frames'] / 1000:g}k | {r['features']} | {r['twin_rule']} | {split} | "
                 f"{s['q_hat']:.2f} | {s['q_mc']:.2f} | {s['abs_err']:.2f} | {s['corr']:.2f} | "
                 + (f"{s['twin_agreement']:.2f} |" if "twin_agreement" in s else "– |")
             )
@@ -177,30 +184,61 @@ def write_report(results: dict[str, dict], out: Path) -> None:
             for split, s in r["splits"].items():
                 errs = " | ".join(f"{e:.2f}" for e in s["psi_abs_err"])
                 lines.append(
-                    f"| {name} | {split} | {errs} | {s['psi_1']:.1f} | "
+                    f"| {name}{' *' if 'source' in r else ''} | {split} | {errs} | {s['psi_1']:.1f} | "
                     f"{1 / (1 - r['gamma']):.1f} | {polyak_reach(r['updates'], r['gamma']):.1f} "
                     f"(U = {r['updates']}) |"
                 )
+    sources = sorted({r["source"] for r in results.values() if "source" in r})
+    if sources:
+        lines += ["", *(f"\\* {source}." for source in sources)]
     out.write_text("\n".join(lines) + "\n")
+
+
+def checkpoint_frames(run_dir: Path) -> int | None:
+    agent = "sac" if run_dir.name.startswith("sac") else "acsf"
+    found = utils.find_checkpoint(run_dir / agent / "checkpoint")
+    return None if found is None else int(utils.load_checkpoint(found / "state.pt")["frames"])
+
+
+def measure(run_dir: Path) -> dict | None:
+    """The run's saved numbers, (re)measured first when its checkpoint is newer than them."""
+    saved = run_dir / RESULT_NAME
+    old = json.loads(saved.read_text()) if saved.is_file() else None
+    frames = checkpoint_frames(run_dir)
+    if frames is None or (old is not None and old["frames"] >= frames):
+        return old
+    got = critic_vs_returns(run_dir)
+    if got is None:
+        return old
+    tmp = saved.with_name(saved.name + ".tmp")
+    tmp.write_text(json.dumps(got, indent=1) + "\n")
+    os.replace(tmp, saved)  # a crash mid-write keeps the previous numbers
+    print(run_dir.name, {s: round(v["abs_err"], 3) for s, v in got["splits"].items()})
+    return got
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("runs", nargs="*", type=Path, help="run folders (default: all)")
+    parser.add_argument("runs", nargs="*", type=Path, help="run folders to measure (default: all)")
     parser.add_argument("--out", type=Path, default=lp.RESULTS / "critic_accuracy.md")
+    parser.add_argument("--report-only", action="store_true", help="measure nothing")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    run_dirs = args.runs or sorted(p for p in lp.RUNS.glob("*_s[0-9]*") if p.is_dir())
-    results = {}
-    for run_dir in run_dirs:
-        if run_dir.name.startswith("mw_"):
-            continue  # Meta-World: no hand-crafted features, other env
-        got = critic_vs_returns(run_dir)
-        if got is not None:
-            results[run_dir.name] = got
-            print(run_dir.name, {s: round(v["abs_err"], 3) for s, v in got["splits"].items()})
+    all_runs = sorted(
+        p
+        for p in lp.RUNS.glob("*_s[0-9]*")
+        if p.is_dir() and not p.name.startswith("mw_")  # Meta-World: no eq. 8 features, other env
+    )
+    if not args.report_only:
+        for run_dir in args.runs or all_runs:
+            measure(run_dir)
+    results = {
+        p.name: json.loads((p / RESULT_NAME).read_text())
+        for p in all_runs
+        if (p / RESULT_NAME).is_file()
+    }
     if not results:
-        print("no run with a checkpoint found")
+        print("no run with a checkpoint or saved numbers found")
         return
     write_report(results, args.out)
     print(f"wrote {args.out}")

@@ -210,7 +210,10 @@ def main() -> None:
         if why is not None:
             print(f"[learning] skip {run.method.name} s{run.seed}: {why}", file=log, flush=True)
             continue
-        execute(run, log, max_frames=args.max_frames)
+        if execute(run, log, max_frames=args.max_frames) and not run.method.name.startswith("mw_"):
+            # needs the checkpoint, which is not committed: measure while it is here
+            cmd = [PYTHON, str(ROOT / "benchmarks" / "critic_accuracy.py"), str(run.run_dir)]
+            subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, env=_env(), check=False)
         write_report(runs, notes)
     print(write_report(runs, notes))
 

@@ -1,0 +1,78 @@
+"""benchmarks/critic_accuracy.py's arithmetic and its per-run result cache (the rollouts need
+trained checkpoints and are not run here)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+import critic_accuracy as ca
+
+
+def result(frames: int, **extra) -> dict:
+    split = {"q_hat": 1.0, "q_mc": -1.0, "abs_err": 2.0, "corr": 0.1, "twin_agreement": 0.5}
+    return {
+        "agent": "acsf",
+        "frames": frames,
+        "updates": 100,
+        "splits": {"train": dict(split), "held-out": dict(split)},
+        "twin_rule": "feature_mean",
+        "features": "learned",
+        "gamma": 0.99,
+        **extra,
+    }
+
+
+def test_discounted_tail_matches_the_sum():
+    torch.manual_seed(0)
+    x, gamma = torch.randn(7, 3), 0.9
+    got = ca.discounted_tail(x, gamma, 4)
+    want = torch.stack([sum(gamma ** (k - t) * x[k] for k in range(t, 7)) for t in range(4)])
+    torch.testing.assert_close(got, want)
+
+
+def test_polyak_reach():
+    gamma, tau = 0.99, 0.005
+    assert ca.polyak_reach(0, gamma) == 0.0
+    assert ca.polyak_reach(1, gamma) == pytest.approx(tau)  # (1 - (1 - tau/100)) * 100
+    assert ca.polyak_reach(10**7, gamma) == pytest.approx(1 / (1 - gamma))
+
+
+class TestCache:
+    @pytest.fixture
+    def run_dir(self, tmp_path):
+        path = tmp_path / "acsf_learned_s0"
+        path.mkdir()
+        return path
+
+    def test_saved_numbers_kept_without_a_checkpoint(self, run_dir, monkeypatch):
+        (run_dir / ca.RESULT_NAME).write_text(json.dumps(result(30000)))
+        monkeypatch.setattr(ca, "critic_vs_returns", lambda _: pytest.fail("measured"))
+        assert ca.measure(run_dir)["frames"] == 30000
+
+    def test_remeasured_only_when_the_checkpoint_is_newer(self, run_dir, monkeypatch):
+        (run_dir / ca.RESULT_NAME).write_text(json.dumps(result(30000)))
+        calls = []
+        monkeypatch.setattr(ca, "critic_vs_returns", lambda d: calls.append(d) or result(100000))
+        monkeypatch.setattr(ca, "checkpoint_frames", lambda _: 30000)
+        assert ca.measure(run_dir)["frames"] == 30000 and not calls
+        monkeypatch.setattr(ca, "checkpoint_frames", lambda _: 100000)
+        assert ca.measure(run_dir)["frames"] == 100000 and calls == [run_dir]
+        saved = json.loads((run_dir / ca.RESULT_NAME).read_text())
+        assert saved["frames"] == 100000
+        assert not list(run_dir.glob("*.tmp"))  # written atomically, nothing left behind
+
+    def test_page_marks_recovered_rows(self, tmp_path):
+        out = tmp_path / "page.md"
+        ca.write_report(
+            {"a_s0": result(100000), "b_s1": result(100000, source="from an old page")}, out
+        )
+        text = out.read_text()
+        assert "| a_s0 | 100k |" in text
+        assert "| b_s1 * | 100k |" in text
+        assert text.rstrip().endswith("\\* from an old page.")
