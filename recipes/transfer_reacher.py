@@ -2,6 +2,8 @@
 
     python recipes/multigoal_reacher.py run_dir=runs/xfer agent=both   # train ACSF and SAC first
     python recipes/transfer_reacher.py run_dir=runs/xfer              # writes docs/results/transfer.md
+    python recipes/transfer_reacher.py run_dir=benchmarks/runs/acsf_handcrafted_s2 \
+        sac_run_dir=benchmarks/runs/sac_s2                            # the learning benchmark's agents
 
 For each held-out goal and each N: collect N transitions of the new task with uniformly random
 actions, infer ``w`` from their eq. 8 features and rewards, and act with :class:`GPIPolicy` over
@@ -26,7 +28,7 @@ from pathlib import Path
 
 import hydra
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import Compose, TransformedEnv
@@ -146,9 +148,10 @@ def main(cfg: DictConfig) -> None:
         device=device,
     )
     sac_actor = None
-    if utils.find_checkpoint(run_dir / "sac" / "checkpoint") is not None:
+    sac_ckpt = Path(cfg.sac_run_dir) / "sac" / "checkpoint"
+    if utils.find_checkpoint(sac_ckpt) is not None:
         sac_actor, _, _ = utils.load_agent(
-            run_dir / "sac" / "checkpoint", action_spec=spec, task_weights=None, device=device
+            sac_ckpt, action_spec=spec, task_weights=None, device=device
         )
     critic = TwinSuccessorFeatures.from_loss(loss)
     cover = cover_goals(cfg.gpi.cover_goals, cfg.seed + 1)
@@ -277,6 +280,12 @@ def main(cfg: DictConfig) -> None:
     write_results(cfg, state, held_out, nongoal, cover, time.perf_counter() - start)
 
 
+def training_seed(run_dir: str) -> str:
+    """The seed a recipe run was trained with, from the config hydra saved beside it."""
+    saved = Path(run_dir) / ".hydra" / "config.yaml"
+    return str(OmegaConf.load(saved).seed) if saved.is_file() else "unknown"
+
+
 def write_results(cfg, state, held_out, nongoal, cover, seconds: float) -> None:
     oracle = next(r for r in held_out if r["method"] == "ACSF actor, true goal")
     for row in held_out:
@@ -290,10 +299,11 @@ def write_results(cfg, state, held_out, nongoal, cover, seconds: float) -> None:
     sizes = state["sizes"]
     text = f"""# Zero-shot transfer on the multi-goal reacher
 
-Written by `recipes/transfer_reacher.py` (do not edit by hand). Agents: `{cfg.run_dir}`
-(ACSF trained {state["frames"]} frames on the 8 train goals with hand-crafted eq. 8 features,
-`entropy_in={sizes["entropy_in"]}`, `twin_rule={sizes["twin_rule"]}`, hidden {list(sizes["num_cells"])};
-SAC with the same sizes), training seed 0. Transfer seed {cfg.seed}; evaluation poses seeded from
+Written by `recipes/transfer_reacher.py` (do not edit by hand). Agents: ACSF from `{cfg.run_dir}`
+(trained {state["frames"]} frames on the 8 train goals with hand-crafted eq. 8 features,
+`entropy_in={sizes["entropy_in"]}`, `twin_rule={sizes["twin_rule"]}`, hidden {list(sizes["num_cells"])},
+training seed {training_seed(cfg.run_dir)}); SAC from `{cfg.sac_run_dir}` (the same sizes,
+training seed {training_seed(cfg.sac_run_dir)}). Transfer seed {cfg.seed}; evaluation poses seeded from
 {cfg.eval.seed}; {cfg.eval.episodes_per_goal} deterministic episodes of {cfg.env.max_episode_steps} steps per held-out goal
 (12 goals). Success: the finger within 0.05 of the goal over the last 10% of the episode.
 

@@ -6,6 +6,7 @@ seed: 0                       # seeds the exploration data, the cover goals and 
 threads: 1                    # torch CPU threads (1 is fastest on a busy 2-core machine)
 device: cpu                   # cpu | cuda | auto
 run_dir: runs/reacher_both_handcrafted_s0  # holds acsf/checkpoint (and sac/checkpoint, optional)
+sac_run_dir: ${run_dir}       # where sac/checkpoint is, if not beside ACSF's (e.g. another benchmark run)
 results: docs/results/transfer.md  # the markdown table this script writes
 raw_csv: ${run_dir}/transfer.csv   # every measured row, for plots
 

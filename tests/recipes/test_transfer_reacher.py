@@ -11,21 +11,25 @@ from recipe_runner import run_recipe
 
 class TestTransferReacherRecipe:
     def test_zero_shot_table_from_tiny_agents(self, tmp_path):
-        run_dir = tmp_path / "agents"
-        run_recipe(
-            run_dir,
-            "agent=both",
-            "collector.total_frames=200",
-            "collector.init_random_frames=100",
-            "collector.frames_per_batch=100",
-            "network.num_cells=[16,16]",
-            "optim.batch_size=16",
-            "env.max_episode_steps=20",
-            "eval.every_frames=200",
-        )
+        # ACSF and SAC trained in separate run folders, as the learning benchmark does
+        run_dir, sac_dir = tmp_path / "acsf_agent", tmp_path / "sac_agent"
+        for folder, agent, seed in ((run_dir, "acsf", 0), (sac_dir, "sac", 5)):
+            run_recipe(
+                folder,
+                f"agent={agent}",
+                f"seed={seed}",
+                "collector.total_frames=200",
+                "collector.init_random_frames=100",
+                "collector.frames_per_batch=100",
+                "network.num_cells=[16,16]",
+                "optim.batch_size=16",
+                "env.max_episode_steps=20",
+                "eval.every_frames=200",
+            )
         results = tmp_path / "transfer.md"
         run_recipe(
             run_dir,
+            f"sac_run_dir={sac_dir}",
             f"results={results}",
             "inference.num_transitions=[10]",
             "gpi.cover_goals=2",
@@ -39,4 +43,6 @@ class TestTransferReacherRecipe:
         text = results.read_text()
         assert "| GPI, train goals (8) | 10 |" in text
         assert "| SAC actor, true goal |" in text
+        assert "hidden [16, 16],\ntraining seed 0); SAC from" in text
+        assert "training seed 5). Transfer seed 0" in text
         assert (run_dir / "transfer.csv").stat().st_size > 0
