@@ -157,6 +157,12 @@ def train(cfg: DictConfig, agent: str, out: Path, setup: utils.TaskSetup) -> Non
         device=device,
         **agent_kwargs,
     )
+    # the compiled wrapper shares loss_module's parameters; checkpoints keep using loss_module
+    loss_fn = (
+        torch.compile(loss_module, mode=cfg.compile.compile_mode, backend=cfg.compile.backend)
+        if cfg.compile.compile
+        else loss_module
+    )
     target_updater = SoftUpdate(loss_module, tau=cfg.optim.tau)
     optimizer = torch.optim.Adam(loss_module.parameters(), lr=cfg.optim.lr)
     online_phi = setup.online_phi if agent == "acsf" else None
@@ -199,7 +205,7 @@ def train(cfg: DictConfig, agent: str, out: Path, setup: utils.TaskSetup) -> Non
             phi_optimizer.step()
             with torch.no_grad():
                 online_phi(batch)
-        loss_td = loss_module(batch)
+        loss_td = loss_fn(batch)
         optimizer.zero_grad(set_to_none=True)
         schedule.objective(loss_td, step).backward()
         optimizer.step()

@@ -49,6 +49,12 @@ loss:
   entropy_in: separate      # separate (psi_H with weight 1) | features (paper eq. 5), see SFSACLoss
   alpha_init: 0.05          # initial SAC temperature (tuned automatically after that)
 
+compile:                    # as TorchRL's SAC recipe: torch.compile the loss (forward and backward)
+  compile: false            # pays off where kernel launches dominate (GPU); on a 2-core CPU it
+                            # does not (docs/results/throughput.md) and costs a minute of warm-up
+  compile_mode: null        # torch.compile mode: null (default) | reduce-overhead | max-autotune
+  backend: inductor         # torch.compile backend (eager: dynamo only, for debugging)
+
 eval:
   every_frames: 5000        # evaluate after every this many frames (and at the end)
   seed: 1000                # seeds of the evaluation poses (one per goal)

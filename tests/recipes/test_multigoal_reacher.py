@@ -90,6 +90,22 @@ class TestMultiGoalReacherRecipe:
         bad = run_recipe(run_dir, *TINY, "resume=true", "network.num_cells=[16,16]", fails=True)
         assert "num_cells=[32, 32]" in bad.stderr
 
+    def test_compiled_loss_trains_like_eager(self, tmp_path):
+        # compile.compile=true (inductor, as on a GPU) must change speed, not the updates
+        short = [*TINY, "collector.total_frames=300", "eval.every_frames=300"]
+        run_recipe(tmp_path / "eager", *short)
+        run_recipe(tmp_path / "compiled", *short, "compile.compile=true")
+        eager = load_checkpoint(tmp_path / "eager" / "acsf" / "checkpoint" / "state.pt")
+        compiled = load_checkpoint(tmp_path / "compiled" / "acsf" / "checkpoint" / "state.pt")
+        assert compiled["updates"] == eager["updates"] > 0
+        for name, value in eager["loss"].items():
+            torch.testing.assert_close(compiled["loss"][name], value, atol=1e-5, rtol=1e-4)
+        # the flag reaches torch.compile: an unknown backend is refused by name
+        bad = run_recipe(
+            tmp_path / "bad", *short, "compile.compile=true", "compile.backend=nope", fails=True
+        )
+        assert "Invalid backend: 'nope'" in bad.stderr
+
     @pytest.mark.parametrize("features", ["phi_fixed_w_regressed", "w_fixed_phi_regressed"])
     def test_figure2_variants_run(self, tmp_path, features):
         run_dir = tmp_path / "run"
