@@ -50,8 +50,8 @@ loss:
   alpha_init: 0.05          # initial SAC temperature (tuned automatically after that)
 
 compile:                    # as TorchRL's SAC recipe: torch.compile the loss (forward and backward)
-  compile: false            # pays off where kernel launches dominate (GPU); on a 2-core CPU it
-                            # does not (docs/results/throughput.md) and costs a minute of warm-up
+  compile: false            # meant for GPUs, where kernel launches dominate (unmeasured: no GPU here); on
+                            # a 2-core CPU no speed-up (docs/results/throughput.md), a minute of warm-up
   compile_mode: null        # torch.compile mode: null (default) | reduce-overhead | max-autotune
   backend: inductor         # torch.compile backend (eager: dynamo only, for debugging)
 
