@@ -2,8 +2,6 @@
 
     python recipes/multigoal_reacher.py run_dir=runs/xfer agent=both   # train ACSF and SAC first
     python recipes/transfer_reacher.py run_dir=runs/xfer              # writes docs/results/transfer.md
-    python recipes/transfer_reacher.py run_dir=benchmarks/runs/acsf_handcrafted_s2 \
-        sac_run_dir=benchmarks/runs/sac_s2                            # the learning benchmark's agents
 
 For each held-out goal and each N: collect N transitions of the new task with uniformly random
 actions, infer ``w`` from their eq. 8 features and rewards, and act with :class:`GPIPolicy` over
@@ -18,6 +16,15 @@ rewards that are not a goal, both linear in eq. 8's ``phi = (1, mu, ||mu||^2)``:
   has this reward; its optimum (full extension, radius 0.24) lies outside the goal set.
 
 Config: ``transfer_reacher.yaml`` beside this file.
+
+The two pages in ``docs/results/``: ``transfer.md`` from the learning benchmark's 100k-frame
+agents, ``transfer_10k.md`` from agents at 10k frames, where ACSF (with the paper's twin rule)
+is at its best (``docs/results/learning.md``)::
+
+    python recipes/transfer_reacher.py run_dir=benchmarks/runs/acsf_handcrafted_s2 \
+        sac_run_dir=benchmarks/runs/sac_s2                     # after benchmarks/learning.py
+    python recipes/multigoal_reacher.py agent=both collector.total_frames=10000 run_dir=runs/xfer10k
+    python recipes/transfer_reacher.py run_dir=runs/xfer10k results=docs/results/transfer_10k.md
 """
 
 from __future__ import annotations
