@@ -54,7 +54,7 @@ class SFSACLoss(LossModule):
       by ``psi_1 ~ 1 / (1 - gamma)``, the constant feature's, which is action-independent and
       weighs little in Q: the rule then picks a twin nearly at random for Q and the target
       overestimates (``benchmarks/critic_accuracy.py``: Q above the Monte Carlo return by
-      ~3 at 100k frames on the reacher, vs ~0.8 with ``"q"``; one seed each).
+      3.2-4.5 at 100k frames on the reacher (2 seeds), vs ~0.7 with ``"q"`` (1 seed)).
     - ``"q"``: the twin with the lower ``psi . w`` (GPI-PD, controllable_agent).
     - ``"elementwise"``: the element-wise minimum per feature (mixes twins across features).
 
