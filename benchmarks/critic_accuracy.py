@@ -7,7 +7,9 @@
 For each reacher goal (train and held-out) it rolls the trained, stochastic policy out for
 ``HORIZON`` steps from a seeded start and compares, at the first ``STATES`` states, the
 critic's value with the discounted soft return that followed: ``sum_k gamma^k r_k`` plus
-SAC's entropy bonus ``sum_{k>=1} gamma^k (-alpha log pi(a_k | s_k))``. Steps past the
+SAC's entropy bonus ``sum_{k>=1} gamma^k (-alpha log pi(a_k | s_k))`` (with
+``entropy_in="features"``, eq. 5, every ``psi_d`` carries that bonus, so Q carries it times
+``sum(w)``, and the Monte Carlo targets do the same). Steps past the
 episode limit of training are fine: truncation never stops bootstrapping, so the critic
 estimates the infinite-horizon value, and ``gamma^(HORIZON - STATES)`` bounds what is cut.
 For ACSF it also compares every component of ``psi`` with the discounted sum of that
@@ -88,11 +90,13 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
         )
     actor, loss, state = utils.load_agent(ckpt, action_spec=env.action_spec, task_weights=w_net)
     gamma = float(state["sizes"]["gamma"])
+    entropy_in = state["sizes"].get("entropy_in") if agent == "acsf" else None
     alpha = float(loss.log_alpha.exp())
     phi_net = ReacherL2Features()
     out = {"agent": agent, "frames": state["frames"], "updates": state["updates"], "splits": {}}
     out["twin_rule"] = state["sizes"].get("twin_rule") if agent == "acsf" else "min (SAC)"
     out["features"] = features or "true reward"
+    out["entropy_in"] = entropy_in or "reward (SAC)"
     for split, goals in GOALS.items():
         q_hat, q_mc, psi_err, psi_1, agree = [], [], [], [], []
         for i, goal in enumerate(goals):
@@ -101,9 +105,14 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
             with set_exploration_type(ExplorationType.RANDOM):
                 ro = env.rollout(HORIZON, actor, auto_reset=False, tensordict=start)
             bonus = -alpha * ro[keys.SAMPLE_LOG_PROB].reshape(-1)  # at s_k, for k >= 1 below
-            soft = ro["next", keys.REWARD].reshape(-1) + gamma * torch.cat(
-                [bonus[1:], bonus.new_zeros(1)]
-            )
+            bonus = gamma * torch.cat([bonus[1:], bonus.new_zeros(1)])  # reached from step t
+            if agent == "acsf":
+                w = w_net(TensorDict(goal=goal))[keys.TASK_WEIGHTS]
+                # eq. 5: every psi_d carries the bonus, so Q = psi . w carries it times sum(w)
+                per_feature = bonus if entropy_in == "features" else torch.zeros_like(bonus)
+                if entropy_in == "features":
+                    bonus = bonus * w.sum()
+            soft = ro["next", keys.REWARD].reshape(-1) + bonus
             q_mc.append(discounted_tail(soft, gamma, STATES))
             td = ro[:STATES].select(keys.OBSERVATION, keys.ACTION, keys.GOAL)
             if agent == "sac":
@@ -111,7 +120,6 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
                 q_hat.append(q["state_action_value"].squeeze(-1).min(0).values)
                 continue
             psi = loss._vmap_psi(td, loss.psi_network_params)[loss.tensor_keys.successor_features]
-            w = w_net(TensorDict(goal=goal))[keys.TASK_WEIGHTS]
             q_twins = loss._q(psi, w)  # psi . w (+ psi_H): what the actor maximises, per twin
             q_hat.append(q_twins.min(0).values)
             # the twin the paper's rule takes (lower mean over psi's outputs) vs the lower-Q twin
@@ -119,7 +127,7 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
             if features != "handcrafted":
                 continue
             phi = phi_net(ro.clone())["next", keys.FEATURES_LEAF]
-            mc = discounted_tail(phi, gamma, STATES)
+            mc = discounted_tail(phi + per_feature[:, None], gamma, STATES)
             psi_err.append((psi[..., :4].mean(0) - mc).abs().mean(0))
             psi_1.append(psi[..., 0].mean())
         q_hat, q_mc = torch.cat(q_hat), torch.cat(q_mc)
@@ -156,13 +164,13 @@ def write_report(results: dict[str, dict], out: Path) -> None:
         "`same twin`: how often the paper's rule (lower mean of psi) picks the lower-Q twin",
         "(0.5 = a coin flip for Q).",
         "",
-        "| run | frames | features | twin rule | split | mean Q | mean MC | mean abs(Q - MC) | corr(Q, MC) over states | same twin |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| run | frames | features | twin rule | entropy in | split | mean Q | mean MC | mean abs(Q - MC) | corr(Q, MC) over states | same twin |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in results.items():
         for split, s in r["splits"].items():
             lines.append(
-                f"| {name}{' *' if 'source' in r else ''} | {r['frames'] / 1000:g}k | {r['features']} | {r['twin_rule']} | {split} | "
+                f"| {name}{' *' if 'source' in r else ''} | {r['frames'] / 1000:g}k | {r['features']} | {r['twin_rule']} | {r['entropy_in']} | {split} | "
                 f"{s['q_hat']:.2f} | {s['q_mc']:.2f} | {s['abs_err']:.2f} | {s['corr']:.2f} | "
                 + (f"{s['twin_agreement']:.2f} |" if "twin_agreement" in s else "– |")
             )

@@ -23,6 +23,7 @@ def result(frames: int, **extra) -> dict:
         "splits": {"train": dict(split), "held-out": dict(split)},
         "twin_rule": "feature_mean",
         "features": "learned",
+        "entropy_in": "separate",
         "gamma": 0.99,
         **extra,
     }
@@ -73,6 +74,6 @@ class TestCache:
             {"a_s0": result(100000), "b_s1": result(100000, source="from an old page")}, out
         )
         text = out.read_text()
-        assert "| a_s0 | 100k |" in text
+        assert "| a_s0 | 100k | learned | feature_mean | separate | train |" in text
         assert "| b_s1 * | 100k |" in text
         assert text.rstrip().endswith("\\* from an old page.")
