@@ -199,6 +199,7 @@ def write_report(results: dict[str, dict], out: Path) -> None:
     sources = sorted({r["source"] for r in results.values() if "source" in r})
     if sources:
         lines += ["", *(f"\\* {source}." for source in sources)]
+    out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
 
 
@@ -230,11 +231,14 @@ def main() -> None:
     parser.add_argument("runs", nargs="*", type=Path, help="run folders to measure (default: all)")
     parser.add_argument("--out", type=Path, default=lp.RESULTS / "critic_accuracy.md")
     parser.add_argument("--report-only", action="store_true", help="measure nothing")
+    parser.add_argument(
+        "--runs-root", type=Path, default=lp.RUNS, help="where the page's runs are looked up"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     all_runs = sorted(
         p
-        for p in lp.RUNS.glob("*_s[0-9]*")
+        for p in args.runs_root.glob("*_s[0-9]*")
         if p.is_dir() and not p.name.startswith("mw_")  # Meta-World: no eq. 8 features, other env
     )
     if not args.report_only:

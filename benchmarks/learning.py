@@ -213,6 +213,8 @@ def main() -> None:
         if execute(run, log, max_frames=args.max_frames) and not run.method.name.startswith("mw_"):
             # needs the checkpoint, which is not committed: measure while it is here
             cmd = [PYTHON, str(ROOT / "benchmarks" / "critic_accuracy.py"), str(run.run_dir)]
+            cmd += ["--runs-root", str(learning_plan.RUNS)]  # --dry-run: its own folders
+            cmd += ["--out", str(learning_plan.RESULTS / "critic_accuracy.md")]
             subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, env=_env(), check=False)
         write_report(runs, notes)
     print(write_report(runs, notes))
