@@ -32,6 +32,7 @@ import argparse
 import json
 import os
 import sys
+from functools import partial
 from pathlib import Path
 
 import learning_plan as lp
@@ -66,13 +67,38 @@ def discounted_tail(x: torch.Tensor, gamma: float, n: int) -> torch.Tensor:
     return out[:n]
 
 
+def soft_return(
+    x: torch.Tensor,
+    log_prob: torch.Tensor,
+    *,
+    alpha: float,
+    gamma: float,
+    n: int,
+    bonus_weight: float | torch.Tensor = 1.0,
+) -> torch.Tensor:
+    """Discounted tail of ``x`` (``[T]`` or ``[T, D]``) plus SAC's entropy bonus, first ``n`` steps.
+
+    ``out[t] = sum_{k>=t} gamma^(k-t) (x[k] + bonus_weight * gamma * (-alpha log pi[k+1]))``:
+    the bonus of the next state, as in the TD target; ``bonus_weight`` is ``sum(w)`` for Q and
+    1 for each ``psi_d`` under eq. 5, 1 for SAC's Q, 0 for entropy-free successor features.
+    """
+    bonus = -alpha * log_prob
+    bonus = gamma * torch.cat([bonus[1:], bonus.new_zeros(1)])
+    return discounted_tail(x + bonus_weight * bonus.reshape(-1, *[1] * (x.dim() - 1)), gamma, n)
+
+
+def run_checkpoint(run_dir: Path) -> tuple[str, Path, Path | None]:
+    """The run's agent ("sac" or "acsf"), its checkpoint folder and the complete one found there."""
+    agent = "sac" if run_dir.name.startswith("sac") else "acsf"
+    ckpt = run_dir / agent / "checkpoint"
+    return agent, ckpt, utils.find_checkpoint(ckpt)
+
+
 @torch.no_grad()
 def critic_vs_returns(run_dir: Path) -> dict | None:
     """Per split: the critic's Q against the Monte Carlo soft return (and psi per feature)."""
-    agent = "sac" if run_dir.name.startswith("sac") else "acsf"
-    ckpt = run_dir / agent / "checkpoint"
     torch.manual_seed(0)  # each run's rollouts the same, whichever runs are reported with it
-    found = utils.find_checkpoint(ckpt)
+    agent, ckpt, found = run_checkpoint(run_dir)
     if found is None:
         return None
     env = make_multigoal_reacher("train", max_episode_steps=HORIZON)
@@ -91,6 +117,7 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
     actor, loss, state = utils.load_agent(ckpt, action_spec=env.action_spec, task_weights=w_net)
     gamma = float(state["sizes"]["gamma"])
     entropy_in = state["sizes"].get("entropy_in") if agent == "acsf" else None
+    eq5 = entropy_in == "features"  # every psi_d carries the bonus, so Q carries it times sum(w)
     alpha = float(loss.log_alpha.exp())
     phi_net = ReacherL2Features()
     out = {"agent": agent, "frames": state["frames"], "updates": state["updates"], "splits": {}}
@@ -104,21 +131,17 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
             start = env.reset(TensorDict(goal=goal), set_state=True)
             with set_exploration_type(ExplorationType.RANDOM):
                 ro = env.rollout(HORIZON, actor, auto_reset=False, tensordict=start)
-            bonus = -alpha * ro[keys.SAMPLE_LOG_PROB].reshape(-1)  # at s_k, for k >= 1 below
-            bonus = gamma * torch.cat([bonus[1:], bonus.new_zeros(1)])  # reached from step t
-            if agent == "acsf":
-                w = w_net(TensorDict(goal=goal))[keys.TASK_WEIGHTS]
-                # eq. 5: every psi_d carries the bonus, so Q = psi . w carries it times sum(w)
-                per_feature = bonus if entropy_in == "features" else torch.zeros_like(bonus)
-                if entropy_in == "features":
-                    bonus = bonus * w.sum()
-            soft = ro["next", keys.REWARD].reshape(-1) + bonus
-            q_mc.append(discounted_tail(soft, gamma, STATES))
+            log_prob = ro[keys.SAMPLE_LOG_PROB].reshape(-1)
+            reward = ro["next", keys.REWARD].reshape(-1)
+            soft = partial(soft_return, log_prob=log_prob, alpha=alpha, gamma=gamma, n=STATES)
             td = ro[:STATES].select(keys.OBSERVATION, keys.ACTION, keys.GOAL)
             if agent == "sac":
+                q_mc.append(soft(reward))
                 q = loss._vmap_qnetworkN0(td, loss.qvalue_network_params)
                 q_hat.append(q["state_action_value"].squeeze(-1).min(0).values)
                 continue
+            w = w_net(TensorDict(goal=goal))[keys.TASK_WEIGHTS]
+            q_mc.append(soft(reward, bonus_weight=w.sum() if eq5 else 1.0))
             psi = loss._vmap_psi(td, loss.psi_network_params)[loss.tensor_keys.successor_features]
             q_twins = loss._q(psi, w)  # psi . w (+ psi_H): what the actor maximises, per twin
             q_hat.append(q_twins.min(0).values)
@@ -127,7 +150,7 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
             if features != "handcrafted":
                 continue
             phi = phi_net(ro.clone())["next", keys.FEATURES_LEAF]
-            mc = discounted_tail(phi + per_feature[:, None], gamma, STATES)
+            mc = soft(phi, bonus_weight=1.0 if eq5 else 0.0)
             psi_err.append((psi[..., :4].mean(0) - mc).abs().mean(0))
             psi_1.append(psi[..., 0].mean())
         q_hat, q_mc = torch.cat(q_hat), torch.cat(q_mc)
@@ -204,8 +227,7 @@ def write_report(results: dict[str, dict], out: Path) -> None:
 
 
 def checkpoint_frames(run_dir: Path) -> int | None:
-    agent = "sac" if run_dir.name.startswith("sac") else "acsf"
-    found = utils.find_checkpoint(run_dir / agent / "checkpoint")
+    found = run_checkpoint(run_dir)[2]
     return None if found is None else int(utils.load_checkpoint(found / "state.pt")["frames"])
 
 

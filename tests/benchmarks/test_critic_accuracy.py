@@ -37,6 +37,28 @@ def test_discounted_tail_matches_the_sum():
     torch.testing.assert_close(got, want)
 
 
+class TestSoftReturn:
+    def setup_method(self):
+        torch.manual_seed(0)
+        self.phi, self.log_prob, self.w = torch.randn(9, 4), torch.randn(9), torch.randn(4)
+        self.kw = {"alpha": 0.1, "gamma": 0.9, "n": 5}
+
+    def test_bonus_of_the_next_state(self):
+        got = ca.soft_return(self.phi[:, 0], self.log_prob, **self.kw)
+        a, g = self.kw["alpha"], self.kw["gamma"]
+        step = self.phi[:, 0] + g * torch.cat([-a * self.log_prob[1:], torch.zeros(1)])
+        want = torch.stack([sum(g ** (k - t) * step[k] for k in range(t, 9)) for t in range(5)])
+        torch.testing.assert_close(got, want)
+        no_bonus = ca.soft_return(self.phi, self.log_prob, **self.kw, bonus_weight=0.0)
+        torch.testing.assert_close(no_bonus, ca.discounted_tail(self.phi, 0.9, 5))
+
+    def test_eq5_targets_agree_through_w(self):
+        # eq. 5: each psi_d's target carries the bonus; Q = psi . w must then carry sum(w) of it
+        per_feature = ca.soft_return(self.phi, self.log_prob, **self.kw, bonus_weight=1.0)
+        q = ca.soft_return(self.phi @ self.w, self.log_prob, **self.kw, bonus_weight=self.w.sum())
+        torch.testing.assert_close(per_feature @ self.w, q)
+
+
 def test_polyak_reach():
     gamma, tau = 0.99, 0.005
     assert ca.polyak_reach(0, gamma) == 0.0
