@@ -273,6 +273,20 @@ class TestSFSACLossTarget:
         w = torch.tensor([[1.0, -1.0]])  # Q_1 = -3 < Q_2 = 0; mean_1 = 1.5 > mean_2 = 1
         torch.testing.assert_close(loss._select_twin(psi, w), torch.tensor([expected]))
 
+    def test_elementwise_is_pessimistic_in_q_only_for_nonnegative_weights(self) -> None:
+        loss = make_loss(d=3, twin_rule="elementwise")
+        torch.manual_seed(0)
+        psi = torch.randn(2, 64, 3)
+        w_pos = torch.rand(64, 3)
+        q_min = loss._q(psi, w_pos).min(0).values
+        assert (loss._q(loss._select_twin(psi, w_pos), w_pos) <= q_min + 1e-6).all()
+        # a negative weight flips it: the per-feature minimum is then the optimistic value
+        psi = torch.tensor([[[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]]])
+        w_neg = torch.tensor([[-1.0, -1.0, 0.0]])
+        q_twins = loss._q(psi, w_neg)  # both -1
+        q_elementwise = loss._q(loss._select_twin(psi, w_neg), w_neg)  # 0
+        assert (q_elementwise > q_twins.max(0).values).all()
+
     def test_bootstrap_only_on_terminated(self) -> None:
         loss = make_loss()
         batch = make_batch()
