@@ -85,6 +85,8 @@ class Run:
 PAPER_LOSS = ("loss.twin_rule=feature_mean", "loss.entropy_in=separate")
 ACSF = Method("acsf_handcrafted", REACHER_RECIPE, "acsf", ("features=handcrafted", *PAPER_LOSS))
 SAC = Method("sac", REACHER_RECIPE, "sac")
+# SAC as run before 2026-12-15: its Q had TorchRL MLP's default Tanh, psi and the actors ReLU
+SAC_TANH = Method("sac_tanh_critic", REACHER_RECIPE, "sac", ("network.critic_activation=tanh",))
 ACSF_LEARNED = Method(
     "acsf_learned",
     REACHER_RECIPE,
@@ -118,11 +120,16 @@ MW_ACSF = Method(
     "metaworld",
 )
 MW_SAC = Method("mw_sac", METAWORLD_RECIPE, "sac", group="metaworld")
+MW_SAC_TANH = Method(
+    "mw_sac_tanh_critic", METAWORLD_RECIPE, "sac", SAC_TANH.overrides, group="metaworld"
+)
 # phi = r, w = 1 (D = 1): the ACSF code path with SAC's information, a sanity baseline
 MW_ACSF_REWARD = Method(
     "mw_acsf_reward", METAWORLD_RECIPE, "acsf", ("features=reward", *PAPER_LOSS), "metaworld"
 )
 MW_METHODS = (MW_ACSF, MW_SAC, MW_ACSF_REWARD)
+# the SAC runs made before `sac` had ReLU in Q like psi: kept, and compared in the tables
+TANH_CRITIC = (SAC_TANH, MW_SAC_TANH)
 MW_SPLITS = ("reach-v3", "door-close-v3")  # the Meta-World recipe's eval.csv "split" column
 REACHER_SPLITS = ("train", "test")
 SPLIT_LABEL = {"train": "train", "test": "held-out"}
@@ -159,6 +166,8 @@ def plan() -> list[Run]:
     runs += [Run(m, 1, 100_000) for m in ABLATIONS]
     runs += [Run(m, seed, 30_000) for seed in (1, 2) for m in MW_METHODS]
     runs += [Run(m, seed, 100_000) for seed in (0, 1, 2) for m in MW_METHODS]
+    # stage 6: the Tanh-critic SAC runs (done here before `sac` had ReLU), rerun last elsewhere
+    runs += [Run(SAC_TANH, seed, 100_000) for seed in (0, 1, 2)] + [Run(MW_SAC_TANH, 0, 30_000)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
 
 
@@ -205,7 +214,7 @@ def unavailable(run: Run) -> str | None:
 
 def collect_results() -> dict[str, dict[int, dict[int, dict[tuple[int, str], dict[str, float]]]]]:
     """``method name -> seed -> eval rows`` for every run folder with an ``eval.csv``."""
-    methods = {m.name: m for m in (ACSF, SAC, ACSF_LEARNED, *ABLATIONS, *MW_METHODS)}
+    methods = {m.name: m for m in (ACSF, SAC, ACSF_LEARNED, *ABLATIONS, *MW_METHODS, *TANH_CRITIC)}
     results: dict = defaultdict(dict)
     for name, method in methods.items():
         for run_dir in sorted(RUNS.glob(f"{name}_s*")):

@@ -19,10 +19,12 @@ from learning_plan import (
     MW_ACSF,
     MW_METHODS,
     MW_SAC,
+    MW_SAC_TANH,
     MW_SPLITS,
     REACHER_SPLITS,
     REPORT_FRAMES,
     SAC,
+    SAC_TANH,
     SPLIT_LABEL,
     Run,
     collect_results,
@@ -66,7 +68,7 @@ def critic_values(names: list[str], frames: int) -> dict[str, dict[str, list[flo
     """Per method, one entry per seed: the critic's value estimate ``-loss_actor``, alpha,
     entropy and the bound ``alpha * H / (1 - gamma)``, averaged over the last 2k frames
     before ``frames`` (from the recipe's CSV logs)."""
-    methods = {m.name: m for m in (ACSF, SAC, ACSF_LEARNED, *ABLATIONS)}
+    methods = {m.name: m for m in (ACSF, SAC, ACSF_LEARNED, SAC_TANH, *ABLATIONS)}
     out: dict[str, dict[str, list[float]]] = {}
     for name in names:
         vals: dict[str, list[float]] = defaultdict(list)
@@ -257,9 +259,9 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
     results = collect_results()
     results_dir = learning_plan.RESULTS  # read now: --dry-run moves it
     results_dir.mkdir(parents=True, exist_ok=True)
-    main_names = [ACSF.name, SAC.name, ACSF_LEARNED.name]
+    main_names = [ACSF.name, SAC.name, ACSF_LEARNED.name, SAC_TANH.name]
     ablation_names = [ACSF.name, *(m.name for m in ABLATIONS)]
-    mw_names = [m.name for m in MW_METHODS]
+    mw_names = [*(m.name for m in MW_METHODS), MW_SAC_TANH.name]
     reached = sorted(
         {f for seeds in results.values() for rows in seeds.values() for (f, _) in rows}
     )
@@ -295,7 +297,10 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         "",
         "Methods: `acsf_handcrafted` = ACSF with the hand-crafted features of eq. 8 (twin rule",
         "`feature_mean`, entropy in a separate `psi_H` component: the recipe default);",
-        "`sac` = TorchRL's `SACLoss` on the true reward with the goal in the input (same sizes);",
+        "`sac` = TorchRL's `SACLoss` on the true reward with the goal in the input (same sizes",
+        "and activations: ReLU in actor and critic, as psi);",
+        "`sac_tanh_critic` = the same with Tanh in Q (TorchRL `MLP`'s default), how `sac` ran",
+        "before 2026-12-15, while psi had ReLU: kept to show what the critic's activation changes;",
         "`acsf_learned` = ACSF with phi / w pretrained by `recipes/pretrain_features.py` (joint, eq. 11);",
         "`acsf_<twin>_<entropy>` = the ablation of the twin rule and the entropy placement.",
         "Goals: 8 train goals on rings of radius 0.10 and 0.18, 12 held-out goals between, beyond",
@@ -322,7 +327,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         "5 seeded episodes per task, success = solved at any step (Meta-World's convention).",
         "`mw_acsf_learned` = ACSF on phi / w pretrained on Meta-World expert / random data (D = 16);",
         "`mw_acsf_reward` = ACSF with phi = r, w = 1 (D = 1, a sanity baseline of the ACSF code path);",
-        "`mw_sac` = goal-conditioned SAC.",
+        "`mw_sac` = goal-conditioned SAC (ReLU); `mw_sac_tanh_critic` = the same with Tanh in Q.",
         "",
     ]
     if figures["metaworld"]:

@@ -145,6 +145,8 @@ def train(cfg: DictConfig, agent: str, out: Path, setup: utils.TaskSetup) -> Non
         "feature_dim": setup.feature_dim,
         "train_task_weights": setup.train_task_weights,
         "num_cells": list(cfg.network.num_cells),
+        "activation": cfg.network.activation,
+        "critic_activation": cfg.network.critic_activation or cfg.network.activation,
         "twin_rule": cfg.loss.twin_rule,
         "entropy_in": cfg.loss.entropy_in,
         "alpha_init": cfg.loss.alpha_init,
@@ -179,7 +181,7 @@ def train(cfg: DictConfig, agent: str, out: Path, setup: utils.TaskSetup) -> Non
     frames, updates = 0, 0
     if found is not None:
         state = utils.load_run(found, replay_buffer)
-        utils.check_compatible(state["sizes"], sizes, sizes)
+        utils.check_compatible(utils.checkpoint_sizes(state), sizes, sizes)
         loss_module.load_state_dict(state["loss"])
         optimizer.load_state_dict(state["optimizer"])
         if online_phi is not None:

@@ -43,6 +43,9 @@ optim:
 
 network:
   num_cells: [256, 256]     # hidden sizes of actor and critic (psi or Q), the same for both agents
+  activation: relu          # relu | tanh | elu, between layers of actor and critic (TorchRL's SAC recipe: relu)
+  critic_activation: null   # null: activation; tanh gives SAC's Q the Tanh of TorchRL MLP's default,
+                            # as before 2026-12-15 (benchmarks: sac_tanh_critic)
 
 loss:
   twin_rule: feature_mean   # feature_mean (paper) | q | elementwise, see SFSACLoss

@@ -33,6 +33,8 @@ from acsf_torchrl.objectives import SFSACLoss, load_decomposition
 from acsf_torchrl.utils import get_rng_state, load_checkpoint, save_checkpoint, set_rng_state
 
 AGENTS = ("acsf", "sac")
+# names `network.activation` accepts (TorchRL's SAC recipe: relu)
+ACTIVATIONS = {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh, "elu": torch.nn.ELU}
 
 
 @dataclasses.dataclass
@@ -134,16 +136,23 @@ def make_agent_and_loss(
     alpha_init: float,
     gamma: float,
     device: torch.device,
+    activation: str = "relu",
+    critic_activation: str | None = None,
 ) -> tuple[TensorDictModule, LossModule, tuple[str, ...]]:
     """Actor and loss for ``agent``: SF-SAC on the features, or SAC on the true reward.
 
-    Both use the same actor and critic sizes, so ACSF and SAC compare on equal terms.
+    Both use the same actor and critic sizes and activations (``critic_activation``, default
+    ``activation``, is the critic's: psi or Q), so ACSF and SAC compare on equal terms.
     Returns the actor, the loss module and the names of the critic losses.
     """
     if agent not in AGENTS:
         raise ValueError(f"unknown agent {agent!r}: expected one of {AGENTS}.")
+    act_cls = activation_class(activation)
+    critic_cls = activation_class(critic_activation or activation)
     action_dim = action_spec.shape[-1]
-    actor = make_actor(observation_dim, goal_dim, action_spec=action_spec, num_cells=num_cells)
+    actor = make_actor(
+        observation_dim, goal_dim, action_spec=action_spec, num_cells=num_cells, activation=act_cls
+    )
     if agent == "acsf":
         psi = SuccessorFeatureNet(
             observation_dim,
@@ -151,6 +160,7 @@ def make_agent_and_loss(
             goal_dim,
             feature_dim,
             num_cells=num_cells,
+            activation=critic_cls,
             entropy_component=entropy_in == "separate",
         )
         loss = SFSACLoss(
@@ -169,6 +179,7 @@ def make_agent_and_loss(
                 in_features=observation_dim + action_dim + goal_dim,
                 out_features=1,
                 num_cells=num_cells,
+                activation_class=critic_cls,  # MLP's default is Tanh: psi's and the actor's are not
             ),
             in_keys=[keys.OBSERVATION, keys.ACTION, keys.GOAL],
             out_keys=["state_action_value"],
@@ -177,6 +188,13 @@ def make_agent_and_loss(
         critic_losses = ("loss_qvalue",)
     loss.make_value_estimator(gamma=gamma)
     return actor.to(device), loss.to(device), critic_losses
+
+
+def activation_class(name: str) -> type[torch.nn.Module]:
+    """The ``torch.nn`` activation class ``network.activation`` names."""
+    if name not in ACTIVATIONS:
+        raise ValueError(f"unknown activation {name!r}: expected one of {tuple(ACTIVATIONS)}.")
+    return ACTIVATIONS[name]
 
 
 def make_replay_buffer(size: int, batch_size: int, device: torch.device) -> TensorDictReplayBuffer:
@@ -332,6 +350,18 @@ def load_run(ckpt_dir: Path, replay_buffer: TensorDictReplayBuffer) -> dict[str,
     return state
 
 
+def checkpoint_sizes(state: Mapping[str, Any]) -> dict[str, Any]:
+    """The agent settings a checkpoint was written with (``state["sizes"]``), complete.
+
+    Checkpoints written before ``network.activation`` existed carry no activations: their
+    networks were ReLU but SAC's Q, which had TorchRL ``MLP``'s default Tanh.
+    """
+    sizes = dict(state["sizes"])
+    sizes.setdefault("activation", "relu")
+    sizes.setdefault("critic_activation", "tanh" if sizes["agent"] == "sac" else "relu")
+    return sizes
+
+
 def load_agent(
     ckpt_dir: Path,
     *,
@@ -348,7 +378,7 @@ def load_agent(
     if found is None:
         raise FileNotFoundError(f"no checkpoint in {ckpt_dir}")
     state = load_checkpoint(found / "state.pt")
-    sizes = dict(state["sizes"])
+    sizes = checkpoint_sizes(state)
     agent = sizes.pop("agent")
     sizes.pop("features")
     actor, loss, _ = make_agent_and_loss(

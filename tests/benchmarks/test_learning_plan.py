@@ -69,3 +69,15 @@ class TestDone:
         )
         assert lp.frames_done(run) == 20_000  # 30k lacks its held-out row
         assert run.eval_csv == runs_dir / "sac_s1" / "sac" / "eval.csv"
+
+    def test_sac_and_its_tanh_critic_runs_stay_apart(self, runs_dir):
+        # "sac_s*" must not glob "sac_tanh_critic_s*"
+        rows = [(30_000, "train", -1.0), (30_000, "test", -1.0)]
+        write_eval(lp.Run(lp.SAC, 0, 30_000).eval_csv, rows)
+        write_eval(lp.Run(lp.SAC_TANH, 0, 30_000).eval_csv, [(f, s, -2.0) for f, s, _ in rows])
+        write_eval(lp.Run(lp.SAC_TANH, 1, 30_000).eval_csv, rows)
+        results = lp.collect_results()
+        assert set(results["sac"]) == {0} and set(results["sac_tanh_critic"]) == {0, 1}
+        assert results["sac"][0][(30_000, "train")]["return"] == -1.0
+        assert "network.critic_activation=tanh" in lp.SAC_TANH.overrides
+        assert not any("activation" in o for o in lp.SAC.overrides)

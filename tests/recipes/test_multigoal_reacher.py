@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import sys
 from pathlib import Path
+from typing import ClassVar
 
 import pytest
 import torch
@@ -222,3 +223,52 @@ class TestReplayBufferCheckpoint:
             utils.load_run(found, utils.make_replay_buffer(10, 2, torch.device("cpu")))["frames"]
             == 4
         )
+
+
+class TestAgentArchitecture:
+    KW: ClassVar[dict] = dict(
+        observation_dim=8,
+        goal_dim=2,
+        feature_dim=4,
+        task_weights=None,
+        train_task_weights=False,
+        num_cells=[16, 16],
+        twin_rule="feature_mean",
+        entropy_in="separate",
+        alpha_init=0.05,
+        gamma=0.99,
+        device=torch.device("cpu"),
+    )
+
+    @staticmethod
+    def activations(module: torch.nn.Module) -> list[type]:
+        kinds = (torch.nn.ReLU, torch.nn.Tanh, torch.nn.ELU)
+        return [type(m) for m in module.modules() if isinstance(m, kinds)]
+
+    def critic_and_actor(self, agent: str, **kw) -> tuple[list[type], list[type]]:
+        spec = make_multigoal_reacher(goals=REACHER_TRAIN_GOALS).action_spec
+        actor, loss, _ = utils.make_agent_and_loss(agent, action_spec=spec, **self.KW, **kw)
+        net = loss.psi_network if agent == "acsf" else loss.qvalue_network
+        return self.activations(net), self.activations(actor)
+
+    def test_sac_and_acsf_critics_match(self):
+        # SAC's Q once had TorchRL MLP's default Tanh while psi had ReLU: a confound
+        psi_acts, acsf_actor = self.critic_and_actor("acsf")
+        q_acts, sac_actor = self.critic_and_actor("sac")
+        assert psi_acts == q_acts == acsf_actor == sac_actor == [torch.nn.ReLU] * 2
+        q_tanh, actor = self.critic_and_actor("sac", critic_activation="tanh")
+        assert q_tanh == [torch.nn.Tanh] * 2 and actor == [torch.nn.ReLU] * 2
+
+    def test_unknown_activation_is_named(self):
+        with pytest.raises(ValueError, match=r"'gelu'.*relu"):
+            self.critic_and_actor("sac", activation="gelu")
+
+    def test_old_checkpoints_rebuild_with_their_activations(self):
+        old = {"agent": "sac", "features": "handcrafted", "num_cells": [16, 16]}
+        assert utils.checkpoint_sizes({"sizes": old})["critic_activation"] == "tanh"
+        assert (
+            utils.checkpoint_sizes({"sizes": {**old, "agent": "acsf"}})["critic_activation"]
+            == "relu"
+        )
+        new = {**old, "activation": "relu", "critic_activation": "relu"}
+        assert utils.checkpoint_sizes({"sizes": new}) == new
