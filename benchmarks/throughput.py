@@ -7,8 +7,8 @@ matmul peak fraction at hidden 1024, and env / collector steps per second.
 
 All three updates do the same work on the same batch (256 transitions): twin critic
 regression on a soft TD target, the reparameterised actor loss, the temperature loss,
-Adam steps and a soft target update (tau 0.005). Sizes are equal: actor
-``[obs + goal, h, h, 2 * act]``, critics ``[obs + act + goal, h, h, out]`` with ``out = 1``
+Adam steps and a soft target update (tau 0.005). Sizes are equal (ReLU in every network):
+actor ``[obs + goal, h, h, 2 * act]``, critics ``[obs + act + goal, h, h, out]`` with ``out = 1``
 for SAC and ``D + 1`` for ACSF (successor features plus the separate entropy component,
 the recipe default). Implementations are timed interleaved (round-robin, rotating order)
 in this one process, so a slow-down of the machine hits all of them alike and the ratios
@@ -33,7 +33,7 @@ import torch
 
 # the update builders and the report live beside this script (benchmarks/ is sys.path[0])
 from throughput_report import machine, write_report
-from throughput_updates import BATCHED, ENVS, make_updates, torchrl_update
+from throughput_updates import BATCH, BATCHED, ENVS, make_updates, torchrl_update
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -221,7 +221,30 @@ def compile_child(env: str, hidden: int, d: int, repeats: int, inner: int) -> di
     result["rates"] = {n: summary(r) for n, r in rates.items()}
     # what is left for compile to remove: the share of the update spent in matmuls
     result["matmul_share"] = {n: matmul_share(fn) for n, fn in fns.items()}
+    result["relu_kernel"] = relu_kernel(hidden, repeats)
     return result
+
+
+def relu_kernel(hidden: int, repeats: int) -> dict:
+    """Eager vs compiled ``relu(x + b)`` on one hidden layer of the vmapped twins,
+    ``[2, BATCH, hidden]``: alone, and also returning the ``<= 0`` mask that a ReLU's
+    backward reads (the compiled update saves it, as bool, in its fused forward kernels)."""
+    x, b = torch.randn(2, BATCH, hidden), torch.randn(2, 1, hidden)
+
+    def relu() -> torch.Tensor:
+        return torch.relu(x + b)
+
+    def relu_mask() -> tuple[torch.Tensor, torch.Tensor]:
+        y = torch.relu(x + b)
+        return y, y <= 0
+
+    fns: dict[str, Callable] = {}
+    for name, fn in (("relu", relu), ("relu + mask", relu_mask)):
+        compiled = torch.compile(fn)
+        compiled()
+        fns[name], fns[f"{name} compiled"] = fn, compiled
+    rates = interleaved(fns, repeats=repeats, inner=100, warmup=2)
+    return {"shape": [2, BATCH, hidden], "rates": {n: summary(r) for n, r in rates.items()}}
 
 
 MATMUL_OPS = ("aten::mm", "aten::addmm", "aten::bmm", "aten::baddbmm")

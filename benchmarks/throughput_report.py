@@ -54,8 +54,9 @@ def write_report(res: dict, out: Path) -> None:
         "## Gradient updates per second (eager)",
         "",
         "Batch 256, Adam, soft target update every update, actor every update, twin critics.",
-        "`SACLoss` = TorchRL's loss as the recipe uses it; `SFSACLoss` = ours (`twin_rule=feature_mean`,",
-        "`entropy_in=separate`, so the critic has `D + 1` outputs; `w` read from the batch);",
+        "ReLU in every network. `SACLoss` = TorchRL's loss as the recipe uses it; `SFSACLoss` =",
+        "ours (`twin_rule=feature_mean`, `entropy_in=separate`, so the critic has `D + 1` outputs;",
+        "`w` read from the batch);",
         "`hand-written` = CleanRL-shaped plain PyTorch (three Adams, separate critic and actor",
         "backward passes, as CleanRL its actor backward also fills the critics' gradients, which",
         "are then discarded; `lerp_` target update). Cells: median [min–max] over interleaved repeats",
@@ -107,6 +108,16 @@ def write_report(res: dict, out: Path) -> None:
             + ", ".join(f"{n} {s:.0f} s" for n, s in row["compile_s"].items())
             + (f"; failed: {row['errors']}" if row["errors"] else "")
         )
+        if "relu_kernel" in row:
+            k = row["relu_kernel"]
+            us = {n: 1e6 / v["median"] for n, v in k["rates"].items()}
+            lines.append(
+                f"  one ReLU layer, `relu(x + b)` on {k['shape']} (microseconds per call, medians):"
+                f" eager {us['relu']:.0f}, compiled {us['relu compiled']:.0f}; returning also the"
+                f" `<= 0` mask a ReLU's backward reads (what the compiled update saves, as bool):"
+                f" eager {us['relu + mask']:.0f}, compiled {us['relu + mask compiled']:.0f}"
+                f" ({us['relu + mask compiled'] / us['relu + mask']:.1f}x eager)"
+            )
         for impl, breaks in row.get("graph_breaks", {}).items():
             total = sum(breaks.values())
             reasons = "; ".join(f"{n}x {r}" for r, n in breaks.items())
@@ -220,6 +231,15 @@ def targets(res: dict) -> list[str]:
         f"({'met' if min(ratios) >= 0.95 else 'not met everywhere'} within the noise: 5% counts"
         " as equal, the min–max spread of a cell is often wider)."
     ]
+    worst = res["updates"][ratios.index(min(ratios))]
+    if min(ratios) < 0.95:
+        sizes = (*ENVS[worst["env"]], worst["d"], worst["hidden"])
+        extra = update_flops(*sizes, sf=True) / update_flops(*sizes, sf=False) - 1
+        lines[-1] += (
+            f" The slowest, {worst['env']} hidden {worst['hidden']} D {worst['d']}: psi's"
+            f" {worst['d'] + 1} outputs (Q's: 1) add {extra:.0%} FLOPs per update"
+            f" (`update_flops`), and it takes {1 / min(ratios) - 1:.0%} longer."
+        )
     for row in res.get("vmap", []):
         r = row["rates"]
         lines.append(
@@ -243,6 +263,14 @@ def targets(res: dict) -> list[str]:
                 share = c256[0].get("matmul_share", {}).get("SFSACLoss compiled")
                 if share is not None:
                     line += f"; matmul kernels, which compile does not speed up, take {share:.0%} of its compiled update"
+                relu = c256[0].get("relu_kernel", {}).get("rates", {})
+                if relu:
+                    slow = relu["relu + mask"]["median"] / relu["relu + mask compiled"]["median"]
+                    line += (
+                        f"; inductor's fused ReLU kernels that also write the backward's bool"
+                        f" mask run {slow:.1f}x slower than eager here (the ReLU row above), and"
+                        " every network here is ReLU"
+                    )
                 breaks = c256[0].get("graph_breaks", {}).get("SFSACLoss", {})
                 if not any(b.startswith("Data-dependent") for b in breaks):
                     line += (

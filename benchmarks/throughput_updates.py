@@ -70,7 +70,13 @@ def torchrl_update(
         )
     else:
         q = TensorDictModule(
-            MLP(in_features=obs + act + goal, out_features=1, num_cells=cells),
+            # ReLU as psi and the actor (MLP's default is Tanh), as the recipe's SAC
+            MLP(
+                in_features=obs + act + goal,
+                out_features=1,
+                num_cells=cells,
+                activation_class=nn.ReLU,
+            ),
             in_keys=["observation", "action", "goal"],
             out_keys=["state_action_value"],
         )
