@@ -356,25 +356,29 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
             *_overestimation_note(values),
         ]
     lines += ["## The paper's claims vs ours", ""]
-    common = [f for f in report_frames if len(table(results, [ACSF.name, SAC.name], f)) == 4]
-    for split, claim in (
-        ("train", "ACSF matches SAC on the train goals (Fig. 6a)"),
-        ("test", "ACSF beats SAC on the held-out goals (Fig. 6b)"),
-    ):
-        lines.append(f"- {claim}:" + ("" if common else " not measured yet."))
+    # against SAC as it runs now (ReLU critic, as psi) and as it ran before (Tanh critic)
+    for sac in (SAC.name, SAC_TANH.name):
+        pair = (ACSF.name, sac)
+        common = [f for f in report_frames if len(table(results, list(pair), f)) == 4]
+        for split, claim in (
+            ("train", "ACSF matches SAC on the train goals (Fig. 6a)"),
+            ("test", "ACSF beats SAC on the held-out goals (Fig. 6b)"),
+        ):
+            head = f"- {claim}, against `{sac}`:"
+            lines.append(head + ("" if common else " not measured yet."))
+            for frames in common:
+                wants = "equal" if split == "train" else "better"
+                lines += _agreement(results, frames, split, wants=wants, names=pair)
+    for sac in (MW_SAC.name, MW_SAC_TANH.name):
+        pair = (MW_ACSF.name, sac)
+        common = [f for f in report_frames if len(table(results, list(pair), f, MW_SPLITS)) == 4]
+        lines.append(
+            "- Meta-World: ACSF (learned features) on par with SAC (Fig. 7c, tasks jointly), "
+            f"against `{sac}`:" + ("" if common else " not measured yet.")
+        )
         for frames in common:
-            lines += _agreement(
-                results, frames, split, wants="equal" if split == "train" else "better"
-            )
-    mw_pair = (MW_ACSF.name, MW_SAC.name)
-    mw_common = [f for f in report_frames if len(table(results, list(mw_pair), f, MW_SPLITS)) == 4]
-    lines.append(
-        "- Meta-World: ACSF (learned features) on par with SAC (Fig. 7c, tasks jointly):"
-        + ("" if mw_common else " not measured yet.")
-    )
-    for frames in mw_common:
-        for split in MW_SPLITS:
-            lines += _agreement(results, frames, split, wants="equal", names=mw_pair)
+            for split in MW_SPLITS:
+                lines += _agreement(results, frames, split, wants="equal", names=pair)
     lines += ["", *CLAIMS_NOTE]
     out = results_dir / "learning.md"
     out.write_text("\n".join(lines) + "\n")
