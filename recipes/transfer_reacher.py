@@ -154,12 +154,13 @@ def main(cfg: DictConfig) -> None:
         task_weights=ReacherL2TaskWeights(),
         device=device,
     )
-    sac_actor = None
+    sac_actor, sac_critic = None, "no SAC checkpoint"
     sac_ckpt = Path(cfg.sac_run_dir) / "sac" / "checkpoint"
     if utils.find_checkpoint(sac_ckpt) is not None:
-        sac_actor, _, _ = utils.load_agent(
+        sac_actor, _, sac_state = utils.load_agent(
             sac_ckpt, action_spec=spec, task_weights=None, device=device
         )
+        sac_critic = f"{utils.checkpoint_sizes(sac_state)['critic_activation']} in Q"
     critic = TwinSuccessorFeatures.from_loss(loss)
     cover = cover_goals(cfg.gpi.cover_goals, cfg.seed + 1)
     libraries = {"GPI, train goals (8)": REACHER_TRAIN_GOALS}
@@ -284,7 +285,7 @@ def main(cfg: DictConfig) -> None:
             Path(cfg.raw_csv),
             {k: row.get(k, "") for k in ("method", "N", "return", "success", "r2", "w_error")},
         )
-    write_results(cfg, state, held_out, nongoal, cover, time.perf_counter() - start)
+    write_results(cfg, state, held_out, nongoal, cover, time.perf_counter() - start, sac_critic)
 
 
 def training_seed(run_dir: str) -> str:
@@ -293,7 +294,7 @@ def training_seed(run_dir: str) -> str:
     return str(OmegaConf.load(saved).seed) if saved.is_file() else "unknown"
 
 
-def write_results(cfg, state, held_out, nongoal, cover, seconds: float) -> None:
+def write_results(cfg, state, held_out, nongoal, cover, seconds: float, sac_critic: str) -> None:
     oracle = next(r for r in held_out if r["method"] == "ACSF actor, true goal")
     for row in held_out:
         row["success / ACSF true goal"] = (
@@ -309,7 +310,7 @@ def write_results(cfg, state, held_out, nongoal, cover, seconds: float) -> None:
 Written by `recipes/transfer_reacher.py` (do not edit by hand). Agents: ACSF from `{cfg.run_dir}`
 (trained {state["frames"]} frames on the 8 train goals with hand-crafted eq. 8 features,
 `entropy_in={sizes["entropy_in"]}`, `twin_rule={sizes["twin_rule"]}`, hidden {list(sizes["num_cells"])},
-training seed {training_seed(cfg.run_dir)}); SAC from `{cfg.sac_run_dir}` (the same sizes,
+training seed {training_seed(cfg.run_dir)}); SAC from `{cfg.sac_run_dir}` (the same sizes, {sac_critic},
 training seed {training_seed(cfg.sac_run_dir)}). Transfer seed {cfg.seed}; evaluation poses seeded from
 {cfg.eval.seed}; {cfg.eval.episodes_per_goal} deterministic episodes of {cfg.env.max_episode_steps} steps per held-out goal
 (12 goals). Success: the finger within 0.05 of the goal over the last 10% of the episode.

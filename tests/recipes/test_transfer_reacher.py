@@ -44,5 +44,5 @@ class TestTransferReacherRecipe:
         assert "| GPI, train goals (8) | 10 |" in text
         assert "| SAC actor, true goal |" in text
         assert "hidden [16, 16],\ntraining seed 0); SAC from" in text
-        assert "training seed 5). Transfer seed 0" in text
+        assert "(the same sizes, relu in Q,\ntraining seed 5). Transfer seed 0" in text
         assert (run_dir / "transfer.csv").stat().st_size > 0
