@@ -54,7 +54,7 @@ loss:
 
 compile:                    # as TorchRL's SAC recipe: torch.compile the loss (forward and backward)
   compile: false            # meant for GPUs, where kernel launches dominate (unmeasured: no GPU here); on
-                            # a 2-core CPU no speed-up (docs/results/throughput.md), a minute of warm-up
+                            # a 2-core CPU a few % slower (docs/results/throughput.md), a minute of warm-up
   compile_mode: null        # torch.compile mode: null (default) | reduce-overhead | max-autotune
   backend: inductor         # torch.compile backend (eager: dynamo only, for debugging)
 
