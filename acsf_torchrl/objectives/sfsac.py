@@ -59,8 +59,8 @@ class SFSACLoss(LossModule):
     - ``"elementwise"``: the element-wise minimum per feature (mixes twins across features).
       It is pessimistic in Q only where ``w >= 0``: a feature with a negative weight (eq. 8's
       ``-||g||^2`` and ``-1``) takes its *optimistic* value, and the mixed target can exceed
-      every twin's Q (critic_accuracy: the largest overestimation on the reacher, 6.6-7.5 at
-      100k frames, 1 seed). It is SAC's minimum only for ``D = 1``, ``w = 1``.
+      every twin's Q (critic_accuracy: the largest overestimation on the reacher, 6.6-10.0 at
+      100k frames, both entropy placements, 1 seed each). It is SAC's minimum only for ``D = 1``, ``w = 1``.
 
     The actor always uses the lower ``Q_i = psi_i . w`` (Algorithm 1's ``min_i Q``).
     Entropy placement (``entropy_in``):
