@@ -128,8 +128,10 @@ MW_ACSF_REWARD = Method(
     "mw_acsf_reward", METAWORLD_RECIPE, "acsf", ("features=reward", *PAPER_LOSS), "metaworld"
 )
 MW_METHODS = (MW_ACSF, MW_SAC, MW_ACSF_REWARD)
-# the SAC runs made before `sac` had ReLU in Q like psi: kept, and compared in the tables
-TANH_CRITIC = (SAC_TANH, MW_SAC_TANH)
+# every method by name (the SAC runs made before `sac` had ReLU in Q like psi included)
+METHODS = {
+    m.name: m for m in (ACSF, SAC, ACSF_LEARNED, *ABLATIONS, *MW_METHODS, SAC_TANH, MW_SAC_TANH)
+}
 MW_SPLITS = ("reach-v3", "door-close-v3")  # the Meta-World recipe's eval.csv "split" column
 REACHER_SPLITS = ("train", "test")
 SPLIT_LABEL = {"train": "train", "test": "held-out"}
@@ -214,9 +216,8 @@ def unavailable(run: Run) -> str | None:
 
 def collect_results() -> dict[str, dict[int, dict[int, dict[tuple[int, str], dict[str, float]]]]]:
     """``method name -> seed -> eval rows`` for every run folder with an ``eval.csv``."""
-    methods = {m.name: m for m in (ACSF, SAC, ACSF_LEARNED, *ABLATIONS, *MW_METHODS, *TANH_CRITIC)}
     results: dict = defaultdict(dict)
-    for name, method in methods.items():
+    for name, method in METHODS.items():
         for run_dir in sorted(RUNS.glob(f"{name}_s*")):
             seed = run_dir.name.rsplit("_s", 1)[-1]
             if not seed.isdigit():

@@ -16,6 +16,7 @@ from learning_plan import (
     ABLATIONS,
     ACSF,
     ACSF_LEARNED,
+    METHODS,
     MW_ACSF,
     MW_METHODS,
     MW_SAC,
@@ -68,14 +69,13 @@ def critic_values(names: list[str], frames: int) -> dict[str, dict[str, list[flo
     """Per method, one entry per seed: the critic's value estimate ``-loss_actor``, alpha,
     entropy and the bound ``alpha * H / (1 - gamma)``, averaged over the last 2k frames
     before ``frames`` (from the recipe's CSV logs)."""
-    methods = {m.name: m for m in (ACSF, SAC, ACSF_LEARNED, SAC_TANH, *ABLATIONS)}
     out: dict[str, dict[str, list[float]]] = {}
     for name in names:
         vals: dict[str, list[float]] = defaultdict(list)
         for run_dir in sorted(learning_plan.RUNS.glob(f"{name}_s*")):
             if not run_dir.name.rsplit("_s", 1)[-1].isdigit():
                 continue
-            agent_dir = run_dir / methods[name].agent
+            agent_dir = run_dir / METHODS[name].agent
             got = {
                 k: _last_scalar(agent_dir, k, frames=frames)
                 for k in ("loss_actor", "alpha", "entropy")
