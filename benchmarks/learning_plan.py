@@ -80,13 +80,34 @@ class Run:
         return self.run_dir / self.method.agent / "checkpoint"
 
 
-# the ACSF rows pin the paper's twin rule and the separate entropy component (what these runs
-# used when they were the recipe default), whatever the recipe default is now
-PAPER_LOSS = ("loss.twin_rule=feature_mean", "loss.entropy_in=separate")
+# every method pins what it compares, whatever the recipe default is now. The paper's critic
+# (eq. 12, its twin rule) with the separate entropy component was the recipe default until
+# the task-metric loss replaced it; no layer norm in either agent's critic then
+NO_LAYER_NORM = ("network.layer_norm=false",)
+PAPER_LOSS = (
+    "loss.psi_loss=per_feature",
+    "loss.twin_rule=feature_mean",
+    "loss.entropy_in=separate",
+    *NO_LAYER_NORM,
+)
 ACSF = Method("acsf_handcrafted", REACHER_RECIPE, "acsf", ("features=handcrafted", *PAPER_LOSS))
-SAC = Method("sac", REACHER_RECIPE, "sac")
+SAC = Method("sac", REACHER_RECIPE, "sac", NO_LAYER_NORM)
+# the critic trained in the actor's metric: Q error on the own task and over the task
+# distribution (psi_loss=task_metric), the lower-Q twin, layer norm in the critic
+METRIC_LOSS = ("loss.psi_loss=task_metric", "loss.twin_rule=q", "loss.entropy_in=separate")
+LAYER_NORM = ("network.layer_norm=true",)
+ACSF_METRIC = Method(
+    "acsf_metric_ln",
+    REACHER_RECIPE,
+    "acsf",
+    ("features=handcrafted", *METRIC_LOSS, *LAYER_NORM),
+    group="metric",
+)
+SAC_LN = Method("sac_ln", REACHER_RECIPE, "sac", LAYER_NORM, group="metric")
 # SAC as run before 2026-12-15: its Q had TorchRL MLP's default Tanh, psi and the actors ReLU
-SAC_TANH = Method("sac_tanh_critic", REACHER_RECIPE, "sac", ("network.critic_activation=tanh",))
+SAC_TANH = Method(
+    "sac_tanh_critic", REACHER_RECIPE, "sac", ("network.critic_activation=tanh", *NO_LAYER_NORM)
+)
 ACSF_LEARNED = Method(
     "acsf_learned",
     REACHER_RECIPE,
@@ -100,7 +121,13 @@ ABLATIONS = tuple(
         f"acsf_{twin}_{entropy}",
         REACHER_RECIPE,
         "acsf",
-        ("features=handcrafted", f"loss.twin_rule={twin}", f"loss.entropy_in={entropy}"),
+        (
+            "features=handcrafted",
+            "loss.psi_loss=per_feature",
+            f"loss.twin_rule={twin}",
+            f"loss.entropy_in={entropy}",
+            *NO_LAYER_NORM,
+        ),
         group="ablation",
     )
     for twin, entropy in (
@@ -119,7 +146,7 @@ MW_ACSF = Method(
     "metaworld",
     "metaworld",
 )
-MW_SAC = Method("mw_sac", METAWORLD_RECIPE, "sac", group="metaworld")
+MW_SAC = Method("mw_sac", METAWORLD_RECIPE, "sac", NO_LAYER_NORM, group="metaworld")
 MW_SAC_TANH = Method(
     "mw_sac_tanh_critic", METAWORLD_RECIPE, "sac", SAC_TANH.overrides, group="metaworld"
 )
@@ -130,7 +157,18 @@ MW_ACSF_REWARD = Method(
 MW_METHODS = (MW_ACSF, MW_SAC, MW_ACSF_REWARD)
 # every method by name (the SAC runs made before `sac` had ReLU in Q like psi included)
 METHODS = {
-    m.name: m for m in (ACSF, SAC, ACSF_LEARNED, *ABLATIONS, *MW_METHODS, SAC_TANH, MW_SAC_TANH)
+    m.name: m
+    for m in (
+        ACSF,
+        SAC,
+        ACSF_LEARNED,
+        *ABLATIONS,
+        *MW_METHODS,
+        SAC_TANH,
+        MW_SAC_TANH,
+        ACSF_METRIC,
+        SAC_LN,
+    )
 }
 MW_SPLITS = ("reach-v3", "door-close-v3")  # the Meta-World recipe's eval.csv "split" column
 REACHER_SPLITS = ("train", "test")
@@ -142,6 +180,9 @@ def plan() -> list[Run]:
     main = [ACSF, SAC, ACSF_LEARNED]
     q_rule = next(m for m in ABLATIONS if m.name == "acsf_q_separate")
     runs: list[Run] = []
+    # stage 0: the critic in the actor's metric (issue: ACSF decayed after 15k frames),
+    # against SAC with the same layer norm
+    runs += [Run(ACSF_METRIC, 0, 100_000)]
     # stage 1: the paper's comparison at 30k frames, seeds interleaved across methods. The
     # twin rule "q" comes early: with eq. 8's signed w (-1 on ||mu||^2) the paper's
     # feature-mean rule need not pick the pessimistic twin (seed 0's value estimate was far

@@ -149,6 +149,8 @@ def train(cfg: DictConfig, agent: str, out: Path, setup: utils.TaskSetup) -> Non
         "critic_activation": cfg.network.critic_activation or cfg.network.activation,
         "twin_rule": cfg.loss.twin_rule,
         "entropy_in": cfg.loss.entropy_in,
+        "psi_loss": cfg.loss.psi_loss,
+        "layer_norm": cfg.network.layer_norm,
         "alpha_init": cfg.loss.alpha_init,
         "gamma": cfg.optim.gamma,
     }
@@ -210,6 +212,8 @@ def train(cfg: DictConfig, agent: str, out: Path, setup: utils.TaskSetup) -> Non
         loss_td = loss_fn(batch)
         optimizer.zero_grad(set_to_none=True)
         schedule.objective(loss_td, step).backward()
+        if cfg.optim.max_grad_norm is not None:
+            torch.nn.utils.clip_grad_norm_(loss_module.parameters(), cfg.optim.max_grad_norm)
         optimizer.step()
         if schedule.update_target(step):
             target_updater.step()

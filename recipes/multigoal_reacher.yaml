@@ -4,6 +4,7 @@
 # The default finishes in a few minutes on a 2-core CPU.
 defaults:
   - _self_
+  - loss: null              # loss=paper: the paper's critic (eq. 12, feature-mean twin, no layer norm)
   - preset: null            # preset=paper: Table 1's sizes (hidden 1024, batch 256, lr 1e-4)
 
 agent: acsf                 # acsf (SF-SAC on phi) | sac (SACLoss on the true reward) | both (one after the other)
@@ -40,16 +41,19 @@ optim:
   utd_ratio: 0.5            # gradient updates per collected frame
   actor_every: 1            # actor and alpha step every this many critic updates (Table 1: 1)
   target_every: 1           # critic target moves every this many critic updates (Table 1: 4)
+  max_grad_norm: null       # clip the gradient norm of every update to this (null: no clipping)
 
 network:
   num_cells: [256, 256]     # hidden sizes of actor and critic (psi or Q), the same for both agents
   activation: relu          # relu | tanh | elu, between layers of actor and critic (TorchRL's SAC recipe: relu)
   critic_activation: null   # null: activation; tanh gives SAC's Q the Tanh of TorchRL MLP's default,
                             # as before 2026-12-15 (benchmarks: sac_tanh_critic)
+  layer_norm: true          # LayerNorm after every hidden layer of the critic (psi or SAC's Q; both agents)
 
-loss:
-  twin_rule: feature_mean   # feature_mean (paper) | q | elementwise, see SFSACLoss
-  entropy_in: separate      # separate (psi_H with weight 1) | features (paper eq. 5), see SFSACLoss
+loss:                       # see SFSACLoss; loss=paper restores the paper's critic
+  psi_loss: task_metric     # task_metric (Q error on the own task and on E_g[w w^T]) | q | per_feature (paper eq. 12)
+  twin_rule: q              # q (lower psi . w) | feature_mean (paper) | elementwise
+  entropy_in: separate      # separate (psi_H with weight 1) | features (paper eq. 5)
   alpha_init: 0.05          # initial SAC temperature (tuned automatically after that)
 
 compile:                    # as TorchRL's SAC recipe: torch.compile the loss (forward and backward)

@@ -23,7 +23,6 @@ from tensordict.nn import TensorDictModule
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
-from torchrl.modules import MLP
 from torchrl.objectives import LossModule, SACLoss
 from torchrl.record.loggers import Logger, get_logger
 
@@ -138,11 +137,14 @@ def make_agent_and_loss(
     device: torch.device,
     activation: str = "relu",
     critic_activation: str | None = None,
+    psi_loss: str = "per_feature",
+    layer_norm: bool = False,
 ) -> tuple[TensorDictModule, LossModule, tuple[str, ...]]:
     """Actor and loss for ``agent``: SF-SAC on the features, or SAC on the true reward.
 
-    Both use the same actor and critic sizes and activations (``critic_activation``, default
-    ``activation``, is the critic's: psi or Q), so ACSF and SAC compare on equal terms.
+    Both use the same actor and critic sizes, activations (``critic_activation``, default
+    ``activation``, is the critic's: psi or Q) and ``layer_norm`` (the critic's hidden layers,
+    psi or Q), so ACSF and SAC compare on equal terms.
     Returns the actor, the loss module and the names of the critic losses.
     """
     if agent not in AGENTS:
@@ -162,6 +164,7 @@ def make_agent_and_loss(
             num_cells=num_cells,
             activation=critic_cls,
             entropy_component=entropy_in == "separate",
+            layer_norm=layer_norm,
         )
         loss = SFSACLoss(
             actor,
@@ -170,17 +173,24 @@ def make_agent_and_loss(
             train_task_weights=train_task_weights,
             twin_rule=twin_rule,
             entropy_in=entropy_in,
+            psi_loss=psi_loss,
             alpha_init=alpha_init,
         )
         critic_losses = ("loss_psi",) + (("loss_task_weights",) if train_task_weights else ())
     else:
+        # psi's own MLP with one output: the same activation (MLP's default Tanh is not psi's)
+        # and the same layer norm
+        critic = SuccessorFeatureNet(
+            observation_dim,
+            action_dim,
+            goal_dim,
+            1,
+            num_cells=num_cells,
+            activation=critic_cls,
+            layer_norm=layer_norm,
+        )
         qvalue = TensorDictModule(
-            MLP(
-                in_features=observation_dim + action_dim + goal_dim,
-                out_features=1,
-                num_cells=num_cells,
-                activation_class=critic_cls,  # MLP's default is Tanh: psi's and the actor's are not
-            ),
+            critic.module,
             in_keys=[keys.OBSERVATION, keys.ACTION, keys.GOAL],
             out_keys=["state_action_value"],
         )
@@ -354,11 +364,14 @@ def checkpoint_sizes(state: Mapping[str, Any]) -> dict[str, Any]:
     """The agent settings a checkpoint was written with (``state["sizes"]``), complete.
 
     Checkpoints written before ``network.activation`` existed carry no activations: their
-    networks were ReLU but SAC's Q, which had TorchRL ``MLP``'s default Tanh.
+    networks were ReLU but SAC's Q, which had TorchRL ``MLP``'s default Tanh. Those written
+    before ``loss.psi_loss`` and ``network.layer_norm`` used eq. 12's loss, no layer norm.
     """
     sizes = dict(state["sizes"])
     sizes.setdefault("activation", "relu")
     sizes.setdefault("critic_activation", "tanh" if sizes["agent"] == "sac" else "relu")
+    sizes.setdefault("psi_loss", "per_feature")
+    sizes.setdefault("layer_norm", False)
     return sizes
 
 

@@ -27,13 +27,20 @@ __all__ = ["FeatureNet", "SuccessorFeatureNet", "TaskWeightNet"]
 
 
 def _mlp(
-    in_features: int, out_features: int, num_cells: Sequence[int], activation: type[nn.Module]
+    in_features: int,
+    out_features: int,
+    num_cells: Sequence[int],
+    activation: type[nn.Module],
+    layer_norm: bool = False,
 ) -> MLP:
+    # TorchRL's MLP puts the norm between each hidden Linear and its activation
+    norm = {"norm_class": nn.LayerNorm, "norm_kwargs": [{"normalized_shape": n} for n in num_cells]}
     return MLP(
         in_features=in_features,
         out_features=out_features,
         num_cells=list(num_cells),
         activation_class=activation,
+        **(norm if layer_norm else {}),
     )
 
 
@@ -162,6 +169,9 @@ class SuccessorFeatureNet(TensorDictModule):
         activation: activation class between layers.
         entropy_component: add one output, the entropy successor component used by
             ``SFSACLoss(entropy_in="separate")``; the output is then ``[*B, D + 1]``.
+        layer_norm: a ``LayerNorm`` after every hidden ``Linear`` (before its activation), as
+            the critics of controllable_agent, GPI-PD and BRO / SimBa: it bounds the hidden
+            activations whatever the scale of the inputs and the size of the TD targets.
         observation_key: key of ``s``.
         action_key: key of ``a``.
         goal_key: key of ``g``.
@@ -184,6 +194,13 @@ class SuccessorFeatureNet(TensorDictModule):
         >>> psi_h = SuccessorFeatureNet(3, 2, 2, 4, num_cells=(16,), entropy_component=True)
         >>> psi_h(td)["successor_features"].shape
         torch.Size([5, 5])
+        >>> SuccessorFeatureNet(3, 2, 2, 4, num_cells=(16,), layer_norm=True).module
+        MLP(
+          (0): Linear(in_features=7, out_features=16, bias=True)
+          (1): LayerNorm((16,), eps=1e-05, elementwise_affine=True, bias=True)
+          (2): ReLU()
+          (3): Linear(in_features=16, out_features=4, bias=True)
+        )
     """
 
     def __init__(
@@ -196,13 +213,15 @@ class SuccessorFeatureNet(TensorDictModule):
         num_cells: Sequence[int] = (1024, 1024),
         activation: type[nn.Module] = nn.ReLU,
         entropy_component: bool = False,
+        layer_norm: bool = False,
         observation_key: NestedKey = keys.OBSERVATION,
         action_key: NestedKey = keys.ACTION,
         goal_key: NestedKey = keys.GOAL,
         out_key: NestedKey = keys.SUCCESSOR_FEATURES,
     ) -> None:
         out_features = feature_dim + int(entropy_component)
-        module = _mlp(observation_dim + action_dim + goal_dim, out_features, num_cells, activation)
+        in_features = observation_dim + action_dim + goal_dim
+        module = _mlp(in_features, out_features, num_cells, activation, layer_norm)
         super().__init__(
             module, in_keys=[observation_key, action_key, goal_key], out_keys=[out_key]
         )

@@ -30,6 +30,7 @@ __all__ = ["SFSACLoss"]
 
 TWIN_RULES = ("feature_mean", "q", "elementwise")
 ENTROPY_PLACEMENTS = ("features", "separate")
+PSI_LOSSES = ("per_feature", "q", "task_metric")
 
 
 class SFSACLoss(LossModule):
@@ -83,14 +84,36 @@ class SFSACLoss(LossModule):
     transform or :class:`~acsf_torchrl.modules.FeatureNet`). The next goal is read from
     ``("next", "goal")`` and falls back on ``"goal"`` (the task does not change in a step).
 
-    The psi loss is the squared error averaged over features and summed over twins (what
-    ``SACLoss`` and pytorch_sac do for Q; eq. 12's factor 1/2 is dropped, as in SAC). Inputs
+    The psi loss (``psi_loss``) decides how the error ``e = psi - y`` of each twin is weighed.
+    The actor only ever sees ``Q = psi . w`` (with ``psi_H`` weighted 1 for ``"separate"``),
+    a small difference of large terms: what matters is ``e . w``, not ``e`` per feature.
+
+    - ``"per_feature"`` (paper, eq. 12): ``mean_k e_k^2``, the identity metric. With eq. 8's
+      features it spends most of the critic on ``psi_1 ~ 1 / (1 - gamma)`` and on the ``mu``
+      components, which ``w`` weighs little, and ACSF decays after its early lead
+      (``docs/results/learning.md``).
+    - ``"q"``: own-task TD in Q space, ``(e . w)^2`` (``loss_function`` applies to
+      ``psi . w - y . w``), as the ``q_loss`` of controllable_agent's SF agent. It trains only
+      the direction of psi that the batch's own task uses.
+    - ``"task_metric"``: ``((e . w)^2 + e^T M e) / 2`` with ``M = E_g[w(g) w(g)^T]``, the
+      error in Q averaged over tasks: the own task, plus every other task weighed by how often
+      it occurs, so psi stays right for the other goals that transfer and GPI evaluate it on.
+      ``task_metric=None`` estimates ``M`` from the batch (``W^T W / B``: unbiased for the
+      replay's task distribution, free, and it follows that distribution when it changes);
+      pass a ``[D', D']`` tensor for a known goal distribution (``D' = D + 1`` with a separate
+      entropy component, whose weight is 1). ``"l2"`` only (a quadratic form).
+
+    With ``D = 1``, ``w = 1`` every option reduces to SAC's squared TD error: ``"q"`` and
+    ``"per_feature"`` exactly (for every ``loss_function``), ``"task_metric"`` too (its two
+    halves coincide). The loss is summed over twins (what ``SACLoss`` and pytorch_sac do for
+    Q; eq. 12's factor 1/2 is dropped, as in SAC). Inputs
     are checked first: a missing key raises ``KeyError``, a ``D`` of psi, phi and w that
     disagree or a NaN in the features, weights or reward raises ``ValueError``; nothing is
     written to the input before that. Under ``torch.compile`` the NaN check is an async assert
     inside the graph (a ``RuntimeError`` with the same message), so the forward compiles
     without graph breaks. Only the priority key (``"td_error"``, the largest twin's L2 norm
-    of ``psi - y``) is written to the input tensordict.
+    of ``psi - y`` for ``"per_feature"``, of ``|psi . w - y . w|`` otherwise) is written to the
+    input tensordict.
 
     Args:
         actor_network: a probabilistic actor over ``(observation, goal)``
@@ -104,6 +127,8 @@ class SFSACLoss(LossModule):
         num_qvalue_nets: number of psi twins.
         twin_rule: ``"feature_mean"``, ``"q"`` or ``"elementwise"``, see above.
         entropy_in: ``"features"`` or ``"separate"``, see above.
+        psi_loss: ``"per_feature"``, ``"q"`` or ``"task_metric"``, see above.
+        task_metric: ``M`` for ``psi_loss="task_metric"``; ``None`` estimates it per batch.
         loss_function: distance for the psi regression: ``"l2"``, ``"l1"`` or ``"smooth_l1"``.
         alpha_init: initial temperature.
         fixed_alpha: keep alpha at ``alpha_init`` (``loss_alpha`` then carries no gradient).
@@ -191,6 +216,8 @@ class SFSACLoss(LossModule):
         num_qvalue_nets: int = 2,
         twin_rule: str = "feature_mean",
         entropy_in: str = "features",
+        psi_loss: str = "per_feature",
+        task_metric: Tensor | None = None,
         loss_function: str = "l2",
         alpha_init: float = 1.0,
         fixed_alpha: bool = False,
@@ -202,12 +229,30 @@ class SFSACLoss(LossModule):
         for name, value, allowed in (
             ("twin_rule", twin_rule, TWIN_RULES),
             ("entropy_in", entropy_in, ENTROPY_PLACEMENTS),
+            ("psi_loss", psi_loss, PSI_LOSSES),
             ("reduction", reduction, ("mean", "sum")),
         ):
             if value not in allowed:
                 raise ValueError(f"{name} must be one of {allowed}, got {value!r}.")
+        if psi_loss == "task_metric" and loss_function != "l2":
+            raise ValueError(
+                f"psi_loss='task_metric' is a quadratic form: it needs loss_function='l2', "
+                f"got {loss_function!r} (psi_loss='q' accepts any distance)."
+            )
+        if task_metric is not None and psi_loss != "task_metric":
+            raise ValueError(f"task_metric is only used by psi_loss='task_metric', not {psi_loss!r}.")
         super().__init__()
         self.twin_rule, self.entropy_in, self.reduction = twin_rule, entropy_in, reduction
+        self.psi_loss = psi_loss
+        if task_metric is not None:
+            task_metric = torch.as_tensor(task_metric, dtype=torch.float32)
+            if task_metric.ndim != 2 or task_metric.shape[0] != task_metric.shape[1]:
+                raise ValueError(
+                    f"task_metric must be a square [D', D'] matrix, got shape {tuple(task_metric.shape)}."
+                )
+            if not torch.allclose(task_metric, task_metric.T, atol=1e-6):
+                raise ValueError("task_metric must be symmetric (a second moment E[w w^T]).")
+        self.register_buffer("task_metric", task_metric)
         self.num_qvalue_nets, self.loss_function = num_qvalue_nets, loss_function
         self.deactivate_vmap, self.train_task_weights = deactivate_vmap, train_task_weights
         self.convert_to_functional(actor_network, "actor_network")
@@ -364,15 +409,37 @@ class SFSACLoss(LossModule):
         gamma = self.value_estimator.gamma
         return target_phi + gamma * not_terminated * self._select_twin(next_value, w)
 
+    def _metric(self, w_q: Tensor) -> Tensor:
+        """``M = E_g[w w^T]``, ``[D', D']``: the given ``task_metric`` or the batch's ``W^T W / B``."""
+        if self.task_metric is not None:
+            if self.task_metric.shape[-1] != w_q.shape[-1]:
+                raise ValueError(
+                    f"SFSACLoss: task_metric has shape {tuple(self.task_metric.shape)} but Q weighs "
+                    f"{w_q.shape[-1]} psi components: it must be [{w_q.shape[-1]}, {w_q.shape[-1]}]."
+                )
+            return self.task_metric
+        flat = w_q.reshape(-1, w_q.shape[-1])
+        return flat.T @ flat / flat.shape[0]
+
     def _psi_loss(
         self, tensordict: TensorDictBase, phi: Tensor, w: Tensor
     ) -> tuple[Tensor, Tensor]:
         target = self._psi_target(tensordict, phi, w)
         td_psi = tensordict.select(*self.psi_network.in_keys)
         psi = self._vmap_psi(td_psi, self.psi_network_params)[self.tensor_keys.successor_features]
-        loss = distance_loss(psi, target.expand_as(psi), loss_function=self.loss_function)
-        td_error = (psi - target).detach().norm(dim=-1).max(0).values
-        return self._reduce(loss.mean(-1).sum(0), tensordict), td_error
+        if self.psi_loss == "per_feature":  # eq. 12
+            loss = distance_loss(psi, target.expand_as(psi), loss_function=self.loss_function)
+            td_error = (psi - target).detach().norm(dim=-1).max(0).values
+            return self._reduce(loss.mean(-1).sum(0), tensordict), td_error
+        # Q space: psi_H (the separate entropy component) has the fixed weight 1
+        w_q = torch.cat([w, torch.ones_like(w[..., :1])], -1) if psi.shape[-1] > w.shape[-1] else w
+        q, q_target = (psi * w_q).sum(-1), (target * w_q).sum(-1)
+        loss = distance_loss(q, q_target.expand_as(q), loss_function=self.loss_function)
+        if self.psi_loss == "task_metric":
+            error = psi - target
+            loss = 0.5 * (loss + torch.einsum("...i,ij,...j->...", error, self._metric(w_q), error))
+        td_error = (q - q_target).detach().abs().max(0).values
+        return self._reduce(loss.sum(0), tensordict), td_error
 
     def _actor_loss(self, tensordict: TensorDictBase, w: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         with (
