@@ -88,6 +88,7 @@ PAPER_LOSS = (
     "loss.psi_loss=per_feature",
     "loss.twin_rule=feature_mean",
     "loss.entropy_in=separate",
+    "feature_scaling.method=none",
     *NO_LAYER_NORM,
 )
 ACSF = Method("acsf_handcrafted", REACHER_RECIPE, "acsf", ("features=handcrafted", *PAPER_LOSS))
@@ -96,11 +97,23 @@ SAC = Method("sac", REACHER_RECIPE, "sac", NO_LAYER_NORM)
 # distribution (psi_loss=task_metric), the lower-Q twin, layer norm in the critic
 METRIC_LOSS = ("loss.psi_loss=task_metric", "loss.twin_rule=q", "loss.entropy_in=separate")
 LAYER_NORM = ("network.layer_norm=true",)
+RAW_FEATURES, STANDARDIZED = (
+    ("feature_scaling.method=none",),
+    ("feature_scaling.method=standardize",),
+)
 ACSF_METRIC = Method(
     "acsf_metric_ln",
     REACHER_RECIPE,
     "acsf",
-    ("features=handcrafted", *METRIC_LOSS, *LAYER_NORM),
+    ("features=handcrafted", *METRIC_LOSS, *LAYER_NORM, *RAW_FEATURES),
+    group="metric",
+)
+# the recipe default: the above on standardised features (constant feature dropped)
+ACSF_DEFAULT = Method(
+    "acsf_metric_ln_std",
+    REACHER_RECIPE,
+    "acsf",
+    ("features=handcrafted", *METRIC_LOSS, *LAYER_NORM, *STANDARDIZED),
     group="metric",
 )
 SAC_LN = Method("sac_ln", REACHER_RECIPE, "sac", LAYER_NORM, group="metric")
@@ -126,6 +139,7 @@ ABLATIONS = tuple(
             "loss.psi_loss=per_feature",
             f"loss.twin_rule={twin}",
             f"loss.entropy_in={entropy}",
+            "feature_scaling.method=none",
             *NO_LAYER_NORM,
         ),
         group="ablation",
@@ -167,6 +181,7 @@ METHODS = {
         SAC_TANH,
         MW_SAC_TANH,
         ACSF_METRIC,
+        ACSF_DEFAULT,
         SAC_LN,
     )
 }
@@ -182,7 +197,7 @@ def plan() -> list[Run]:
     runs: list[Run] = []
     # stage 0: the critic in the actor's metric (issue: ACSF decayed after 15k frames),
     # against SAC with the same layer norm
-    runs += [Run(ACSF_METRIC, 0, 100_000)]
+    runs += [Run(ACSF_METRIC, 0, 100_000), Run(ACSF_DEFAULT, 0, 100_000)]
     # stage 1: the paper's comparison at 30k frames, seeds interleaved across methods. The
     # twin rule "q" comes early: with eq. 8's signed w (-1 on ||mu||^2) the paper's
     # feature-mean rule need not pick the pessimistic twin (seed 0's value estimate was far

@@ -133,16 +133,31 @@ def train(cfg: DictConfig, agent: str, out: Path, setup: utils.TaskSetup) -> Non
         raise FileNotFoundError(f"resume=true but {ckpt_dir} holds no checkpoint.")
     out.mkdir(parents=True, exist_ok=True)
 
+    # --- features (standardised for ACSF unless feature_scaling.method=none)
+    phi, task_weights, feature_dim = setup.phi, setup.task_weights, setup.feature_dim
+    scaler = None
+    if agent == "acsf":
+        scaler = utils.feature_scaler(
+            cfg.feature_scaling.method,
+            setup,
+            frames=cfg.feature_scaling.frames,
+            seed=cfg.seed,
+            checkpoint=found,
+        )
+    if scaler is not None:
+        phi, task_weights = scaler.features(phi), scaler.task_weights(task_weights)
+        feature_dim = scaler.feature_dim
+
     # --- env (phi attached at every step for ACSF), agent, loss, optimiser, buffer, logger
     env = setup.make_train_env()
     transforms = [RewardSum()]
-    if agent == "acsf" and setup.phi is not None:
-        transforms.append(FeatureTransform(setup.phi))
+    if agent == "acsf" and phi is not None:
+        transforms.append(FeatureTransform(phi))
     train_env = TransformedEnv(env, Compose(*transforms))
     agent_kwargs = {
         "observation_dim": setup.observation_dim,
         "goal_dim": setup.goal_dim,
-        "feature_dim": setup.feature_dim,
+        "feature_dim": feature_dim,
         "train_task_weights": setup.train_task_weights,
         "num_cells": list(cfg.network.num_cells),
         "activation": cfg.network.activation,
@@ -157,7 +172,7 @@ def train(cfg: DictConfig, agent: str, out: Path, setup: utils.TaskSetup) -> Non
     actor, loss_module, _ = utils.make_agent_and_loss(
         agent,
         action_spec=train_env.action_spec,
-        task_weights=setup.task_weights,
+        task_weights=task_weights,
         device=device,
         **agent_kwargs,
     )
@@ -178,7 +193,8 @@ def train(cfg: DictConfig, agent: str, out: Path, setup: utils.TaskSetup) -> Non
     )
     replay_buffer = utils.make_replay_buffer(cfg.replay_buffer.size, cfg.optim.batch_size, device)
     # what a checkpoint must agree on to be resumed, and what rebuilds the agent from it
-    sizes = {"agent": agent, "features": cfg.features, **agent_kwargs}
+    scaling = cfg.feature_scaling.method if agent == "acsf" else "none"
+    sizes = {"agent": agent, "features": cfg.features, "feature_scaling": scaling, **agent_kwargs}
 
     frames, updates = 0, 0
     if found is not None:
@@ -238,6 +254,8 @@ def train(cfg: DictConfig, agent: str, out: Path, setup: utils.TaskSetup) -> Non
         }
         if online_phi is not None:
             state.update(phi=online_phi.state_dict(), phi_optimizer=phi_optimizer.state_dict())
+        if scaler is not None:
+            state["feature_scaler"] = scaler.state_dict()
         utils.save_run(ckpt_dir, state=state, replay_buffer=replay_buffer)
 
     # --- the loop: collect -> extend -> sample -> update -> log

@@ -27,7 +27,7 @@ from torchrl.objectives import LossModule, SACLoss
 from torchrl.record.loggers import Logger, get_logger
 
 from acsf_torchrl import keys
-from acsf_torchrl.modules import SuccessorFeatureNet, make_actor
+from acsf_torchrl.modules import FeatureStandardizer, SuccessorFeatureNet, make_actor
 from acsf_torchrl.objectives import SFSACLoss, load_decomposition
 from acsf_torchrl.utils import get_rng_state, load_checkpoint, save_checkpoint, set_rng_state
 
@@ -103,6 +103,46 @@ def load_features(
     if w is None:
         raise ValueError(f"{path} has no w(g) network (a stage-wise checkpoint?): ACSF needs one.")
     return phi.requires_grad_(False), w.requires_grad_(False), feature_dim
+
+
+FEATURE_SCALINGS = ("standardize", "none")
+
+
+def feature_scaler(
+    method: str,
+    setup: TaskSetup,
+    *,
+    frames: int,
+    seed: int,
+    checkpoint: Path | None,
+) -> FeatureStandardizer | None:
+    """The run's :class:`FeatureStandardizer` (``feature_scaling.method``), or None for ``"none"``.
+
+    A resumed run reads the statistics it was calibrated with from ``checkpoint``; a new one
+    calibrates them on ``frames`` random transitions of a fresh training env (the global RNG
+    untouched). Needs phi and w both fixed: Figure 2's regressed variants train one of them.
+    """
+    if method not in FEATURE_SCALINGS:
+        raise ValueError(
+            f"unknown feature_scaling.method {method!r}: expected one of {FEATURE_SCALINGS}."
+        )
+    if method == "none":
+        return None
+    if setup.phi is None or setup.task_weights is None or setup.train_task_weights:
+        raise ValueError(
+            "feature_scaling.method=standardize needs fixed phi and w; this run trains one of "
+            "them (Figure 2's regressed variants): set feature_scaling.method=none."
+        )
+    if checkpoint is not None:
+        saved = load_checkpoint(checkpoint / "state.pt").get("feature_scaler")
+        if saved is None:
+            raise ValueError(
+                f"{checkpoint} was written without feature scaling: resume with feature_scaling.method=none."
+            )
+        return FeatureStandardizer.from_state_dict(saved)
+    return FeatureStandardizer.calibrate(
+        setup.make_train_env(), setup.phi, frames=frames, seed=seed
+    )
 
 
 def crossed(frames: int, new_frames: int, every: int) -> bool:
@@ -372,6 +412,7 @@ def checkpoint_sizes(state: Mapping[str, Any]) -> dict[str, Any]:
     sizes.setdefault("critic_activation", "tanh" if sizes["agent"] == "sac" else "relu")
     sizes.setdefault("psi_loss", "per_feature")
     sizes.setdefault("layer_norm", False)
+    sizes.setdefault("feature_scaling", "none")
     return sizes
 
 
@@ -386,6 +427,8 @@ def load_agent(
 
     ``task_weights`` must be the kind of ``w`` the run used (e.g. ``ReacherL2TaskWeights()``
     for hand-crafted features); trained ``w`` parameters are restored from the loss state.
+    A run with feature scaling rescales it with the saved statistics (``state["feature_scaler"]``:
+    rebuild it with ``FeatureStandardizer.from_state_dict`` for ``phi`` and the value offset).
     """
     found = find_checkpoint(Path(ckpt_dir))
     if found is None:
@@ -394,6 +437,11 @@ def load_agent(
     sizes = checkpoint_sizes(state)
     agent = sizes.pop("agent")
     sizes.pop("features")
+    sizes.pop("feature_scaling")
+    if state.get("feature_scaler") is not None:
+        task_weights = FeatureStandardizer.from_state_dict(state["feature_scaler"]).task_weights(
+            task_weights
+        )
     actor, loss, _ = make_agent_and_loss(
         agent,
         action_spec=action_spec,

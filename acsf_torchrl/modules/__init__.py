@@ -1,8 +1,9 @@
-"""TensorDictModules: phi, w, psi, the actor builder, hand-crafted reacher phi / w."""
+"""TensorDictModules: phi, w, psi, the actor builder, hand-crafted reacher phi / w, feature scale."""
 
 from __future__ import annotations
 
 from acsf_torchrl.modules.actor import GaussianHead, make_actor
+from acsf_torchrl.modules.feature_scaling import FeatureStandardizer
 from acsf_torchrl.modules.networks import FeatureNet, SuccessorFeatureNet, TaskWeightNet
 from acsf_torchrl.modules.reacher_features import (
     REACHER_L2_DIM,
@@ -13,6 +14,7 @@ from acsf_torchrl.modules.reacher_features import (
 __all__ = [
     "REACHER_L2_DIM",
     "FeatureNet",
+    "FeatureStandardizer",
     "GaussianHead",
     "ReacherL2Features",
     "ReacherL2TaskWeights",

@@ -240,7 +240,9 @@ class SFSACLoss(LossModule):
                 f"got {loss_function!r} (psi_loss='q' accepts any distance)."
             )
         if task_metric is not None and psi_loss != "task_metric":
-            raise ValueError(f"task_metric is only used by psi_loss='task_metric', not {psi_loss!r}.")
+            raise ValueError(
+                f"task_metric is only used by psi_loss='task_metric', not {psi_loss!r}."
+            )
         super().__init__()
         self.twin_rule, self.entropy_in, self.reduction = twin_rule, entropy_in, reduction
         self.psi_loss = psi_loss

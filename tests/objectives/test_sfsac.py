@@ -18,6 +18,7 @@ from acsf_torchrl.objectives import SFSACLoss
 OBS, ACT, GOAL, D, B = 3, 2, 2, 4, 8
 RULES = ("feature_mean", "q", "elementwise")
 PLACEMENTS = ("features", "separate")
+PSI_LOSSES = ("per_feature", "q", "task_metric")
 
 
 @pytest.fixture(autouse=True)
@@ -78,14 +79,19 @@ class TestSFSACLossReductionToSAC:
     """D = 1, phi = r, w = 1, entropy in features, element-wise min: exactly SACLoss("l2")."""
 
     @pytest.mark.parametrize("fixed_alpha", [False, True])
-    def test_losses_gradients_and_priority_equal_sac(self, fixed_alpha: bool) -> None:
+    @pytest.mark.parametrize("psi_loss", PSI_LOSSES)
+    def test_losses_gradients_and_priority_equal_sac(
+        self, fixed_alpha: bool, psi_loss: str
+    ) -> None:
         torch.manual_seed(0)
         actor = make_actor(OBS, GOAL, action_dim=ACT, num_cells=(16,))
         psi = SuccessorFeatureNet(OBS, ACT, GOAL, 1, num_cells=(16,))
         qvalue = TensorDictModule(psi.module, in_keys=psi.in_keys, out_keys=["state_action_value"])
         common = {"alpha_init": 0.7, "fixed_alpha": fixed_alpha}
         sac = SACLoss(actor, qvalue, num_qvalue_nets=2, loss_function="l2", **common)
-        sf = SFSACLoss(actor, psi, twin_rule="elementwise", entropy_in="features", **common)
+        sf = SFSACLoss(
+            actor, psi, twin_rule="elementwise", entropy_in="features", psi_loss=psi_loss, **common
+        )
         sac.make_value_estimator(gamma=0.9)
         sf.make_value_estimator(gamma=0.9)
         updaters = [SoftUpdate(sac, tau=0.1), SoftUpdate(sf, tau=0.1)]
@@ -363,6 +369,119 @@ class TestSFSACLossConvergence:
         torch.testing.assert_close(learned, expected, atol=0.03, rtol=0.0)
 
 
+class TestSFSACLossPsiLoss:
+    """The error e = psi - y weighed per feature (eq. 12), in Q, or in the task metric."""
+
+    @staticmethod
+    def psi_and_target(loss: SFSACLoss, batch: TensorDict) -> tuple[torch.Tensor, torch.Tensor]:
+        phi, w = batch.get(("next", keys.FEATURES_LEAF)), batch.get(keys.TASK_WEIGHTS)
+        torch.manual_seed(0)
+        target = loss._psi_target(batch, phi, w)
+        td = batch.select(*loss.psi_network.in_keys)
+        psi = loss._vmap_psi(td, loss.psi_network_params)[keys.SUCCESSOR_FEATURES]
+        return psi.detach(), target
+
+    @pytest.mark.parametrize("entropy_in", PLACEMENTS)
+    def test_losses_match_their_equations(self, entropy_in: str) -> None:
+        batch = make_batch(batch=32)
+        w = batch.get(keys.TASK_WEIGHTS)
+        if entropy_in == "separate":  # psi_H weighs 1 in Q and in M
+            w = torch.cat([w, torch.ones(32, 1)], -1)
+        losses = {}
+        for psi_loss in PSI_LOSSES:
+            loss = make_loss(twin_rule="q", entropy_in=entropy_in, psi_loss=psi_loss)
+            psi, target = self.psi_and_target(loss, batch)
+            e = psi - target  # [twins, B, D']
+            own = (e * w).sum(-1).pow(2)  # (e . w_b)^2
+            others = torch.einsum("nbi,ci->nbc", e, w).pow(2).mean(-1)  # e^T (W^T W / B) e
+            expected = {
+                "per_feature": e.pow(2).mean(-1),
+                "q": own,
+                "task_metric": 0.5 * (own + others),
+            }[psi_loss]
+            torch.manual_seed(0)
+            losses[psi_loss] = loss(batch.clone())["loss_psi"]
+            torch.testing.assert_close(losses[psi_loss], expected.sum(0).mean())
+        assert len({round(v.item(), 6) for v in losses.values()}) == 3
+
+    def test_given_metric_equals_the_batch_estimate_on_that_batch(self) -> None:
+        batch = make_batch(batch=32)
+        w = batch.get(keys.TASK_WEIGHTS)
+        given = make_loss(psi_loss="task_metric", task_metric=w.T @ w / 32)
+        estimated = make_loss(psi_loss="task_metric")
+        torch.manual_seed(0)
+        want = estimated(batch.clone())["loss_psi"]
+        torch.manual_seed(0)
+        torch.testing.assert_close(given(batch.clone())["loss_psi"], want)
+        # another metric gives another loss: the given one is really used
+        other = make_loss(psi_loss="task_metric", task_metric=torch.eye(D))
+        torch.manual_seed(0)
+        assert not torch.allclose(other(batch.clone())["loss_psi"], want)
+
+    def test_q_space_losses_leave_the_null_space_of_w_untrained(self) -> None:
+        # one task in the batch: an error orthogonal to w costs nothing in Q space
+        loss = make_loss(d=2, twin_rule="q", psi_loss="q")
+        batch = make_batch(d=2)
+        batch.set(keys.TASK_WEIGHTS, torch.tensor([[1.0, 0.0]]).expand(B, 2).clone())
+        psi, _ = self.psi_and_target(loss, batch)
+        grads = torch.autograd.grad(
+            loss(batch.clone())["loss_psi"], leaves(loss.psi_network_params)
+        )
+        last_bias = next(g for g in reversed(grads) if g.ndim == 2 and g.shape[-1] == 2)
+        assert last_bias[:, 1].abs().max() == 0 and last_bias[:, 0].abs().max() > 0
+        assert psi.shape[-1] == 2
+
+    @pytest.mark.parametrize("psi_loss", ["q", "task_metric"])
+    @pytest.mark.parametrize("entropy_in", PLACEMENTS)
+    def test_q_converges_to_closed_form(self, psi_loss: str, entropy_in: str) -> None:
+        gamma, alpha, n = 0.5, 0.5, 128
+        phi, w = torch.tensor([1.0, -2.0, 0.5]), torch.tensor([1.0, 0.5, 2.0])
+        loss = make_loss(
+            d=3,
+            updater=False,
+            twin_rule="q",
+            entropy_in=entropy_in,
+            psi_loss=psi_loss,
+            alpha_init=alpha,
+            fixed_alpha=True,
+        )
+        loss.make_value_estimator(gamma=gamma)
+        updater = SoftUpdate(loss, tau=0.2)
+        obs, goal = torch.ones(n, OBS), torch.full((n, GOAL), 0.5)
+        batch = TensorDict(
+            {
+                keys.OBSERVATION: obs,
+                keys.GOAL: goal,
+                keys.TASK_WEIGHTS: w.expand(n, 3),
+                "next": {
+                    keys.OBSERVATION: obs,
+                    keys.FEATURES_LEAF: phi.expand(n, 3),
+                    keys.TERMINATED: torch.zeros(n, 1, dtype=torch.bool),
+                },
+            },
+            batch_size=[n],
+        )
+        with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+            big = TensorDict({keys.OBSERVATION: torch.ones(1, OBS), keys.GOAL: goal[:1]}, [1])
+            entropy = -loss.actor_network(big.expand(20000).clone())[keys.SAMPLE_LOG_PROB].mean()
+        optim = torch.optim.Adam(loss.psi_network_params.values(True, True), lr=2e-2)
+        torch.manual_seed(0)
+        for _ in range(250):
+            batch.set(keys.ACTION, torch.rand(n, ACT) * 2 - 1)
+            optim.zero_grad()
+            loss(batch)["loss_psi"].backward()
+            optim.step()
+            updater.step()
+        # the soft Q of one state: (phi . w + gamma * alpha * H * k) / (1 - gamma), where the
+        # bonus enters Q with weight sum(w) (every feature) or 1 (separate)
+        k = w.sum() if entropy_in == "features" else 1.0
+        expected = ((phi * w).sum() + gamma * alpha * entropy * k) / (1 - gamma)
+        with torch.no_grad():
+            psi = loss._vmap_psi(batch.select(*loss.psi_network.in_keys), loss.psi_network_params)
+        q = loss._q(psi[keys.SUCCESSOR_FEATURES], w.expand(n, 3)).mean()
+        torch.testing.assert_close(q, expected, atol=0.1, rtol=0.0)
+
+
 class TestSFSACLossBadInputs:
     def test_psi_and_phi_dimension_mismatch(self) -> None:
         loss = make_loss(d=3)
@@ -442,11 +561,21 @@ class TestSFSACLossBadInputs:
             ({"twin_rule": "max"}, "twin_rule"),
             ({"entropy_in": "reward"}, "entropy_in"),
             ({"train_task_weights": True}, "task_weight_network"),
+            ({"psi_loss": "huber"}, "psi_loss"),
+            ({"psi_loss": "task_metric", "loss_function": "smooth_l1"}, "quadratic.*'l2'"),
+            ({"psi_loss": "q", "task_metric": torch.eye(D)}, "only used by"),
+            ({"psi_loss": "task_metric", "task_metric": torch.ones(D, D + 1)}, r"square.*\(4, 5\)"),
+            ({"psi_loss": "task_metric", "task_metric": torch.triu(torch.ones(D, D))}, "symmetric"),
         ],
     )
     def test_bad_options(self, kwargs: dict[str, object], match: str) -> None:
         with pytest.raises(ValueError, match=match):
             make_loss(**kwargs)
+
+    def test_task_metric_of_the_wrong_size(self) -> None:
+        loss = make_loss(psi_loss="task_metric", entropy_in="separate", task_metric=torch.eye(D))
+        with pytest.raises(ValueError, match=r"task_metric has shape \(4, 4\).*\[5, 5\]"):
+            loss(make_batch())
 
     def test_only_td0(self) -> None:
         from torchrl.objectives.utils import ValueEstimators

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import shutil
 import sys
 from pathlib import Path
 from typing import ClassVar
@@ -85,6 +86,33 @@ class TestMultiGoalReacherRecipe:
         assert b["updates"] == a["updates"]
         assert read_rows(cut / "acsf" / "eval.csv")[-1]["frames"] == "600"
 
+    def test_feature_scaling_is_saved_and_resumed(self, tmp_path):
+        run_dir = tmp_path / "run"
+        run_recipe(run_dir, *TINY, "stop_after_frames=300")
+        first = load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")
+        scaler = first["feature_scaler"]
+        assert scaler["kept"].tolist() == [False, True, True, True]  # eq. 8's constant dropped
+        assert first["sizes"]["feature_dim"] == 3
+        assert first["sizes"]["feature_scaling"] == "standardize"
+        bad = run_recipe(run_dir, *TINY, "resume=true", "feature_scaling.method=none", fails=True)
+        assert "feature_scaling='standardize'" in bad.stderr
+        run_recipe(run_dir, *TINY, "resume=true", "feature_scaling.frames=50")  # not recalibrated
+        last = load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")
+        assert last["frames"] == 600
+        for name, value in scaler.items():
+            assert torch.equal(last["feature_scaler"][name], value), name
+        # the paper's critic on raw features, one override away
+        paper = run_recipe(tmp_path / "paper", *TINY, "loss=paper", "collector.total_frames=200")
+        state = load_checkpoint(tmp_path / "paper" / "acsf" / "checkpoint" / "state.pt")
+        assert "feature_scaler" not in state and state["sizes"]["feature_dim"] == 4
+        sizes = state["sizes"]
+        assert (sizes["psi_loss"], sizes["twin_rule"], sizes["layer_norm"]) == (
+            "per_feature",
+            "feature_mean",
+            False,
+        )
+        assert paper.returncode == 0
+
     def test_resume_rejects_other_sizes(self, tmp_path):
         run_dir = tmp_path / "run"
         run_recipe(run_dir, *TINY, "stop_after_frames=300")
@@ -110,7 +138,17 @@ class TestMultiGoalReacherRecipe:
     @pytest.mark.parametrize("features", ["phi_fixed_w_regressed", "w_fixed_phi_regressed"])
     def test_figure2_variants_run(self, tmp_path, features):
         run_dir = tmp_path / "run"
-        run_recipe(run_dir, *TINY, f"features={features}", "collector.total_frames=300")
+        # phi or w is trained here: standardising them is refused by name, so scaling is off
+        refused = run_recipe(run_dir, *TINY, f"features={features}", fails=True)
+        assert "set feature_scaling.method=none" in refused.stderr
+        shutil.rmtree(run_dir, ignore_errors=True)
+        run_recipe(
+            run_dir,
+            *TINY,
+            f"features={features}",
+            "collector.total_frames=300",
+            "feature_scaling.method=none",
+        )
         state = load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")
         assert state["frames"] == 300
         if features == "w_fixed_phi_regressed":
@@ -270,5 +308,30 @@ class TestAgentArchitecture:
             utils.checkpoint_sizes({"sizes": {**old, "agent": "acsf"}})["critic_activation"]
             == "relu"
         )
-        new = {**old, "activation": "relu", "critic_activation": "relu"}
+        # before the psi-loss option, layer norm and feature scaling: the paper's critic
+        filled = utils.checkpoint_sizes({"sizes": {**old, "agent": "acsf"}})
+        assert (filled["psi_loss"], filled["layer_norm"], filled["feature_scaling"]) == (
+            "per_feature",
+            False,
+            "none",
+        )
+        new = {
+            **old,
+            "activation": "relu",
+            "critic_activation": "relu",
+            "psi_loss": "task_metric",
+            "layer_norm": True,
+            "feature_scaling": "standardize",
+        }
         assert utils.checkpoint_sizes({"sizes": new}) == new
+
+    def test_layer_norm_in_both_critics_and_no_actor(self):
+        for agent in ("acsf", "sac"):
+            spec = make_multigoal_reacher(goals=REACHER_TRAIN_GOALS).action_spec
+            actor, loss, _ = utils.make_agent_and_loss(
+                agent, action_spec=spec, **self.KW, layer_norm=True
+            )
+            net = loss.psi_network if agent == "acsf" else loss.qvalue_network
+            norms = [m for m in net.modules() if isinstance(m, torch.nn.LayerNorm)]
+            assert [n.normalized_shape for n in norms] == [(16,), (16,)], agent
+            assert not any(isinstance(m, torch.nn.LayerNorm) for m in actor.modules())
