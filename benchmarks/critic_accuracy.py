@@ -47,7 +47,7 @@ from acsf_torchrl.envs import (
     REACHER_TRAIN_GOALS,
     make_multigoal_reacher,
 )
-from acsf_torchrl.modules import ReacherL2Features, ReacherL2TaskWeights
+from acsf_torchrl.modules import FeatureStandardizer, ReacherL2Features, ReacherL2TaskWeights
 
 import utils
 
@@ -116,13 +116,17 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
         )
     actor, loss, state = utils.load_agent(ckpt, action_spec=env.action_spec, task_weights=w_net)
     gamma = float(state["sizes"]["gamma"])
+    # standardised features: Q = psi' . w' + the constant part's closed-form value (no
+    # termination in the reacher); psi' has no per-feature Monte Carlo table here
+    scaler = state.get("feature_scaler")
+    scaler = None if scaler is None else FeatureStandardizer.from_state_dict(scaler)
     entropy_in = state["sizes"].get("entropy_in") if agent == "acsf" else None
     eq5 = entropy_in == "features"  # every psi_d carries the bonus, so Q carries it times sum(w)
     alpha = float(loss.log_alpha.exp())
     phi_net = ReacherL2Features()
     out = {"agent": agent, "frames": state["frames"], "updates": state["updates"], "splits": {}}
     out["twin_rule"] = state["sizes"].get("twin_rule") if agent == "acsf" else "min (SAC)"
-    out["features"] = features or "true reward"
+    out["features"] = (features or "true reward") + (", standardised" if scaler else "")
     out["entropy_in"] = entropy_in or "reward (SAC)"
     for split, goals in GOALS.items():
         q_hat, q_mc, psi_err, psi_1, agree = [], [], [], [], []
@@ -141,13 +145,17 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
                 q_hat.append(q["state_action_value"].squeeze(-1).min(0).values)
                 continue
             w = w_net(TensorDict(goal=goal))[keys.TASK_WEIGHTS]
+            offset = 0.0
+            if scaler is not None:
+                w, offset = scaler.standardize_weights(w), scaler.value_offset(w, gamma)
             q_mc.append(soft(reward, bonus_weight=w.sum() if eq5 else 1.0))
             psi = loss._vmap_psi(td, loss.psi_network_params)[loss.tensor_keys.successor_features]
-            q_twins = loss._q(psi, w)  # psi . w (+ psi_H): what the actor maximises, per twin
+            # psi . w (+ psi_H): what the actor maximises, per twin
+            q_twins = loss._q(psi, w) + offset
             q_hat.append(q_twins.min(0).values)
             # the twin the paper's rule takes (lower mean over psi's outputs) vs the lower-Q twin
             agree.append((psi.mean(-1).argmin(0) == q_twins.argmin(0)).float())
-            if features != "handcrafted":
+            if features != "handcrafted" or scaler is not None:
                 continue
             phi = phi_net(ro.clone())["next", keys.FEATURES_LEAF]
             mc = soft(phi, bonus_weight=1.0 if eq5 else 0.0)

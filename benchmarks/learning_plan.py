@@ -117,6 +117,45 @@ ACSF_DEFAULT = Method(
     group="metric",
 )
 SAC_LN = Method("sac_ln", REACHER_RECIPE, "sac", LAYER_NORM, group="metric")
+ACSF_LEARNED_DEFAULT = Method(
+    "acsf_learned_metric_ln_std",
+    REACHER_RECIPE,
+    "acsf",
+    ("features=learned", *METRIC_LOSS, *LAYER_NORM, *STANDARDIZED),
+    group="metric",
+    learned="reacher",
+)
+# what each change of the default contributes: one of loss x scaling x layer norm undone
+# (no scaling: ACSF_METRIC; all three undone: acsf_q_separate, the paper's loss with the q rule)
+METRIC_ABLATIONS = (
+    Method(
+        "acsf_qloss_ln_std",
+        REACHER_RECIPE,
+        "acsf",
+        ("features=handcrafted", "loss.psi_loss=q", *METRIC_LOSS[1:], *LAYER_NORM, *STANDARDIZED),
+        group="metric_ablation",
+    ),
+    Method(
+        "acsf_perfeature_ln_std",
+        REACHER_RECIPE,
+        "acsf",
+        (
+            "features=handcrafted",
+            "loss.psi_loss=per_feature",
+            *METRIC_LOSS[1:],
+            *LAYER_NORM,
+            *STANDARDIZED,
+        ),
+        group="metric_ablation",
+    ),
+    Method(
+        "acsf_metric_std",
+        REACHER_RECIPE,
+        "acsf",
+        ("features=handcrafted", *METRIC_LOSS, *NO_LAYER_NORM, *STANDARDIZED),
+        group="metric_ablation",
+    ),
+)
 # SAC as run before 2026-12-15: its Q had TorchRL MLP's default Tanh, psi and the actors ReLU
 SAC_TANH = Method(
     "sac_tanh_critic", REACHER_RECIPE, "sac", ("network.critic_activation=tanh", *NO_LAYER_NORM)
@@ -183,6 +222,8 @@ METHODS = {
         ACSF_METRIC,
         ACSF_DEFAULT,
         SAC_LN,
+        ACSF_LEARNED_DEFAULT,
+        *METRIC_ABLATIONS,
     )
 }
 MW_SPLITS = ("reach-v3", "door-close-v3")  # the Meta-World recipe's eval.csv "split" column
@@ -195,9 +236,14 @@ def plan() -> list[Run]:
     main = [ACSF, SAC, ACSF_LEARNED]
     q_rule = next(m for m in ABLATIONS if m.name == "acsf_q_separate")
     runs: list[Run] = []
-    # stage 0: the critic in the actor's metric (issue: ACSF decayed after 15k frames),
-    # against SAC with the same layer norm
-    runs += [Run(ACSF_METRIC, 0, 100_000), Run(ACSF_DEFAULT, 0, 100_000)]
+    # stage 0: the critic in the actor's metric (ACSF decayed after 15k frames with the
+    # paper's), against SAC with the same layer norm, seeds interleaved; then learned
+    # features, then what each part of the new default contributes
+    runs += [Run(ACSF_METRIC, 0, 100_000)]
+    runs += [Run(m, seed, 100_000) for seed in (0, 1, 2) for m in (ACSF_DEFAULT, SAC_LN)]
+    runs += [Run(ACSF_LEARNED_DEFAULT, 0, 100_000)]
+    runs += [Run(m, 0, 100_000) for m in METRIC_ABLATIONS]
+    runs += [Run(ACSF_LEARNED_DEFAULT, seed, 100_000) for seed in (1, 2)]
     # stage 1: the paper's comparison at 30k frames, seeds interleaved across methods. The
     # twin rule "q" comes early: with eq. 8's signed w (-1 on ||mu||^2) the paper's
     # feature-mean rule need not pick the pessimistic twin (seed 0's value estimate was far

@@ -15,8 +15,12 @@ import learning_plan
 from learning_plan import (
     ABLATIONS,
     ACSF,
+    ACSF_DEFAULT,
     ACSF_LEARNED,
+    ACSF_LEARNED_DEFAULT,
+    ACSF_METRIC,
     METHODS,
+    METRIC_ABLATIONS,
     MW_ACSF,
     MW_METHODS,
     MW_SAC,
@@ -25,6 +29,7 @@ from learning_plan import (
     REACHER_SPLITS,
     REPORT_FRAMES,
     SAC,
+    SAC_LN,
     SAC_TANH,
     SPLIT_LABEL,
     Run,
@@ -141,6 +146,84 @@ def _overestimation_note(values: dict[str, dict[str, list[float]]]) -> list[str]
         "return and success is in the twin rule table above (`acsf_q_separate`).",
         "",
     ]
+
+
+def _mean_at(results, name: str, frames: int, split: str, metric: str = "success"):
+    """Mean over the seeds of ``name`` evaluated at ``frames`` on ``split``, and their number."""
+    vals = [
+        r[(frames, split)][metric] for r in results.get(name, {}).values() if (frames, split) in r
+    ]
+    return (sum(vals) / len(vals), len(vals)) if vals else (None, 0)
+
+
+def _critic_error(name: str) -> float | None:
+    """Mean ``|Q - MC|`` over splits and seeds of ``name`` (``critic_accuracy.json`` files)."""
+    import json
+
+    errs = []
+    for run_dir in sorted(learning_plan.RUNS.glob(f"{name}_s*")):
+        path = run_dir / "critic_accuracy.json"
+        if run_dir.name.rsplit("_s", 1)[-1].isdigit() and path.is_file():
+            got = json.loads(path.read_text())
+            errs += [s["abs_err"] for s in got["splits"].values()]
+    return sum(errs) / len(errs) if errs else None
+
+
+def targets(results, acsf: str, sac: str, learned: str) -> list[str]:
+    """The default's targets (mean success over seeds), each met or missed, with its numbers."""
+
+    def at(name, frames, split):
+        return _mean_at(results, name, frames, split)
+
+    lines = []
+
+    def check(label: str, ok: bool | None, detail: str) -> None:
+        verdict = "not measured yet" if ok is None else ("met" if ok else "**missed**")
+        lines.append(f"- {label}: {verdict}{' (' + detail + ')' if detail else ''}.")
+
+    for frames in (50_000, 100_000):
+        (a, na), (b, nb) = at(acsf, frames, "train"), at(sac, frames, "train")
+        ok = None if a is None or b is None else a >= b
+        detail = "" if ok is None else f"{a:.2f} (n={na}) vs {b:.2f} (n={nb})"
+        check(f"train-goal success at {frames // 1000}k >= `{sac}`'s", ok, detail)
+    evals = sorted({f for r in results.get(acsf, {}).values() for (f, sp) in r if sp == "test"})
+    evals = [f for f in evals if 10_000 <= f <= 100_000 and at(sac, f, "test")[0] is not None]
+    worse = [(f, at(acsf, f, "test")[0], at(sac, f, "test")[0]) for f in evals]
+    worse = [(f, a, b) for f, a, b in worse if a < b]
+    check(
+        f"held-out success >= `{sac}`'s at every evaluation from 10k to 100k",
+        None if not evals or evals[-1] < 100_000 else not worse,
+        f"{len(evals)} evaluations, up to {evals[-1] // 1000}k; below at "
+        + (", ".join(f"{f // 1000}k ({a:.2f} vs {b:.2f})" for f, a, b in worse) or "none")
+        if evals
+        else "",
+    )
+    a, n = at(acsf, 100_000, "test")
+    check(
+        "held-out success at 100k >= 0.9",
+        None if a is None else a >= 0.9,
+        "" if a is None else f"{a:.2f} (n={n})",
+    )
+    for split in REACHER_SPLITS:
+        frames = sorted({f for r in results.get(acsf, {}).values() for (f, sp) in r if sp == split})
+        final, n = at(acsf, 100_000, split)
+        best = max((at(acsf, f, split)[0] for f in frames if f < 100_000), default=None)
+        ok = None if final is None or best is None else final >= best - 0.1
+        detail = "" if ok is None else f"{final:.2f} at 100k, best before {best:.2f} (n={n})"
+        check(
+            f"no decay on {SPLIT_LABEL[split]} goals (100k within 0.1 of the best before)",
+            ok,
+            detail,
+        )
+    (a, na), (b, nb) = at(learned, 100_000, "test"), at(sac, 100_000, "test")
+    ok = None if a is None or b is None else a >= b
+    detail = "" if ok is None else f"{a:.2f} (n={na}) vs {b:.2f} (n={nb})"
+    check(f"learned features (`{learned}`): held-out success at 100k >= `{sac}`'s", ok, detail)
+    ea, eb = _critic_error(acsf), _critic_error(sac)
+    ok = None if ea is None or eb is None else ea <= 2 * eb
+    detail = "" if ok is None else f"mean abs(Q - MC) {ea:.2f} vs {eb:.2f}, `critic_accuracy.md`"
+    check(f"critic error at most 2x `{sac}`'s", ok, detail)
+    return lines
 
 
 def _stats(values: list[float]) -> tuple[float, float]:
@@ -262,12 +345,31 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
     main_names = [ACSF.name, SAC.name, ACSF_LEARNED.name, SAC_TANH.name]
     ablation_names = [ACSF.name, *(m.name for m in ABLATIONS)]
     mw_names = [*(m.name for m in MW_METHODS), MW_SAC_TANH.name]
+    default_names = [ACSF_DEFAULT.name, SAC_LN.name, SAC.name, ACSF_LEARNED_DEFAULT.name, ACSF.name]
+    metric_ablation_names = [
+        ACSF_DEFAULT.name,
+        *(m.name for m in METRIC_ABLATIONS),
+        ACSF_METRIC.name,
+        "acsf_q_separate",
+    ]
     reached = sorted(
         {f for seeds in results.values() for rows in seeds.values() for (f, _) in rows}
     )
     # a smoke test's budget is not among REPORT_FRAMES: show its last frame count then
     report_frames = [f for f in REPORT_FRAMES if f in reached] or reached[-1:]
     figures = {
+        "default": plot(
+            results,
+            default_names,
+            results_dir / "learning_reacher_default.png",
+            "Multi-goal reacher: the recipe default",
+        ),
+        "metric_ablation": plot(
+            results,
+            metric_ablation_names,
+            results_dir / "learning_reacher_metric_ablation.png",
+            "Psi loss x feature scaling x layer norm",
+        ),
         "main": plot(
             results, main_names, results_dir / "learning_reacher.png", "Multi-goal reacher"
         ),
@@ -312,7 +414,37 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         "",
     ]
     lines += _status_lines(plan_runs) + notes + [""]
-    lines += ["## Multi-goal reacher: ACSF vs SAC", ""]
+    lines += [
+        "## The recipe default: the critic trained in the actor's metric",
+        "",
+        '`acsf_metric_ln_std` = the recipe default: `SFSACLoss(psi_loss="task_metric")` (psi\'s',
+        "error weighed as Q weighs it, on the batch's own task and over the task distribution),",
+        "`twin_rule=q`, LayerNorm in psi's hidden layers, features standardised",
+        "(`FeatureStandardizer`: eq. 8's constant feature dropped, its successor in closed form);",
+        "`sac_ln` = SAC with the same LayerNorm in Q (the fair baseline for it); `sac` = SAC",
+        "without; `acsf_learned_metric_ln_std` = the default on the learned features;",
+        "`acsf_handcrafted` = the paper's critic (`loss=paper`).",
+        "",
+    ]
+    if figures["default"]:
+        lines += ["![default learning curves](learning_reacher_default.png)", ""]
+    for sac in (SAC_LN.name, SAC.name):
+        lines += [f"Targets against `{sac}`:", ""]
+        lines += [*targets(results, ACSF_DEFAULT.name, sac, ACSF_LEARNED_DEFAULT.name), ""]
+    lines += _tables(results, default_names, report_frames)
+    lines += [
+        "### What each part contributes (hand-crafted features, one change from the default each)",
+        "",
+        "`acsf_qloss_ln_std` = own-task Q loss only (`psi_loss=q`); `acsf_perfeature_ln_std` =",
+        "eq. 12's per-feature loss; `acsf_metric_std` = no layer norm; `acsf_metric_ln` = raw",
+        "features (constant feature kept); `acsf_q_separate` = none of the three (eq. 12, raw",
+        "features, no layer norm; same twin rule).",
+        "",
+    ]
+    if figures["metric_ablation"]:
+        lines += ["![ablation learning curves](learning_reacher_metric_ablation.png)", ""]
+    lines += _tables(results, metric_ablation_names, report_frames)
+    lines += ["## Multi-goal reacher: the paper's critic (ACSF) vs SAC", ""]
     if figures["main"]:
         lines += ["![reacher learning curves](learning_reacher.png)", ""]
     lines += _tables(results, main_names, report_frames)

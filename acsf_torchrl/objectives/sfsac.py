@@ -47,6 +47,13 @@ class SFSACLoss(LossModule):
     ``phi = r``, ``w = 1``, ``entropy_in="features"`` and ``twin_rule="elementwise"`` every
     loss and gradient equals :class:`torchrl.objectives.SACLoss` with ``loss_function="l2"``.
 
+    Which configuration to use: ``psi_loss="task_metric"``, ``twin_rule="q"``,
+    ``entropy_in="separate"``, a psi with ``layer_norm=True`` and standardised features
+    (:class:`~acsf_torchrl.modules.FeatureStandardizer`), the recipe default. The paper's
+    critic (``psi_loss="per_feature"``, ``twin_rule="feature_mean"``, the class defaults,
+    kept exactly) learns fast and then decays below goal-conditioned SAC on the multi-goal
+    reacher; measured in ``docs/results/learning.md`` and ``docs/results/critic_accuracy.md``.
+
     Twin selection (``twin_rule``), used to build the target from the ``num_qvalue_nets`` targets:
 
     - ``"feature_mean"`` (paper, 3.2.1): the twin whose psi has the lower mean over features.
@@ -54,14 +61,14 @@ class SFSACLoss(LossModule):
       eq. 8 (``phi = (1, mu, ||mu||^2)``, ``w = (-||g||^2, 2g, -1)``) the mean is dominated
       by ``psi_1 ~ 1 / (1 - gamma)``, the constant feature's, which is action-independent and
       weighs little in Q: the rule then picks a twin nearly at random for Q and the target
-      overestimates (``benchmarks/critic_accuracy.py``: Q above the Monte Carlo return by
-      3.2-4.5 at 100k frames on the reacher (2 seeds), vs ~0.7 with ``"q"`` (1 seed)).
-    - ``"q"``: the twin with the lower ``psi . w`` (GPI-PD, controllable_agent).
+      overestimates (``docs/results/critic_accuracy.md``).
+    - ``"q"``: the twin with the lower ``psi . w`` (GPI-PD, controllable_agent): SAC's clipped
+      double Q, in Q.
     - ``"elementwise"``: the element-wise minimum per feature (mixes twins across features).
       It is pessimistic in Q only where ``w >= 0``: a feature with a negative weight (eq. 8's
       ``-||g||^2`` and ``-1``) takes its *optimistic* value, and the mixed target can exceed
-      every twin's Q (critic_accuracy: the largest overestimation on the reacher, 6.6-10.0 at
-      100k frames, both entropy placements, 1 seed each). It is SAC's minimum only for ``D = 1``, ``w = 1``.
+      every twin's Q (the largest overestimation on the reacher, ``critic_accuracy.md``).
+      It is SAC's minimum only for ``D = 1``, ``w = 1``.
 
     The actor always uses the lower ``Q_i = psi_i . w`` (Algorithm 1's ``min_i Q``).
     Entropy placement (``entropy_in``):
