@@ -51,7 +51,7 @@ from acsf_torchrl.envs import (
     make_multigoal_reacher,
     reacher_episode_success,
 )
-from acsf_torchrl.modules import ReacherL2Features, ReacherL2TaskWeights
+from acsf_torchrl.modules import FeatureStandardizer, ReacherL2Features, ReacherL2TaskWeights
 from acsf_torchrl.transfer import (
     FixedTaskWeights,
     GPIPolicy,
@@ -161,6 +161,9 @@ def main(cfg: DictConfig) -> None:
             sac_ckpt, action_spec=spec, task_weights=None, device=device
         )
         sac_critic = f"{utils.checkpoint_sizes(sac_state)['critic_activation']} in Q"
+    # psi of standardised features: w is inferred from the raw eq. 8 features, GPI maps it
+    scaler = state.get("feature_scaler")
+    scaler = None if scaler is None else FeatureStandardizer.from_state_dict(scaler).to(device)
     critic = TwinSuccessorFeatures.from_loss(loss)
     cover = cover_goals(cfg.gpi.cover_goals, cfg.seed + 1)
     libraries = {"GPI, train goals (8)": REACHER_TRAIN_GOALS}
@@ -176,6 +179,7 @@ def main(cfg: DictConfig) -> None:
             num_samples=cfg.gpi.num_samples,
             top_k=cfg.gpi.top_k,
             entropy_weight=cfg.gpi.entropy_weight,
+            feature_standardizer=scaler,
         )
         for name, goals in libraries.items()
     }
@@ -309,6 +313,8 @@ def write_results(cfg, state, held_out, nongoal, cover, seconds: float, sac_crit
 
 Written by `recipes/transfer_reacher.py` (do not edit by hand). Agents: ACSF from `{cfg.run_dir}`
 (trained {state["frames"]} frames on the 8 train goals with hand-crafted eq. 8 features,
+`psi_loss={sizes.get("psi_loss", "per_feature")}`, `feature_scaling={sizes.get("feature_scaling", "none")}`,
+`layer_norm={sizes.get("layer_norm", False)}`,
 `entropy_in={sizes["entropy_in"]}`, `twin_rule={sizes["twin_rule"]}`, hidden {list(sizes["num_cells"])},
 training seed {training_seed(cfg.run_dir)}); SAC from `{cfg.sac_run_dir}` (the same sizes, {sac_critic},
 training seed {training_seed(cfg.sac_run_dir)}). Transfer seed {cfg.seed}; evaluation poses seeded from
@@ -319,7 +325,8 @@ For each held-out goal, `w` is inferred by `infer_task_weights` (eq. 9, p={cfg.i
 reward noise {cfg.inference.reward_noise}) from N transitions of that task collected with uniformly random actions,
 features from eq. 8's `phi = (1, mu, ||mu||^2)`; the policy never sees the goal. `GPIPolicy` scores
 {cfg.gpi.num_samples} samples + the mean of each of the top {cfg.gpi.top_k} library policies per state by
-`max_i min_twins psi(s, a, g_i)[:4] . w` (entropy weight {cfg.gpi.entropy_weight}). Libraries: the 8 train goals'
+`max_i min_twins psi(s, a, g_i)[:D] . w` (entropy weight {cfg.gpi.entropy_weight}; with standardised
+features `w` is mapped to psi's features by the run's `FeatureStandardizer`, the constant part dropped). Libraries: the 8 train goals'
 policies `pi(.|s, g_i)`, and those plus {len(cover)} goals drawn uniformly in the reachable annulus
 (seed {cfg.seed + 1}, independent of the held-out set; distance from each held-out goal to its nearest
 cover goal: {near}).

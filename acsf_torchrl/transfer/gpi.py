@@ -24,6 +24,7 @@ from tensordict.utils import NestedKey
 from torch import Tensor, nn
 
 from acsf_torchrl import keys
+from acsf_torchrl.modules import FeatureStandardizer
 
 __all__ = ["GPIPolicy", "TwinSuccessorFeatures"]
 
@@ -107,6 +108,11 @@ class GPIPolicy(TensorDictModuleBase):
         include_mean: add each policy's deterministic action to the candidates.
         entropy_weight: weight of the entropy component ``psi_H`` in ``Q`` (1: the soft
             value the agent was trained with; 0: the task's reward alone).
+        feature_standardizer: the agents' :class:`~acsf_torchrl.modules.FeatureStandardizer`
+            when psi was trained on standardised features: ``task_weights`` stay in the raw
+            features' space (as eq. 9 infers them) and are mapped to psi's with
+            ``standardize_weights``; the dropped constant part of the reward is the same for
+            every policy, so it does not change GPI's choice.
         top_k: per agent and state, keep only the ``top_k`` policies whose own mean action
             has the highest ``Q_i`` (the cost of scoring grows as ``K^2`` without it); ``None``
             keeps all. The best of them is always kept, so the GPI guarantee over the
@@ -146,6 +152,7 @@ class GPIPolicy(TensorDictModuleBase):
         include_mean: bool = True,
         entropy_weight: float = 0.0,
         top_k: int | None = None,
+        feature_standardizer: FeatureStandardizer | None = None,
         observation_key: NestedKey = keys.OBSERVATION,
         goal_key: NestedKey = keys.GOAL,
         action_key: NestedKey = keys.ACTION,
@@ -166,6 +173,7 @@ class GPIPolicy(TensorDictModuleBase):
         self.actors, self.critics = nn.ModuleList(actors), nn.ModuleList(critics)
         for j, g in enumerate(goals):
             self.register_buffer(f"goals_{j}", torch.as_tensor(g, dtype=torch.float32))
+        self.feature_standardizer = feature_standardizer
         self.register_buffer("task_weights", torch.empty(0))
         self.set_task_weights(task_weights)
         self.num_samples, self.include_mean = num_samples, include_mean
@@ -178,10 +186,19 @@ class GPIPolicy(TensorDictModuleBase):
         self.out_keys = [action_key, value_key, index_key]
 
     def set_task_weights(self, task_weights: Tensor) -> None:
-        """Sets the ``w`` GPI acts for, ``[D]``."""
+        """Sets the ``w`` GPI acts for, ``[D]`` (raw features' space with a standardiser)."""
         if task_weights.ndim != 1 or not torch.isfinite(task_weights).all():
             raise ValueError(f"task_weights must be a finite [D] tensor, got {task_weights}.")
-        self.task_weights = task_weights.detach().to(self.goals_0.device, torch.float32).clone()
+        task_weights = task_weights.detach().to(self.goals_0.device, torch.float32)
+        if self.feature_standardizer is not None:
+            scaler = self.feature_standardizer
+            if task_weights.shape[-1] != scaler.loc.shape[-1]:
+                raise ValueError(
+                    f"task_weights has D = {task_weights.shape[-1]} but the feature standardizer "
+                    f"maps D = {scaler.loc.shape[-1]} raw features."
+                )
+            task_weights = scaler.to(task_weights.device).standardize_weights(task_weights)
+        self.task_weights = task_weights.clone()
 
     @property
     def goals(self) -> list[Tensor]:

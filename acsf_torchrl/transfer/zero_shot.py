@@ -216,4 +216,4 @@ def zero_shot_transfer(
         goal=goal,
         success_fn=success_fn,
     )
-    return {"w": policy.task_weights.clone(), "r2": r2, **metrics}
+    return {"w": w.detach().clone(), "r2": r2, **metrics}  # as inferred (raw features)

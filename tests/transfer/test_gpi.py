@@ -213,3 +213,34 @@ class TestGPIPolicyReacher:
         assert len(batches) == 2 and batches[0]["action"].shape == (6, 2)
         assert batches[0]["gpi_value"].shape == (6,)
         assert batches[1]["next", "features"][:, 0].eq(1.0).all()  # eq. 8's constant feature
+
+
+class TestGPIPolicyStandardizedFeatures:
+    def test_raw_weights_give_the_choices_of_the_raw_critic(self):
+        # psi' of standardised features is an affine map of psi; the constant part is shared
+        # by every policy: GPI over psi' with raw w must choose as GPI over psi does
+        from acsf_torchrl.modules import FeatureStandardizer
+
+        P, phi, policies, w = _toy(seed=3)
+        loc, scale = torch.tensor([0.5, 0.0, -1.0]), torch.tensor([2.0, 0.5, 0.0])  # last: constant
+        scaler = FeatureStandardizer(loc, scale)
+        phi_scaled = ((phi - loc) / torch.where(scale > 0, scale, 1.0).double())[..., scaler.kept]
+        # the constant feature is not constant here: give it its loc everywhere, as in an env
+        phi_raw = phi.clone()
+        phi_raw[..., 2] = loc[2].double()
+        raw, _ = _gpi_on_toy(P, phi_raw, policies, w)
+        scaled, _ = _gpi_on_toy(P, phi_scaled, policies, w[:2])
+        scaled = GPIPolicy(
+            scaled.actors[0],
+            scaled.critics[0],
+            torch.eye(L),
+            task_weights=w.float(),
+            num_samples=0,
+            feature_standardizer=scaler,
+        )
+        torch.testing.assert_close(scaled.task_weights, (w.float() * scale)[:2])
+        obs = torch.eye(S)
+        td = TensorDict(observation=obs, batch_size=[S])
+        assert torch.equal(scaled(td.clone())["action"], raw(td.clone())["action"])
+        with pytest.raises(ValueError, match="D = 2 but the feature standardizer maps D = 3"):
+            scaled.set_task_weights(torch.ones(2))
