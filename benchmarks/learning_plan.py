@@ -94,67 +94,43 @@ PAPER_LOSS = (
 ACSF = Method("acsf_handcrafted", REACHER_RECIPE, "acsf", ("features=handcrafted", *PAPER_LOSS))
 SAC = Method("sac", REACHER_RECIPE, "sac", NO_LAYER_NORM)
 # the critic trained in the actor's metric: Q error on the own task and over the task
-# distribution (psi_loss=task_metric), the lower-Q twin, layer norm in the critic
-METRIC_LOSS = ("loss.psi_loss=task_metric", "loss.twin_rule=q", "loss.entropy_in=separate")
+# distribution (psi_loss=task_metric), the lower-Q twin, layer norm in the critic, features
+# standardised; each of the last three can be undone for the ablation
 LAYER_NORM = ("network.layer_norm=true",)
-RAW_FEATURES, STANDARDIZED = (
-    ("feature_scaling.method=none",),
-    ("feature_scaling.method=standardize",),
-)
-ACSF_METRIC = Method(
-    "acsf_metric_ln",
-    REACHER_RECIPE,
-    "acsf",
-    ("features=handcrafted", *METRIC_LOSS, *LAYER_NORM, *RAW_FEATURES),
-    group="metric",
-)
-# the recipe default: the above on standardised features (constant feature dropped)
-ACSF_DEFAULT = Method(
-    "acsf_metric_ln_std",
-    REACHER_RECIPE,
-    "acsf",
-    ("features=handcrafted", *METRIC_LOSS, *LAYER_NORM, *STANDARDIZED),
-    group="metric",
-)
+
+
+def metric_acsf(
+    name: str,
+    *,
+    features: str = "handcrafted",
+    psi_loss: str = "task_metric",
+    layer_norm: bool = True,
+    scaling: str = "standardize",
+    group: str = "metric",
+) -> Method:
+    """An ACSF run of the new critic (the q twin rule, the separate entropy component)."""
+    overrides = (
+        f"features={features}",
+        f"loss.psi_loss={psi_loss}",
+        "loss.twin_rule=q",
+        "loss.entropy_in=separate",
+        f"network.layer_norm={str(layer_norm).lower()}",
+        f"feature_scaling.method={scaling}",
+    )
+    learned = "reacher" if features == "learned" else None
+    return Method(name, REACHER_RECIPE, "acsf", overrides, group=group, learned=learned)
+
+
+ACSF_METRIC = metric_acsf("acsf_metric_ln", scaling="none")
+ACSF_DEFAULT = metric_acsf("acsf_metric_ln_std")  # the recipe default
 SAC_LN = Method("sac_ln", REACHER_RECIPE, "sac", LAYER_NORM, group="metric")
-ACSF_LEARNED_DEFAULT = Method(
-    "acsf_learned_metric_ln_std",
-    REACHER_RECIPE,
-    "acsf",
-    ("features=learned", *METRIC_LOSS, *LAYER_NORM, *STANDARDIZED),
-    group="metric",
-    learned="reacher",
-)
-# what each change of the default contributes: one of loss x scaling x layer norm undone
-# (no scaling: ACSF_METRIC; all three undone: acsf_q_separate, the paper's loss with the q rule)
+ACSF_LEARNED_DEFAULT = metric_acsf("acsf_learned_metric_ln_std", features="learned")
+# what each part of the default contributes: one of loss x scaling x layer norm undone (no
+# scaling: ACSF_METRIC; all three undone: acsf_q_separate, the paper's loss with the q rule)
 METRIC_ABLATIONS = (
-    Method(
-        "acsf_qloss_ln_std",
-        REACHER_RECIPE,
-        "acsf",
-        ("features=handcrafted", "loss.psi_loss=q", *METRIC_LOSS[1:], *LAYER_NORM, *STANDARDIZED),
-        group="metric_ablation",
-    ),
-    Method(
-        "acsf_perfeature_ln_std",
-        REACHER_RECIPE,
-        "acsf",
-        (
-            "features=handcrafted",
-            "loss.psi_loss=per_feature",
-            *METRIC_LOSS[1:],
-            *LAYER_NORM,
-            *STANDARDIZED,
-        ),
-        group="metric_ablation",
-    ),
-    Method(
-        "acsf_metric_std",
-        REACHER_RECIPE,
-        "acsf",
-        ("features=handcrafted", *METRIC_LOSS, *NO_LAYER_NORM, *STANDARDIZED),
-        group="metric_ablation",
-    ),
+    metric_acsf("acsf_qloss_ln_std", psi_loss="q", group="metric_ablation"),
+    metric_acsf("acsf_perfeature_ln_std", psi_loss="per_feature", group="metric_ablation"),
+    metric_acsf("acsf_metric_std", layer_norm=False, group="metric_ablation"),
 )
 # SAC as run before 2026-12-15: its Q had TorchRL MLP's default Tanh, psi and the actors ReLU
 SAC_TANH = Method(

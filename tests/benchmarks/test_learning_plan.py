@@ -81,3 +81,18 @@ class TestDone:
         assert results["sac"][0][(30_000, "train")]["return"] == -1.0
         assert "network.critic_activation=tanh" in lp.SAC_TANH.overrides
         assert not any("activation" in o for o in lp.SAC.overrides)
+
+
+def test_default_method_is_the_recipe_default():
+    # the runs reported as "the recipe default" must be what a user gets without overrides
+    from omegaconf import OmegaConf
+
+    cfg = OmegaConf.load(lp.REACHER_RECIPE.with_name("multigoal_reacher.yaml"))
+    for override in lp.ACSF_DEFAULT.overrides:
+        key, value = override.split("=", 1)
+        assert str(OmegaConf.select(cfg, key)).lower() == value, override
+    # and the paper's critic is what loss=paper gives
+    paper = OmegaConf.merge(cfg, OmegaConf.load(lp.REACHER_RECIPE.parent / "loss" / "paper.yaml"))
+    for override in lp.PAPER_LOSS:
+        key, value = override.split("=", 1)
+        assert str(OmegaConf.select(paper, key)).lower() == value, override

@@ -313,60 +313,74 @@ class TestSFSACLossTarget:
             assert changed == depends_on_target
 
 
+GAMMA_1, ALPHA_1 = 0.5, 0.5  # the one-state problem's discount and (fixed) temperature
+PHI_1, W_1 = torch.tensor([1.0, -2.0, 0.5]), torch.tensor([1.0, 0.5, 2.0])
+
+
+def train_one_state(**kwargs) -> tuple[SFSACLoss, torch.Tensor, torch.Tensor]:
+    """psi trained on one state with constant phi, fixed policy and alpha; returns the loss,
+    the learned psi (mean over twins and batch) and the policy's entropy there."""
+    n = 128
+    loss = make_loss(d=3, updater=False, alpha_init=ALPHA_1, fixed_alpha=True, **kwargs)
+    loss.make_value_estimator(gamma=GAMMA_1)
+    updater = SoftUpdate(loss, tau=0.2)
+    obs, goal = torch.ones(n, OBS), torch.full((n, GOAL), 0.5)
+    batch = TensorDict(
+        {
+            keys.OBSERVATION: obs,
+            keys.GOAL: goal,
+            keys.TASK_WEIGHTS: W_1.expand(n, 3),
+            "next": {
+                keys.OBSERVATION: obs,
+                keys.FEATURES_LEAF: PHI_1.expand(n, 3),
+                keys.TERMINATED: torch.zeros(n, 1, dtype=torch.bool),
+            },
+        },
+        batch_size=[n],
+    )
+    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+        big = TensorDict({keys.OBSERVATION: torch.ones(1, OBS), keys.GOAL: goal[:1]}, [1])
+        entropy = -loss.actor_network(big.expand(20000).clone())[keys.SAMPLE_LOG_PROB].mean()
+    optim = torch.optim.Adam(loss.psi_network_params.values(True, True), lr=2e-2)
+    torch.manual_seed(0)
+    for _ in range(250):
+        batch.set(keys.ACTION, torch.rand(n, ACT) * 2 - 1)
+        optim.zero_grad()
+        loss(batch)["loss_psi"].backward()
+        optim.step()
+        updater.step()
+    with torch.no_grad():
+        psi = loss._vmap_psi(batch.select(*loss.psi_network.in_keys), loss.psi_network_params)
+    return loss, psi[keys.SUCCESSOR_FEATURES].mean((0, 1)), entropy
+
+
 class TestSFSACLossConvergence:
     """One state, constant phi, fixed policy and alpha: psi has a closed form."""
 
     @pytest.mark.parametrize("twin_rule", RULES)
     @pytest.mark.parametrize("entropy_in", PLACEMENTS)
     def test_psi_converges_to_closed_form(self, twin_rule: str, entropy_in: str) -> None:
-        gamma, alpha, n = 0.5, 0.5, 128
-        phi = torch.tensor([1.0, -2.0, 0.5])
-        loss = make_loss(
-            d=3,
-            updater=False,
-            twin_rule=twin_rule,
-            entropy_in=entropy_in,
-            alpha_init=alpha,
-            fixed_alpha=True,
-        )
-        loss.make_value_estimator(gamma=gamma)
-        updater = SoftUpdate(loss, tau=0.2)
-        obs, goal = torch.ones(n, OBS), torch.full((n, GOAL), 0.5)
-        batch = TensorDict(
-            {
-                keys.OBSERVATION: obs,
-                keys.GOAL: goal,
-                keys.TASK_WEIGHTS: torch.tensor([[1.0, 0.5, 2.0]]).expand(n, 3),
-                "next": {
-                    keys.OBSERVATION: obs,
-                    keys.FEATURES_LEAF: phi.expand(n, 3),
-                    keys.TERMINATED: torch.zeros(n, 1, dtype=torch.bool),
-                },
-            },
-            batch_size=[n],
-        )
-        with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
-            big = TensorDict({keys.OBSERVATION: torch.ones(1, OBS), keys.GOAL: goal[:1]}, [1])
-            entropy = -loss.actor_network(big.expand(20000).clone())[keys.SAMPLE_LOG_PROB].mean()
-        optim = torch.optim.Adam(loss.psi_network_params.values(True, True), lr=2e-2)
-        torch.manual_seed(0)
-        for _ in range(250):
-            batch.set(keys.ACTION, torch.rand(n, ACT) * 2 - 1)
-            optim.zero_grad()
-            loss(batch)["loss_psi"].backward()
-            optim.step()
-            updater.step()
+        _, learned, entropy = train_one_state(twin_rule=twin_rule, entropy_in=entropy_in)
         # eq. 5 with one state: psi = (phi + gamma * alpha * H) / (1 - gamma) for the bonus in
         # every feature; separate: psi = phi / (1 - gamma), psi_H = gamma * alpha * H / (1 - gamma)
-        bonus = gamma * alpha * entropy / (1 - gamma)
+        bonus = GAMMA_1 * ALPHA_1 * entropy / (1 - GAMMA_1)
         if entropy_in == "features":
-            expected = phi / (1 - gamma) + bonus
+            expected = PHI_1 / (1 - GAMMA_1) + bonus
         else:
-            expected = torch.cat([phi / (1 - gamma), bonus.reshape(1)])
-        with torch.no_grad():
-            psi = loss._vmap_psi(batch.select(*loss.psi_network.in_keys), loss.psi_network_params)
-        learned = psi[keys.SUCCESSOR_FEATURES].mean((0, 1))
+            expected = torch.cat([PHI_1 / (1 - GAMMA_1), bonus.reshape(1)])
         torch.testing.assert_close(learned, expected, atol=0.03, rtol=0.0)
+
+    @pytest.mark.parametrize("psi_loss", ["q", "task_metric"])
+    @pytest.mark.parametrize("entropy_in", PLACEMENTS)
+    def test_q_converges_to_closed_form(self, psi_loss: str, entropy_in: str) -> None:
+        # Q-space losses train psi only along w (one task here): Q has the closed form
+        loss, learned, entropy = train_one_state(
+            twin_rule="q", entropy_in=entropy_in, psi_loss=psi_loss
+        )
+        # the bonus enters Q with weight sum(w) (every feature) or 1 (separate)
+        k = W_1.sum() if entropy_in == "features" else 1.0
+        expected = ((PHI_1 * W_1).sum() + GAMMA_1 * ALPHA_1 * entropy * k) / (1 - GAMMA_1)
+        torch.testing.assert_close(loss._q(learned, W_1), expected, atol=0.1, rtol=0.0)
 
 
 class TestSFSACLossPsiLoss:
@@ -430,56 +444,6 @@ class TestSFSACLossPsiLoss:
         last_bias = next(g for g in reversed(grads) if g.ndim == 2 and g.shape[-1] == 2)
         assert last_bias[:, 1].abs().max() == 0 and last_bias[:, 0].abs().max() > 0
         assert psi.shape[-1] == 2
-
-    @pytest.mark.parametrize("psi_loss", ["q", "task_metric"])
-    @pytest.mark.parametrize("entropy_in", PLACEMENTS)
-    def test_q_converges_to_closed_form(self, psi_loss: str, entropy_in: str) -> None:
-        gamma, alpha, n = 0.5, 0.5, 128
-        phi, w = torch.tensor([1.0, -2.0, 0.5]), torch.tensor([1.0, 0.5, 2.0])
-        loss = make_loss(
-            d=3,
-            updater=False,
-            twin_rule="q",
-            entropy_in=entropy_in,
-            psi_loss=psi_loss,
-            alpha_init=alpha,
-            fixed_alpha=True,
-        )
-        loss.make_value_estimator(gamma=gamma)
-        updater = SoftUpdate(loss, tau=0.2)
-        obs, goal = torch.ones(n, OBS), torch.full((n, GOAL), 0.5)
-        batch = TensorDict(
-            {
-                keys.OBSERVATION: obs,
-                keys.GOAL: goal,
-                keys.TASK_WEIGHTS: w.expand(n, 3),
-                "next": {
-                    keys.OBSERVATION: obs,
-                    keys.FEATURES_LEAF: phi.expand(n, 3),
-                    keys.TERMINATED: torch.zeros(n, 1, dtype=torch.bool),
-                },
-            },
-            batch_size=[n],
-        )
-        with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
-            big = TensorDict({keys.OBSERVATION: torch.ones(1, OBS), keys.GOAL: goal[:1]}, [1])
-            entropy = -loss.actor_network(big.expand(20000).clone())[keys.SAMPLE_LOG_PROB].mean()
-        optim = torch.optim.Adam(loss.psi_network_params.values(True, True), lr=2e-2)
-        torch.manual_seed(0)
-        for _ in range(250):
-            batch.set(keys.ACTION, torch.rand(n, ACT) * 2 - 1)
-            optim.zero_grad()
-            loss(batch)["loss_psi"].backward()
-            optim.step()
-            updater.step()
-        # the soft Q of one state: (phi . w + gamma * alpha * H * k) / (1 - gamma), where the
-        # bonus enters Q with weight sum(w) (every feature) or 1 (separate)
-        k = w.sum() if entropy_in == "features" else 1.0
-        expected = ((phi * w).sum() + gamma * alpha * entropy * k) / (1 - gamma)
-        with torch.no_grad():
-            psi = loss._vmap_psi(batch.select(*loss.psi_network.in_keys), loss.psi_network_params)
-        q = loss._q(psi[keys.SUCCESSOR_FEATURES], w.expand(n, 3)).mean()
-        torch.testing.assert_close(q, expected, atol=0.1, rtol=0.0)
 
 
 class TestSFSACLossBadInputs:
