@@ -131,6 +131,7 @@ METRIC_ABLATIONS = (
     metric_acsf("acsf_qloss_ln_std", psi_loss="q", group="metric_ablation"),
     metric_acsf("acsf_perfeature_ln_std", psi_loss="per_feature", group="metric_ablation"),
     metric_acsf("acsf_metric_std", layer_norm=False, group="metric_ablation"),
+    metric_acsf("acsf_metric_ln_dropc", scaling="drop_constant", group="metric_ablation"),
 )
 # SAC as run before 2026-12-15: its Q had TorchRL MLP's default Tanh, psi and the actors ReLU
 SAC_TANH = Method(

@@ -437,8 +437,9 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         "",
         "`acsf_qloss_ln_std` = own-task Q loss only (`psi_loss=q`); `acsf_perfeature_ln_std` =",
         "eq. 12's per-feature loss; `acsf_metric_std` = no layer norm; `acsf_metric_ln` = raw",
-        "features (constant feature kept); `acsf_q_separate` = none of the three (eq. 12, raw",
-        "features, no layer norm; same twin rule).",
+        "features (constant feature kept); `acsf_metric_ln_dropc` = only the constant feature",
+        "dropped (`feature_scaling.method=drop_constant`), the others raw; `acsf_q_separate` =",
+        "none of the three (eq. 12, raw features, no layer norm; same twin rule).",
         "",
     ]
     if figures["metric_ablation"]:

@@ -105,7 +105,7 @@ def load_features(
     return phi.requires_grad_(False), w.requires_grad_(False), feature_dim
 
 
-FEATURE_SCALINGS = ("standardize", "none")
+FEATURE_SCALINGS = ("standardize", "drop_constant", "none")
 
 
 def feature_scaler(
@@ -117,6 +117,9 @@ def feature_scaler(
     checkpoint: Path | None,
 ) -> FeatureStandardizer | None:
     """The run's :class:`FeatureStandardizer` (``feature_scaling.method``), or None for ``"none"``.
+
+    ``"standardize"``: every feature standardised, constant ones dropped; ``"drop_constant"``:
+    only the constant features dropped, the others raw.
 
     A resumed run reads the statistics it was calibrated with from ``checkpoint``; a new one
     calibrates them on ``frames`` random transitions of a fresh training env (the global RNG

@@ -88,14 +88,25 @@ class FeatureStandardizer(nn.Module):
         self.register_buffer("kept", kept)
 
     @classmethod
-    def from_features(cls, features: Tensor, *, constant_tol: float = 1e-6) -> FeatureStandardizer:
-        """Calibrated statistics: the mean and standard deviation of ``[N, D]`` feature samples."""
+    def from_features(
+        cls, features: Tensor, *, standardize: bool = True, constant_tol: float = 1e-6
+    ) -> FeatureStandardizer:
+        """Calibrated statistics: the mean and standard deviation of ``[N, D]`` feature samples.
+
+        ``standardize=False`` only drops the constant features (and moves their reward into
+        the offset): the others keep their raw values (``loc = 0``, ``scale = 1``).
+        """
         features = features.reshape(-1, features.shape[-1]).float()
         if features.shape[0] < 2:
             raise ValueError(
                 f"need at least 2 feature samples to calibrate, got {features.shape[0]}."
             )
-        return cls(features.mean(0), features.std(0), constant_tol=constant_tol)
+        loc, scale = features.mean(0), features.std(0)
+        if not standardize:
+            constant = scale <= constant_tol * loc.abs().clamp_min(1.0)
+            loc = torch.where(constant, loc, torch.zeros_like(loc))
+            scale = torch.where(constant, torch.zeros_like(scale), torch.ones_like(scale))
+        return cls(loc, scale, constant_tol=constant_tol)
 
     @classmethod
     def from_state_dict(cls, state: dict[str, Tensor]) -> FeatureStandardizer:
@@ -113,12 +124,14 @@ class FeatureStandardizer(nn.Module):
         *,
         frames: int = 2000,
         seed: int = 0,
+        standardize: bool = True,
         constant_tol: float = 1e-6,
     ) -> FeatureStandardizer:
         """Statistics of ``phi`` on ``frames`` uniformly random transitions of ``env``.
 
         ``env`` is the bare env (``phi`` is applied here, to each transition). The global
         torch RNG is left as it was, so calibrating does not change the run that follows.
+        ``standardize`` as in :meth:`from_features`.
         """
         if frames < 2:
             raise ValueError(f"frames must be >= 2 to calibrate, got {frames}.")
@@ -128,7 +141,7 @@ class FeatureStandardizer(nn.Module):
             rollout = env.rollout(frames, break_when_any_done=False)
         out_key = phi.out_keys[0]
         features = phi(rollout.reshape(-1)).get(out_key)
-        return cls.from_features(features, constant_tol=constant_tol)
+        return cls.from_features(features, standardize=standardize, constant_tol=constant_tol)
 
     @property
     def feature_dim(self) -> int:

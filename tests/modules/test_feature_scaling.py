@@ -129,3 +129,13 @@ class TestBadInputs:
         env = make_multigoal_reacher("train", seed=0, max_episode_steps=20)
         with pytest.raises(ValueError, match="frames must be >= 2 to calibrate, got 1"):
             FeatureStandardizer.calibrate(env, ReacherL2Features(), frames=1)
+
+
+def test_drop_constant_only_keeps_the_other_features_raw():
+    features = torch.cat([torch.ones(50, 1), torch.randn(50, 2) * 3 + 1], -1)
+    scaler = FeatureStandardizer.from_features(features, standardize=False)
+    assert scaler.kept.tolist() == [False, True, True]
+    torch.testing.assert_close(scaler.standardize_features(features), features[:, 1:])
+    w = torch.tensor([[2.0, -1.0, 0.5]])
+    torch.testing.assert_close(scaler.standardize_weights(w), w[:, 1:])
+    torch.testing.assert_close(scaler.reward_offset(w), torch.tensor([2.0]))
