@@ -121,17 +121,21 @@ def metric_acsf(
     return Method(name, REACHER_RECIPE, "acsf", overrides, group=group, learned=learned)
 
 
-ACSF_METRIC = metric_acsf("acsf_metric_ln", scaling="none")
-ACSF_DEFAULT = metric_acsf("acsf_metric_ln_std")  # the recipe default
+# the recipe default: raw features. Standardising them (``acsf_metric_ln_std``) learned
+# slower on the held-out goals on seed 0, see learning.md
+ACSF_DEFAULT = metric_acsf("acsf_metric_ln", scaling="none")
 SAC_LN = Method("sac_ln", REACHER_RECIPE, "sac", LAYER_NORM, group="metric")
-ACSF_LEARNED_DEFAULT = metric_acsf("acsf_learned_metric_ln_std", features="learned")
-# what each part of the default contributes: one of loss x scaling x layer norm undone (no
-# scaling: ACSF_METRIC; all three undone: acsf_q_separate, the paper's loss with the q rule)
+ACSF_LEARNED_DEFAULT = metric_acsf("acsf_learned_metric_ln", features="learned", scaling="none")
+# what each part of the default contributes: one of loss x scaling x layer norm changed (all
+# three undone: acsf_q_separate, the paper's loss with the q rule)
 METRIC_ABLATIONS = (
-    metric_acsf("acsf_qloss_ln_std", psi_loss="q", group="metric_ablation"),
-    metric_acsf("acsf_perfeature_ln_std", psi_loss="per_feature", group="metric_ablation"),
-    metric_acsf("acsf_metric_std", layer_norm=False, group="metric_ablation"),
+    metric_acsf("acsf_metric_ln_std", group="metric_ablation"),
     metric_acsf("acsf_metric_ln_dropc", scaling="drop_constant", group="metric_ablation"),
+    metric_acsf("acsf_qloss_ln", psi_loss="q", scaling="none", group="metric_ablation"),
+    metric_acsf(
+        "acsf_perfeature_ln", psi_loss="per_feature", scaling="none", group="metric_ablation"
+    ),
+    metric_acsf("acsf_metric", layer_norm=False, scaling="none", group="metric_ablation"),
 )
 # SAC as run before 2026-12-15: its Q had TorchRL MLP's default Tanh, psi and the actors ReLU
 SAC_TANH = Method(
@@ -196,7 +200,6 @@ METHODS = {
         *MW_METHODS,
         SAC_TANH,
         MW_SAC_TANH,
-        ACSF_METRIC,
         ACSF_DEFAULT,
         SAC_LN,
         ACSF_LEARNED_DEFAULT,
@@ -216,10 +219,10 @@ def plan() -> list[Run]:
     # stage 0: the critic in the actor's metric (ACSF decayed after 15k frames with the
     # paper's), against SAC with the same layer norm, seeds interleaved; then learned
     # features, then what each part of the new default contributes
-    runs += [Run(ACSF_METRIC, 0, 100_000)]
+    runs += [Run(ACSF_DEFAULT, 0, 100_000), Run(METRIC_ABLATIONS[0], 0, 100_000)]
     runs += [Run(m, seed, 100_000) for seed in (0, 1, 2) for m in (ACSF_DEFAULT, SAC_LN)]
     runs += [Run(ACSF_LEARNED_DEFAULT, 0, 100_000)]
-    runs += [Run(m, 0, 100_000) for m in METRIC_ABLATIONS]
+    runs += [Run(m, 0, 100_000) for m in METRIC_ABLATIONS[1:]]
     runs += [Run(ACSF_LEARNED_DEFAULT, seed, 100_000) for seed in (1, 2)]
     # stage 1: the paper's comparison at 30k frames, seeds interleaved across methods. The
     # twin rule "q" comes early: with eq. 8's signed w (-1 on ||mu||^2) the paper's

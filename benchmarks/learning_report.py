@@ -18,7 +18,6 @@ from learning_plan import (
     ACSF_DEFAULT,
     ACSF_LEARNED,
     ACSF_LEARNED_DEFAULT,
-    ACSF_METRIC,
     METHODS,
     METRIC_ABLATIONS,
     MW_ACSF,
@@ -349,7 +348,6 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
     metric_ablation_names = [
         ACSF_DEFAULT.name,
         *(m.name for m in METRIC_ABLATIONS),
-        ACSF_METRIC.name,
         "acsf_q_separate",
     ]
     reached = sorted(
@@ -417,12 +415,11 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
     lines += [
         "## The recipe default: the critic trained in the actor's metric",
         "",
-        '`acsf_metric_ln_std` = the recipe default: `SFSACLoss(psi_loss="task_metric")` (psi\'s',
+        '`acsf_metric_ln` = the recipe default: `SFSACLoss(psi_loss="task_metric")` (psi\'s',
         "error weighed as Q weighs it, on the batch's own task and over the task distribution),",
-        "`twin_rule=q`, LayerNorm in psi's hidden layers, features standardised",
-        "(`FeatureStandardizer`: eq. 8's constant feature dropped, its successor in closed form);",
+        "`twin_rule=q`, LayerNorm in psi's hidden layers, eq. 8's raw features;",
         "`sac_ln` = SAC with the same LayerNorm in Q (the fair baseline for it); `sac` = SAC",
-        "without; `acsf_learned_metric_ln_std` = the default on the learned features;",
+        "without; `acsf_learned_metric_ln` = the default on the learned features;",
         "`acsf_handcrafted` = the paper's critic (`loss=paper`).",
         "",
     ]
@@ -435,10 +432,11 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
     lines += [
         "### What each part contributes (hand-crafted features, one change from the default each)",
         "",
-        "`acsf_qloss_ln_std` = own-task Q loss only (`psi_loss=q`); `acsf_perfeature_ln_std` =",
-        "eq. 12's per-feature loss; `acsf_metric_std` = no layer norm; `acsf_metric_ln` = raw",
-        "features (constant feature kept); `acsf_metric_ln_dropc` = only the constant feature",
-        "dropped (`feature_scaling.method=drop_constant`), the others raw; `acsf_q_separate` =",
+        "`acsf_metric_ln_std` = features standardised (`FeatureStandardizer`: eq. 8's constant",
+        "feature dropped, its successor in closed form, the others standardised on random",
+        "transitions); `acsf_metric_ln_dropc` = only the constant feature dropped;",
+        "`acsf_qloss_ln` = own-task Q loss only (`psi_loss=q`); `acsf_perfeature_ln` = eq. 12's",
+        "per-feature loss; `acsf_metric` = no layer norm; `acsf_q_separate` =",
         "none of the three (eq. 12, raw features, no layer norm; same twin rule).",
         "",
     ]

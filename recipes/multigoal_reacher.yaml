@@ -13,7 +13,7 @@ features_checkpoint: null   # phi / w checkpoint written by recipes/pretrain_fea
 pretrain: {}                # overrides of pretrain_features.yaml for that in-run pretraining, e.g. +pretrain.optim.steps=2000
 feature_dim: 4              # D of the learned features; must match features_checkpoint (hand-crafted: 4)
 feature_scaling:            # ACSF only (FeatureStandardizer): phi' = (phi - mean) / std, w' = std * w,
-  method: standardize       # standardize (constant features dropped: their psi is closed-form) |
+  method: none              # standardize (constant features dropped: their psi is closed-form) |
                             # drop_constant (only that, the rest raw) | none (the paper)
   frames: 2000              # uniformly random transitions the statistics are calibrated on
 seed: 0                     # seeds torch, numpy, the envs and the evaluation poses

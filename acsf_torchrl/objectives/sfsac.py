@@ -48,8 +48,9 @@ class SFSACLoss(LossModule):
     loss and gradient equals :class:`torchrl.objectives.SACLoss` with ``loss_function="l2"``.
 
     Which configuration to use: ``psi_loss="task_metric"``, ``twin_rule="q"``,
-    ``entropy_in="separate"``, a psi with ``layer_norm=True`` and standardised features
-    (:class:`~acsf_torchrl.modules.FeatureStandardizer`), the recipe default. The paper's
+    ``entropy_in="separate"`` and a psi with ``layer_norm=True``, the recipe default
+    (standardising the features with :class:`~acsf_torchrl.modules.FeatureStandardizer` is
+    an option that did not help on the reacher). The paper's
     critic (``psi_loss="per_feature"``, ``twin_rule="feature_mean"``, the class defaults,
     kept exactly) learns fast and then decays below goal-conditioned SAC on the multi-goal
     reacher; measured in ``docs/results/learning.md`` and ``docs/results/critic_accuracy.md``.

@@ -88,15 +88,16 @@ class TestMultiGoalReacherRecipe:
 
     def test_feature_scaling_is_saved_and_resumed(self, tmp_path):
         run_dir = tmp_path / "run"
-        run_recipe(run_dir, *TINY, "stop_after_frames=300")
+        scaled = (*TINY, "feature_scaling.method=standardize")
+        run_recipe(run_dir, *scaled, "stop_after_frames=300")
         first = load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")
         scaler = first["feature_scaler"]
         assert scaler["kept"].tolist() == [False, True, True, True]  # eq. 8's constant dropped
         assert first["sizes"]["feature_dim"] == 3
         assert first["sizes"]["feature_scaling"] == "standardize"
-        bad = run_recipe(run_dir, *TINY, "resume=true", "feature_scaling.method=none", fails=True)
+        bad = run_recipe(run_dir, *TINY, "resume=true", fails=True)  # the default: none
         assert "feature_scaling='standardize'" in bad.stderr
-        run_recipe(run_dir, *TINY, "resume=true", "feature_scaling.frames=50")  # not recalibrated
+        run_recipe(run_dir, *scaled, "resume=true", "feature_scaling.frames=50")  # not recalibrated
         last = load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")
         assert last["frames"] == 600
         for name, value in scaler.items():
@@ -138,17 +139,12 @@ class TestMultiGoalReacherRecipe:
     @pytest.mark.parametrize("features", ["phi_fixed_w_regressed", "w_fixed_phi_regressed"])
     def test_figure2_variants_run(self, tmp_path, features):
         run_dir = tmp_path / "run"
-        # phi or w is trained here: standardising them is refused by name, so scaling is off
-        refused = run_recipe(run_dir, *TINY, f"features={features}", fails=True)
+        # phi or w is trained here: standardising them is refused by name
+        scaled = (f"features={features}", "feature_scaling.method=standardize")
+        refused = run_recipe(run_dir, *TINY, *scaled, fails=True)
         assert "set feature_scaling.method=none" in refused.stderr
         shutil.rmtree(run_dir, ignore_errors=True)
-        run_recipe(
-            run_dir,
-            *TINY,
-            f"features={features}",
-            "collector.total_frames=300",
-            "feature_scaling.method=none",
-        )
+        run_recipe(run_dir, *TINY, f"features={features}", "collector.total_frames=300")
         state = load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")
         assert state["frames"] == 300
         if features == "w_fixed_phi_regressed":
