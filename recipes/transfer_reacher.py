@@ -17,13 +17,17 @@ rewards that are not a goal, both linear in eq. 8's ``phi = (1, mu, ||mu||^2)``:
 
 Config: ``transfer_reacher.yaml`` beside this file.
 
-The two pages in ``docs/results/``: ``transfer.md`` from the learning benchmark's 100k-frame
-agents, ``transfer_10k.md`` from agents at 10k frames, where ACSF (with the paper's twin rule)
-is at its best (``docs/results/learning.md``)::
+The pages in ``docs/results/``: ``transfer.md`` from the learning benchmark's 100k-frame
+agents with the recipe default's critic, ``transfer_paper_critic.md`` from those with the
+paper's critic (``loss=paper``), ``transfer_10k.md`` from paper-critic agents at 10k frames,
+where that critic is at its best (``docs/results/learning.md``)::
 
+    python recipes/transfer_reacher.py run_dir=benchmarks/runs/acsf_metric_ln_s0 \
+        sac_run_dir=benchmarks/runs/sac_ln_s0                  # after benchmarks/learning.py
     python recipes/transfer_reacher.py run_dir=benchmarks/runs/acsf_handcrafted_s2 \
-        sac_run_dir=benchmarks/runs/sac_s2                     # after benchmarks/learning.py
-    python recipes/multigoal_reacher.py agent=both collector.total_frames=10000 run_dir=runs/xfer10k
+        sac_run_dir=benchmarks/runs/sac_s2 results=docs/results/transfer_paper_critic.md
+    python recipes/multigoal_reacher.py agent=both loss=paper collector.total_frames=10000 \
+        run_dir=runs/xfer10k
     python recipes/transfer_reacher.py run_dir=runs/xfer10k results=docs/results/transfer_10k.md
 """
 
