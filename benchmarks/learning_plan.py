@@ -107,6 +107,7 @@ def metric_acsf(
     layer_norm: bool = True,
     scaling: str = "standardize",
     group: str = "metric",
+    family: str = "reacher",
 ) -> Method:
     """An ACSF run of the new critic (the q twin rule, the separate entropy component)."""
     overrides = (
@@ -117,8 +118,9 @@ def metric_acsf(
         f"network.layer_norm={str(layer_norm).lower()}",
         f"feature_scaling.method={scaling}",
     )
-    learned = "reacher" if features == "learned" else None
-    return Method(name, REACHER_RECIPE, "acsf", overrides, group=group, learned=learned)
+    learned = family if features == "learned" else None
+    recipe = REACHER_RECIPE if family == "reacher" else METAWORLD_RECIPE
+    return Method(name, recipe, "acsf", overrides, group=group, learned=learned)
 
 
 # the recipe default: raw features. Standardising them (``acsf_metric_ln_std``) learned
@@ -189,6 +191,15 @@ MW_ACSF_REWARD = Method(
     "mw_acsf_reward", METAWORLD_RECIPE, "acsf", ("features=reward", *PAPER_LOSS), "metaworld"
 )
 MW_METHODS = (MW_ACSF, MW_SAC, MW_ACSF_REWARD)
+# Fig. 7 with the recipe default's critic, against SAC with the same layer norm
+MW_ACSF_DEFAULT = metric_acsf(
+    "mw_acsf_learned_metric_ln",
+    features="learned",
+    scaling="none",
+    group="metaworld",
+    family="metaworld",
+)
+MW_SAC_LN = Method("mw_sac_ln", METAWORLD_RECIPE, "sac", LAYER_NORM, group="metaworld")
 # every method by name (the SAC runs made before `sac` had ReLU in Q like psi included)
 METHODS = {
     m.name: m
@@ -198,6 +209,8 @@ METHODS = {
         ACSF_LEARNED,
         *ABLATIONS,
         *MW_METHODS,
+        MW_ACSF_DEFAULT,
+        MW_SAC_LN,
         SAC_TANH,
         MW_SAC_TANH,
         ACSF_DEFAULT,
@@ -224,6 +237,7 @@ def plan() -> list[Run]:
     runs += [Run(ACSF_LEARNED_DEFAULT, 0, 100_000)]
     runs += [Run(m, 0, 100_000) for m in METRIC_ABLATIONS[1:]]
     runs += [Run(ACSF_LEARNED_DEFAULT, seed, 100_000) for seed in (1, 2)]
+    runs += [Run(m, seed, 100_000) for seed in (0, 1) for m in (MW_ACSF_DEFAULT, MW_SAC_LN)]
     # stage 1: the paper's comparison at 30k frames, seeds interleaved across methods. The
     # twin rule "q" comes early: with eq. 8's signed w (-1 on ||mu||^2) the paper's
     # feature-mean rule need not pick the pessimistic twin (seed 0's value estimate was far

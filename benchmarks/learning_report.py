@@ -21,8 +21,10 @@ from learning_plan import (
     METHODS,
     METRIC_ABLATIONS,
     MW_ACSF,
+    MW_ACSF_DEFAULT,
     MW_METHODS,
     MW_SAC,
+    MW_SAC_LN,
     MW_SAC_TANH,
     MW_SPLITS,
     REACHER_SPLITS,
@@ -343,7 +345,12 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
     results_dir.mkdir(parents=True, exist_ok=True)
     main_names = [ACSF.name, SAC.name, ACSF_LEARNED.name, SAC_TANH.name]
     ablation_names = [ACSF.name, *(m.name for m in ABLATIONS)]
-    mw_names = [*(m.name for m in MW_METHODS), MW_SAC_TANH.name]
+    mw_names = [
+        *(m.name for m in MW_METHODS),
+        MW_SAC_TANH.name,
+        MW_ACSF_DEFAULT.name,
+        MW_SAC_LN.name,
+    ]
     default_names = [ACSF_DEFAULT.name, SAC_LN.name, SAC.name, ACSF_LEARNED_DEFAULT.name, ACSF.name]
     metric_ablation_names = [
         ACSF_DEFAULT.name,
@@ -458,7 +465,9 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         "5 seeded episodes per task, success = solved at any step (Meta-World's convention).",
         "`mw_acsf_learned` = ACSF on phi / w pretrained on Meta-World expert / random data (D = 16);",
         "`mw_acsf_reward` = ACSF with phi = r, w = 1 (D = 1, a sanity baseline of the ACSF code path);",
-        "`mw_sac` = goal-conditioned SAC (ReLU); `mw_sac_tanh_critic` = the same with Tanh in Q.",
+        "`mw_sac` = goal-conditioned SAC (ReLU); `mw_sac_tanh_critic` = the same with Tanh in Q;",
+        "`mw_acsf_learned_metric_ln` = the recipe default's critic on the learned features;",
+        "`mw_sac_ln` = SAC with the same LayerNorm in Q.",
         "",
     ]
     if figures["metaworld"]:
@@ -500,12 +509,16 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
             for frames in common:
                 wants = "equal" if split == "train" else "better"
                 lines += _agreement(results, frames, split, wants=wants, names=pair)
-    for sac in (MW_SAC.name, MW_SAC_TANH.name):
-        pair = (MW_ACSF.name, sac)
+    for acsf, sac in (
+        (MW_ACSF.name, MW_SAC.name),
+        (MW_ACSF.name, MW_SAC_TANH.name),
+        (MW_ACSF_DEFAULT.name, MW_SAC_LN.name),
+    ):
+        pair = (acsf, sac)
         common = [f for f in report_frames if len(table(results, list(pair), f, MW_SPLITS)) == 4]
         lines.append(
-            "- Meta-World: ACSF (learned features) on par with SAC (Fig. 7c, tasks jointly), "
-            f"against `{sac}`:" + ("" if common else " not measured yet.")
+            f"- Meta-World: ACSF (learned features, `{acsf}`) on par with SAC (Fig. 7c, tasks "
+            f"jointly), against `{sac}`:" + ("" if common else " not measured yet.")
         )
         for frames in common:
             for split in MW_SPLITS:
