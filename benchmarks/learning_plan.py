@@ -108,6 +108,7 @@ def metric_acsf(
     scaling: str = "standardize",
     group: str = "metric",
     family: str = "reacher",
+    extra: tuple[str, ...] = (),
 ) -> Method:
     """An ACSF run of the new critic (the q twin rule, the separate entropy component)."""
     overrides = (
@@ -117,6 +118,7 @@ def metric_acsf(
         "loss.entropy_in=separate",
         f"network.layer_norm={str(layer_norm).lower()}",
         f"feature_scaling.method={scaling}",
+        *extra,
     )
     learned = family if features == "learned" else None
     recipe = REACHER_RECIPE if family == "reacher" else METAWORLD_RECIPE
@@ -138,6 +140,13 @@ METRIC_ABLATIONS = (
         "acsf_perfeature_ln", psi_loss="per_feature", scaling="none", group="metric_ablation"
     ),
     metric_acsf("acsf_metric", layer_norm=False, scaling="none", group="metric_ablation"),
+    # gradient-norm clipping on top of the default (TorchRL's SAC recipe does not clip)
+    metric_acsf(
+        "acsf_metric_ln_clip",
+        scaling="none",
+        group="metric_ablation",
+        extra=("optim.max_grad_norm=1.0",),
+    ),
 )
 # SAC as run before 2026-12-15: its Q had TorchRL MLP's default Tanh, psi and the actors ReLU
 SAC_TANH = Method(
