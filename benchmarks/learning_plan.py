@@ -8,6 +8,7 @@ by ``from learning_plan import RUNS``): ``learning.py --dry-run`` points them el
 from __future__ import annotations
 
 import csv
+import re
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
@@ -319,15 +320,20 @@ def unavailable(run: Run) -> str | None:
     return None
 
 
+def seed_dirs(name: str) -> list[tuple[int, Path]]:
+    """``(seed, folder)`` of every run of method ``name``: exactly ``<name>_s<digits>``, so that
+    ``acsf_metric_ln`` does not take ``acsf_metric_ln_std_s0`` for one of its seeds."""
+    pattern = re.compile(rf"{re.escape(name)}_s(\d+)")
+    found = ((pattern.fullmatch(p.name), p) for p in RUNS.glob(f"{name}_s*") if p.is_dir())
+    return sorted((int(m.group(1)), p) for m, p in found if m)
+
+
 def collect_results() -> dict[str, dict[int, dict[int, dict[tuple[int, str], dict[str, float]]]]]:
     """``method name -> seed -> eval rows`` for every run folder with an ``eval.csv``."""
     results: dict = defaultdict(dict)
     for name, method in METHODS.items():
-        for run_dir in sorted(RUNS.glob(f"{name}_s*")):
-            seed = run_dir.name.rsplit("_s", 1)[-1]
-            if not seed.isdigit():
-                continue
+        for seed, run_dir in seed_dirs(name):
             rows = read_eval(run_dir / method.agent / "eval.csv")
             if rows:
-                results[name][int(seed)] = rows
+                results[name][seed] = rows
     return results

@@ -78,9 +78,7 @@ def critic_values(names: list[str], frames: int) -> dict[str, dict[str, list[flo
     out: dict[str, dict[str, list[float]]] = {}
     for name in names:
         vals: dict[str, list[float]] = defaultdict(list)
-        for run_dir in sorted(learning_plan.RUNS.glob(f"{name}_s*")):
-            if not run_dir.name.rsplit("_s", 1)[-1].isdigit():
-                continue
+        for _, run_dir in learning_plan.seed_dirs(name):
             agent_dir = run_dir / METHODS[name].agent
             got = {
                 k: _last_scalar(agent_dir, k, frames=frames)
@@ -162,9 +160,9 @@ def _critic_error(name: str) -> float | None:
     import json
 
     errs = []
-    for run_dir in sorted(learning_plan.RUNS.glob(f"{name}_s*")):
+    for _, run_dir in learning_plan.seed_dirs(name):
         path = run_dir / "critic_accuracy.json"
-        if run_dir.name.rsplit("_s", 1)[-1].isdigit() and path.is_file():
+        if path.is_file():
             got = json.loads(path.read_text())
             errs += [s["abs_err"] for s in got["splits"].values()]
     return sum(errs) / len(errs) if errs else None

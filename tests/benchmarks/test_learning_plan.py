@@ -96,3 +96,13 @@ def test_default_method_is_the_recipe_default():
     for override in lp.PAPER_LOSS:
         key, value = override.split("=", 1)
         assert str(OmegaConf.select(paper, key)).lower() == value, override
+
+
+def test_a_method_does_not_collect_another_methods_runs(runs_dir):
+    # acsf_metric_ln_std_s0 is not seed 0 of acsf_metric_ln
+    write_eval(runs_dir / "acsf_metric_ln_s1" / "acsf" / "eval.csv", [(10_000, "train", -1.0)])
+    write_eval(runs_dir / "acsf_metric_ln_std_s0" / "acsf" / "eval.csv", [(10_000, "train", -2.0)])
+    results = lp.collect_results()
+    assert set(results["acsf_metric_ln"]) == {1}
+    assert set(results["acsf_metric_ln_std"]) == {0}
+    assert [s for s, _ in lp.seed_dirs("acsf_metric_ln")] == [1]
