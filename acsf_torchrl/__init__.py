@@ -1,8 +1,9 @@
 """Actor-Critic Successor Features as TorchRL components.
 
 Subpackages: :mod:`acsf_torchrl.envs` (environments, transforms, experts),
-:mod:`acsf_torchrl.modules` (phi, w, psi, actor), :mod:`acsf_torchrl.objectives`
-(the SF-SAC loss, reward decomposition), :mod:`acsf_torchrl.utils` (checkpoint io);
+:mod:`acsf_torchrl.modules` (phi, w, psi, actor, feature scale), :mod:`acsf_torchrl.objectives`
+(the SF-SAC loss, reward decomposition), :mod:`acsf_torchrl.transfer` (eq. 9, GPI),
+:mod:`acsf_torchrl.utils` (checkpoint io);
 key names in :mod:`acsf_torchrl.keys`. The most used names are re-exported here.
 
 Examples:
@@ -25,6 +26,7 @@ from acsf_torchrl.envs import (
 )
 from acsf_torchrl.modules import (
     FeatureNet,
+    FeatureStandardizer,
     ReacherL2Features,
     ReacherL2TaskWeights,
     SuccessorFeatureNet,
@@ -32,13 +34,16 @@ from acsf_torchrl.modules import (
     make_actor,
 )
 from acsf_torchrl.objectives import SFSACLoss, UpdateSchedule
+from acsf_torchrl.transfer import GPIPolicy, infer_task_weights
 
 __version__ = "0.1.0"
 
 __all__ = [
     "FeatureNet",
     "FeatureRewardTransform",
+    "FeatureStandardizer",
     "FeatureTransform",
+    "GPIPolicy",
     "GoalTransform",
     "MetaWorldExpert",
     "ReacherExpert",
@@ -48,6 +53,7 @@ __all__ = [
     "SuccessorFeatureNet",
     "TaskWeightNet",
     "UpdateSchedule",
+    "infer_task_weights",
     "keys",
     "make_actor",
     "make_metaworld",

@@ -345,10 +345,19 @@ class SFSACLoss(LossModule):
 
     @property
     def out_keys(self) -> list[str]:
-        """The entries of the output: ``loss_*`` (trainable) and detached diagnostics."""
-        losses = ["loss_psi", "loss_actor", "loss_alpha"]
-        losses += ["loss_task_weights"] if self.train_task_weights else []
-        return [*losses, "alpha", "entropy", "q_value", "psi_td_error"]
+        """The entries of the output: ``loss_*`` (trainable) and detached diagnostics.
+
+        ``select_out_keys("loss_actor", "loss_psi")`` keeps only those, as with ``SACLoss``.
+        """
+        if self.__dict__.get("_out_keys") is None:
+            losses = ["loss_psi", "loss_actor", "loss_alpha"]
+            losses += ["loss_task_weights"] if self.train_task_weights else []
+            return [*losses, "alpha", "entropy", "q_value", "psi_td_error"]
+        return self._out_keys
+
+    @out_keys.setter
+    def out_keys(self, values: list[str]) -> None:
+        self._out_keys = list(values)
 
     @property
     def _alpha(self) -> Tensor:

@@ -258,6 +258,18 @@ class TestSFSACLossOptions:
             torch.testing.assert_close(uniform[k], plain[k])
             assert not torch.allclose(skewed[k], plain[k])
 
+    def test_select_out_keys_as_sac_loss(self) -> None:
+        loss = make_loss()
+        batch = make_batch()
+        torch.manual_seed(0)
+        full = loss(batch.clone())
+        loss.select_out_keys("loss_actor", "loss_psi")
+        assert loss.out_keys == ["loss_actor", "loss_psi"]
+        torch.manual_seed(0)
+        out = loss(batch.clone())
+        assert set(out.keys()) == {"loss_actor", "loss_psi"}
+        torch.testing.assert_close(out["loss_psi"], full["loss_psi"])
+
     def test_pseudo_vmap_matches_vmap(self) -> None:
         batch = make_batch()
         torch.manual_seed(0)
