@@ -131,6 +131,14 @@ def metric_acsf(
 ACSF_DEFAULT = metric_acsf("acsf_metric_ln", scaling="none")
 SAC_LN = Method("sac_ln", REACHER_RECIPE, "sac", LAYER_NORM, group="metric")
 ACSF_LEARNED_DEFAULT = metric_acsf("acsf_learned_metric_ln", features="learned", scaling="none")
+# beyond the paper: half of each batch relabelled with another train goal (GoalRelabel), exact
+# for successor features (phi does not depend on the goal)
+ACSF_RELABEL = metric_acsf(
+    "acsf_metric_ln_relabel",
+    scaling="none",
+    group="metric",
+    extra=("replay_buffer.relabel_goals=0.5",),
+)
 # what each part of the default contributes: one of loss x scaling x layer norm changed (all
 # three undone: acsf_q_separate, the paper's loss with the q rule)
 METRIC_ABLATIONS = (
@@ -226,6 +234,7 @@ METHODS = {
         ACSF_DEFAULT,
         SAC_LN,
         ACSF_LEARNED_DEFAULT,
+        ACSF_RELABEL,
         *METRIC_ABLATIONS,
     )
 }
@@ -244,7 +253,7 @@ def plan() -> list[Run]:
     # features, then what each part of the new default contributes
     runs += [Run(ACSF_DEFAULT, 0, 100_000), Run(METRIC_ABLATIONS[0], 0, 100_000)]
     runs += [Run(m, seed, 100_000) for seed in (0, 1, 2) for m in (ACSF_DEFAULT, SAC_LN)]
-    runs += [Run(ACSF_LEARNED_DEFAULT, 0, 100_000)]
+    runs += [Run(ACSF_RELABEL, 0, 100_000), Run(ACSF_LEARNED_DEFAULT, 0, 100_000)]
     runs += [Run(m, 0, 100_000) for m in METRIC_ABLATIONS[1:]]
     runs += [Run(ACSF_LEARNED_DEFAULT, seed, 100_000) for seed in (1, 2)]
     runs += [Run(m, seed, 100_000) for seed in (0, 1) for m in (MW_ACSF_DEFAULT, MW_SAC_LN)]

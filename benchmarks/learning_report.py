@@ -18,6 +18,7 @@ from learning_plan import (
     ACSF_DEFAULT,
     ACSF_LEARNED,
     ACSF_LEARNED_DEFAULT,
+    ACSF_RELABEL,
     METHODS,
     METRIC_ABLATIONS,
     MW_ACSF,
@@ -349,7 +350,14 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         MW_ACSF_DEFAULT.name,
         MW_SAC_LN.name,
     ]
-    default_names = [ACSF_DEFAULT.name, SAC_LN.name, SAC.name, ACSF_LEARNED_DEFAULT.name, ACSF.name]
+    default_names = [
+        ACSF_DEFAULT.name,
+        SAC_LN.name,
+        SAC.name,
+        ACSF_LEARNED_DEFAULT.name,
+        ACSF_RELABEL.name,
+        ACSF.name,
+    ]
     metric_ablation_names = [
         ACSF_DEFAULT.name,
         *(m.name for m in METRIC_ABLATIONS),
@@ -427,6 +435,9 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         "`twin_rule=q`, LayerNorm in psi's hidden layers, eq. 8's raw features;",
         "`sac_ln` = SAC with the same LayerNorm in Q (the fair baseline for it); `sac` = SAC",
         "without; `acsf_learned_metric_ln` = the default on the learned features;",
+        "`acsf_metric_ln_relabel` = the default with half of each batch relabelled with another",
+        "train goal (`replay_buffer.relabel_goals=0.5`, `GoalRelabel`: exact for SF, whose phi",
+        "does not depend on the goal; SAC's stored reward would be wrong for the new goal);",
         "`acsf_handcrafted` = the paper's critic (`loss=paper`).",
         "",
     ]

@@ -30,6 +30,7 @@ from acsf_torchrl.envs import (
     REACHER_TEST_GOALS,
     REACHER_TRAIN_GOALS,
     FeatureTransform,
+    GoalRelabel,
     make_multigoal_reacher,
     reacher_episode_success,
 )
@@ -110,6 +111,7 @@ def reacher_setup(cfg: DictConfig, device: torch.device) -> utils.TaskSetup:
         task_weights=w,
         train_task_weights=train_w,
         online_phi=online_phi,
+        train_goals=REACHER_TRAIN_GOALS,
     )
 
 
@@ -191,10 +193,28 @@ def train(cfg: DictConfig, agent: str, out: Path, setup: utils.TaskSetup) -> Non
     schedule = UpdateSchedule(
         actor_every=cfg.optim.actor_every, target_every=cfg.optim.target_every
     )
-    replay_buffer = utils.make_replay_buffer(cfg.replay_buffer.size, cfg.optim.batch_size, device)
+    # goal relabelling (ACSF only: SAC's stored reward belongs to the goal it was collected for)
+    relabel = float(cfg.replay_buffer.relabel_goals) if agent == "acsf" else 0.0
+    if relabel and setup.train_goals is None:
+        raise ValueError(
+            f"replay_buffer.relabel_goals={relabel} but this env family gives no train goals to "
+            "relabel with: set replay_buffer.relabel_goals=0."
+        )
+    replay_buffer = utils.make_replay_buffer(
+        cfg.replay_buffer.size,
+        cfg.optim.batch_size,
+        device,
+        transform=GoalRelabel(setup.train_goals, fraction=relabel) if relabel else None,
+    )
     # what a checkpoint must agree on to be resumed, and what rebuilds the agent from it
     scaling = cfg.feature_scaling.method if agent == "acsf" else "none"
-    sizes = {"agent": agent, "features": cfg.features, "feature_scaling": scaling, **agent_kwargs}
+    sizes = {
+        "agent": agent,
+        "features": cfg.features,
+        "feature_scaling": scaling,
+        "relabel_goals": relabel,
+        **agent_kwargs,
+    }
 
     frames, updates = 0, 0
     if found is not None:

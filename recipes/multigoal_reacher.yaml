@@ -36,6 +36,8 @@ collector:
 
 replay_buffer:
   size: 100000              # transitions kept (LazyTensorStorage)
+  relabel_goals: 0.0        # ACSF only: fraction of each batch given another train goal (GoalRelabel;
+                            # exact for successor features, whose phi does not depend on the goal)
 
 optim:
   batch_size: 256           # transitions per gradient update

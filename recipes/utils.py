@@ -48,6 +48,7 @@ class TaskSetup:
         task_weights: ``w`` for the loss (None: read ``"task_weights"`` from the batch).
         train_task_weights: whether the loss trains ``w`` (Figure 2: phi fixed, w regressed).
         online_phi: a phi trained by reward regression during RL (Figure 2: w fixed, phi regressed).
+        train_goals: the goals training samples from, for goal relabelling (None: not offered).
     """
 
     observation_dim: int
@@ -59,6 +60,7 @@ class TaskSetup:
     task_weights: TensorDictModule | None
     train_task_weights: bool = False
     online_phi: TensorDictModule | None = None
+    train_goals: torch.Tensor | None = None
 
 
 def pretrain_features(
@@ -250,9 +252,12 @@ def activation_class(name: str) -> type[torch.nn.Module]:
     return ACTIVATIONS[name]
 
 
-def make_replay_buffer(size: int, batch_size: int, device: torch.device) -> TensorDictReplayBuffer:
+def make_replay_buffer(
+    size: int, batch_size: int, device: torch.device, *, transform: Any = None
+) -> TensorDictReplayBuffer:
+    """TorchRL's replay buffer on a ``LazyTensorStorage``; ``transform`` applies to samples."""
     return TensorDictReplayBuffer(
-        storage=LazyTensorStorage(size, device=device), batch_size=batch_size
+        storage=LazyTensorStorage(size, device=device), batch_size=batch_size, transform=transform
     )
 
 
@@ -416,6 +421,7 @@ def checkpoint_sizes(state: Mapping[str, Any]) -> dict[str, Any]:
     sizes.setdefault("psi_loss", "per_feature")
     sizes.setdefault("layer_norm", False)
     sizes.setdefault("feature_scaling", "none")
+    sizes.setdefault("relabel_goals", 0.0)
     return sizes
 
 
@@ -441,6 +447,7 @@ def load_agent(
     agent = sizes.pop("agent")
     sizes.pop("features")
     sizes.pop("feature_scaling")
+    sizes.pop("relabel_goals")
     if state.get("feature_scaler") is not None:
         task_weights = FeatureStandardizer.from_state_dict(state["feature_scaler"]).task_weights(
             task_weights

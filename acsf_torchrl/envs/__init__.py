@@ -27,7 +27,7 @@ from acsf_torchrl.envs.reacher import (
     reacher_episode_success,
 )
 from acsf_torchrl.envs.reacher_expert import ReacherExpert
-from acsf_torchrl.envs.transforms import FeatureRewardTransform, FeatureTransform
+from acsf_torchrl.envs.transforms import FeatureRewardTransform, FeatureTransform, GoalRelabel
 
 __all__ = [
     "METAWORLD_EXPERT_POLICIES",
@@ -41,6 +41,7 @@ __all__ = [
     "REACHER_TRAIN_GOALS",
     "FeatureRewardTransform",
     "FeatureTransform",
+    "GoalRelabel",
     "GoalTransform",
     "MetaWorldExpert",
     "MetaWorldMultiTaskEnv",

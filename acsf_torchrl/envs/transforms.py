@@ -1,4 +1,4 @@
-"""Transforms that attach ``phi(s, a, s')`` and replace the reward by ``phi . w(goal)``."""
+"""Transforms that attach ``phi(s, a, s')``, replace the reward by ``phi . w(goal)``, relabel goals."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from torchrl.envs import Transform
 
 from acsf_torchrl import keys
 
-__all__ = ["FeatureRewardTransform", "FeatureTransform"]
+__all__ = ["FeatureRewardTransform", "FeatureTransform", "GoalRelabel"]
 
 
 def _strip_next(key: NestedKey) -> NestedKey:
@@ -204,3 +204,65 @@ class FeatureRewardTransform(Transform):
         return Unbounded(
             shape=reward_spec.shape, dtype=reward_spec.dtype, device=reward_spec.device
         )
+
+
+class GoalRelabel(Transform):
+    """Replay-buffer transform: gives a fraction of each sampled batch another task's goal.
+
+    Successor features make this exact: ``phi(s, a, s')`` does not depend on the goal and the
+    SF target ``phi + gamma * psi(s', a' ~ pi(.|s', g'), g')`` holds for any goal ``g'``, so
+    one transition trains psi and the actor for every task (the loss recomputes ``w(g')``).
+    It is *not* right for a loss that reads the stored reward of the original goal (SAC):
+    relabel with TorchRL's ``HERReplayBuffer`` and a reward function there.
+
+    Args:
+        goals: ``[K, goal_dim]`` goals to draw the new ones from (e.g. the train goals).
+
+    Keyword Args:
+        fraction: the expected fraction of each batch relabelled, in ``[0, 1]``.
+        goal_key: the goal, replaced at the root and under ``"next"`` (where present).
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+        >>> goals = torch.tensor([[1.0, 1.0]])
+        >>> rb = TensorDictReplayBuffer(
+        ...     storage=LazyTensorStorage(8), batch_size=4, transform=GoalRelabel(goals, fraction=1.0)
+        ... )
+        >>> _ = rb.extend(TensorDict(goal=torch.zeros(8, 2), next={"goal": torch.zeros(8, 2)}, batch_size=[8]))
+        >>> batch = rb.sample()
+        >>> batch["goal"].tolist() == batch["next", "goal"].tolist() == [[1.0, 1.0]] * 4
+        True
+    """
+
+    def __init__(
+        self, goals: torch.Tensor, *, fraction: float = 0.5, goal_key: NestedKey = keys.GOAL
+    ) -> None:
+        goals = torch.as_tensor(goals, dtype=torch.float32)
+        if goals.ndim != 2 or goals.shape[0] == 0:
+            raise ValueError(
+                f"goals must be a non-empty [K, goal_dim] tensor, got {tuple(goals.shape)}."
+            )
+        if not 0.0 <= fraction <= 1.0:
+            raise ValueError(f"fraction must be in [0, 1], got {fraction}.")
+        super().__init__(in_keys=[goal_key], out_keys=[goal_key])
+        self.register_buffer("goals", goals)
+        self.fraction, self.goal_key = float(fraction), goal_key
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        goal = tensordict.get(self.goal_key)
+        if goal.shape[-1] != self.goals.shape[-1]:
+            raise ValueError(
+                f"{self.goal_key!r} has shape {tuple(goal.shape)} but the relabelling goals are "
+                f"{tuple(self.goals.shape)}: the last dimensions must match."
+            )
+        lead = goal.shape[:-1]
+        index = torch.randint(self.goals.shape[0], lead, device=goal.device)
+        relabel = (torch.rand(lead, device=goal.device) < self.fraction).unsqueeze(-1)
+        new = torch.where(relabel, self.goals.to(goal.device)[index], goal)
+        tensordict.set(self.goal_key, new)
+        if tensordict.get(("next", self.goal_key), None) is not None:
+            tensordict.set(("next", self.goal_key), new)
+        return tensordict
+
+    _call = forward

@@ -114,6 +114,19 @@ class TestMultiGoalReacherRecipe:
         )
         assert paper.returncode == 0
 
+    def test_goal_relabelling_for_acsf_only(self, tmp_path):
+        run_dir = tmp_path / "run"
+        run_recipe(
+            run_dir, "agent=both", *TINY, "replay_buffer.relabel_goals=0.5", "stop_after_frames=300"
+        )
+        acsf = load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")
+        assert acsf["sizes"]["relabel_goals"] == 0.5 and acsf["updates"] > 0
+        # SAC's stored reward belongs to its own goal: it never relabels
+        sac = load_checkpoint(run_dir / "sac" / "checkpoint" / "state.pt")
+        assert sac["sizes"]["relabel_goals"] == 0.0
+        bad = run_recipe(run_dir, *TINY, "resume=true", fails=True)
+        assert "relabel_goals=0.5" in bad.stderr
+
     def test_resume_rejects_other_sizes(self, tmp_path):
         run_dir = tmp_path / "run"
         run_recipe(run_dir, *TINY, "stop_after_frames=300")
