@@ -319,11 +319,12 @@ class TestAgentArchitecture:
         )
         # before the psi-loss option, layer norm and feature scaling: the paper's critic
         filled = utils.checkpoint_sizes({"sizes": {**old, "agent": "acsf"}})
-        assert (filled["psi_loss"], filled["layer_norm"], filled["feature_scaling"]) == (
-            "per_feature",
-            False,
-            "none",
-        )
+        assert (
+            filled["psi_loss"],
+            filled["layer_norm"],
+            filled["feature_scaling"],
+            filled["relabel_goals"],
+        ) == ("per_feature", False, "none", 0.0)
         new = {
             **old,
             "activation": "relu",
@@ -331,6 +332,7 @@ class TestAgentArchitecture:
             "psi_loss": "task_metric",
             "layer_norm": True,
             "feature_scaling": "standardize",
+            "relabel_goals": 0.5,
         }
         assert utils.checkpoint_sizes({"sizes": new}) == new
 
