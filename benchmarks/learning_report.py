@@ -62,7 +62,7 @@ def _features_note() -> list[str]:
     try:
         import torch
 
-        metrics = torch.load(ckpt, weights_only=False).get("metrics") or {}
+        metrics = torch.load(ckpt, weights_only=True).get("metrics") or {}  # never unpickle
     except Exception:  # the note is optional; a checkpoint it cannot read is reported elsewhere
         return []
     return [

@@ -78,7 +78,7 @@ class FeatureStandardizer(nn.Module):
             )
         if not (torch.isfinite(loc).all() and torch.isfinite(scale).all()) or (scale < 0).any():
             raise ValueError(f"loc and scale must be finite, scale >= 0: got {loc}, {scale}.")
-        kept = scale > constant_tol * loc.abs().clamp_min(1.0)
+        kept = ~_constant(loc, scale, constant_tol)
         if not kept.any():
             raise ValueError(
                 f"every feature is constant (scale {scale.tolist()}): nothing to learn."
@@ -103,7 +103,7 @@ class FeatureStandardizer(nn.Module):
             )
         loc, scale = features.mean(0), features.std(0)
         if not standardize:
-            constant = scale <= constant_tol * loc.abs().clamp_min(1.0)
+            constant = _constant(loc, scale, constant_tol)
             loc = torch.where(constant, loc, torch.zeros_like(loc))
             scale = torch.where(constant, torch.zeros_like(scale), torch.ones_like(scale))
         return cls(loc, scale, constant_tol=constant_tol)
@@ -174,6 +174,11 @@ class FeatureStandardizer(nn.Module):
     def task_weights(self, w: TensorDictModuleBase) -> TensorDictSequential:
         """``w`` followed by :meth:`standardize_weights`, written to the same key."""
         return _Standardized(w, _Apply(self, "standardize_weights"), self.feature_dim)
+
+
+def _constant(loc: Tensor, scale: Tensor, tol: float) -> Tensor:
+    """Which features are constant: a spread at most ``tol`` times their size (at least 1)."""
+    return scale <= tol * loc.abs().clamp_min(1.0)
 
 
 class _Apply(nn.Module):
