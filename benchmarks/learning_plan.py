@@ -21,13 +21,21 @@ METAWORLD_RECIPE = ROOT / "recipes" / "metaworld_multitask.py"
 PRETRAIN_RECIPE = ROOT / "recipes" / "pretrain_features.py"
 
 
-# pretrain_features.py overrides per env family (joint decomposition, eq. 11, seed 0);
-# Meta-World uses D = 16 (the recipe docstring's example)
+# pretrain_features.py overrides per feature family (joint decomposition, eq. 11, seed 0);
+# Meta-World uses D = 16 (the recipe docstring's example). "reacher" is the small pretraining
+# the paper-critic runs used; "reacher_large" (2.5x the data, 2x the steps, D = 8) fits the
+# reward on the agents' own replay far better (learning.md)
 FEATURES = {
     "reacher": ("env.name=reacher", "model.feature_dim=4"),
+    "reacher_large": (
+        "env.name=reacher",
+        "model.feature_dim=8",
+        "data.episodes_per_task=50",
+        "optim.steps=10000",
+    ),
     "metaworld": ("env.name=metaworld", "model.feature_dim=16"),
 }
-FEATURE_DIM = {"reacher": 4, "metaworld": 16}
+FEATURE_DIM = {"reacher": 4, "reacher_large": 8, "metaworld": 16}
 
 
 def features_ckpt(family: str) -> Path:
@@ -122,7 +130,7 @@ def metric_acsf(
         *extra,
     )
     learned = family if features == "learned" else None
-    recipe = REACHER_RECIPE if family == "reacher" else METAWORLD_RECIPE
+    recipe = METAWORLD_RECIPE if family == "metaworld" else REACHER_RECIPE
     return Method(name, recipe, "acsf", overrides, group=group, learned=learned)
 
 
@@ -130,7 +138,11 @@ def metric_acsf(
 # slower on the held-out goals on seed 0, see learning.md
 ACSF_DEFAULT = metric_acsf("acsf_metric_ln", scaling="none")
 SAC_LN = Method("sac_ln", REACHER_RECIPE, "sac", LAYER_NORM, group="metric")
-ACSF_LEARNED_DEFAULT = metric_acsf("acsf_learned_metric_ln", features="learned", scaling="none")
+ACSF_LEARNED_DEFAULT = metric_acsf(
+    "acsf_learned_large_metric_ln", features="learned", scaling="none", family="reacher_large"
+)
+# the same critic on the small pretraining: the actor exploits where phi . w fits badly
+ACSF_LEARNED_SMALL = metric_acsf("acsf_learned_metric_ln", features="learned", scaling="none")
 # beyond the paper: half of each batch relabelled with another train goal (GoalRelabel), exact
 # for successor features (phi does not depend on the goal)
 ACSF_RELABEL = metric_acsf(
@@ -234,6 +246,7 @@ METHODS = {
         ACSF_DEFAULT,
         SAC_LN,
         ACSF_LEARNED_DEFAULT,
+        ACSF_LEARNED_SMALL,
         ACSF_RELABEL,
         *METRIC_ABLATIONS,
     )
@@ -253,9 +266,10 @@ def plan() -> list[Run]:
     # features, then what each part of the new default contributes
     runs += [Run(ACSF_DEFAULT, 0, 100_000), Run(METRIC_ABLATIONS[0], 0, 100_000)]
     runs += [Run(m, seed, 100_000) for seed in (0, 1, 2) for m in (ACSF_DEFAULT, SAC_LN)]
-    runs += [Run(ACSF_RELABEL, 0, 100_000), Run(ACSF_LEARNED_DEFAULT, 0, 100_000)]
-    runs += [Run(m, 0, 100_000) for m in METRIC_ABLATIONS[1:]]
-    runs += [Run(ACSF_LEARNED_DEFAULT, seed, 100_000) for seed in (1, 2)]
+    runs += [Run(ACSF_RELABEL, 0, 100_000), Run(ACSF_LEARNED_SMALL, 0, 100_000)]
+    runs += [Run(METRIC_ABLATIONS[1], 0, 100_000)]
+    runs += [Run(ACSF_LEARNED_DEFAULT, seed, 100_000) for seed in (0, 1, 2)]
+    runs += [Run(m, 0, 100_000) for m in METRIC_ABLATIONS[2:]]
     runs += [Run(m, seed, 100_000) for seed in (0, 1) for m in (MW_ACSF_DEFAULT, MW_SAC_LN)]
     # stage 1: the paper's comparison at 30k frames, seeds interleaved across methods. The
     # twin rule "q" comes early: with eq. 8's signed w (-1 on ||mu||^2) the paper's

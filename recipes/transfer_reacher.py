@@ -60,7 +60,10 @@ from acsf_torchrl.transfer import (
     FixedTaskWeights,
     GPIPolicy,
     TwinSuccessorFeatures,
+    collect_transitions,
     evaluate_episodes,
+    infer_goal,
+    infer_task_weights,
     zero_shot_transfer,
 )
 
@@ -99,9 +102,12 @@ def w_of(goal: torch.Tensor) -> torch.Tensor:
     return ReacherL2TaskWeights()(TensorDict(goal=goal))[keys.TASK_WEIGHTS]
 
 
-def goal_from_w(w: torch.Tensor) -> torch.Tensor:
-    """Eq. 8 read backwards: ``w = c (-||g||^2, 2g, -1)`` gives ``g = w[1:3] / (-2 w[3])``."""
-    return (w[1:3] / (-2.0 * w[3])).clamp(-REACHER_MAX_GOAL_RADIUS, REACHER_MAX_GOAL_RADIUS)
+def goal_grid(step: float) -> torch.Tensor:
+    """Goals on a square grid of spacing ``step``, kept where they lie in the reachable annulus."""
+    axis = torch.arange(-REACHER_MAX_GOAL_RADIUS, REACHER_MAX_GOAL_RADIUS + step / 2, step)
+    grid = torch.stack(torch.meshgrid(axis, axis, indexing="ij"), -1).reshape(-1, 2)
+    radius = grid.norm(dim=-1)
+    return grid[(radius >= REACHER_MIN_GOAL_RADIUS) & (radius <= REACHER_MAX_GOAL_RADIUS)]
 
 
 class WithGoal(TensorDictModuleBase):
@@ -174,8 +180,9 @@ def main(cfg: DictConfig) -> None:
     if cfg.gpi.cover_goals:
         name = f"GPI, train + cover goals ({8 + cfg.gpi.cover_goals})"
         libraries[name] = torch.cat([REACHER_TRAIN_GOALS, cover])
-    gpis = {
-        name: GPIPolicy(
+
+    def gpi_over(goals: torch.Tensor) -> GPIPolicy:
+        return GPIPolicy(
             actor,
             critic,
             goals.to(device),
@@ -185,8 +192,9 @@ def main(cfg: DictConfig) -> None:
             entropy_weight=cfg.gpi.entropy_weight,
             feature_standardizer=scaler,
         )
-        for name, goals in libraries.items()
-    }
+
+    gpis = {name: gpi_over(goals) for name, goals in libraries.items()}
+    candidates = goal_grid(cfg.inference.goal_grid_step)
     horizon = cfg.env.max_episode_steps
 
     def evaluate(env, policy, goal, episodes: int) -> dict:
@@ -241,9 +249,29 @@ def main(cfg: DictConfig) -> None:
                         "w_error": w_error,
                     }
                 )
-            decoded = WithGoal(actor, goal_from_w(out["w"].cpu()))  # same data, same w
-            name = "ACSF actor, goal decoded from inferred w"
-            rows.append({"method": name, "N": n, **evaluate(env, decoded, goal, episodes)})
+            # the same transitions, read as a goal: eq. 9 over the goals w(g) can express
+            env.set_seed(cfg.seed * 1000 + gi)
+            torch.manual_seed(cfg.seed * 1000 + gi)
+            features, rewards = collect_transitions(env, n)
+            inferred, _ = infer_goal(features, rewards, w_of, candidates)
+            name = "ACSF actor, inferred goal"
+            rows.append(
+                {"method": name, "N": n, **evaluate(env, WithGoal(actor, inferred), goal, episodes)}
+            )
+            gpi = gpi_over(torch.cat([REACHER_TRAIN_GOALS, inferred[None]]))
+            gpi.set_task_weights(
+                infer_task_weights(features, rewards, p=cfg.inference.p, l2=cfg.inference.l2)[0]
+            )
+            rows.append(
+                {
+                    "method": "GPI, train goals + inferred goal (9)",
+                    "N": n,
+                    **evaluate(env, gpi, goal, episodes),
+                }
+            )
+        singles = [evaluate(env, WithGoal(actor, g), goal, episodes) for g in REACHER_TRAIN_GOALS]
+        best = max(singles, key=lambda m: m["return"])
+        rows.append({"method": "best single train-goal policy (hindsight)", "N": "-", **best})
         print(f"held-out goal {gi}: done ({time.perf_counter() - start:.0f} s)", flush=True)
     held_out = summarise(rows, ("method", "N"))
 
@@ -334,8 +362,11 @@ features `w` is mapped to psi's features by the run's `FeatureStandardizer`, the
 policies `pi(.|s, g_i)`, and those plus {len(cover)} goals drawn uniformly in the reachable annulus
 (seed {cfg.seed + 1}, independent of the held-out set; distance from each held-out goal to its nearest
 cover goal: {near}).
-"ACSF actor, goal decoded from inferred w" reads eq. 8 backwards (`g = w[1:3] / (-2 w[3])`), which only
-hand-crafted features allow. `w_error` is `||w - w(g)||`; `r2` the fit's R^2 on the N transitions.
+"inferred goal" is eq. 9 over goals (`infer_goal`): of the goals on a grid of spacing
+{cfg.inference.goal_grid_step} in the annulus, the one whose `w(g)` best explains the same N rewards; "GPI, train
+goals + inferred goal" adds that goal's policy to the train library (USFA's candidate set: the new task's own
+`w` beside the library's). "best single train-goal policy (hindsight)" is the best of the 8 `pi(.|s, g_i)`
+on each held-out goal by return, picked with the true reward: the floor GPI's guarantee gives. `w_error` is `||w - w(g)||`; `r2` the fit's R^2 on the N transitions.
 
 ## Held-out goals
 

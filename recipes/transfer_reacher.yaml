@@ -18,6 +18,7 @@ inference:
   num_transitions: [10, 100, 1000]  # N: rewarded transitions of the new task, uniformly random actions
   p: 2.0                      # eq. 9's exponent (2: least squares, 1: robust IRLS)
   l2: 0.0                     # ridge on w
+  goal_grid_step: 0.0025      # spacing of the goal grid that infer_goal chooses from
   reward_noise: 0.0           # std of Gaussian noise on the observed rewards (0: the env's exact reward)
 
 gpi:

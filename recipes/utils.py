@@ -445,9 +445,8 @@ def load_agent(
     state = load_checkpoint(found / "state.pt")
     sizes = checkpoint_sizes(state)
     agent = sizes.pop("agent")
-    sizes.pop("features")
-    sizes.pop("feature_scaling")
-    sizes.pop("relabel_goals")
+    for run_only in ("features", "feature_scaling", "relabel_goals"):
+        sizes.pop(run_only)
     if state.get("feature_scaler") is not None:
         task_weights = FeatureStandardizer.from_state_dict(state["feature_scaler"]).task_weights(
             task_weights

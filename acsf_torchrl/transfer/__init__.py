@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from acsf_torchrl.transfer.gpi import GPIPolicy, TwinSuccessorFeatures
-from acsf_torchrl.transfer.task_inference import infer_task_weights
+from acsf_torchrl.transfer.task_inference import infer_goal, infer_task_weights
 from acsf_torchrl.transfer.zero_shot import (
     FixedTaskWeights,
     collect_transitions,
@@ -17,6 +17,7 @@ __all__ = [
     "TwinSuccessorFeatures",
     "collect_transitions",
     "evaluate_episodes",
+    "infer_goal",
     "infer_task_weights",
     "zero_shot_transfer",
 ]

@@ -9,12 +9,14 @@ rewards. Everything is computed in float64 and returned in the features' dtype.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 from torch import Tensor
 
 from acsf_torchrl.objectives.decomposition import reward_metrics, solve_task_weights
 
-__all__ = ["infer_task_weights"]
+__all__ = ["infer_goal", "infer_task_weights"]
 
 
 def _check_inputs(features: Tensor, rewards: Tensor, p: float, l2: float) -> Tensor:
@@ -125,3 +127,55 @@ def infer_task_weights(
         w = _irls(phi, r, p=p, l2=l2, max_iter=max_iter, tol=tol)
     r2 = reward_metrics(phi @ w, r)["r2"]
     return w.to(features.dtype), r2
+
+
+@torch.no_grad()
+def infer_goal(
+    features: Tensor,
+    rewards: Tensor,
+    task_weights: Callable[[Tensor], Tensor],
+    candidates: Tensor,
+) -> tuple[Tensor, float]:
+    """The candidate goal whose ``w(g)`` best explains ``rewards`` as ``features . w(g)``.
+
+    Eq. 9 restricted to the task weights a goal can have: where :func:`infer_task_weights`
+    fits any ``w``, this picks ``argmin_g sum_i (phi_i . w(g) - r_i)^2`` over ``candidates``,
+    so that a goal-conditioned actor or ``psi(s, a, g)`` can be given the new task itself
+    (learned ``w(g)`` cannot be inverted in closed form).
+
+    Args:
+        features: ``[N, D]`` features of ``N`` transitions of the new task.
+        rewards: ``[N]`` or ``[N, 1]`` rewards of those transitions.
+        task_weights: ``goals [K, G] -> w [K, D]`` (e.g. a ``TaskWeightNet``'s module).
+        candidates: ``[K, G]`` goals to choose from.
+
+    Returns:
+        ``(goal, r2)``: the best candidate ``[G]`` and the fit's R^2 on the transitions.
+
+    Examples:
+        >>> from acsf_torchrl.modules import ReacherL2TaskWeights
+        >>> w_of = ReacherL2TaskWeights().module
+        >>> g = torch.Generator().manual_seed(0)
+        >>> mu = 0.2 * torch.rand(50, 2, generator=g) - 0.1
+        >>> phi = torch.cat([torch.ones(50, 1), mu, (mu * mu).sum(-1, keepdim=True)], -1)
+        >>> rewards = -((mu - torch.tensor([0.05, -0.03])) ** 2).sum(-1)
+        >>> grid = torch.stack(torch.meshgrid(*[torch.linspace(-0.1, 0.1, 41)] * 2, indexing="ij"), -1)
+        >>> goal, r2 = infer_goal(phi, rewards, w_of, grid.reshape(-1, 2))
+        >>> goal, round(r2, 4)
+        (tensor([ 0.0500, -0.0300]), 1.0)
+    """
+    r = _check_inputs(features, rewards, 2.0, 0.0)
+    if candidates.ndim != 2 or candidates.shape[0] == 0:
+        raise ValueError(
+            f"candidates must be a non-empty [K, G] batch of goals, got shape {tuple(candidates.shape)}."
+        )
+    w = task_weights(candidates).double()
+    if w.shape != (candidates.shape[0], features.shape[-1]):
+        raise ValueError(
+            f"task_weights gave shape {tuple(w.shape)} for {candidates.shape[0]} candidates: "
+            f"expected [K, D] = [{candidates.shape[0]}, {features.shape[-1]}]."
+        )
+    phi, r = features.double(), r.double()
+    sse = ((phi @ w.T - r[:, None]) ** 2).sum(0)
+    best = int(sse.argmin())
+    return candidates[best], reward_metrics(phi @ w[best], r)["r2"]

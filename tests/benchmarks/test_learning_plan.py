@@ -106,3 +106,15 @@ def test_a_method_does_not_collect_another_methods_runs(runs_dir):
     assert set(results["acsf_metric_ln"]) == {1}
     assert set(results["acsf_metric_ln_std"]) == {0}
     assert [s for s, _ in lp.seed_dirs("acsf_metric_ln")] == [1]
+
+
+def test_learned_feature_families_agree_with_their_dimension():
+    # a learned method reads features_ckpt(family) with feature_dim=FEATURE_DIM[family]: the
+    # pretraining must write that D, and every learned method must name a known family
+    for family, overrides in lp.FEATURES.items():
+        assert f"model.feature_dim={lp.FEATURE_DIM[family]}" in overrides, family
+    learned = {m.learned for m in lp.METHODS.values() if m.learned is not None}
+    assert learned <= set(lp.FEATURES), learned - set(lp.FEATURES)
+    assert lp.ACSF_LEARNED_DEFAULT.learned == "reacher_large"
+    assert lp.ACSF_LEARNED_DEFAULT.recipe == lp.REACHER_RECIPE
+    assert lp.MW_ACSF_DEFAULT.recipe == lp.METAWORLD_RECIPE

@@ -43,6 +43,9 @@ class TestTransferReacherRecipe:
         text = results.read_text()
         assert "| GPI, train goals (8) | 10 |" in text
         assert "| SAC actor, true goal |" in text
+        assert "| GPI, train goals + inferred goal (9) | 10 |" in text
+        assert "| ACSF actor, inferred goal | 10 |" in text
+        assert "| best single train-goal policy (hindsight) | - |" in text
         assert "hidden [16, 16],\ntraining seed 0); SAC from" in text
         assert "(the same sizes, relu in Q,\ntraining seed 5). Transfer seed 0" in text
         assert (run_dir / "transfer.csv").stat().st_size > 0

@@ -3,8 +3,9 @@ from __future__ import annotations
 import pytest
 import torch
 
+from acsf_torchrl.modules import ReacherL2TaskWeights
 from acsf_torchrl.objectives import solve_task_weights
-from acsf_torchrl.transfer import infer_task_weights
+from acsf_torchrl.transfer import infer_goal, infer_task_weights
 
 D = 4
 
@@ -104,3 +105,31 @@ class TestInferTaskWeights:
         phi = torch.randn(3, D, dtype=torch.float64)
         w_hat, _ = infer_task_weights(phi, torch.ones(3, dtype=torch.float64), l2=1e-3)
         assert torch.isfinite(w_hat).all() and w_hat.shape == (D,)
+
+
+class TestInferGoal:
+    @staticmethod
+    def reacher_data(goal: torch.Tensor, n: int = 60) -> tuple[torch.Tensor, torch.Tensor]:
+        g = torch.Generator().manual_seed(3)
+        mu = 0.4 * torch.rand(n, 2, generator=g) - 0.2
+        phi = torch.cat([torch.ones(n, 1), mu, (mu * mu).sum(-1, keepdim=True)], -1)
+        return phi, -((mu - goal) ** 2).sum(-1)
+
+    def test_picks_the_candidate_whose_weights_explain_the_rewards(self):
+        goal = torch.tensor([0.12, -0.07])
+        candidates = torch.tensor([[0.1, -0.07], [0.12, -0.07], [-0.12, 0.07], [0.0, 0.0]])
+        phi, r = self.reacher_data(goal)
+        found, r2 = infer_goal(phi, r, ReacherL2TaskWeights().module, candidates)
+        torch.testing.assert_close(found, goal)
+        assert r2 == pytest.approx(1.0)
+        # without the true goal among them: the nearest candidate, with a worse fit
+        found, r2_off = infer_goal(phi, r, ReacherL2TaskWeights().module, candidates[[0, 2, 3]])
+        torch.testing.assert_close(found, candidates[0])
+        assert r2_off < 1.0 - 1e-3
+
+    def test_refuses_bad_candidates_and_weights(self):
+        phi, r = self.reacher_data(torch.tensor([0.1, 0.0]))
+        with pytest.raises(ValueError, match=r"candidates must be a non-empty \[K, G\]"):
+            infer_goal(phi, r, ReacherL2TaskWeights().module, torch.zeros(0, 2))
+        with pytest.raises(ValueError, match=r"expected \[K, D\] = \[2, 4\]"):
+            infer_goal(phi, r, lambda g: torch.zeros(g.shape[0], 3), torch.zeros(2, 2))

@@ -1,0 +1,113 @@
+"""How well learned ``phi . w(g)`` fits the true reward where the agents actually go.
+
+    python benchmarks/reward_fit.py            # after benchmarks/learning.py; writes docs/results/reward_fit.md
+
+``pretrain_features.py`` scores its reward model on held-out episodes of its own expert /
+random mixture. An actor that maximises ``phi . w`` goes elsewhere: this scores each learned
+feature checkpoint of the learning benchmark on the replay buffers of its 100k-frame runs
+(the transitions each agent collected, with the env's true reward), in windows of frames, and
+close to the goal, where success is decided. The replay is read from its memory-mapped
+tensors and ``meta.json`` (never unpickled).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "disable")
+
+import torch
+from tensordict import MemoryMappedTensor, TensorDict
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import learning_plan
+from learning_plan import FEATURE_DIM, features_ckpt
+
+from acsf_torchrl.objectives import load_decomposition
+
+FAMILIES = ("reacher", "reacher_large")
+RUNS = ("acsf_learned_metric_ln_s0", "acsf_learned_large_metric_ln_s0", "acsf_metric_ln_s0")
+WINDOWS = ((0, 20_000), (20_000, 50_000), (50_000, 100_000))
+NEAR = 0.1  # "close to the goal": twice the success radius
+KEYS = (("observation",), ("action",), ("goal",), ("next", "observation"), ("next", "reward"))
+
+
+def read_replay(folder: Path) -> TensorDict:
+    """The replay's transitions (the keys phi and w read, and the reward), from its memmaps."""
+    out = {}
+    for key in KEYS:
+        where = folder.joinpath(*key[:-1])
+        meta = json.loads((where / "meta.json").read_text())[key[-1]]
+        dtype = getattr(torch, meta["dtype"].removeprefix("torch."))
+        out[key] = MemoryMappedTensor.from_filename(
+            where / f"{key[-1]}.memmap", dtype=dtype, shape=torch.Size(meta["shape"])
+        ).clone()
+    td = TensorDict(batch_size=[out[("goal",)].shape[0]])
+    for key, value in out.items():
+        td.set(key, value)
+    return td
+
+
+@torch.no_grad()
+def fit(family: str, replay: TensorDict) -> list[dict]:
+    phi, w, _ = load_decomposition(features_ckpt(family), feature_dim=FEATURE_DIM[family])
+    td = w(phi(replay.clone()))
+    predicted = (td["next", "features"] * td["task_weights"]).sum(-1)
+    reward = replay["next", "reward"].squeeze(-1)
+    distance = (-reward).clamp(min=0).sqrt()  # the reacher's reward is -||finger - goal||^2
+    rows = []
+    for lo, hi in WINDOWS:
+        p, r, d = predicted[lo:hi], reward[lo:hi], distance[lo:hi]
+        near = d < NEAR
+        rows.append(
+            {
+                "frames": f"{lo // 1000}k-{hi // 1000}k",
+                "r2": float(1 - ((p - r) ** 2).mean() / r.var()),
+                "near_corr": float(torch.corrcoef(torch.stack([p[near], r[near]]))[0, 1]),
+                "positive": float((p > 0).float().mean()),  # true rewards are <= 0
+            }
+        )
+    return rows
+
+
+def main() -> None:
+    torch.set_num_threads(1)
+    lines = [
+        "# Learned reward on the agents' own transitions",
+        "",
+        "Written by `benchmarks/reward_fit.py` (do not edit by hand). For each learned feature",
+        "checkpoint of the learning benchmark (`benchmarks/learning_plan.py` `FEATURES`: `reacher` =",
+        "20 episodes per train goal, 5000 steps, D = 4; `reacher_large` = 50 episodes, 10000 steps,",
+        "D = 8; both the joint decomposition of eq. 11, seed 0) and each run's replay buffer (100k",
+        "transitions collected by that agent, true reward `-||finger - goal||^2`): R^2 of",
+        "`phi . w(g)` against the reward, its correlation with the reward within",
+        f"{NEAR} of the goal (twice the success radius), and the share of predicted rewards above 0",
+        "(no true reward is).",
+        "",
+        "| replay of | features | frames | R^2 | corr near goal | predicted > 0 |",
+        "|---|---|---|---|---|---|",
+    ]
+    for run in RUNS:
+        folder = learning_plan.RUNS / run / "acsf" / "checkpoint" / "replay"
+        if not (folder / "meta.json").is_file():
+            print(f"skipped {run}: no replay at {folder}")
+            continue
+        replay = read_replay(folder)
+        for family in FAMILIES:
+            if not features_ckpt(family).is_file():
+                continue
+            for row in fit(family, replay):
+                lines.append(
+                    f"| `{run}` | `{family}` | {row['frames']} | {row['r2']:.3f} | "
+                    f"{row['near_corr']:.2f} | {row['positive']:.3f} |"
+                )
+    out = learning_plan.RESULTS / "reward_fit.md"
+    out.write_text("\n".join(lines) + "\n")
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
