@@ -125,6 +125,36 @@ class WithGoal(TensorDictModuleBase):
         return tensordict.update(self.policy(inner).select(*self.out_keys, strict=False))
 
 
+@torch.no_grad()
+def ranking_check(
+    cfg, actor, gpi: GPIPolicy, task_goals: torch.Tensor, gamma: float, device
+) -> dict:
+    """Is GPI's ``Q_i`` right for a new task? At a seeded start state ``s0`` of each task goal:
+    ``Q_i(s0, a_i) = psi(s0, a_i, g_i) . w(goal)`` of every library policy (its mean action
+    ``a_i``) against the return that policy then earns on that task (deterministic, the last
+    reward continued as its tail: the policy rests at its own goal by then)."""
+    library, horizon = gpi.goals[0], cfg.env.max_episode_steps
+    discount = gamma ** torch.arange(horizon, dtype=torch.float32)
+    bias, agree, regret = [], [], []
+    for ti, goal in enumerate(task_goals):
+        gpi.set_task_weights(w_of(goal))
+        env = task_env(cfg, goal, w=None, seed=cfg.seed + 500 + ti, device=device)
+        q, mc = [], []
+        for i, g in enumerate(library):
+            env.set_seed(cfg.eval.seed)
+            rollout = env.rollout(horizon, WithGoal(actor, g), auto_reset=True)
+            r = rollout["next", "reward"].squeeze(-1).cpu()
+            mc.append(float((discount[: len(r)] * r).sum() + gamma ** len(r) * r[-1] / (1 - gamma)))
+            obs, action = rollout["observation"][:1], rollout["action"][:1]
+            q.append(float(gpi.q_values(obs, action[None])[i, 0, 0]))
+        q, mc = torch.tensor(q), torch.tensor(mc)
+        bias.append(float((q - mc).mean()))
+        agree.append(float(q.argmax() == mc.argmax()))
+        regret.append(float(mc.max() - mc[q.argmax()]))
+    mean = lambda xs: sum(xs) / len(xs)  # noqa: E731
+    return {"Q - return": mean(bias), "argmax agrees": mean(agree), "regret": mean(regret)}
+
+
 def summarise(rows: list[dict], group: tuple[str, ...]) -> list[dict]:
     """Mean of every float column over the rows sharing ``group``'s values, in first-seen order."""
     out: dict[tuple, list[dict]] = {}
@@ -275,6 +305,17 @@ def main(cfg: DictConfig) -> None:
         print(f"held-out goal {gi}: done ({time.perf_counter() - start:.0f} s)", flush=True)
     held_out = summarise(rows, ("method", "N"))
 
+    # --- does psi rank the library's policies right on a new task? (GPI needs that, not more)
+    gpi = gpi_over(REACHER_TRAIN_GOALS)
+    gamma = state["sizes"]["gamma"]
+    ranking = [
+        {"tasks": label, **ranking_check(cfg, actor, gpi, goals, gamma, device)}
+        for label, goals in (
+            ("train goals (own policy in the library)", REACHER_TRAIN_GOALS),
+            ("held-out goals", REACHER_TEST_GOALS),
+        )
+    ]
+
     # --- rewards that are not a goal, linear in eq. 8's phi (so an inferred w expresses them)
     i1, i2 = cfg.nongoal.mix_goals
     g1, g2, a = REACHER_TRAIN_GOALS[i1], REACHER_TRAIN_GOALS[i2], cfg.nongoal.mix_weight
@@ -321,7 +362,9 @@ def main(cfg: DictConfig) -> None:
             Path(cfg.raw_csv),
             {k: row.get(k, "") for k in ("method", "N", "return", "success", "r2", "w_error")},
         )
-    write_results(cfg, state, held_out, nongoal, cover, time.perf_counter() - start, sac_critic)
+    write_results(
+        cfg, state, held_out, nongoal, ranking, cover, time.perf_counter() - start, sac_critic
+    )
 
 
 def training_seed(run_dir: str) -> str:
@@ -330,7 +373,9 @@ def training_seed(run_dir: str) -> str:
     return str(OmegaConf.load(saved).seed) if saved.is_file() else "unknown"
 
 
-def write_results(cfg, state, held_out, nongoal, cover, seconds: float, sac_critic: str) -> None:
+def write_results(
+    cfg, state, held_out, nongoal, ranking, cover, seconds: float, sac_critic: str
+) -> None:
     oracle = next(r for r in held_out if r["method"] == "ACSF actor, true goal")
     for row in held_out:
         row["success / ACSF true goal"] = (
@@ -371,6 +416,18 @@ on each held-out goal by return, picked with the true reward: the floor GPI's gu
 ## Held-out goals
 
 {markdown(held_out, ["method", "N", "return", "success", "success / ACSF true goal", "r2", "w_error"])}
+
+## Does psi rank the library right on a new task?
+
+GPI acts on `max_i Q_i`, so it needs each library policy's `Q_i = psi(s, a, g_i) . w` right
+for the new `w`, not only for its own goal. At a seeded start state of each task goal, with the
+task's true `w` (no inference): `Q - return` is the mean of `Q_i(s0, a_i)` (the mean action of
+the 8 train-goal policies) minus the return each then earns on that task, deterministic, its
+last reward continued as the tail; `argmax agrees` the share of tasks where the policy with
+the highest `Q_i` is the one with the highest return; `regret` the return lost by picking by
+`Q_i` at `s0`. On train goals the task's own policy is in the library.
+
+{markdown(ranking, ["tasks", "Q - return", "argmax agrees", "regret"])}
 
 ## Rewards that are not a goal (N = {cfg.nongoal.num_transitions}, {cfg.nongoal.episodes} episodes each)
 
