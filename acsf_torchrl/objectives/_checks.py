@@ -1,8 +1,9 @@
-"""Input checks of SFSACLoss: clear errors naming keys and shapes, raised before any write."""
+"""Input checks of SFSACLoss: clear errors naming keys, shapes and dtypes, raised before any write."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import warnings
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 import torch
@@ -18,9 +19,25 @@ def check_keys(tensordict: TensorDictBase, in_keys: Iterable[NestedKey]) -> None
             raise KeyError(f"SFSACLoss: key {key!r} is missing from the batch.")
 
 
-def check_batch(tensordict: TensorDictBase, phi: Tensor, w: Tensor, tensor_keys: Any) -> None:
-    """Raise ``ValueError`` on shapes other than phi, w ``[*B, D]``, terminated ``[*B, 1]``, or NaN."""
+def check_batch(
+    tensordict: TensorDictBase,
+    phi: Tensor,
+    w: Tensor,
+    tensor_keys: Any,
+    *,
+    in_keys: Iterable[NestedKey],
+    dtype: torch.dtype,
+) -> None:
+    """Refuse a batch the loss would silently get wrong.
+
+    ``ValueError`` on an empty batch, shapes other than phi, w ``[*B, D]``, terminated
+    ``[*B, 1]``, or NaN / inf in any floating input; ``TypeError`` on a ``terminated`` that is
+    not ``torch.bool`` (``~`` on an int flips gamma's sign: ``~0 == -1``) or a floating input
+    whose dtype is not the networks' ``dtype``.
+    """
     batch = tuple(tensordict.batch_size)
+    if tensordict.batch_size.numel() == 0:
+        raise ValueError(f"SFSACLoss: the batch is empty (batch_size={batch}).")
     features_key = ("next", tensor_keys.features)
     if phi.ndim != len(batch) + 1 or tuple(phi.shape[:-1]) != batch:
         raise ValueError(
@@ -39,25 +56,47 @@ def check_batch(tensordict: TensorDictBase, phi: Tensor, w: Tensor, tensor_keys:
             f"SFSACLoss: {terminated_key!r} has shape {tuple(terminated.shape)}, "
             f"expected {(*batch, 1)}."
         )
+    if terminated.dtype != torch.bool:
+        raise TypeError(
+            f"SFSACLoss: {terminated_key!r} has dtype {terminated.dtype}, expected torch.bool "
+            "(cast it with .bool(): the bootstrap mask is ~terminated, and ~ of an int is -1 - x)."
+        )
+    floats = {key: tensordict.get(key) for key in in_keys}
+    floats[tensor_keys.task_weights] = w
     reward_key = ("next", tensor_keys.reward)
-    named = ((features_key, phi), (tensor_keys.task_weights, w), (reward_key, None))
-    for key, value in named:
-        value = tensordict.get(key, None) if value is None else value
-        if value is not None:
-            check_finite(value, key)
+    if tensordict.get(reward_key, None) is not None:
+        floats[reward_key] = tensordict.get(reward_key)
+    floats = {k: v for k, v in floats.items() if torch.is_floating_point(v)}
+    for key, value in floats.items():
+        if value.dtype != dtype:
+            raise TypeError(
+                f"SFSACLoss: {key!r} has dtype {value.dtype}, expected {dtype} (the networks' "
+                "dtype): cast the batch, e.g. with a DoubleToFloat transform or .float()."
+            )
+    check_finite(floats)
 
 
-def check_finite(value: Tensor, key: NestedKey) -> None:
-    """Raise on NaN or inf in ``value``: ``ValueError`` eagerly, ``RuntimeError`` when compiled.
+def check_finite(values: Mapping[NestedKey, Tensor]) -> None:
+    """Raise on NaN or inf in any of ``values``: ``ValueError`` eagerly, ``RuntimeError`` compiled.
 
     Under ``torch.compile`` a Python ``if`` on a tensor's value splits the graph (dynamo runs
-    the rest of the frame eagerly); an async assert stays inside the compiled graph.
+    the rest of the frame eagerly); an async assert stays inside the compiled graph. Eagerly,
+    one reduction over all keys costs a single device sync; the bad key is searched only then.
     """
-    message = f"SFSACLoss: {key!r} (shape {tuple(value.shape)}) holds NaN or inf."
+
+    def message(key: NestedKey, value: Tensor) -> str:
+        return f"SFSACLoss: {key!r} (shape {tuple(value.shape)}) holds NaN or inf."
+
     if torch.compiler.is_compiling():
-        torch._assert_async(torch.isfinite(value).all(), message)
-    elif not torch.isfinite(value).all():
-        raise ValueError(message)
+        for key, value in values.items():
+            torch._assert_async(torch.isfinite(value).all(), message(key, value))
+        return
+    if not values:
+        return
+    finite = torch.stack([torch.isfinite(v).all() for v in values.values()])
+    if not finite.all():
+        key, value = next((k, v) for k, v in values.items() if not torch.isfinite(v).all())
+        raise ValueError(message(key, value))
 
 
 def check_psi(psi: Tensor, phi: Tensor, *, psi_key: NestedKey, entropy_in: str) -> None:
@@ -68,3 +107,24 @@ def check_psi(psi: Tensor, phi: Tensor, *, psi_key: NestedKey, entropy_in: str) 
             f"SFSACLoss: {psi_key!r} has shape {tuple(psi.shape)} but features have "
             f"D={phi.shape[-1]}: psi needs {d_out} outputs with entropy_in={entropy_in!r}."
         )
+
+
+def warn_entropy_scale(w: Tensor, *, atol: float = 1e-3) -> None:
+    """Warn when ``sum(w) != 1``: with the bonus in every feature the temperature is scaled.
+
+    With ``entropy_in="features"`` (eq. 5) ``Q = psi . w`` carries ``sum(w)`` times the
+    entropy bonus of each feature, so the effective temperature is ``alpha * sum(w)``.
+    """
+    total = w.detach().sum(-1)
+    if (total - 1).abs().max() <= atol:
+        return
+    low, high = float(total.min()), float(total.max())
+    warnings.warn(
+        f"SFSACLoss(entropy_in='features'): sum(w) spans [{low:.3g}, {high:.3g}] in this batch, "
+        "not 1: Q = psi . w carries the entropy bonus times sum(w), so the effective temperature "
+        "is alpha * sum(w) (negative where sum(w) < 0). Use entropy_in='separate' (psi with "
+        "entropy_component=True) for the soft Q of any w, or task weights that sum to 1. "
+        "Checked on the first batch only.",
+        UserWarning,
+        stacklevel=4,
+    )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -24,7 +25,14 @@ from torchrl.objectives.utils import (
 )
 
 from acsf_torchrl import keys
-from acsf_torchrl.objectives._checks import check_batch, check_keys, check_psi
+from acsf_torchrl.objectives._checks import check_batch, check_keys, check_psi, warn_entropy_scale
+from acsf_torchrl.objectives._sac_args import (
+    CRITIC_LOSS_KEYS,
+    SCALAR_OUTPUT_MODES,
+    log_alpha_bounds,
+    refuse_sac_only_arguments,
+    resolve_psi_network,
+)
 
 __all__ = ["SFSACLoss"]
 
@@ -78,7 +86,9 @@ class SFSACLoss(LossModule):
       target, so ``Q = psi . w`` carries the entropy bonus scaled by ``sum(w)``. It is the soft Q
       of the task only when ``sum(w) = 1`` (the paper's convex combinations); otherwise the
       effective temperature is ``alpha * sum(w)`` (negative when ``sum(w) < 0``), and ``psi``
-      mixes dynamics with the policy's entropy, which a new ``w`` inherits.
+      mixes dynamics with the policy's entropy, which a new ``w`` inherits. The first batch
+      with ``sum(w)`` away from 1 gets a ``UserWarning`` saying so (it stays the class default
+      to keep the paper's numerics and the ``D = 1`` reduction to ``SACLoss``).
     - ``"separate"``: ``psi`` has ``D + 1`` outputs (``SuccessorFeatureNet(...,
       entropy_component=True)``); the first ``D`` are entropy-free successor features of
       ``phi``, the last one ``psi_H`` learns the discounted entropy bonus alone, with a fixed
@@ -115,21 +125,38 @@ class SFSACLoss(LossModule):
     ``"per_feature"`` exactly (for every ``loss_function``), ``"task_metric"`` too (its two
     halves coincide). The loss is summed over twins (what ``SACLoss`` and pytorch_sac do for
     Q; eq. 12's factor 1/2 is dropped, as in SAC). Inputs
-    are checked first: a missing key raises ``KeyError``, a ``D`` of psi, phi and w that
-    disagree or a NaN in the features, weights or reward raises ``ValueError``; nothing is
-    written to the input before that. Under ``torch.compile`` the NaN check is an async assert
+    are checked first: a missing key raises ``KeyError``; an empty batch, a ``D`` of psi, phi
+    and w that disagree, or a NaN / inf in any floating input (observations, actions, goals,
+    features, weights, reward) raises ``ValueError``; a ``terminated`` that is not
+    ``torch.bool`` or a floating input whose dtype is not the networks' raises ``TypeError``;
+    nothing is written to the input before that. Under ``torch.compile`` the NaN check is an async assert
     inside the graph (a ``RuntimeError`` with the same message), so the forward compiles
     without graph breaks. Only the priority key (``"td_error"``, the largest twin's L2 norm
     of ``psi - y`` for ``"per_feature"``, of ``|psi . w - y . w|`` otherwise) is written to the
     input tensordict.
 
+    A drop-in for :class:`torchrl.objectives.SACLoss`: its constructor arguments are accepted
+    where they mean something here (``qvalue_network=`` is the psi network, ``delay_qvalue``,
+    ``min_alpha`` / ``max_alpha``, ``separate_losses``, ``use_prioritized_weights``,
+    ``skip_done_states``, ``reduction="none"``, ...), the others are refused by name with the
+    reason; the critic is also reachable as ``qvalue_network`` / ``qvalue_network_params`` /
+    ``target_qvalue_network_params``, and ``critic_loss_key="loss_qvalue"`` names the critic's
+    loss as ``SACLoss`` does. Every argument and output is mapped in
+    ``docs/sacloss_migration.md``. One default differs on purpose: ``loss_function="l2"``
+    (``SACLoss``: ``"smooth_l1"``), since eq. 12 regresses psi in squared error and
+    ``psi_loss="task_metric"`` is a quadratic form that needs it.
+
     Args:
-        actor_network: a probabilistic actor over ``(observation, goal)``
-            (:func:`~acsf_torchrl.modules.make_actor`).
-        psi_network: one successor feature critic (:class:`~acsf_torchrl.modules.SuccessorFeatureNet`);
-            ``num_qvalue_nets`` freshly initialised copies are stacked and run with vmap.
+        actor_network: a probabilistic actor (:func:`~acsf_torchrl.modules.make_actor` or
+            TorchRL's ``ProbabilisticActor``).
+        psi_network: one successor feature critic (:class:`~acsf_torchrl.modules.SuccessorFeatureNet`,
+            or a TorchRL ``ValueOperator`` with ``D`` outputs), or a list of
+            ``num_qvalue_nets`` of them; one critic is copied ``num_qvalue_nets`` times,
+            freshly initialised, stacked and run with vmap.
+        value_network: SAC v1's ``V(s)``: only ``None`` (SF-SAC is SAC v2), refused otherwise.
 
     Keyword Args:
+        qvalue_network: ``psi_network`` under ``SACLoss``'s name (pass one of the two).
         task_weight_network: ``w(g)``; ``None`` reads ``"task_weights"`` from the batch.
         train_task_weights: train ``task_weight_network`` with ``loss_task_weights``.
         num_qvalue_nets: number of psi twins.
@@ -139,12 +166,32 @@ class SFSACLoss(LossModule):
         task_metric: ``M`` for ``psi_loss="task_metric"``; ``None`` estimates it per batch.
         loss_function: distance for the psi regression: ``"l2"``, ``"l1"`` or ``"smooth_l1"``.
         alpha_init: initial temperature.
+        min_alpha: lower bound of alpha (``None`` or ``0``: none), clamped as in ``SACLoss``.
+        max_alpha: upper bound of alpha (``None``: none).
         fixed_alpha: keep alpha at ``alpha_init`` (``loss_alpha`` then carries no gradient).
         target_entropy: ``"auto"`` (``-action_dim``, from ``action_spec`` or the actor's spec)
             or a number.
         action_spec: the action spec, when the actor has none.
-        reduction: ``"mean"`` or ``"sum"`` over the batch.
+        delay_actor: only ``False``: the next action comes from the online actor, as in
+            ``SACLoss`` without a value network (where a target actor is never read).
+        delay_qvalue: keep target psi parameters (updated by ``SoftUpdate``); ``False``
+            bootstraps on the online psi, detached.
+        delay_value: accepted for ``SACLoss``'s sake; there is no value network to delay.
+        separate_losses: parameters psi shares with the actor are trained by ``loss_actor``
+            only (``SACLoss``'s meaning).
+        use_prioritized_weights: ``"auto"`` / ``True`` weigh the batch by its
+            ``priority_weight`` entry when present; ``False`` ignores it.
+        skip_done_states: run the actor and target psi only on next states that bootstrap:
+            it reads ``terminated`` (``SACLoss`` reads ``done``, which also skips truncated
+            states whose target still needs psi).
+        reduction: ``"mean"`` or ``"sum"`` over the batch, or ``"none"`` (per-sample losses,
+            an output with the batch's shape).
+        scalar_output_mode: with ``reduction="none"``: ``"exclude"`` the scalar diagnostics
+            or keep them as ``"non_tensor"`` entries (``None`` warns and excludes, as ``SACLoss``).
+        critic_loss_key: the output name of the psi loss, ``"loss_psi"`` or ``"loss_qvalue"``.
         deactivate_vmap: loop over the twins instead of vmap.
+        gamma: refused, as in ``SACLoss``: set it with ``make_value_estimator(gamma=...)``.
+        priority_key: refused, as in ``SACLoss``: use ``set_keys(priority=...)``.
 
     Examples:
         >>> import torch
@@ -217,8 +264,10 @@ class SFSACLoss(LossModule):
     def __init__(
         self,
         actor_network: ProbabilisticTensorDictSequential,
-        psi_network: TensorDictModule,
+        psi_network: TensorDictModule | list[TensorDictModule] | None = None,
+        value_network: TensorDictModule | None = None,
         *,
+        qvalue_network: TensorDictModule | list[TensorDictModule] | None = None,
         task_weight_network: TensorDictModule | None = None,
         train_task_weights: bool = False,
         num_qvalue_nets: int = 2,
@@ -228,17 +277,39 @@ class SFSACLoss(LossModule):
         task_metric: Tensor | None = None,
         loss_function: str = "l2",
         alpha_init: float = 1.0,
+        min_alpha: float | None = None,
+        max_alpha: float | None = None,
         fixed_alpha: bool = False,
         target_entropy: str | float = "auto",
         action_spec: TensorSpec | None = None,
+        delay_actor: bool = False,
+        delay_qvalue: bool = True,
+        delay_value: bool = True,
+        separate_losses: bool = False,
+        use_prioritized_weights: str | bool = "auto",
+        skip_done_states: bool = False,
         reduction: str = "mean",
+        scalar_output_mode: str | None = None,
+        critic_loss_key: str = "loss_psi",
         deactivate_vmap: bool = False,
+        gamma: float | None = None,
+        priority_key: str | None = None,
     ) -> None:
+        psi_network = resolve_psi_network(psi_network, qvalue_network)
+        refuse_sac_only_arguments(
+            value_network=value_network,
+            delay_actor=delay_actor,
+            gamma=gamma,
+            priority_key=priority_key,
+        )
+        del delay_value  # SACLoss's option for its value network, which SF-SAC has not
         for name, value, allowed in (
             ("twin_rule", twin_rule, TWIN_RULES),
             ("entropy_in", entropy_in, ENTROPY_PLACEMENTS),
             ("psi_loss", psi_loss, PSI_LOSSES),
-            ("reduction", reduction, ("mean", "sum")),
+            ("reduction", reduction, ("mean", "sum", "none")),
+            ("scalar_output_mode", scalar_output_mode, SCALAR_OUTPUT_MODES),
+            ("critic_loss_key", critic_loss_key, CRITIC_LOSS_KEYS),
         ):
             if value not in allowed:
                 raise ValueError(f"{name} must be one of {allowed}, got {value!r}.")
@@ -251,9 +322,22 @@ class SFSACLoss(LossModule):
             raise ValueError(
                 f"task_metric is only used by psi_loss='task_metric', not {psi_loss!r}."
             )
+        if reduction == "none" and scalar_output_mode is None:
+            warnings.warn(  # SACLoss's behaviour: per-sample losses leave no room for scalars
+                "SFSACLoss with reduction='none' leaves the scalar diagnostics (alpha, entropy, "
+                "q_value, psi_td_error) out of its output; pass scalar_output_mode='exclude' to "
+                "silence this or 'non_tensor' to keep them as non-tensor entries.",
+                UserWarning,
+                stacklevel=2,
+            )
+            scalar_output_mode = "exclude"
         super().__init__()
         self.twin_rule, self.entropy_in, self.reduction = twin_rule, entropy_in, reduction
-        self.psi_loss = psi_loss
+        self.psi_loss, self.critic_loss_key = psi_loss, critic_loss_key
+        self.scalar_output_mode, self.skip_done_states = scalar_output_mode, skip_done_states
+        self.use_prioritized_weights = use_prioritized_weights
+        self.delay_actor, self.delay_qvalue = False, delay_qvalue
+        self._entropy_scale_checked = entropy_in != "features"
         if task_metric is not None:
             task_metric = torch.as_tensor(task_metric, dtype=torch.float32)
             if task_metric.ndim != 2 or task_metric.shape[0] != task_metric.shape[1]:
@@ -266,9 +350,16 @@ class SFSACLoss(LossModule):
         self.num_qvalue_nets, self.loss_function = num_qvalue_nets, loss_function
         self.deactivate_vmap, self.train_task_weights = deactivate_vmap, train_task_weights
         self.convert_to_functional(actor_network, "actor_network")
+        # separate_losses: parameters psi shares with the actor are trained by loss_actor only
+        shared = list(actor_network.parameters()) if separate_losses else None
         self.convert_to_functional(
-            psi_network, "psi_network", num_qvalue_nets, create_target_params=True
+            psi_network,
+            "psi_network",
+            num_qvalue_nets,
+            create_target_params=delay_qvalue,
+            compare_against=shared,
         )
+        psi_reference = psi_network[0] if isinstance(psi_network, (list, tuple)) else psi_network
         if task_weight_network is None:
             if train_task_weights:
                 raise ValueError("train_task_weights=True needs a task_weight_network.")
@@ -284,6 +375,11 @@ class SFSACLoss(LossModule):
             self.register_buffer("log_alpha", torch.tensor(math.log(alpha_init), device=device))
         else:
             self.log_alpha = torch.nn.Parameter(torch.tensor(math.log(alpha_init), device=device))
+        low, high = log_alpha_bounds(min_alpha, max_alpha)
+        for name, bound in (("min_log_alpha", low), ("max_log_alpha", high)):
+            self.register_buffer(
+                name, None if bound is None else torch.tensor(bound, device=device)
+            )
         self.register_buffer(
             "target_entropy",
             torch.tensor(self._target_entropy(target_entropy, action_spec), device=device),
@@ -292,10 +388,26 @@ class SFSACLoss(LossModule):
         self.set_keys(
             log_prob=getattr(actor_network, "log_prob_keys", [keys.SAMPLE_LOG_PROB])[0],
             action=getattr(actor_network, "dist_sample_keys", [keys.ACTION])[0],
-            successor_features=psi_network.out_keys[0],
+            successor_features=psi_reference.out_keys[0],
         )
         if task_weight_network is not None:
             self.set_keys(task_weights=task_weight_network.out_keys[0])
+
+    # SACLoss's names for the critic, so optimisers and updaters written for it find psi
+    @property
+    def qvalue_network(self) -> TensorDictModule:
+        """The psi network under SACLoss's name."""
+        return self.psi_network
+
+    @property
+    def qvalue_network_params(self) -> TensorDictParams:
+        """The stacked twin psi parameters under SACLoss's name."""
+        return self.psi_network_params
+
+    @property
+    def target_qvalue_network_params(self) -> TensorDictParams:
+        """The target psi parameters under SACLoss's name."""
+        return self.target_psi_network_params
 
     def _target_entropy(self, target_entropy: str | float, action_spec: TensorSpec | None) -> float:
         if target_entropy != "auto":
@@ -350,7 +462,7 @@ class SFSACLoss(LossModule):
         ``select_out_keys("loss_actor", "loss_psi")`` keeps only those, as with ``SACLoss``.
         """
         if self.__dict__.get("_out_keys") is None:
-            losses = ["loss_psi", "loss_actor", "loss_alpha"]
+            losses = [self.critic_loss_key, "loss_actor", "loss_alpha"]
             losses += ["loss_task_weights"] if self.train_task_weights else []
             return [*losses, "alpha", "entropy", "q_value", "psi_td_error"]
         return self._out_keys
@@ -361,6 +473,8 @@ class SFSACLoss(LossModule):
 
     @property
     def _alpha(self) -> Tensor:
+        if self.min_log_alpha is not None or self.max_log_alpha is not None:
+            self.log_alpha.data.clamp_(self.min_log_alpha, self.max_log_alpha)  # as SACLoss
         return self.log_alpha.detach().exp()
 
     def _reduce(self, loss: Tensor, tensordict: TensorDictBase) -> Tensor:
@@ -380,7 +494,12 @@ class SFSACLoss(LossModule):
         check_keys(tensordict, self.in_keys)
         phi = tensordict.get(("next", self.tensor_keys.features))
         w = self._task_weights(tensordict)
-        check_batch(tensordict, phi, w, self.tensor_keys)
+        check_batch(
+            tensordict, phi, w, self.tensor_keys, in_keys=self.in_keys, dtype=self.log_alpha.dtype
+        )
+        if not self._entropy_scale_checked and not torch.compiler.is_compiling():
+            self._entropy_scale_checked = True  # once: a sync per batch would cost every update
+            warn_entropy_scale(w)
         return phi, w
 
     # ---- the SF math --------------------------------------------------------------------------
@@ -398,12 +517,9 @@ class SFSACLoss(LossModule):
         score = psi.mean(-1) if self.twin_rule == "feature_mean" else self._q(psi, w)
         return psi.take_along_dim(score.argmin(0)[None, ..., None], dim=0)[0]
 
-    @torch.no_grad()
-    def _psi_target(self, tensordict: TensorDictBase, phi: Tensor, w: Tensor) -> Tensor:
+    def _next_value(self, next_td: TensorDictBase, phi: Tensor) -> Tensor:
+        """``[n, *B, D']`` psi_target(s', a') plus the entropy bonus, with ``a' ~ pi(.|s')``."""
         k = self.tensor_keys
-        next_td = tensordict.get("next").copy()
-        if next_td.get(k.goal, None) is None and tensordict.get(k.goal, None) is not None:
-            next_td.set(k.goal, tensordict.get(k.goal))
         with (
             set_exploration_type(ExplorationType.RANDOM),
             self.actor_network_params.to_module(self.actor_network, preserve_module_state=False),
@@ -417,11 +533,29 @@ class SFSACLoss(LossModule):
         check_psi(next_psi, phi, psi_key=k.successor_features, entropy_in=self.entropy_in)
         bonus = -self._alpha * next_log_prob.unsqueeze(-1)  # [*B, 1]
         if self.entropy_in == "features":  # eq. 5: the bonus enters every feature
-            target_phi, next_value = phi, next_psi + bonus
+            return next_psi + bonus
+        return next_psi + torch.cat([torch.zeros_like(phi), bonus], -1)
+
+    @torch.no_grad()
+    def _psi_target(self, tensordict: TensorDictBase, phi: Tensor, w: Tensor) -> Tensor:
+        k = self.tensor_keys
+        next_td = tensordict.get("next").copy()
+        if next_td.get(k.goal, None) is None and tensordict.get(k.goal, None) is not None:
+            next_td.set(k.goal, tensordict.get(k.goal))
+        terminated = tensordict.get(("next", k.terminated))
+        if self.skip_done_states:  # the actor and psi run on the states that bootstrap only
+            live = ~terminated.squeeze(-1)
+            d_out = phi.shape[-1] + int(self.entropy_in == "separate")
+            next_value = phi.new_zeros((self.num_qvalue_nets, *live.shape, d_out))
+            if live.any():
+                next_value[:, live] = self._next_value(next_td[live], phi[live])
+        else:
+            next_value = self._next_value(next_td, phi)
+        if self.entropy_in == "features":
+            target_phi = phi
         else:  # the bonus is the last, separate component (its phi is 0)
             target_phi = torch.cat([phi, torch.zeros_like(phi[..., :1])], -1)
-            next_value = next_psi + torch.cat([torch.zeros_like(phi), bonus], -1)
-        not_terminated = (~tensordict.get(("next", k.terminated))).int()
+        not_terminated = (~terminated).int()
         # eq. 12-13: y = phi + gamma (1 - d) (psi_target(s', a', g) - alpha log pi(a'|s', g)).
         # The paper's eq. 13 writes psi(s, a) inside the target: a typo, it must be
         # psi_target(s', a') with a' ~ pi(.|s', g), as in Algorithm 1 and SAC.
@@ -484,16 +618,22 @@ class SFSACLoss(LossModule):
         loss_psi, td_error = self._psi_loss(tensordict, phi, w)
         loss_actor, log_prob, q = self._actor_loss(tensordict, w)
         loss_alpha = self._reduce(-self.log_alpha * (log_prob + self.target_entropy), tensordict)
-        out = {"loss_psi": loss_psi, "loss_actor": loss_actor, "loss_alpha": loss_alpha}
+        out = {self.critic_loss_key: loss_psi, "loss_actor": loss_actor, "loss_alpha": loss_alpha}
         if self.train_task_weights:  # eq. 9 with p = 2: fit w to the reward, phi fixed
             reward = tensordict.get(("next", self.tensor_keys.reward)).squeeze(-1)
             residual = (phi.detach() * w_graph).sum(-1) - reward
             out["loss_task_weights"] = self._reduce(residual.pow(2), tensordict)
         tensordict.set(self.tensor_keys.priority, td_error)
-        out.update(
-            alpha=self._alpha,
-            entropy=-log_prob.mean(),
-            q_value=q.mean(),
-            psi_td_error=td_error.mean(),
-        )
-        return TensorDict(out, batch_size=[])
+        scalars = {
+            "alpha": self._alpha,
+            "entropy": -log_prob.mean(),
+            "q_value": q.mean(),
+            "psi_td_error": td_error.mean(),
+        }
+        if self.reduction != "none":
+            return TensorDict({**out, **scalars}, batch_size=[])
+        td_out = TensorDict(out, batch_size=tensordict.batch_size)  # per-sample losses
+        if self.scalar_output_mode == "non_tensor":
+            for name, value in scalars.items():
+                td_out.set_non_tensor(name, value)
+        return td_out

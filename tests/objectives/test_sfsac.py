@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterator
 
 import pytest
@@ -558,3 +559,67 @@ class TestSFSACLossBadInputs:
 
         with pytest.raises(NotImplementedError, match="TD0"):
             make_loss().make_value_estimator(ValueEstimators.TDLambda)
+
+
+class TestSFSACLossRefusedBatches:
+    """Batches that used to pass silently (or fail deep inside): refused, naming the key."""
+
+    def test_int_terminated_is_refused(self) -> None:
+        # ~ of an int is -1 - x: an int 0 would bootstrap with -gamma
+        loss = make_loss()
+        batch = make_batch()
+        batch.set(("next", keys.TERMINATED), batch.get(("next", keys.TERMINATED)).long())
+        with pytest.raises(TypeError, match=r"'terminated'.*torch.int64.*torch.bool"):
+            loss(batch)
+        assert keys.PRIORITY not in batch.keys()
+
+    @pytest.mark.parametrize(
+        "key", [keys.OBSERVATION, keys.ACTION, keys.GOAL, ("next", keys.OBSERVATION)]
+    )
+    def test_nan_in_any_input_is_refused(self, key: str | tuple[str, str]) -> None:
+        loss = make_loss()
+        batch = make_batch()
+        batch.get(key)[1, 0] = float("nan")
+        with pytest.raises(
+            ValueError, match=rf"{key!r}.*NaN".replace("(", r"\(").replace(")", r"\)")
+        ):
+            loss(batch)
+        assert keys.PRIORITY not in batch.keys()
+
+    @pytest.mark.parametrize("key", [keys.OBSERVATION, ("next", keys.FEATURES_LEAF)])
+    def test_float64_input_is_refused(self, key: str | tuple[str, str]) -> None:
+        loss = make_loss()
+        batch = make_batch()
+        batch.set(key, batch.get(key).double())
+        with pytest.raises(TypeError, match=r"float64, expected torch.float32"):
+            loss(batch)
+
+    def test_a_float64_loss_takes_float64_batches(self) -> None:
+        loss = make_loss().double()
+        batch = make_batch().apply(lambda x: x.double() if x.is_floating_point() else x)
+        assert loss(batch)["loss_psi"].dtype == torch.float64
+
+    def test_empty_batch_is_refused(self) -> None:
+        with pytest.raises(ValueError, match=r"empty \(batch_size=\(0,\)\)"):
+            make_loss()(make_batch(batch=0))
+
+
+class TestSFSACLossEntropyScaleWarning:
+    def test_warns_once_when_sum_w_is_not_one(self) -> None:
+        loss = make_loss(entropy_in="features")
+        batch = make_batch()
+        with pytest.warns(UserWarning, match=r"sum\(w\).*alpha \* sum\(w\)"):
+            loss(batch.clone())
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            loss(batch.clone())  # checked once
+
+    @pytest.mark.parametrize(("entropy_in", "w_sum"), [("features", 1.0), ("separate", 3.0)])
+    def test_silent_when_the_temperature_is_alpha(self, entropy_in: str, w_sum: float) -> None:
+        loss = make_loss(entropy_in=entropy_in)
+        batch = make_batch()
+        w = torch.rand(B, D)
+        batch.set(keys.TASK_WEIGHTS, w / w.sum(-1, keepdim=True) * w_sum)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            loss(batch)

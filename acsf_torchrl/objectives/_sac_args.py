@@ -1,0 +1,69 @@
+"""SACLoss's constructor arguments in SFSACLoss: the ones taken over, and why the others are refused.
+
+The full table, argument by argument, is ``docs/sacloss_migration.md``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from tensordict.nn import TensorDictModule
+from torchrl.objectives.utils import _GAMMA_LMBDA_DEPREC_ERROR
+
+CRITIC_LOSS_KEYS = ("loss_psi", "loss_qvalue")
+SCALAR_OUTPUT_MODES = (None, "exclude", "non_tensor")
+
+
+def resolve_psi_network(
+    psi_network: TensorDictModule | list[TensorDictModule] | None,
+    qvalue_network: TensorDictModule | list[TensorDictModule] | None,
+) -> TensorDictModule | list[TensorDictModule]:
+    """The psi network, given as ``psi_network`` or under SACLoss's name ``qvalue_network``."""
+    if psi_network is not None and qvalue_network is not None:
+        raise TypeError(
+            "SFSACLoss: got both psi_network and qvalue_network; they name the same critic "
+            "(qvalue_network is SACLoss's name for it): pass one."
+        )
+    network = psi_network if psi_network is not None else qvalue_network
+    if network is None:
+        raise TypeError("SFSACLoss needs the psi critic: psi_network= (or qvalue_network=).")
+    return network
+
+
+def refuse_sac_only_arguments(
+    *, value_network: object, delay_actor: bool, gamma: float | None, priority_key: str | None
+) -> None:
+    """Raise, naming the argument, for SACLoss options that have no meaning in SF-SAC."""
+    if value_network is not None:
+        raise ValueError(
+            "SFSACLoss: value_network is SAC v1's state-value network V(s); SF-SAC is SAC v2 "
+            "(the soft value comes from psi and the actor, no V network): pass value_network=None."
+        )
+    if delay_actor:
+        raise ValueError(
+            "SFSACLoss: delay_actor=True has no effect to offer: SACLoss reads a target actor only "
+            "in SAC v1's value loss; without a value network it samples the next action from the "
+            "online actor, as SFSACLoss does. Pass delay_actor=False."
+        )
+    if gamma is not None:
+        raise TypeError(_GAMMA_LMBDA_DEPREC_ERROR)  # SACLoss's own error, word for word
+    if priority_key is not None:
+        raise RuntimeError(
+            "Setting 'priority_key' via the constructor is deprecated, use "
+            ".set_keys(priority='some_key') instead."
+        )
+
+
+def log_alpha_bounds(
+    min_alpha: float | None, max_alpha: float | None
+) -> tuple[float | None, float | None]:
+    """``(log min_alpha, log max_alpha)``; ``None`` for a missing bound (``min_alpha=0`` is none)."""
+    if min_alpha is not None and not min_alpha >= 0:
+        raise ValueError(f"SFSACLoss: min_alpha must be >= 0 or None, got {min_alpha}.")
+    if max_alpha is not None and not max_alpha > 0:
+        raise ValueError(f"SFSACLoss: max_alpha must be > 0 or None, got {max_alpha}.")
+    if min_alpha is not None and max_alpha is not None and min_alpha > max_alpha:
+        raise ValueError(f"SFSACLoss: min_alpha={min_alpha} is larger than max_alpha={max_alpha}.")
+    low = math.log(min_alpha) if min_alpha else None
+    high = None if max_alpha is None else math.log(max_alpha)
+    return low, high
