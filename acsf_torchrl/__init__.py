@@ -27,6 +27,7 @@ from acsf_torchrl.envs import (
 from acsf_torchrl.modules import (
     FeatureNet,
     FeatureStandardizer,
+    FixedTaskWeights,
     ReacherL2Features,
     ReacherL2TaskWeights,
     SuccessorFeatureNet,
@@ -43,6 +44,7 @@ __all__ = [
     "FeatureRewardTransform",
     "FeatureStandardizer",
     "FeatureTransform",
+    "FixedTaskWeights",
     "GPIPolicy",
     "GoalTransform",
     "MetaWorldExpert",

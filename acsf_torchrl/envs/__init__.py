@@ -27,6 +27,7 @@ from acsf_torchrl.envs.reacher import (
     reacher_episode_success,
 )
 from acsf_torchrl.envs.reacher_expert import ReacherExpert
+from acsf_torchrl.envs.reward_terms import RewardTermsTransform
 from acsf_torchrl.envs.transforms import FeatureRewardTransform, FeatureTransform, GoalRelabel
 
 __all__ = [
@@ -47,6 +48,7 @@ __all__ = [
     "MetaWorldMultiTaskEnv",
     "MultiGoalReacherEnv",
     "ReacherExpert",
+    "RewardTermsTransform",
     "make_metaworld",
     "make_multigoal_reacher",
     "reacher_episode_success",

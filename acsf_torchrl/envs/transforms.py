@@ -40,6 +40,7 @@ class FeatureTransform(Transform):
     sample) recomputes the features, e.g. with a newly trained ``phi``.
 
     The env runs ``phi`` without gradients; offline calls keep the caller's grad mode.
+    phi's output must be ``[*batch, D]`` float32, as the spec says; anything else raises.
 
     Args:
         phi: a TensorDictModule reading transition keys (e.g. ``"observation"``,
@@ -79,10 +80,17 @@ class FeatureTransform(Transform):
 
     def _phi(self, transition: TensorDictBase) -> torch.Tensor:
         features = self.phi(transition).get(self.out_key)
-        if features.shape[-1] != self.feature_dim:
+        expected = (*transition.batch_size, self.feature_dim)
+        if tuple(features.shape) != expected:
             raise ValueError(
-                f"phi wrote {self.out_key} with shape {tuple(features.shape)}: "
-                f"expected a last dimension of {self.feature_dim}."
+                f"phi wrote {self.out_key} with shape {tuple(features.shape)}: expected "
+                f"{expected}, the batch {tuple(transition.batch_size)} and a last dimension of "
+                f"{self.feature_dim}."
+            )
+        if features.dtype != torch.float32:  # the spec's dtype: a float64 phi breaks it
+            raise TypeError(
+                f"phi wrote {self.out_key} with dtype {features.dtype}: expected torch.float32, "
+                "the features' spec (cast inside phi)."
             )
         return features
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from acsf_torchrl.modules.actor import GaussianHead, make_actor
 from acsf_torchrl.modules.feature_scaling import FeatureStandardizer
+from acsf_torchrl.modules.fixed_task_weights import FixedTaskWeights
 from acsf_torchrl.modules.networks import FeatureNet, SuccessorFeatureNet, TaskWeightNet
 from acsf_torchrl.modules.reacher_features import (
     REACHER_L2_DIM,
@@ -15,6 +16,7 @@ __all__ = [
     "REACHER_L2_DIM",
     "FeatureNet",
     "FeatureStandardizer",
+    "FixedTaskWeights",
     "GaussianHead",
     "ReacherL2Features",
     "ReacherL2TaskWeights",

@@ -75,13 +75,15 @@ def make_actor(
 ) -> ProbabilisticActor:
     """Build the SAC actor ``pi(a | s, g)``: a TanhNormal over ``(observation, goal)``.
 
+    ``goal_dim=0`` builds a goal-free actor ``pi(a | s)`` that reads the observation only.
+
     The actor samples with ``return_log_prob=True`` (the log-probability is written
     next to the action, ``"action_log_prob"`` by default) and carries the action
     spec, so :class:`~acsf_torchrl.objectives.SFSACLoss` can infer the target entropy.
 
     Args:
         observation_dim: size of the last dimension of the observation.
-        goal_dim: size of the last dimension of the goal.
+        goal_dim: size of the last dimension of the goal; ``0`` for a goal-free env.
 
     Keyword Args:
         action_spec: a bounded action spec; if given, ``action_dim``, ``low`` and
@@ -114,16 +116,21 @@ def make_actor(
         (torch.Size([5, 2]), torch.Size([5]))
         >>> bool(td["action"].abs().max() <= 1)
         True
+        >>> make_actor(17, 0, action_dim=6, num_cells=(16,)).in_keys  # goal-free
+        ['observation']
     """
     if action_spec is None:
         if action_dim is None:
             raise ValueError("make_actor needs an action_spec or an action_dim.")
         action_spec = Bounded(low=low, high=high, shape=(action_dim,))
     action_dim = action_spec.shape[-1]
+    if goal_dim < 0:
+        raise ValueError(f"goal_dim must be >= 0 (0: goal-free), got {goal_dim}.")
     head = GaussianHead(
         observation_dim + goal_dim, action_dim, num_cells=num_cells, activation=activation
     )
-    module = TensorDictModule(head, in_keys=[observation_key, goal_key], out_keys=["loc", "scale"])
+    in_keys = [observation_key, goal_key] if goal_dim else [observation_key]
+    module = TensorDictModule(head, in_keys=in_keys, out_keys=["loc", "scale"])
     return ProbabilisticActor(
         module,
         in_keys=["loc", "scale"],

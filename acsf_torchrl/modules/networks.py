@@ -161,7 +161,8 @@ class SuccessorFeatureNet(TensorDictModule):
     Args:
         observation_dim: size of the last dimension of the observation.
         action_dim: size of the last dimension of the action.
-        goal_dim: size of the last dimension of the goal.
+        goal_dim: size of the last dimension of the goal; ``0`` for a goal-free env (psi then
+            reads ``(observation, action)`` only, like TorchRL's ``ValueOperator``).
         feature_dim: ``D``, the number of features ``psi`` predicts the discounted sum of.
 
     Keyword Args:
@@ -194,6 +195,8 @@ class SuccessorFeatureNet(TensorDictModule):
         >>> psi_h = SuccessorFeatureNet(3, 2, 2, 4, num_cells=(16,), entropy_component=True)
         >>> psi_h(td)["successor_features"].shape
         torch.Size([5, 5])
+        >>> SuccessorFeatureNet(17, 6, 0, 2, num_cells=(16,)).in_keys  # goal-free
+        ['observation', 'action']
         >>> SuccessorFeatureNet(3, 2, 2, 4, num_cells=(16,), layer_norm=True).module
         MLP(
           (0): Linear(in_features=7, out_features=16, bias=True)
@@ -221,9 +224,10 @@ class SuccessorFeatureNet(TensorDictModule):
     ) -> None:
         out_features = feature_dim + int(entropy_component)
         in_features = observation_dim + action_dim + goal_dim
+        if goal_dim < 0:
+            raise ValueError(f"goal_dim must be >= 0 (0: goal-free), got {goal_dim}.")
         module = _mlp(in_features, out_features, num_cells, activation, layer_norm)
-        super().__init__(
-            module, in_keys=[observation_key, action_key, goal_key], out_keys=[out_key]
-        )
+        in_keys = [observation_key, action_key] + ([goal_key] if goal_dim else [])
+        super().__init__(module, in_keys=in_keys, out_keys=[out_key])
         self.feature_dim = feature_dim
         self.entropy_component = entropy_component

@@ -40,18 +40,28 @@ class TwinSuccessorFeatures(nn.Module):
         params: parameters stacked on a leading twin dimension (an ``SFSACLoss``'s
             ``psi_network_params``); ``None`` uses the network's own parameters (``n = 1``).
             The parameters are held detached, sharing storage with ``params``.
+        feature_dim: ``D``; read from ``psi_network.feature_dim`` when not given (``None``
+            when neither says: ``w``'s size is then checked against psi's output only).
+        entropy_component: psi's last output is the entropy component of
+            ``SFSACLoss(entropy_in="separate")``; read from ``psi_network.entropy_component``
+            when not given, else ``False``.
 
     Examples:
         >>> from acsf_torchrl.modules import SuccessorFeatureNet
         >>> psi = TwinSuccessorFeatures(SuccessorFeatureNet(3, 2, 2, 4, num_cells=(8,)))
         >>> td = TensorDict(observation=torch.zeros(5, 3), action=torch.zeros(5, 2),
         ...                 goal=torch.zeros(5, 2), batch_size=[5])
-        >>> psi(td).shape, psi.num_twins
-        (torch.Size([1, 5, 4]), 1)
+        >>> psi(td).shape, psi.num_twins, psi.feature_dim, psi.entropy_component
+        (torch.Size([1, 5, 4]), 1, 4, False)
     """
 
     def __init__(
-        self, psi_network: TensorDictModuleBase, *, params: TensorDictBase | None = None
+        self,
+        psi_network: TensorDictModuleBase,
+        *,
+        params: TensorDictBase | None = None,
+        feature_dim: int | None = None,
+        entropy_component: bool | None = None,
     ) -> None:
         super().__init__()
         self.psi_network = psi_network
@@ -62,11 +72,18 @@ class TwinSuccessorFeatures(nn.Module):
         self.params = TensorDictParams(params.detach(), no_convert=True)
         self.in_keys = list(psi_network.in_keys)
         self.out_key = psi_network.out_keys[0]
+        if feature_dim is None:
+            feature_dim = getattr(psi_network, "feature_dim", None)
+        self.feature_dim = None if feature_dim is None else int(feature_dim)
+        if entropy_component is None:
+            entropy_component = getattr(psi_network, "entropy_component", False)
+        self.entropy_component = bool(entropy_component)
 
     @classmethod
     def from_loss(cls, loss: nn.Module) -> TwinSuccessorFeatures:
         """The online twin psi of a trained :class:`~acsf_torchrl.objectives.SFSACLoss`."""
-        return cls(loss.psi_network, params=loss.psi_network_params)
+        separate = getattr(loss, "entropy_in", None) == "separate"
+        return cls(loss.psi_network, params=loss.psi_network_params, entropy_component=separate)
 
     @property
     def num_twins(self) -> int:
@@ -99,7 +116,9 @@ class GPIPolicy(TensorDictModuleBase):
         actors: a probabilistic actor over ``(observation, goal)`` (``get_dist`` is used),
             or one per agent.
         critics: the matching :class:`TwinSuccessorFeatures`, or one per agent.
-        goals: ``[K, goal_dim]`` library goals of the agent, or one tensor per agent.
+        goals: ``[K, goal_dim]`` library goals of the agent, or one tensor per agent;
+            ``None`` for a goal-free agent (its actor and psi read no goal: one policy), and
+            ``goals=None`` makes every agent goal-free.
 
     Keyword Args:
         task_weights: ``w`` of the task to act on, ``[D]``; change it with
@@ -145,7 +164,7 @@ class GPIPolicy(TensorDictModuleBase):
         self,
         actors: TensorDictModuleBase | Sequence[TensorDictModuleBase],
         critics: TwinSuccessorFeatures | Sequence[TwinSuccessorFeatures],
-        goals: Tensor | Sequence[Tensor],
+        goals: Tensor | Sequence[Tensor | None] | None = None,
         *,
         task_weights: Tensor,
         num_samples: int = 8,
@@ -160,7 +179,10 @@ class GPIPolicy(TensorDictModuleBase):
         index_key: NestedKey = "gpi_index",
     ) -> None:
         super().__init__()
-        actors, critics, goals = _as_list(actors), _as_list(critics), _as_list(goals)
+        actors, critics = _as_list(actors), _as_list(critics)
+        goals = [None] * len(actors) if goals is None else _as_list(goals)
+        # a goal-free agent is one policy: a [1, 0] goal set, never written to the batch
+        goals = [torch.zeros(1, 0) if g is None else torch.as_tensor(g) for g in goals]
         if not len(actors) == len(critics) == len(goals) >= 1:
             raise ValueError(
                 f"need one actor, critic and goal set per agent, got {len(actors)} actors, "
@@ -198,6 +220,12 @@ class GPIPolicy(TensorDictModuleBase):
                     f"maps D = {scaler.loc.shape[-1]} raw features."
                 )
             task_weights = scaler.to(task_weights.device).standardize_weights(task_weights)
+        for j, critic in enumerate(self.critics):  # in psi's space: after the standardiser
+            if critic.feature_dim not in (None, task_weights.shape[-1]):
+                raise ValueError(
+                    f"task_weights has D = {task_weights.shape[-1]} (in psi's feature space) but "
+                    f"agent {j}'s psi predicts D = {critic.feature_dim} successor features."
+                )
         self.task_weights = task_weights.clone()
 
     @property
@@ -218,22 +246,24 @@ class GPIPolicy(TensorDictModuleBase):
         # obs [N, o], goal [K, N, g] (per-state goals) -> a [K, *lead, N] batch of pairs
         k, n = goal.shape[0], obs.shape[0]
         shape = (k, *lead, n)
-        goal = goal.reshape(k, *[1] * len(lead), n, -1)
-        return TensorDict(
-            {self.observation_key: obs.expand(*shape, -1), self.goal_key: goal.expand(*shape, -1)},
-            batch_size=shape,
-        )
+        goal = goal.reshape(k, *[1] * len(lead), n, goal.shape[-1])
+        td = TensorDict({self.observation_key: obs.expand(*shape, -1)}, batch_size=shape)
+        if goal.shape[-1]:  # a goal-free agent's modules read no goal
+            td.set(self.goal_key, goal.expand(*shape, -1))
+        return td
 
     def _q(self, critic: TwinSuccessorFeatures, td: TensorDict) -> Tensor:
         w, d = self.task_weights, self.task_weights.shape[-1]
         psi = critic(td)  # [twins, *td.batch_size, D']
-        if psi.shape[-1] not in (d, d + 1):
+        if psi.shape[-1] != d + critic.entropy_component:
+            # a psi of D outputs must never read a w of D - 1 with its last feature as entropy
             raise ValueError(
                 f"psi has {psi.shape[-1]} components but w has D = {d}: expected D or D + 1 "
-                "(the entropy component)."
+                f"(the entropy component), and this critic has "
+                f"{'an' if critic.entropy_component else 'no'} entropy component."
             )
         q = (psi[..., :d] * w).sum(-1)  # eq. 4 with the new task's w
-        if psi.shape[-1] == d + 1 and self.entropy_weight:
+        if critic.entropy_component and self.entropy_weight:
             q = q + self.entropy_weight * psi[..., d]
         return q.min(0).values  # the pessimistic twin, as in the actor's loss
 

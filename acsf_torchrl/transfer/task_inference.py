@@ -9,6 +9,7 @@ rewards. Everything is computed in float64 and returned in the features' dtype.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 
 import torch
@@ -19,7 +20,14 @@ from acsf_torchrl.objectives.decomposition import reward_metrics, solve_task_wei
 __all__ = ["infer_goal", "infer_task_weights"]
 
 
-def _check_inputs(features: Tensor, rewards: Tensor, p: float, l2: float) -> Tensor:
+def _resolution(dtype: torch.dtype) -> float:
+    """The relative precision of features stored as ``dtype`` (integers are exact: float64's)."""
+    return torch.finfo(dtype if dtype.is_floating_point else torch.float64).eps
+
+
+def _check_inputs(
+    features: Tensor, rewards: Tensor, p: float, l2: float, *, warn_ill_conditioned: bool = True
+) -> Tensor:
     if features.ndim != 2:
         raise ValueError(f"features must be [N, D], got shape {tuple(features.shape)}.")
     if features.shape[0] == 0:
@@ -36,13 +44,26 @@ def _check_inputs(features: Tensor, rewards: Tensor, p: float, l2: float) -> Ten
     if l2 < 0:
         raise ValueError(f"l2 must be >= 0, got {l2}.")
     if l2 == 0:
-        # Without ridge, w is unidentifiable along the null space of phi: refuse to guess.
-        rank = int(torch.linalg.matrix_rank(features.double()))
+        # Without ridge, w is unidentifiable along the null space of phi: refuse to guess. A
+        # direction whose singular value is below the features' own resolution (their dtype's
+        # eps, relative) is noise, not signal: it counts as null, as in numpy's matrix_rank.
+        singular = torch.linalg.svdvals(features.double())
+        tol = singular.max() * max(features.shape) * _resolution(features.dtype)
+        rank = int((singular > tol).sum())
         if rank < features.shape[1]:
             raise ValueError(
                 f"features are rank deficient (rank {rank} < D = {features.shape[1]} from "
                 f"N = {features.shape[0]} transitions): w is not identifiable; collect more "
                 "varied transitions or pass l2 > 0."
+            )
+        cond = float(singular.max() / singular.min())
+        if warn_ill_conditioned and cond > _resolution(features.dtype) ** -0.5:
+            warnings.warn(
+                f"features are nearly rank deficient (condition number {cond:.3g} from "
+                f"N = {features.shape[0]} transitions): the reward's noise enters w amplified up "
+                "to that factor; collect more varied transitions or pass l2 > 0.",
+                UserWarning,
+                stacklevel=3,
             )
     return rewards.reshape(-1)
 
@@ -89,13 +110,19 @@ def infer_task_weights(
         tol: IRLS stops when ``w`` moves by less than ``tol`` relative to its norm.
 
     Returns:
-        ``(w, r2)``: ``w`` of shape ``[D]`` in the features' dtype, and the fit's coefficient
+        ``(w, r2)``: ``w`` of shape ``[D]`` in the features' dtype (the default float dtype
+        for integer features), and the fit's coefficient
         of determination ``R^2 = 1 - SSE / SST`` on the given transitions (NaN when the
         rewards are all equal).
 
     Raises:
         ValueError: on an empty batch, mismatched shapes, NaN / inf inputs, ``p`` outside
-            ``[1, 2]``, ``l2 < 0``, or features of rank below ``D`` when ``l2 = 0``.
+            ``[1, 2]``, ``l2 < 0``, or features of rank below ``D`` when ``l2 = 0`` (a singular
+            value below the features' dtype resolution counts as zero).
+
+    Warns:
+        UserWarning: when ``l2 = 0`` and the features' condition number exceeds
+            ``eps ** -0.5`` of their dtype: ``w`` is then identifiable but noise-sensitive.
 
     Examples:
         >>> g = torch.Generator().manual_seed(0)
@@ -126,7 +153,8 @@ def infer_task_weights(
     else:
         w = _irls(phi, r, p=p, l2=l2, max_iter=max_iter, tol=tol)
     r2 = reward_metrics(phi @ w, r)["r2"]
-    return w.to(features.dtype), r2
+    dtype = features.dtype if features.dtype.is_floating_point else torch.get_default_dtype()
+    return w.to(dtype), r2
 
 
 @torch.no_grad()
@@ -164,7 +192,7 @@ def infer_goal(
         >>> goal, round(r2, 4)
         (tensor([ 0.0500, -0.0300]), 1.0)
     """
-    r = _check_inputs(features, rewards, 2.0, 0.0)
+    r = _check_inputs(features, rewards, 2.0, 0.0, warn_ill_conditioned=False)
     if candidates.ndim != 2 or candidates.shape[0] == 0:
         raise ValueError(
             f"candidates must be a non-empty [K, G] batch of goals, got shape {tuple(candidates.shape)}."

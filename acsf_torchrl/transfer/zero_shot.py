@@ -5,8 +5,9 @@ The workflow for a new task (an env whose reward is the new task's)::
     features, rewards = collect_transitions(env, 100)            # e.g. a random policy
     metrics = zero_shot_transfer(gpi_policy, env, num_transitions=100)
 
-:class:`FixedTaskWeights` defines a task by its weights alone, for a reward that is no
-goal (put it in a :class:`~acsf_torchrl.envs.FeatureRewardTransform`).
+:class:`~acsf_torchrl.modules.FixedTaskWeights` (re-exported here) defines a task by its
+weights alone, for a reward that is no goal (put it in a
+:class:`~acsf_torchrl.envs.FeatureRewardTransform`).
 """
 
 from __future__ import annotations
@@ -15,60 +16,18 @@ from collections.abc import Callable
 
 import torch
 from tensordict import TensorDict, TensorDictBase
-from tensordict.nn import TensorDictModule, TensorDictModuleBase
+from tensordict.nn import TensorDictModuleBase
 from tensordict.utils import NestedKey
-from torch import Tensor, nn
+from torch import Tensor
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from acsf_torchrl import keys
+from acsf_torchrl.modules import FixedTaskWeights  # re-exported: it lived here before modules
 from acsf_torchrl.transfer.gpi import GPIPolicy
 from acsf_torchrl.transfer.task_inference import infer_task_weights
 
 __all__ = ["FixedTaskWeights", "collect_transitions", "evaluate_episodes", "zero_shot_transfer"]
-
-
-class _Constant(nn.Module):
-    def __init__(self, weights: Tensor) -> None:
-        super().__init__()
-        self.register_buffer("weights", weights.detach().clone().float())
-
-    def forward(self, anchor: Tensor) -> Tensor:
-        return self.weights.expand(*anchor.shape[:-1], -1).to(anchor.device)
-
-
-class FixedTaskWeights(TensorDictModule):
-    """Writes the same ``w`` for every step: a task given by its weights, not by a goal.
-
-    It reads ``anchor_key`` only for the batch shape, so it can replace a goal-to-weights
-    module in :class:`~acsf_torchrl.envs.FeatureRewardTransform`.
-
-    Args:
-        weights: ``[D]`` task weights.
-
-    Keyword Args:
-        anchor_key: a key of the step whose leading dims give the batch shape.
-        out_key: where ``w`` is written.
-
-    Examples:
-        >>> w = FixedTaskWeights(torch.tensor([0.0, 1.0, 0.0, 0.0]))
-        >>> w(TensorDict(goal=torch.zeros(3, 2), batch_size=[3]))["task_weights"]
-        tensor([[0., 1., 0., 0.],
-                [0., 1., 0., 0.],
-                [0., 1., 0., 0.]])
-    """
-
-    def __init__(
-        self,
-        weights: Tensor,
-        *,
-        anchor_key: NestedKey = keys.GOAL,
-        out_key: NestedKey = keys.TASK_WEIGHTS,
-    ) -> None:
-        if weights.ndim != 1:
-            raise ValueError(f"weights must be [D], got shape {tuple(weights.shape)}.")
-        super().__init__(_Constant(weights), in_keys=[anchor_key], out_keys=[out_key])
-        self.feature_dim = weights.shape[0]
 
 
 @torch.no_grad()

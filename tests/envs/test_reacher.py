@@ -3,6 +3,7 @@ from __future__ import annotations
 import pytest
 import torch
 from tensordict import TensorDict
+from tensordict.nn import TensorDictModule
 from torchrl.envs import Compose, TransformedEnv
 from torchrl.envs.utils import check_env_specs, step_mdp
 
@@ -311,6 +312,23 @@ class TestFeatureTransforms:
         td = make_multigoal_reacher(seed=0).rollout(2)
         with pytest.raises(ValueError, match=r"shape \(2, 4\).*last dimension of 5"):
             t(td)
+
+    @pytest.mark.parametrize(
+        ("reshape", "error", "match"),
+        [
+            (lambda f: f.unsqueeze(1), ValueError, r"shape \(2, 1, 4\).*expected \(2, 4\)"),
+            (lambda f: f.double(), TypeError, r"torch.float64.*torch.float32"),
+        ],
+        ids=["extra_dim", "float64"],
+    )
+    def test_phi_output_off_spec_is_refused(self, reshape, error, match):
+        phi = ReacherL2Features()
+        bad = TensorDictModule(
+            lambda *xs: reshape(phi.module(*xs)), in_keys=phi.in_keys, out_keys=phi.out_keys
+        )
+        td = make_multigoal_reacher(seed=0).rollout(2)
+        with pytest.raises(error, match=match):
+            FeatureTransform(bad, feature_dim=4)(td)
 
     def test_weight_shape_mismatch(self):
         td = TensorDict(

@@ -68,3 +68,13 @@ class TestMakeActor:
         )
         td = TensorDict({"s": torch.randn(B, OBS), "g": torch.randn(B, GOAL)}, batch_size=[B])
         assert actor(td)["a"].shape == (B, 2)
+
+
+class TestMakeActorGoalFree:
+    def test_reads_the_observation_only(self) -> None:
+        actor = make_actor(OBS, 0, action_dim=2, num_cells=(8,))
+        assert actor.in_keys == [keys.OBSERVATION]
+        td = actor(_batch().exclude(keys.GOAL))
+        assert td[keys.ACTION].shape == (B, 2)
+        with pytest.raises(ValueError, match="goal_dim must be >= 0"):
+            make_actor(OBS, -2, action_dim=2)

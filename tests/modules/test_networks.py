@@ -119,3 +119,11 @@ class TestSuccessorFeatureNet:
         out = psi(td.clone()).get(keys.SUCCESSOR_FEATURES)
         td_goal = td.clone().set(keys.GOAL, torch.randn(B, GOAL))
         assert not torch.allclose(psi(td_goal).get(keys.SUCCESSOR_FEATURES), out)
+
+    def test_goal_free(self) -> None:
+        psi = SuccessorFeatureNet(OBS, ACT, 0, D, num_cells=(8,))
+        assert psi.in_keys == [keys.OBSERVATION, keys.ACTION]
+        out = psi(_batch().exclude(keys.GOAL)).get(keys.SUCCESSOR_FEATURES)
+        assert out.shape == (B, D)
+        with pytest.raises(ValueError, match="goal_dim must be >= 0"):
+            SuccessorFeatureNet(OBS, ACT, -1, D)

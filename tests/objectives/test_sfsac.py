@@ -13,7 +13,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.objectives import SACLoss, SoftUpdate
 
 from acsf_torchrl import keys
-from acsf_torchrl.modules import SuccessorFeatureNet, TaskWeightNet, make_actor
+from acsf_torchrl.modules import FixedTaskWeights, SuccessorFeatureNet, TaskWeightNet, make_actor
 from acsf_torchrl.objectives import SFSACLoss
 
 OBS, ACT, GOAL, D, B = 3, 2, 2, 4, 8
@@ -623,3 +623,20 @@ class TestSFSACLossEntropyScaleWarning:
         with warnings.catch_warnings():
             warnings.simplefilter("error")
             loss(batch)
+
+
+class TestSFSACLossGoalFree:
+    def test_goal_free_modules_and_fixed_weights(self) -> None:
+        torch.manual_seed(0)
+        actor = make_actor(OBS, 0, action_dim=ACT, num_cells=(16,))
+        psi = SuccessorFeatureNet(OBS, ACT, 0, D, num_cells=(16,), entropy_component=True)
+        w = FixedTaskWeights(torch.randn(D).tolist())
+        loss = SFSACLoss(actor, psi, task_weight_network=w, entropy_in="separate")
+        loss.make_value_estimator(gamma=0.9)
+        loss._updater = SoftUpdate(loss, tau=0.1)
+        assert keys.GOAL not in loss.in_keys
+        batch = make_batch(with_w=False).exclude(keys.GOAL, ("next", keys.GOAL))
+        out = loss(batch)
+        assert torch.isfinite(out["loss_psi"]) and out["loss_psi"] > 0
+        grads = torch.autograd.grad(out["loss_psi"], leaves(loss.psi_network_params))
+        assert any(g.abs().sum() > 0 for g in grads)

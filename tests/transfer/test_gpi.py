@@ -244,3 +244,37 @@ class TestGPIPolicyStandardizedFeatures:
         assert torch.equal(scaled(td.clone())["action"], raw(td.clone())["action"])
         with pytest.raises(ValueError, match="D = 2 but the feature standardizer maps D = 3"):
             scaled.set_task_weights(torch.ones(2))
+
+
+class TestGPIPolicyChecksAndGoalFree:
+    def test_w_of_the_wrong_size_is_refused(self):
+        # psi has D = 4 features and an entropy component: a w of D = 5 must not read psi_H
+        policy, _ = _reacher_gpi()
+        with pytest.raises(ValueError, match=r"D = 5 .*predicts D = 4"):
+            policy.set_task_weights(torch.ones(5))
+        with pytest.raises(ValueError, match=r"D = 3 .*predicts D = 4"):
+            policy.set_task_weights(torch.ones(3))
+
+    def test_a_critic_without_entropy_component_never_reads_one(self):
+        # a generic critic with D + 1 outputs and no declared entropy component: w of D
+        # used to take psi's last feature as the entropy term
+        P, phi, policies, w = _toy()
+        gpi, _ = _gpi_on_toy(P, phi, policies, w)
+        assert gpi.critics[0].feature_dim is None and not gpi.critics[0].entropy_component
+        gpi.set_task_weights(torch.ones(D - 1))
+        with pytest.raises(ValueError, match="has no entropy component"):
+            gpi(TensorDict(observation=torch.eye(S), batch_size=[S]))
+
+    def test_goal_free_agent(self):
+        torch.manual_seed(0)
+        actor = make_actor(8, 0, action_dim=2, num_cells=(8,))
+        psi = TwinSuccessorFeatures(SuccessorFeatureNet(8, 2, 0, 4, num_cells=(8,)))
+        policy = GPIPolicy(actor, psi, task_weights=torch.ones(4), num_samples=3)
+        assert len(policy) == 1 and policy.num_candidates == 4
+        obs = torch.randn(5, 8)
+        out = policy(TensorDict(observation=obs, batch_size=[5]))
+        assert out["action"].shape == (5, 2) and out["gpi_index"].eq(0).all()
+        # the value is the best candidate's min-twin psi . w
+        q = policy.q_values(obs, out["action"][None])  # [K = 1, C = 1, N]
+        torch.testing.assert_close(q[0, 0], out["gpi_value"])
+        assert "goal" not in out.keys()

@@ -133,3 +133,42 @@ class TestInferGoal:
             infer_goal(phi, r, ReacherL2TaskWeights().module, torch.zeros(0, 2))
         with pytest.raises(ValueError, match=r"expected \[K, D\] = \[2, 4\]"):
             infer_goal(phi, r, lambda g: torch.zeros(g.shape[0], 3), torch.zeros(2, 2))
+
+
+class TestInferTaskWeightsIllPosed:
+    @staticmethod
+    def near_duplicate(scale: float) -> tuple[torch.Tensor, torch.Tensor]:
+        """float32 features whose third column is the first plus ``scale`` noise."""
+        g = torch.Generator().manual_seed(0)
+        a = torch.randn(100, 2, generator=g)
+        third = a[:, 0] + scale * torch.randn(100, generator=g)
+        phi = torch.stack([a[:, 0], a[:, 1], third], -1)
+        rewards = phi @ torch.tensor([1.0, 1.0, 0.0]) + 1e-3 * torch.randn(100, generator=g)
+        return phi, rewards
+
+    def test_below_the_float32_resolution_is_rank_deficient(self):
+        # the third column differs from the first by float32 rounding noise only: w ~ 1e1..1e6
+        phi, rewards = self.near_duplicate(1e-6)
+        with pytest.raises(ValueError, match=r"rank deficient.*rank 2 < D = 3"):
+            infer_task_weights(phi, rewards)
+        w_hat, _ = infer_task_weights(phi, rewards, l2=1e-3)  # ridge still answers
+        assert w_hat.abs().max() < 2
+
+    def test_ill_conditioned_warns(self):
+        phi, rewards = self.near_duplicate(1e-4)
+        with pytest.warns(UserWarning, match="nearly rank deficient.*condition number"):
+            infer_task_weights(phi, rewards)
+
+    def test_well_conditioned_is_silent(self, recwarn):
+        phi, _, rewards = synthetic(50)
+        infer_task_weights(phi.float(), rewards.float())
+        assert not [m for m in recwarn if issubclass(m.category, UserWarning)]
+
+    def test_int_features_give_float_weights(self):
+        g = torch.Generator().manual_seed(0)
+        phi = torch.randint(0, 5, (40, 2), generator=g)
+        w_true = torch.tensor([0.5, -1.5])
+        w_hat, r2 = infer_task_weights(phi, phi.float() @ w_true)
+        assert w_hat.dtype == torch.get_default_dtype()
+        torch.testing.assert_close(w_hat, w_true)
+        assert r2 == pytest.approx(1.0)
