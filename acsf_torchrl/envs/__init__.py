@@ -28,6 +28,7 @@ from acsf_torchrl.envs.reacher import (
 )
 from acsf_torchrl.envs.reacher_expert import ReacherExpert
 from acsf_torchrl.envs.reward_terms import RewardTermsTransform
+from acsf_torchrl.envs.task_weights import TaskWeightsTransform
 from acsf_torchrl.envs.transforms import FeatureRewardTransform, FeatureTransform, GoalRelabel
 
 __all__ = [
@@ -49,6 +50,7 @@ __all__ = [
     "MultiGoalReacherEnv",
     "ReacherExpert",
     "RewardTermsTransform",
+    "TaskWeightsTransform",
     "make_metaworld",
     "make_multigoal_reacher",
     "reacher_episode_success",
