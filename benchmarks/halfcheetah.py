@@ -1,0 +1,223 @@
+"""HalfCheetah benchmark: one SF-SAC agent over w, zero-shot, against SAC specialists on one w.
+
+    python benchmarks/halfcheetah.py                 # run (or continue) every planned run, in order
+    python benchmarks/halfcheetah.py --report-only   # only rewrite docs/results/halfcheetah.md
+    python benchmarks/halfcheetah.py --list          # print the plan and what is done
+    python benchmarks/halfcheetah.py --dry-run 300   # every run for 300 frames under benchmarks/runs_dry/
+
+Every run is ``recipes/halfcheetah_sfsac.py`` in its own subprocess, one at a time, in its own
+folder under ``benchmarks/runs/halfcheetah/``: SF-SAC with ``w`` drawn per episode from the
+recipe's ``train_weights`` (3 seeds), and SAC trained on ``w = (1, 1)`` (forwards, the env's own
+reward) and on ``w = (-1, 1)`` (backwards) alone, one seed each, all with the same frames.
+A run whose ``eval.csv`` has its final row is skipped; the recipe keeps no checkpoint, so a run
+killed before its end starts again from scratch (at most one run is lost). The order puts the
+first SF-SAC seed and both specialists before the other seeds, so an interrupted benchmark
+still compares something. After every run the report is regenerated from all ``eval.csv``
+files: the return of each policy on each evaluated ``w`` at the final frame count (mean and
+std over seeds), and the zero-shot SF-SAC return as a fraction of the specialist's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RECIPE = ROOT / "recipes" / "halfcheetah_sfsac.py"
+PYTHON = sys.executable
+FRAMES = 100_000
+# the recipe's eval_weights: train set members and held-out ones
+EVAL_W = [(1.0, 1.0), (-1.0, 1.0), (0.75, 1.0), (-0.75, 1.0)]
+HELD_OUT = {(0.75, 1.0), (-0.75, 1.0)}
+# overrides every run gets (the benchmark's budget, not the recipe's smoke default)
+COMMON = ["threads=1", "eval.every_frames=20000", "eval.episodes=3"]
+
+
+@dataclass(frozen=True)
+class Run:
+    name: str
+    seed: int
+    frames: int
+    overrides: tuple[str, ...] = field(default=())
+    root: Path = ROOT / "benchmarks" / "runs" / "halfcheetah"
+
+    @property
+    def run_dir(self) -> Path:
+        return self.root / f"{self.name}_s{self.seed}"
+
+
+def plan(frames: int, root: Path) -> list[Run]:
+    sfsac = ("agent=sfsac",)
+    forward, backward = ("agent=sac", "task=[1.0,1.0]"), ("agent=sac", "task=[-1.0,1.0]")
+    return [
+        Run("sfsac", 0, frames, sfsac, root),
+        Run("sac_forward", 0, frames, forward, root),
+        Run("sac_backward", 0, frames, backward, root),
+        Run("sfsac", 1, frames, sfsac, root),
+        Run("sfsac", 2, frames, sfsac, root),
+    ]
+
+
+def read_rows(run: Run) -> list[dict[str, str]]:
+    path = run.run_dir / "eval.csv"
+    if not path.is_file():
+        return []
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+def frames_done(run: Run) -> int:
+    return max((int(r["frames"]) for r in read_rows(run)), default=0)
+
+
+def execute(run: Run, extra: list[str], log) -> bool:
+    """Runs ``run`` from scratch; True when its final evaluation row exists afterwards."""
+    if run.run_dir.exists():
+        shutil.rmtree(run.run_dir)  # killed before its end: the recipe cannot resume it
+    cmd = [
+        PYTHON,
+        str(RECIPE),
+        f"run_dir={run.run_dir}",
+        f"seed={run.seed}",
+        f"collector.total_frames={run.frames}",
+        *COMMON,
+        *run.overrides,
+        *extra,
+    ]
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable", "WANDB_MODE": "offline"}
+    print(f"[halfcheetah] {time.strftime('%H:%M:%S')} {' '.join(cmd)}", file=log, flush=True)
+    start = time.perf_counter()
+    result = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, env=env, check=False)
+    wall = time.perf_counter() - start
+    done = frames_done(run) >= run.frames
+    print(
+        f"[halfcheetah] rc={result.returncode} wall={wall:.0f}s done={done}", file=log, flush=True
+    )
+    with (run.root / "timings.csv").open("a", newline="") as f:
+        csv.writer(f).writerow([run.name, run.seed, run.frames, f"{wall:.0f}", result.returncode])
+    return done
+
+
+# ------------------------------------------------------------------------------ report
+def final_returns(runs: list[Run]) -> dict[tuple[str, tuple[float, float]], list[float]]:
+    """``{(policy, w): [return per finished seed]}`` at each run's final frame count."""
+    out: dict[tuple[str, tuple[float, float]], list[float]] = {}
+    for run in runs:
+        rows = read_rows(run)
+        if not rows or frames_done(run) < run.frames:
+            continue
+        for row in rows:
+            if int(row["frames"]) != run.frames:
+                continue
+            policy = row["policy"] if run.name == "sfsac" else run.name
+            w = (float(row["w_forward"]), float(row["w_ctrl"]))
+            out.setdefault((policy, w), []).append(float(row["return"]))
+    return out
+
+
+def _cell(values: list[float] | None) -> str:
+    if not values:
+        return "-"
+    if len(values) == 1:
+        return f"{values[0]:.0f} (n=1)"
+    return f"{statistics.mean(values):.0f} ± {statistics.stdev(values):.0f} (n={len(values)})"
+
+
+def write_report(runs: list[Run], out: Path) -> str:
+    returns = final_returns(runs)
+    frames = runs[0].frames
+    specialist = {(1.0, 1.0): "sac_forward", (-1.0, 1.0): "sac_backward"}
+    lines = [
+        "# HalfCheetah-v5: one SF-SAC agent over w, zero-shot, vs SAC specialists",
+        "",
+        "Written by `benchmarks/halfcheetah.py` from the runs' `eval.csv` files. "
+        "`phi = (reward_forward, reward_ctrl)`, `w = (w_forward, w_ctrl)`; the env's own reward is "
+        "`w = (1, 1)`, running backwards `w = (-1, 1)`. SF-SAC (`recipes/halfcheetah_sfsac.py`) "
+        "trains one actor `pi(a | s, w)` and critic `psi(s, a, w)` with `w` drawn per episode from "
+        "`(1, 1), (-1, 1), (0.5, 1), (-0.5, 1)`; it is evaluated zero-shot with the actor given `w` "
+        "(*conditioned*) and with GPI over the trained `w` and `w` itself (*GPI*). Each SAC "
+        f"specialist is trained on its `w` alone. All runs: {frames} frames, the recipe's "
+        "defaults otherwise; returns are of 1000-step episodes (3 per seed, deterministic "
+        "policy), mean ± std over seeds. Held-out `w` are marked *.",
+        "",
+        "| w | SF-SAC conditioned | SF-SAC GPI | SAC specialist | conditioned / specialist |",
+        "|---|---|---|---|---|",
+    ]
+    for w in EVAL_W:
+        cond, gpi = returns.get(("conditioned", w)), returns.get(("gpi", w))
+        spec = returns.get((specialist.get(w, ""), w))
+        ratio = "-"
+        if cond and spec and statistics.mean(spec) > 0:  # a ratio of negative returns misleads
+            ratio = f"{statistics.mean(cond) / statistics.mean(spec):.2f}"
+        mark = "*" if w in HELD_OUT else ""
+        lines.append(
+            f"| ({w[0]:g}, {w[1]:g}){mark} | {_cell(cond)} | {_cell(gpi)} | {_cell(spec)} | {ratio} |"
+        )
+    pending = [f"{r.name} s{r.seed}" for r in runs if frames_done(r) < r.frames]
+    lines += ["", f"Runs not finished yet: {', '.join(pending) if pending else 'none'}."]
+    text = "\n".join(lines) + "\n"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    return text
+
+
+# ------------------------------------------------------------------------------ main
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--report-only", action="store_true", help="only rewrite the report")
+    parser.add_argument("--list", action="store_true", help="print the plan and progress")
+    parser.add_argument("--frames", type=int, default=FRAMES, help="frames per run")
+    parser.add_argument(
+        "--dry-run",
+        type=int,
+        default=None,
+        metavar="FRAMES",
+        help="every run for FRAMES frames with tiny networks, under benchmarks/runs_dry/ (a smoke test)",
+    )
+    args = parser.parse_args()
+    root, report, extra = ROOT / "benchmarks" / "runs" / "halfcheetah", None, []
+    frames = args.frames
+    if args.dry_run is not None:
+        root = ROOT / "benchmarks" / "runs_dry" / "halfcheetah"
+        if not (args.list or args.report_only):
+            shutil.rmtree(root, ignore_errors=True)
+        frames = args.dry_run
+        extra = [
+            f"collector.init_random_frames={frames // 2}",
+            "collector.frames_per_batch=100",
+            "network.num_cells=[16,16]",
+            "optim.batch_size=16",
+            "env.max_episode_steps=50",
+            "eval.max_steps=20",
+            "eval.episodes=1",
+            "gpi.num_samples=1",
+        ]
+        report = root / "halfcheetah.md"
+    report = report or ROOT / "docs" / "results" / "halfcheetah.md"
+    runs = plan(frames, root)
+    if args.list:
+        for run in runs:
+            print(f"{run.name:14s} s{run.seed} {run.frames:>7d}  done={frames_done(run):>7d}")
+        return
+    if not args.report_only:
+        root.mkdir(parents=True, exist_ok=True)
+        with (root / "halfcheetah.log").open("a") as log:
+            for run in runs:
+                if frames_done(run) < run.frames:
+                    execute(run, extra, log)
+                    write_report(runs, report)
+    print(write_report(runs, report))
+
+
+if __name__ == "__main__":
+    main()

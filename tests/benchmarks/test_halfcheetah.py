@@ -1,0 +1,44 @@
+"""The HalfCheetah benchmark's bookkeeping and report (benchmarks/halfcheetah.py) on fake runs.
+The benchmark itself trains for hours and is not run here (its --dry-run is the smoke test)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+import halfcheetah as hc
+
+
+def write_eval(run: hc.Run, rows: list[tuple[int, str, float, float]]) -> None:
+    run.run_dir.mkdir(parents=True, exist_ok=True)
+    agent = "sfsac" if run.name == "sfsac" else "sac"
+    lines = ["frames,agent,policy,w_forward,w_ctrl,return"]
+    lines += [f"{f},{agent},{p},{w},1.0,{r}" for f, p, w, r in rows]
+    (run.run_dir / "eval.csv").write_text("\n".join(lines) + "\n")
+
+
+class TestHalfCheetahBenchmark:
+    def test_plan_order_and_done(self, tmp_path):
+        runs = hc.plan(1000, tmp_path)
+        assert [(r.name, r.seed) for r in runs[:3]] == [
+            ("sfsac", 0),
+            ("sac_forward", 0),
+            ("sac_backward", 0),
+        ]
+        write_eval(runs[0], [(500, "conditioned", 1.0, 3.0)])
+        assert hc.frames_done(runs[0]) == 500 < runs[0].frames
+
+    def test_report_uses_final_rows_of_finished_runs_only(self, tmp_path):
+        sf0, fwd, back, sf1, sf2 = hc.plan(1000, tmp_path)
+        write_eval(sf0, [(500, "conditioned", -1.0, 1.0), (1000, "conditioned", -1.0, 80.0)])
+        write_eval(sf1, [(1000, "conditioned", -1.0, 100.0), (1000, "gpi", -1.0, 90.0)])
+        write_eval(sf2, [(500, "conditioned", -1.0, 5.0)])  # unfinished: left out
+        write_eval(back, [(1000, "sac_backward", -1.0, 200.0)])
+        write_eval(fwd, [(1000, "sac_forward", 1.0, -50.0)])  # negative: no ratio
+        out = tmp_path / "report.md"
+        text = hc.write_report([sf0, fwd, back, sf1, sf2], out)
+        assert out.read_text() == text
+        assert "| (-1, 1) | 90 ± 14 (n=2) | 90 (n=1) | 200 (n=1) | 0.45 |" in text
+        assert "| (1, 1) | - | - | -50 (n=1) | - |" in text
+        assert "Runs not finished yet: sfsac s2." in text
