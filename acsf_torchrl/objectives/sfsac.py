@@ -183,7 +183,8 @@ class SFSACLoss(LossModule):
             ``priority_weight`` entry when present; ``False`` ignores it.
         skip_done_states: run the actor and target psi only on next states that bootstrap:
             it reads ``terminated`` (``SACLoss`` reads ``done``, which also skips truncated
-            states whose target still needs psi).
+            states whose target still needs psi). Data-dependent shapes: under
+            ``torch.compile`` it splits the graph.
         reduction: ``"mean"`` or ``"sum"`` over the batch, or ``"none"`` (per-sample losses,
             an output with the batch's shape).
         scalar_output_mode: with ``reduction="none"``: ``"exclude"`` the scalar diagnostics

@@ -234,3 +234,17 @@ class TestSFSACLossRefusesSACOnlyArguments:
     def test_needs_a_critic(self) -> None:
         with pytest.raises(TypeError, match="qvalue_network"):
             SFSACLoss(make_actor(OBS, GOAL, action_dim=ACT, num_cells=(8,)))
+
+
+class TestSFSACLossCriticList:
+    def test_a_list_of_critics_is_stacked_as_given(self) -> None:
+        # SACLoss stacks a list of critics without re-initialising them; so does SFSACLoss
+        torch.manual_seed(0)
+        actor = make_actor(OBS, GOAL, action_dim=ACT, num_cells=(8,))
+        critics = [SuccessorFeatureNet(OBS, ACT, GOAL, 2, num_cells=(8,)) for _ in range(2)]
+        loss = SFSACLoss(actor, critics, None)  # SACLoss's positional order, value_network None
+        for i, critic in enumerate(critics):
+            own = TensorDict.from_module(critic)
+            stacked = loss.qvalue_network_params[i]
+            assert all(torch.equal(stacked.get(k), own.get(k)) for k in own.keys(True, True))
+        assert loss.tensor_keys.successor_features == "successor_features"
