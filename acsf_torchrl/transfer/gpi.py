@@ -123,6 +123,8 @@ class GPIPolicy(TensorDictModuleBase):
     Keyword Args:
         task_weights: ``w`` of the task to act on, ``[D]``; change it with
             :meth:`set_task_weights`.
+        task_weights_key: read ``w`` per state from this key of the input when it is there
+            (``[*B, D]``: a batch of envs with a task each), instead of ``task_weights``.
         num_samples: sampled candidate actions per library policy (besides its mean).
         include_mean: add each policy's deterministic action to the candidates.
         entropy_weight: weight of the entropy component ``psi_H`` in ``Q`` (1: the soft
@@ -166,7 +168,8 @@ class GPIPolicy(TensorDictModuleBase):
         critics: TwinSuccessorFeatures | Sequence[TwinSuccessorFeatures],
         goals: Tensor | Sequence[Tensor | None] | None = None,
         *,
-        task_weights: Tensor,
+        task_weights: Tensor | None = None,
+        task_weights_key: NestedKey | None = None,
         num_samples: int = 8,
         include_mean: bool = True,
         entropy_weight: float = 0.0,
@@ -197,20 +200,30 @@ class GPIPolicy(TensorDictModuleBase):
             self.register_buffer(f"goals_{j}", torch.as_tensor(g, dtype=torch.float32))
         self.feature_standardizer = feature_standardizer
         self.register_buffer("task_weights", torch.empty(0))
-        self.set_task_weights(task_weights)
+        if task_weights is None and task_weights_key is None:
+            raise ValueError("GPIPolicy needs task_weights=[D] or a task_weights_key to read w.")
+        if task_weights is not None:
+            self.set_task_weights(task_weights)
+        self.task_weights_key = task_weights_key
         self.num_samples, self.include_mean = num_samples, include_mean
         self.entropy_weight = float(entropy_weight)
         if top_k is not None and top_k < 1:
             raise ValueError(f"top_k must be >= 1 or None, got {top_k}.")
         self.top_k = top_k
         self.observation_key, self.goal_key, self.action_key = observation_key, goal_key, action_key
-        self.in_keys = [observation_key]
+        self.in_keys = [observation_key] + ([task_weights_key] if task_weights_key else [])
         self.out_keys = [action_key, value_key, index_key]
 
     def set_task_weights(self, task_weights: Tensor) -> None:
         """Sets the ``w`` GPI acts for, ``[D]`` (raw features' space with a standardiser)."""
-        if task_weights.ndim != 1 or not torch.isfinite(task_weights).all():
+        if task_weights.ndim != 1:
             raise ValueError(f"task_weights must be a finite [D] tensor, got {task_weights}.")
+        self.task_weights = self._in_psi_space(task_weights).clone()
+
+    def _in_psi_space(self, task_weights: Tensor) -> Tensor:
+        """``[*, D]`` raw ``w`` -> psi's feature space, float32, checked against the critics."""
+        if not torch.isfinite(task_weights).all():
+            raise ValueError(f"task_weights must be finite, got {task_weights}.")
         task_weights = task_weights.detach().to(self.goals_0.device, torch.float32)
         if self.feature_standardizer is not None:
             scaler = self.feature_standardizer
@@ -226,7 +239,7 @@ class GPIPolicy(TensorDictModuleBase):
                     f"task_weights has D = {task_weights.shape[-1]} (in psi's feature space) but "
                     f"agent {j}'s psi predicts D = {critic.feature_dim} successor features."
                 )
-        self.task_weights = task_weights.clone()
+        return task_weights
 
     @property
     def goals(self) -> list[Tensor]:
@@ -252,8 +265,9 @@ class GPIPolicy(TensorDictModuleBase):
             td.set(self.goal_key, goal.expand(*shape, -1))
         return td
 
-    def _q(self, critic: TwinSuccessorFeatures, td: TensorDict) -> Tensor:
-        w, d = self.task_weights, self.task_weights.shape[-1]
+    def _q(self, critic: TwinSuccessorFeatures, td: TensorDict, w: Tensor) -> Tensor:
+        # w: [D] for every state, or [N, D] per state (N is td's last batch dim)
+        d = w.shape[-1]
         psi = critic(td)  # [twins, *td.batch_size, D']
         if psi.shape[-1] != d + critic.entropy_component:
             # a psi of D outputs must never read a w of D - 1 with its last feature as entropy
@@ -267,7 +281,7 @@ class GPIPolicy(TensorDictModuleBase):
             q = q + self.entropy_weight * psi[..., d]
         return q.min(0).values  # the pessimistic twin, as in the actor's loss
 
-    def _library(self, obs: Tensor) -> list[tuple[Tensor, Tensor]]:
+    def _library(self, obs: Tensor, w: Tensor) -> list[tuple[Tensor, Tensor]]:
         """Per agent: ``[k, N, g]`` goals of the policies kept at each state, their ``[k, N]`` index."""
         out, offset = [], 0
         for actor, critic, goals in zip(self.actors, self.critics, self.goals, strict=True):
@@ -279,7 +293,7 @@ class GPIPolicy(TensorDictModuleBase):
                 # them is kept, so max_i Q_i(s, a_GPI) >= max_i Q_i(s, mean_i) still holds.
                 td = self._batch(obs, per_state)
                 td.set(self.action_key, actor.get_dist(td).deterministic_sample)
-                index = self._q(critic, td).topk(self.top_k, dim=0).indices
+                index = self._q(critic, td, w).topk(self.top_k, dim=0).indices
                 per_state = goals[index]
             out.append((per_state, index + offset))
             offset += k
@@ -298,12 +312,12 @@ class GPIPolicy(TensorDictModuleBase):
             sources.append(index.repeat(proposed.shape[0], 1))
         return torch.cat(actions), torch.cat(sources)
 
-    def _scores(self, obs: Tensor, actions: Tensor, library: list) -> Tensor:
+    def _scores(self, obs: Tensor, actions: Tensor, library: list, w: Tensor) -> Tensor:
         out = []
         for critic, (goals, _) in zip(self.critics, library, strict=True):
             td = self._batch(obs, goals, (actions.shape[0],))
             td.set(self.action_key, actions.expand(goals.shape[0], *actions.shape))
-            out.append(self._q(critic, td))  # [k, C, N]
+            out.append(self._q(critic, td, w))  # [k, C, N]
         return torch.cat(out)
 
     @torch.no_grad()
@@ -319,16 +333,31 @@ class GPIPolicy(TensorDictModuleBase):
         """
         n = observation.shape[0]
         library = [(g[:, None].expand(-1, n, -1), None) for g in self.goals]
-        return self._scores(observation, actions, library)
+        return self._scores(observation, actions, library, self._fixed_weights())
+
+    def _fixed_weights(self) -> Tensor:
+        if self.task_weights.numel() == 0:
+            raise ValueError(
+                f"GPIPolicy has no task_weights and the input holds no {self.task_weights_key!r}: "
+                "pass w with set_task_weights or in the input."
+            )
+        return self.task_weights
 
     @torch.no_grad()
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         obs = tensordict.get(self.observation_key)
         batch = obs.shape[:-1]
         flat = obs.reshape(-1, obs.shape[-1])
-        library = self._library(flat)
+        given = (
+            None if self.task_weights_key is None else tensordict.get(self.task_weights_key, None)
+        )
+        if given is None:
+            w = self._fixed_weights()
+        else:  # one w per state
+            w = self._in_psi_space(given.reshape(flat.shape[0], given.shape[-1]))
+        library = self._library(flat, w)
         actions, sources = self._candidates(flat, library)
-        value = self._scores(flat, actions, library).max(0).values  # max_i Q_i(s, a): [C, N]
+        value = self._scores(flat, actions, library, w).max(0).values  # max_i Q_i(s, a): [C, N]
         best = value.argmax(0)  # the GPI argmax over candidates: [N]
         cols = torch.arange(flat.shape[0], device=flat.device)
         tensordict.set(self.action_key, actions[best, cols].reshape(*batch, -1))

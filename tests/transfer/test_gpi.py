@@ -278,3 +278,31 @@ class TestGPIPolicyChecksAndGoalFree:
         q = policy.q_values(obs, out["action"][None])  # [K = 1, C = 1, N]
         torch.testing.assert_close(q[0, 0], out["gpi_value"])
         assert "goal" not in out.keys()
+
+    def test_w_per_state_from_the_input(self):
+        # a batch of envs, each with its own task: every state acts as GPI with its own w
+        P, phi, policies, w = _toy()
+        fixed, _ = _gpi_on_toy(P, phi, policies, w)
+        per_state = GPIPolicy(
+            fixed.actors[0],
+            fixed.critics[0],
+            torch.eye(L),
+            task_weights_key="task_weights",
+            num_samples=0,
+        )
+        assert per_state.in_keys == ["observation", "task_weights"]
+        tasks = torch.stack([w, -w, 2 * w, w.flip(0)]).float()  # [4, D]
+        obs = torch.eye(S)[[0, 1, 2, 3]]
+        out = per_state(TensorDict(observation=obs, task_weights=tasks, batch_size=[4]))
+        for i in range(4):
+            fixed.set_task_weights(tasks[i])
+            one = fixed(TensorDict(observation=obs[i : i + 1], batch_size=[1]))
+            assert torch.equal(out["action"][i], one["action"][0])
+            torch.testing.assert_close(out["gpi_value"][i], one["gpi_value"][0])
+        fixed.set_task_weights(tasks[0])  # one w for all: another answer where w differs
+        same = fixed(TensorDict(observation=obs, batch_size=[4]))
+        assert not torch.allclose(same["gpi_value"][1:], out["gpi_value"][1:])
+        with pytest.raises(ValueError, match="no task_weights and the input holds no"):
+            per_state(TensorDict(observation=obs, batch_size=[4]))
+        with pytest.raises(ValueError, match="needs task_weights"):
+            GPIPolicy(fixed.actors[0], fixed.critics[0], torch.eye(L))
