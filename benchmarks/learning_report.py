@@ -20,6 +20,7 @@ from learning_plan import (
     ACSF_LEARNED_DEFAULT,
     ACSF_LEARNED_SMALL,
     ACSF_RELABEL,
+    FEATURE_DIM,
     METHODS,
     METRIC_ABLATIONS,
     MW_ACSF,
@@ -56,21 +57,25 @@ def _last_scalar(run_dir: Path, name: str, *, frames: int, window: int = 2000) -
 
 
 def _features_note() -> list[str]:
-    """The learned features' reward fit (R^2) as pretrain_features.py measured it."""
-    ckpt = features_ckpt("reacher")
-    if not ckpt.is_file():
-        return []
-    try:
-        import torch
+    """The learned features' reward fit (R^2) as pretrain_features.py measured it, per family."""
+    lines = []
+    for family in ("reacher", "reacher_large"):
+        ckpt = features_ckpt(family)
+        if not ckpt.is_file():
+            continue
+        try:
+            import torch
 
-        metrics = torch.load(ckpt, weights_only=True).get("metrics") or {}  # never unpickle
-    except Exception:  # the note is optional; a checkpoint it cannot read is reported elsewhere
-        return []
-    return [
-        f"Learned reacher features (D = 4, seed 0): reward R^2 {metrics.get('seen_r2', float('nan')):.3f}"
-        f" on held-out episodes of the train goals, {metrics.get('unseen_r2', float('nan')):.3f} on"
-        " unseen goals (zero-shot w(g))."
-    ]
+            metrics = torch.load(ckpt, weights_only=True).get("metrics") or {}  # never unpickle
+        except Exception:  # the note is optional; a checkpoint it cannot read is reported elsewhere
+            continue
+        lines.append(
+            f"Learned reacher features `{family}` (D = {FEATURE_DIM[family]}, seed 0): reward R^2"
+            f" {metrics.get('seen_r2', float('nan')):.3f} on held-out episodes of the train goals,"
+            f" {metrics.get('unseen_r2', float('nan')):.3f} on unseen goals (zero-shot w(g));"
+            " on the agents' own transitions: `reward_fit.md`."
+        )
+    return lines
 
 
 def critic_values(names: list[str], frames: int) -> dict[str, dict[str, list[float]]]:
