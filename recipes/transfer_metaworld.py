@@ -26,7 +26,7 @@ from multigoal_reacher import train
 from omegaconf import DictConfig, OmegaConf
 
 from acsf_torchrl.envs import make_metaworld
-from acsf_torchrl.utils import load_checkpoint, save_checkpoint
+from acsf_torchrl.utils import load_run_checkpoint, save_run_checkpoint
 
 import utils
 
@@ -57,11 +57,11 @@ def start_from_pretrained(src: Path, dst: Path, *, keep_replay: bool) -> int:
         raise FileNotFoundError(
             f"no pretrained checkpoint in {src}: run metaworld_multitask.py first."
         )
-    shutil.copytree(found, dst, ignore=None if keep_replay else shutil.ignore_patterns("replay"))
-    state = load_checkpoint(dst / "state.pt")
-    if not keep_replay:
-        state["replay"] = {"size": 0, "cursor": 0}
-        save_checkpoint(state, dst / "state.pt")
+    if keep_replay:
+        shutil.copytree(found, dst)  # the manifest comes along and still verifies
+        return int(load_run_checkpoint(dst)["frames"])
+    state = load_run_checkpoint(found)
+    save_run_checkpoint(dst, state)  # no replay buffer: an empty one on resume
     return int(state["frames"])
 
 

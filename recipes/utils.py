@@ -10,7 +10,6 @@ import csv
 import dataclasses
 import importlib.util
 import os
-import shutil
 import warnings
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
@@ -29,7 +28,13 @@ from torchrl.record.loggers import Logger, get_logger
 from acsf_torchrl import keys
 from acsf_torchrl.modules import FeatureStandardizer, SuccessorFeatureNet, make_actor
 from acsf_torchrl.objectives import SFSACLoss, load_decomposition
-from acsf_torchrl.utils import get_rng_state, load_checkpoint, save_checkpoint, set_rng_state
+from acsf_torchrl.utils import (
+    find_run_checkpoint,
+    get_rng_state,
+    load_run_checkpoint,
+    save_run_checkpoint,
+    set_rng_state,
+)
 
 AGENTS = ("acsf", "sac")
 # names `network.activation` accepts (TorchRL's SAC recipe: relu)
@@ -139,7 +144,7 @@ def feature_scaler(
             "them (Figure 2's regressed variants): set feature_scaling.method=none."
         )
     if checkpoint is not None:
-        saved = load_checkpoint(checkpoint / "state.pt").get("feature_scaler")
+        saved = load_run_checkpoint(checkpoint).get("feature_scaler")
         if saved is None:
             raise ValueError(
                 f"{checkpoint} was written without feature scaling: resume with feature_scaling.method=none."
@@ -365,45 +370,21 @@ def save_run(
     state: Mapping[str, Any],
     replay_buffer: TensorDictReplayBuffer,
 ) -> None:
-    """Writes ``state.pt`` and the replay buffer (tensordict memmap) atomically as one folder.
+    """Writes a run checkpoint (``acsf_torchrl.utils.save_run_checkpoint``) with the RNG states.
 
-    The new checkpoint is built beside the old one and swapped in by renames; a crash
-    at any point leaves a complete checkpoint (``checkpoint`` or ``checkpoint.old``).
+    The previous checkpoint stays as ``checkpoint.old`` until the new one is verified.
     """
-    tmp = ckpt_dir.with_name(ckpt_dir.name + ".tmp")
-    old = ckpt_dir.with_name(ckpt_dir.name + ".old")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    size = len(replay_buffer)
-    if size:
-        replay_buffer.storage[:size].memmap(tmp / "replay")
-    writer = replay_buffer._writer
-    save_checkpoint(
-        {**state, "replay": {"size": size, "cursor": int(writer._cursor)}, "rng": get_rng_state()},
-        tmp / "state.pt",
-    )
-    if ckpt_dir.exists():
-        shutil.rmtree(old, ignore_errors=True)
-        ckpt_dir.rename(old)
-    tmp.rename(ckpt_dir)
-    shutil.rmtree(old, ignore_errors=True)
+    save_run_checkpoint(ckpt_dir, {**state, "rng": get_rng_state()}, replay_buffer=replay_buffer)
 
 
-def find_checkpoint(ckpt_dir: Path) -> Path | None:
-    for candidate in (ckpt_dir, ckpt_dir.with_name(ckpt_dir.name + ".old")):
-        if (candidate / "state.pt").is_file():
-            return candidate
-    return None
+def find_checkpoint(ckpt_dir: Path, *, allow_unverified: bool = False) -> Path | None:
+    """The newest good checkpoint of ``ckpt_dir`` (a damaged newest one is skipped, by name)."""
+    return find_run_checkpoint(ckpt_dir, allow_unverified=allow_unverified)
 
 
 def load_run(ckpt_dir: Path, replay_buffer: TensorDictReplayBuffer) -> dict[str, Any]:
-    """Restores the replay buffer and the RNG states; returns the rest of the state."""
-    state = load_checkpoint(ckpt_dir / "state.pt")
-    size = state["replay"]["size"]
-    if size:
-        # extend from an empty buffer puts items back at the same storage indices
-        replay_buffer.extend(TensorDict.load_memmap(ckpt_dir / "replay").to_tensordict())
-        replay_buffer._writer._cursor = state["replay"]["cursor"]
+    """Verifies a checkpoint, restores the replay buffer and the RNG states; returns the state."""
+    state = load_run_checkpoint(ckpt_dir, replay_buffer=replay_buffer)
     set_rng_state(state["rng"])
     return state
 
@@ -439,10 +420,11 @@ def load_agent(
     A run with feature scaling rescales it with the saved statistics (``state["feature_scaler"]``:
     rebuild it with ``FeatureStandardizer.from_state_dict`` for ``phi`` and the value offset).
     """
-    found = find_checkpoint(Path(ckpt_dir))
+    # state.pt alone loads weights-only: checkpoints from before manifests are still read
+    found = find_checkpoint(Path(ckpt_dir), allow_unverified=True)
     if found is None:
         raise FileNotFoundError(f"no checkpoint in {ckpt_dir}")
-    state = load_checkpoint(found / "state.pt")
+    state = load_run_checkpoint(found, allow_unverified=True)
     sizes = checkpoint_sizes(state)
     agent = sizes.pop("agent")
     for run_only in ("features", "feature_scaling", "relabel_goals"):

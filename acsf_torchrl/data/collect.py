@@ -22,6 +22,7 @@ from torchrl.envs import EnvBase
 from tqdm.auto import tqdm
 
 from acsf_torchrl import keys
+from acsf_torchrl.utils import load_tensordict, save_tensordict
 
 __all__ = [
     "TRANSITION_KEYS",
@@ -44,6 +45,7 @@ TRANSITION_KEYS = (
     keys.TASK_ID,
 )
 _META_FILE = "collection.json"
+_DATA_FILE = "data.pt"
 
 Policy = Callable[[TensorDictBase], TensorDictBase]
 
@@ -225,9 +227,10 @@ def split_episodes(
 def save_dataset(
     data: TensorDictBase, path: str | os.PathLike, *, metadata: dict[str, Any] | None = None
 ) -> Path:
-    """Saves a dataset as a TensorDict memory map in the folder ``path``.
+    """Saves a dataset in the folder ``path``: ``data.pt`` (tensors only) and ``meta.json``.
 
     ``metadata`` (JSON-serialisable: how the data was collected) is written beside it.
+    The format loads without unpickling (:func:`~acsf_torchrl.utils.save_tensordict`).
 
     Examples:
         >>> import tempfile
@@ -245,7 +248,7 @@ def save_dataset(
     if data.batch_dims == 0 or data.batch_size.numel() == 0:
         raise ValueError("refusing to save an empty dataset (0 transitions).")
     path = Path(path)
-    data.memmap(path, existsok=True)
+    save_tensordict(data, path / _DATA_FILE)
     (path / _META_FILE).write_text(json.dumps(metadata or {}, indent=1))
     return path
 
@@ -255,7 +258,8 @@ def load_dataset(path: str | os.PathLike) -> tuple[TensorDict, dict[str, Any]]:
 
     Raises:
         FileNotFoundError: ``path`` holds no saved dataset.
-        ValueError: the dataset is empty.
+        ValueError: the dataset is empty, or in the older memmap format (whose
+            non-tensor entries unpickle, so it is not read: collect it again).
 
     Examples:
         >>> load_dataset("/nonexistent/data")
@@ -264,11 +268,16 @@ def load_dataset(path: str | os.PathLike) -> tuple[TensorDict, dict[str, Any]]:
         FileNotFoundError: no dataset at /nonexistent/data (expected a folder written by save_dataset).
     """
     path = Path(path)
-    if not (path / "meta.json").is_file():
+    if not (path / _META_FILE).is_file():
         raise FileNotFoundError(
             f"no dataset at {path} (expected a folder written by save_dataset)."
         )
-    data = TensorDict.load_memmap(path).to_tensordict()
+    if not (path / _DATA_FILE).is_file():
+        raise ValueError(
+            f"{path} holds no {_DATA_FILE}: a dataset in the older TensorDict memmap format, "
+            "which is not read because loading it can unpickle code; delete it and collect again."
+        )
+    data = load_tensordict(path / _DATA_FILE)
     if data.batch_dims == 0 or data.batch_size.numel() == 0:
         raise ValueError(f"the dataset at {path} is empty (0 transitions).")
     meta_file = path / _META_FILE

@@ -1,8 +1,10 @@
 from __future__ import annotations
 
+import os
+
 import pytest
 import torch
-from tensordict import TensorDict
+from tensordict import NonTensorData, TensorDict
 
 from acsf_torchrl import keys
 from acsf_torchrl.data import (
@@ -15,6 +17,16 @@ from acsf_torchrl.data import (
 from acsf_torchrl.envs import REACHER_TRAIN_GOALS, ReacherExpert, make_multigoal_reacher
 
 GOALS = REACHER_TRAIN_GOALS[:3]
+
+
+class _RunsCode:
+    """Unpickling this calls ``os.mkdir(marker)``: a stand-in for attacker code."""
+
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (os.mkdir, (self.marker,))
 
 
 def _collect(**kwargs):
@@ -85,6 +97,24 @@ class TestDatasetIO:
         loaded, meta = load_dataset(tmp_path / "d")
         assert meta == {"expert_share": 0.8}
         assert (loaded == data).all()
+
+    def test_memmap_dataset_with_a_pickle_is_not_read(self, tmp_path):
+        # the format save_dataset used to write: load_memmap unpickled its non-tensor entries
+        marker, folder = tmp_path / "ran", tmp_path / "d"
+        evil = TensorDict(
+            {"x": torch.ones(2), "e": NonTensorData(_RunsCode(marker), batch_size=[2])}, [2]
+        )
+        evil.memmap(folder)
+        (folder / "collection.json").write_text("{}")
+        with pytest.raises(ValueError, match="older TensorDict memmap format"):
+            load_dataset(folder)
+        assert not marker.exists()
+        # what save_dataset writes now holds tensors only
+        save_dataset(_collect(), tmp_path / "new")
+        assert sorted(p.name for p in (tmp_path / "new").iterdir()) == [
+            "collection.json",
+            "data.pt",
+        ]
 
     def test_empty_and_missing(self, tmp_path):
         with pytest.raises(ValueError, match="empty dataset"):

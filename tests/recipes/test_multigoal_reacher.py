@@ -13,7 +13,7 @@ import torch
 from tensordict import TensorDict
 
 from acsf_torchrl.envs import REACHER_TRAIN_GOALS, make_multigoal_reacher
-from acsf_torchrl.utils import load_checkpoint
+from acsf_torchrl.utils import load_checkpoint, save_checkpoint
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "recipes"))
@@ -270,6 +270,18 @@ class TestReplayBufferCheckpoint:
             utils.load_run(found, utils.make_replay_buffer(10, 2, torch.device("cpu")))["frames"]
             == 4
         )
+
+    def test_load_agent_reads_a_checkpoint_from_before_manifests(self, tmp_path):
+        # state.pt alone loads weights-only; such runs stay usable for transfer and reports
+        spec = make_multigoal_reacher(goals=REACHER_TRAIN_GOALS).action_spec
+        kw = {k: v for k, v in TestAgentArchitecture.KW.items() if k not in ("task_weights",)}
+        _, loss, _ = utils.make_agent_and_loss("acsf", action_spec=spec, task_weights=None, **kw)
+        sizes = {k: v for k, v in kw.items() if k != "device"}
+        sizes.update(agent="acsf", features="handcrafted")
+        save_checkpoint({"sizes": sizes, "loss": loss.state_dict()}, tmp_path / "c" / "state.pt")
+        _, restored, _ = utils.load_agent(tmp_path / "c", action_spec=spec, task_weights=None)
+        for name, value in loss.state_dict().items():
+            assert torch.equal(restored.state_dict()[name], value), name
 
 
 class TestAgentArchitecture:

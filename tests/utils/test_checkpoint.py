@@ -1,16 +1,28 @@
 from __future__ import annotations
 
+import hashlib
+import json
+import os
+import pickle
 import random
 
 import numpy as np
 import pytest
 import torch
+from tensordict import NonTensorData, TensorDict
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
 from acsf_torchrl.utils import (
+    CheckpointError,
     check_feature_dim,
+    find_run_checkpoint,
     get_rng_state,
     load_checkpoint,
+    load_run_checkpoint,
+    load_tensordict,
     save_checkpoint,
+    save_run_checkpoint,
+    save_tensordict,
     set_rng_state,
 )
 
@@ -56,3 +68,156 @@ class TestRngState:
         set_rng_state(load_checkpoint(tmp_path / "rng.pt")["rng"])
         assert (random.random(), np.random.rand()) == expected[:2]
         assert torch.equal(torch.rand(1), expected[2])
+
+
+class _RunsCode:
+    """Unpickling this calls ``os.mkdir(marker)``: a stand-in for attacker code."""
+
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (os.mkdir, (self.marker,))
+
+
+def _buffer(size: int = 10) -> TensorDictReplayBuffer:
+    return TensorDictReplayBuffer(storage=LazyTensorStorage(size), batch_size=2)
+
+
+def _filled(n: int = 4, size: int = 10) -> TensorDictReplayBuffer:
+    rb = _buffer(size)
+    rb.extend(TensorDict({"x": torch.arange(float(n)).unsqueeze(-1)}, batch_size=[n]))
+    return rb
+
+
+def _rewrite_manifest(folder):
+    # an attacker can recompute the hashes: they guard against damage, not intent
+    manifest = json.loads((folder / "manifest.json").read_text())
+    for name in manifest["files"]:
+        data = (folder / name).read_bytes()
+        manifest["files"][name] = {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+
+
+class TestRunCheckpointRunsNoCode:
+    def test_memmap_replay_with_a_pickle_is_refused_unread(self, tmp_path):
+        # the layout load_run used to read with TensorDict.load_memmap (which ran the pickle)
+        marker, folder = tmp_path / "ran", tmp_path / "checkpoint"
+        save_checkpoint({"frames": 4, "replay": {"size": 4, "cursor": 4}}, folder / "state.pt")
+        evil = TensorDict(
+            {"x": torch.ones(4, 1), "e": NonTensorData(_RunsCode(marker), batch_size=[4])}, [4]
+        )
+        evil.memmap(folder / "replay")
+        assert (folder / "replay" / "e" / "other.pickle").is_file()
+        with pytest.raises(CheckpointError, match=r"has no manifest\.json"):
+            load_run_checkpoint(folder, replay_buffer=_buffer())
+        with pytest.raises(CheckpointError, match=r"has no manifest\.json"):
+            load_run_checkpoint(folder, replay_buffer=_buffer(), allow_unverified=True)
+        with pytest.warns(UserWarning, match="skipping checkpoint"):
+            with pytest.raises(CheckpointError, match="no good checkpoint"):
+                find_run_checkpoint(folder)
+        assert not marker.exists()
+
+    @pytest.mark.parametrize("name", ["state.pt", "replay.pt"])
+    def test_pickle_in_a_file_with_matching_hashes_is_refused(self, tmp_path, name):
+        marker, folder = tmp_path / "ran", tmp_path / "checkpoint"
+        save_run_checkpoint(folder, {"frames": 4}, replay_buffer=_filled())
+        torch.save({"format": "acsf_torchrl.tensordict", "obj": _RunsCode(marker)}, folder / name)
+        _rewrite_manifest(folder)
+        with pytest.raises(pickle.UnpicklingError, match="Weights only load failed"):
+            load_run_checkpoint(folder, replay_buffer=_buffer())
+        assert not marker.exists()
+
+    def test_tensordict_file_refuses_non_tensors(self, tmp_path):
+        data = TensorDict({"x": torch.ones(2), "n": NonTensorData("a", batch_size=[2])}, [2])
+        with pytest.raises(TypeError, match="entry 'n' is a NonTensorData"):
+            save_tensordict(data, tmp_path / "d.pt")
+        save_checkpoint({"format": "other"}, tmp_path / "o.pt")
+        with pytest.raises(CheckpointError, match="format 'other'"):
+            load_tensordict(tmp_path / "o.pt")
+
+    def test_a_slice_is_saved_without_its_whole_storage(self, tmp_path):
+        big = TensorDict({"x": torch.zeros(10_000, 8)}, [10_000])
+        small = save_tensordict(big[:10], tmp_path / "small.pt")
+        assert small.stat().st_size < 10_000 * 8 * 4 / 10
+
+
+def _garble_state(folder):
+    with (folder / "state.pt").open("r+b") as f:
+        f.seek(200)
+        f.write(bytes(range(256)))
+
+
+def _truncate_replay(folder):
+    path = folder / "replay.pt"
+    path.write_bytes(path.read_bytes()[:-100])
+
+
+DAMAGES = {
+    "garbled state.pt": (_garble_state, "state.pt is damaged: its sha256"),
+    "truncated replay.pt": (_truncate_replay, "replay.pt is damaged: .* bytes, but"),
+    "deleted replay.pt": (lambda f: (f / "replay.pt").unlink(), "replay.pt is missing"),
+    "deleted manifest": (lambda f: (f / "manifest.json").unlink(), "has no manifest.json"),
+    "garbled manifest": (lambda f: (f / "manifest.json").write_text("{"), "manifest.json is"),
+}
+
+
+class TestRunCheckpointVerifiesItself:
+    def test_round_trip_after_wrap_around(self, tmp_path):
+        rb = _filled(n=13, size=10)
+        save_run_checkpoint(tmp_path / "c", {"frames": 13}, replay_buffer=rb)
+        restored = _buffer()
+        assert load_run_checkpoint(tmp_path / "c", replay_buffer=restored)["frames"] == 13
+        assert torch.equal(restored.storage[:10]["x"], rb.storage[:10]["x"])
+        assert (
+            restored.writer.state_dict()
+            == rb.writer.state_dict()
+            == {
+                "_cursor": 3,
+                "_write_count": 13,
+            }
+        )
+
+    @pytest.mark.parametrize("damage", list(DAMAGES))
+    def test_damaged_newest_is_refused_by_name_and_the_previous_used(self, tmp_path, damage):
+        folder = tmp_path / "checkpoint"
+        save_run_checkpoint(folder, {"frames": 4}, replay_buffer=_filled(4))
+        save_run_checkpoint(folder, {"frames": 6}, replay_buffer=_filled(6))
+        spoil, message = DAMAGES[damage]
+        spoil(folder)
+        with pytest.raises(CheckpointError, match=message):
+            load_run_checkpoint(folder, replay_buffer=_buffer())
+        with pytest.warns(UserWarning, match=f"skipping checkpoint {folder}: .*{message}"):
+            found = find_run_checkpoint(folder)
+        assert found == tmp_path / "checkpoint.old"
+        restored = _buffer()
+        assert load_run_checkpoint(found, replay_buffer=restored)["frames"] == 4
+        assert len(restored) == 4
+        # the next write never keeps the damaged folder as the fallback
+        save_run_checkpoint(folder, {"frames": 8}, replay_buffer=_filled(8))
+        assert load_run_checkpoint(folder.with_name("checkpoint.old"))["frames"] == 4
+        assert load_run_checkpoint(folder)["frames"] == 8
+
+    def test_an_interrupted_write_leaves_the_previous_one(self, tmp_path):
+        folder = tmp_path / "checkpoint"
+        save_run_checkpoint(folder, {"frames": 4}, replay_buffer=_filled(4))
+        # killed after moving the good one aside, the new one still in checkpoint.tmp
+        folder.rename(tmp_path / "checkpoint.old")
+        (tmp_path / "checkpoint.tmp").mkdir()
+        assert find_run_checkpoint(folder) == tmp_path / "checkpoint.old"
+        assert find_run_checkpoint(tmp_path / "nothing") is None
+
+    def test_refuses_a_buffer_that_cannot_take_the_items(self, tmp_path):
+        save_run_checkpoint(tmp_path / "c", {"frames": 6}, replay_buffer=_filled(6))
+        with pytest.raises(CheckpointError, match="holds 6 replay items but the buffer takes 5"):
+            load_run_checkpoint(tmp_path / "c", replay_buffer=_buffer(5))
+        with pytest.raises(CheckpointError, match="needs an empty replay buffer"):
+            load_run_checkpoint(tmp_path / "c", replay_buffer=_filled(2))
+
+    def test_state_of_an_old_unverified_checkpoint_reads_only_when_allowed(self, tmp_path):
+        folder = tmp_path / "checkpoint"
+        save_checkpoint({"frames": 3}, folder / "state.pt")
+        with pytest.raises(CheckpointError, match=r"has no manifest\.json"):
+            load_run_checkpoint(folder)
+        assert find_run_checkpoint(folder, allow_unverified=True) == folder
+        assert load_run_checkpoint(folder, allow_unverified=True)["frames"] == 3
