@@ -241,13 +241,16 @@ def train(cfg: DictConfig, agent: str, out: Path, setup: utils.TaskSetup) -> Non
             features = online_phi(batch.copy())[keys.FEATURES]
             weights = setup.task_weights(batch.copy())[keys.TASK_WEIGHTS]
             predicted = (features * weights).sum(-1, keepdim=True)
-            ((predicted - batch[keys.NEXT_REWARD]) ** 2).mean().backward()
+            phi_loss = ((predicted - batch[keys.NEXT_REWARD]) ** 2).mean()
+            phi_loss.backward()
+            utils.check_update({"loss_phi": phi_loss}, online_phi, step=step)
             phi_optimizer.step()
             with torch.no_grad():
                 online_phi(batch)
         loss_td = loss_fn(batch)
         optimizer.zero_grad(set_to_none=True)
         schedule.objective(loss_td, step).backward()
+        utils.check_update(loss_td, loss_module, step=step)
         if cfg.optim.max_grad_norm is not None:
             torch.nn.utils.clip_grad_norm_(loss_module.parameters(), cfg.optim.max_grad_norm)
         optimizer.step()
@@ -264,6 +267,15 @@ def train(cfg: DictConfig, agent: str, out: Path, setup: utils.TaskSetup) -> Non
         return metrics
 
     def checkpoint() -> None:
+        # a non-finite network is never written over the last good checkpoint
+        check_finite_state = [*loss_module.state_dict().items()]
+        if online_phi is not None:
+            check_finite_state += online_phi.state_dict().items()
+        utils.check_finite(
+            check_finite_state,
+            what="parameters",
+            where=f"after {frames} frames: the checkpoint is not written",
+        )
         state = {
             "frames": frames,
             "updates": updates,
@@ -295,6 +307,7 @@ def train(cfg: DictConfig, agent: str, out: Path, setup: utils.TaskSetup) -> Non
     for data in collector:
         if frames >= total:
             break
+        utils.check_transitions(data, frames=frames)
         replay_buffer.extend(data.reshape(-1))
         new_frames = data.numel()
         frames += new_frames

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import shutil
 import sys
 from pathlib import Path
@@ -10,10 +11,12 @@ from typing import ClassVar
 
 import pytest
 import torch
+from hydra import compose, initialize_config_dir
 from tensordict import TensorDict
+from torchrl.envs import Transform, TransformedEnv
 
 from acsf_torchrl.envs import REACHER_TRAIN_GOALS, make_multigoal_reacher
-from acsf_torchrl.utils import load_checkpoint, save_checkpoint
+from acsf_torchrl.utils import load_checkpoint, load_run_checkpoint, save_checkpoint
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "recipes"))
@@ -358,3 +361,71 @@ class TestAgentArchitecture:
             norms = [m for m in net.modules() if isinstance(m, torch.nn.LayerNorm)]
             assert [n.normalized_shape for n in norms] == [(16,), (16,)], agent
             assert not any(isinstance(m, torch.nn.LayerNorm) for m in actor.modules())
+
+
+class _NaNRewardAfter(Transform):
+    """Makes every reward NaN after ``frames`` env steps: a broken env or reward function."""
+
+    def __init__(self, frames: int):
+        super().__init__()
+        self.frames, self.seen = frames, 0
+
+    def _step(self, tensordict, next_tensordict):
+        self.seen += 1
+        if self.seen > self.frames:
+            next_tensordict.set("reward", torch.full_like(next_tensordict["reward"], float("nan")))
+        return next_tensordict
+
+
+def _config(run_dir: Path, *overrides: str):
+    with initialize_config_dir(str(ROOT / "recipes"), version_base="1.3"):
+        return compose("multigoal_reacher", [f"run_dir={run_dir}", *TINY, *overrides])
+
+
+class TestTrainingGuards:
+    def test_check_finite_names_the_tensor_and_the_place(self):
+        data = TensorDict({"next": {"reward": torch.tensor([[0.0], [float("nan")]])}}, [2])
+        with pytest.raises(
+            utils.NonFiniteError, match=r"entries \('next', 'reward'\) in the batch"
+        ):
+            utils.check_transitions(data, frames=300)
+        utils.check_transitions(data[:1], frames=300)
+        net = torch.nn.Linear(2, 1)
+        net(torch.ones(1, 2)).sum().backward()
+        utils.check_update({"loss_psi": torch.tensor(1.0)}, net, step=5)
+        net.bias.grad[0] = float("inf")
+        with pytest.raises(utils.NonFiniteError, match="gradients of 'bias' at update 5"):
+            utils.check_update({"loss_psi": torch.tensor(1.0)}, net, step=5)
+        with pytest.raises(utils.NonFiniteError, match="losses 'loss_q' at update 7"):
+            utils.check_update({"loss_q": torch.tensor(float("nan"))}, net, step=7)
+
+    def test_nan_transition_never_enters_the_buffer(self, tmp_path):
+        import multigoal_reacher as recipe
+
+        run_dir = tmp_path / "run"
+        cfg = _config(run_dir, "agent=sac")
+        setup = recipe.reacher_setup(cfg, torch.device("cpu"))
+        make = setup.make_train_env
+        broken = dataclasses.replace(
+            setup, make_train_env=lambda: TransformedEnv(make(), _NaNRewardAfter(300))
+        )
+        with pytest.raises(
+            utils.NonFiniteError, match=r"\('next', 'reward'\).* in the batch collected after 300"
+        ):
+            recipe.train(cfg, "sac", run_dir / "sac", broken)
+        # the checkpoint at 200 frames is the last one, and all of it is finite
+        rb = utils.make_replay_buffer(1000, 32, torch.device("cpu"))
+        state = load_run_checkpoint(run_dir / "sac" / "checkpoint", replay_buffer=rb)
+        assert state["frames"] == 200 and len(rb) == 200
+        assert all(v.isfinite().all() for v in rb.storage[:200].values(True, True))
+
+    def test_diverged_update_stops_before_the_step_and_keeps_the_checkpoint(self, tmp_path):
+        run_dir = tmp_path / "run"
+        # Adam's first steps are about lr in size: the networks overflow within a few updates
+        overrides = ("optim.lr=1e30", "checkpoint.every_frames=100")
+        bad = run_recipe(run_dir, *TINY, *overrides, fails=True)
+        assert "NonFiniteError: non-finite" in bad.stderr
+        assert "stopped before optimizer.step()" in bad.stderr
+        state = load_run_checkpoint(run_dir / "acsf" / "checkpoint")
+        assert state["frames"] == 100 and state["updates"] == 0
+        assert all(v.isfinite().all() for v in state["loss"].values() if v.is_floating_point())
