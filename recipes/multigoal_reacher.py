@@ -120,8 +120,41 @@ def final_distance(rollout: TensorDictBase) -> torch.Tensor:
     return (finger - rollout["next", keys.GOAL][-1]).norm()
 
 
-def train(cfg: DictConfig, agent: str, out: Path, setup: utils.TaskSetup) -> None:
-    """Trains ``agent`` ("acsf" or "sac") on ``setup``; writes eval.csv, logs and checkpoints in ``out``."""
+# settings that change what a run does: a resume must not change them (checkpoint "settings")
+RUN_SETTINGS = (
+    "seed",
+    "features_checkpoint",
+    "env.max_episode_steps",
+    "env.frame_skip",
+    "env.num_envs",
+    "env.tasks",
+    "collector.frames_per_batch",
+    "collector.init_random_frames",
+    "replay_buffer.size",
+    "optim.batch_size",
+    "optim.lr",
+    "optim.tau",
+    "optim.utd_ratio",
+    "optim.actor_every",
+    "optim.target_every",
+    "optim.max_grad_norm",
+)
+
+
+def train(
+    cfg: DictConfig,
+    agent: str,
+    out: Path,
+    setup: utils.TaskSetup,
+    *,
+    start_if_missing: bool = False,
+) -> None:
+    """Trains ``agent`` ("acsf" or "sac") on ``setup``; writes eval.csv, logs and checkpoints in ``out``.
+
+    ``cfg.resume`` continues ``out``'s checkpoint, records cut back to its frame count; with
+    ``start_if_missing`` an agent without a checkpoint starts fresh instead (``agent=both``
+    interrupted before its second agent's first checkpoint).
+    """
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed)
     device = utils.get_device(cfg.device)
@@ -131,7 +164,7 @@ def train(cfg: DictConfig, agent: str, out: Path, setup: utils.TaskSetup) -> Non
         raise FileExistsError(
             f"{out} already holds a checkpoint: pass resume=true to continue it, or another run_dir."
         )
-    if cfg.resume and found is None:
+    if cfg.resume and found is None and not start_if_missing:
         raise FileNotFoundError(f"resume=true but {ckpt_dir} holds no checkpoint.")
     out.mkdir(parents=True, exist_ok=True)
 
@@ -216,16 +249,29 @@ def train(cfg: DictConfig, agent: str, out: Path, setup: utils.TaskSetup) -> Non
         **agent_kwargs,
     }
 
+    settings = {name: utils.config_value(cfg, name) for name in RUN_SETTINGS}
+    base_env = train_env.base_env  # its goal / pose RNG is saved when it offers one
+
     frames, updates = 0, 0
     if found is not None:
+        saved = utils.load_run_checkpoint(found)
+        utils.check_compatible(utils.checkpoint_sizes(saved), sizes, sizes)
+        utils.check_compatible(saved.get("settings", {}), settings, settings)
         state = utils.load_run(found, replay_buffer)
-        utils.check_compatible(utils.checkpoint_sizes(state), sizes, sizes)
         loss_module.load_state_dict(state["loss"])
         optimizer.load_state_dict(state["optimizer"])
         if online_phi is not None:
             online_phi.load_state_dict(state["phi"])
             phi_optimizer.load_state_dict(state["phi_optimizer"])
+        if "env_rng" in state and hasattr(base_env, "set_rng_state"):
+            base_env.set_rng_state(state["env_rng"])
         frames, updates = state["frames"], state["updates"]
+    # records past the checkpoint (or of a run that never wrote one) would repeat
+    utils.cut_records(out, frames if found is not None else None)
+    utils.write_run_record(cfg)
+    if frames >= cfg.collector.total_frames:
+        print(f"{out}: already trained for {frames} frames")
+        return
     config = OmegaConf.to_container(cfg, resolve=True)
     logger = utils.make_logger(
         cfg.logger.backend,
@@ -280,6 +326,7 @@ def train(cfg: DictConfig, agent: str, out: Path, setup: utils.TaskSetup) -> Non
             "frames": frames,
             "updates": updates,
             "sizes": sizes,
+            "settings": settings,
             "features_checkpoint": cfg.features_checkpoint,
             "loss": loss_module.state_dict(),
             "optimizer": optimizer.state_dict(),
@@ -288,6 +335,8 @@ def train(cfg: DictConfig, agent: str, out: Path, setup: utils.TaskSetup) -> Non
             state.update(phi=online_phi.state_dict(), phi_optimizer=phi_optimizer.state_dict())
         if scaler is not None:
             state["feature_scaler"] = scaler.state_dict()
+        if hasattr(base_env, "get_rng_state"):
+            state["env_rng"] = base_env.get_rng_state()
         utils.save_run(ckpt_dir, state=state, replay_buffer=replay_buffer)
 
     # --- the loop: collect -> extend -> sample -> update -> log
@@ -307,6 +356,8 @@ def train(cfg: DictConfig, agent: str, out: Path, setup: utils.TaskSetup) -> Non
     for data in collector:
         if frames >= total:
             break
+        # the collector's trajectory ids restart in a resumed run: not part of a transition
+        data = data.exclude("collector")
         utils.check_transitions(data, frames=frames)
         replay_buffer.extend(data.reshape(-1))
         new_frames = data.numel()
@@ -346,8 +397,10 @@ def run(cfg: DictConfig, make_setup) -> Path:
     torch.set_num_threads(cfg.threads)
     run_dir = Path(cfg.run_dir)
     agents = list(utils.AGENTS) if cfg.agent == "both" else [cfg.agent]
-    for agent in agents:
-        train(cfg, agent, run_dir / agent, make_setup(cfg, utils.get_device(cfg.device)))
+    for i, agent in enumerate(agents):
+        setup = make_setup(cfg, utils.get_device(cfg.device))
+        # a resumed agent=both starts an agent its interrupted run had not checkpointed yet
+        train(cfg, agent, run_dir / agent, setup, start_if_missing=i > 0)
     plot = utils.plot_learning_curves(run_dir, run_dir / "learning_curves.png")
     print(f"eval.csv, checkpoints and {plot.name} in {run_dir}")
     return run_dir

@@ -86,6 +86,6 @@ logger:
 hydra:
   run:
     dir: ${run_dir}
-  output_subdir: .hydra
+  output_subdir: null      # the recipe writes run_dir/.hydra/config.yaml once the run starts for real
   job:
     chdir: false

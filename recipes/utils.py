@@ -491,6 +491,56 @@ def load_agent(
     return actor, loss, state
 
 
+def config_value(cfg: Any, name: str) -> Any:
+    """The plain value of the dotted config field ``name`` (None when the config has none)."""
+    value = OmegaConf.select(cfg, name, default=None)
+    return OmegaConf.to_container(value) if OmegaConf.is_config(value) else value
+
+
+def write_run_record(cfg: Any) -> Path:
+    """Writes the run's config to ``<run_dir>/.hydra/config.yaml`` once it starts for real.
+
+    Hydra's own copy (``hydra.output_subdir``) is off: it is written before a resume is
+    checked, so a refused resume would leave a record of settings that never ran.
+    """
+    path = Path(cfg.run_dir) / ".hydra" / "config.yaml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    os.replace(tmp, path)
+    return path
+
+
+def _cut_csv(path: Path, last_frame: int, *, header: bool) -> None:
+    """Keeps the rows of ``path`` whose first column (the frame count) is <= ``last_frame``."""
+    with path.open(newline="") as f:
+        rows = list(csv.reader(f))
+    head, body = (rows[:1], rows[1:]) if header else ([], rows)
+    kept = [row for row in body if row and int(row[0]) <= last_frame]
+    if len(kept) == len(body):
+        return
+    if not kept:  # a new file starts with its header again
+        path.unlink()
+        return
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w", newline="") as f:
+        csv.writer(f).writerows(head + kept)
+    os.replace(tmp, path)
+
+
+def cut_records(out: Path, frames: int | None) -> None:
+    """Drops the rows of ``out/eval.csv`` and of the CSV logger past ``frames`` (None: all).
+
+    A resumed run repeats what came after its checkpoint: without the cut, those frames
+    would have two rows. wandb and tensorboard records cannot be cut this way.
+    """
+    last_frame = -1 if frames is None else frames
+    if (out / "eval.csv").is_file():
+        _cut_csv(out / "eval.csv", last_frame, header=True)
+    for path in (out / "logs").glob("*/scalars/**/*.csv"):
+        _cut_csv(path, last_frame, header=False)
+
+
 def check_compatible(
     saved: Mapping[str, Any], current: Mapping[str, Any], names: Iterable[str]
 ) -> None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -153,6 +154,7 @@ class MultiGoalReacherEnv(EnvBase):
         self._physics = [dm_reacher.Physics.from_xml_string(*model) for _ in range(n)]
         self._finger_id = self.physics.model.name2id("finger", "geom")
         self._rng = np.random.RandomState(seed)
+        self._rng_at_reset = self._rng.get_state()
         self._goal = self.goals[:1].expand(n, 2).clone()  # [n, 2]
         self._steps = np.zeros(n, dtype=np.int64)
         self._state = np.zeros((n, 6))
@@ -219,6 +221,7 @@ class MultiGoalReacherEnv(EnvBase):
         self, tensordict: TensorDictBase | None = None, *, set_state: bool = False, **kwargs
     ) -> TensorDictBase:
         n = len(self._physics)
+        self._rng_at_reset = self._rng.get_state()
         mask = None if tensordict is None else tensordict.get("_reset", None)
         envs = range(n) if mask is None else mask.reshape(n).nonzero().squeeze(-1).tolist()
         goal = None
@@ -269,6 +272,36 @@ class MultiGoalReacherEnv(EnvBase):
 
     def _set_seed(self, seed: int | None) -> None:
         self._rng = np.random.RandomState(seed)
+        self._rng_at_reset = self._rng.get_state()
+
+    def get_rng_state(self) -> dict[str, Any]:
+        """The goal / pose RNG as it was before the last reset drew the current episode.
+
+        Tensors and numbers, for a checkpoint. A new env given it by :meth:`set_rng_state`
+        redraws that episode at its first reset: a resumed run replays the goals and poses
+        of the uninterrupted one (exactly when it was saved between episodes, for one env).
+
+        Examples:
+            >>> env = MultiGoalReacherEnv(REACHER_TRAIN_GOALS, seed=0)
+            >>> first = env.reset()["goal"]
+            >>> other = MultiGoalReacherEnv(REACHER_TRAIN_GOALS, seed=5)
+            >>> other.set_rng_state(env.get_rng_state())
+            >>> torch.equal(other.reset()["goal"], first)
+            True
+        """
+        _, key, pos, has_gauss, cached = self._rng_at_reset
+        return {
+            "keys": torch.from_numpy(key.astype(np.int64)),
+            "pos": int(pos),
+            "has_gauss": int(has_gauss),
+            "cached": float(cached),
+        }
+
+    def set_rng_state(self, state: dict[str, Any]) -> None:
+        """Restores what :meth:`get_rng_state` returned (see its example)."""
+        key = state["keys"].numpy().astype(np.uint32)
+        self._rng.set_state(("MT19937", key, state["pos"], state["has_gauss"], state["cached"]))
+        self._rng_at_reset = self._rng.get_state()
 
 
 def make_multigoal_reacher(

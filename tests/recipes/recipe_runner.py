@@ -16,6 +16,7 @@ def run_recipe(
 ) -> subprocess.CompletedProcess:
     """Runs ``recipes/<script> run_dir=<run_dir> <overrides>``; asserts it succeeds (or fails)."""
     env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable", "WANDB_MODE": "offline"}
+    # an absolute script (a test harness) is run as it is
     cmd = [sys.executable, str(ROOT / "recipes" / script), f"run_dir={run_dir}", *overrides]
     result = subprocess.run(
         cmd, cwd=run_dir.parent, env=env, capture_output=True, text=True, timeout=600

@@ -136,6 +136,39 @@ class TestMultiGoalReacherRecipe:
         bad = run_recipe(run_dir, *TINY, "resume=true", "network.num_cells=[16,16]", fails=True)
         assert "num_cells=[32, 32]" in bad.stderr
 
+    def test_resume_refuses_a_changed_setting_and_keeps_the_record(self, tmp_path):
+        run_dir = tmp_path / "run"
+        run_recipe(run_dir, *TINY, "stop_after_frames=300")
+        record = (run_dir / ".hydra" / "config.yaml").read_text()
+        assert "max_episode_steps: 50" in record
+        for setting, saved in [
+            ("optim.lr=0.001", "optim.lr=0.0003"),
+            ("seed=1", "seed=0"),
+            ("env.frame_skip=3", "env.frame_skip=2"),
+            ("replay_buffer.size=500", "replay_buffer.size=100000"),
+        ]:
+            bad = run_recipe(run_dir, *TINY, "resume=true", setting, fails=True)
+            assert f"checkpoint was written with {saved} but the config has {setting}" in bad.stderr
+        # a refused resume never rewrites the run's record
+        assert (run_dir / ".hydra" / "config.yaml").read_text() == record
+
+    def test_both_resumes_an_agent_that_had_not_started(self, tmp_path):
+        run_dir = tmp_path / "run"
+        short = (*TINY, "collector.total_frames=300", "eval.every_frames=300")
+        # as if agent=both was killed before SAC's first checkpoint: ACSF done, SAC absent
+        run_recipe(run_dir, *short, "agent=acsf")
+        acsf_rows = (run_dir / "acsf" / "eval.csv").read_text()
+        (run_dir / "sac").mkdir()
+        (run_dir / "sac" / "eval.csv").write_text("frames,split,return\n0,train,-1.0\n")
+        run_recipe(run_dir, *short, "agent=both", "resume=true")
+        assert (run_dir / "acsf" / "eval.csv").read_text() == acsf_rows  # not trained again
+        sac = load_run_checkpoint(run_dir / "sac" / "checkpoint")
+        assert sac["frames"] == 300 and sac["sizes"]["agent"] == "sac"
+        rows = read_rows(run_dir / "sac" / "eval.csv")
+        assert [(r["frames"], r["split"]) for r in rows] == [
+            (f, s) for f in ("0", "300") for s in ("train", "test")
+        ]
+
     def test_compiled_loss_trains_like_eager(self, tmp_path):
         # compile.compile=true (inductor, as on a GPU) must change speed, not the updates
         short = [*TINY, "collector.total_frames=300", "eval.every_frames=300"]
