@@ -103,7 +103,7 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
         return None
     env = make_multigoal_reacher("train", max_episode_steps=HORIZON)
     # the features decide which w to rebuild the agent with, so read the sizes first
-    sizes = utils.load_checkpoint(found / "state.pt")["sizes"]
+    sizes = utils.load_state(found)["sizes"]
     features = sizes["features"] if agent == "acsf" else None
     if features not in (None, "handcrafted", "learned"):
         return None  # Figure 2's regressed variants: not in the benchmark
@@ -236,7 +236,7 @@ def write_report(results: dict[str, dict], out: Path) -> None:
 
 def checkpoint_frames(run_dir: Path) -> int | None:
     found = run_checkpoint(run_dir)[2]
-    return None if found is None else int(utils.load_checkpoint(found / "state.pt")["frames"])
+    return None if found is None else int(utils.load_state(found)["frames"])
 
 
 def measure(run_dir: Path) -> dict | None:

@@ -254,9 +254,10 @@ def train(
 
     frames, updates = 0, 0
     if found is not None:
-        saved = utils.load_run_checkpoint(found)
+        saved = utils.load_state(found)
         utils.check_compatible(utils.checkpoint_sizes(saved), sizes, sizes)
-        utils.check_compatible(saved.get("settings", {}), settings, settings)
+        if "settings" in saved:  # absent from checkpoints written before they were saved
+            utils.check_compatible(saved["settings"], settings, settings)
         state = utils.load_run(found, replay_buffer)
         loss_module.load_state_dict(state["loss"])
         optimizer.load_state_dict(state["optimizer"])

@@ -26,7 +26,7 @@ from multigoal_reacher import train
 from omegaconf import DictConfig, OmegaConf
 
 from acsf_torchrl.envs import make_metaworld
-from acsf_torchrl.utils import load_run_checkpoint, save_run_checkpoint
+from acsf_torchrl.utils import save_run_checkpoint
 
 import utils
 
@@ -59,8 +59,8 @@ def start_from_pretrained(src: Path, dst: Path, *, keep_replay: bool) -> int:
         )
     if keep_replay:
         shutil.copytree(found, dst)  # the manifest comes along and still verifies
-        return int(load_run_checkpoint(dst)["frames"])
-    state = load_run_checkpoint(found)
+        return int(utils.load_state(dst)["frames"])
+    state = utils.load_state(found)
     save_run_checkpoint(dst, state)  # no replay buffer: an empty one on resume
     return int(state["frames"])
 

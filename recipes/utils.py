@@ -144,7 +144,7 @@ def feature_scaler(
             "them (Figure 2's regressed variants): set feature_scaling.method=none."
         )
     if checkpoint is not None:
-        saved = load_run_checkpoint(checkpoint).get("feature_scaler")
+        saved = load_state(checkpoint).get("feature_scaler")
         if saved is None:
             raise ValueError(
                 f"{checkpoint} was written without feature scaling: resume with feature_scaling.method=none."
@@ -424,14 +424,21 @@ def save_run(
     save_run_checkpoint(ckpt_dir, {**state, "rng": get_rng_state()}, replay_buffer=replay_buffer)
 
 
-def find_checkpoint(ckpt_dir: Path, *, allow_unverified: bool = False) -> Path | None:
+# Checkpoints written before manifests are read too (unverified, with a warning, and never
+# unpickled): runs of earlier versions can still be resumed and evaluated.
+def find_checkpoint(ckpt_dir: Path) -> Path | None:
     """The newest good checkpoint of ``ckpt_dir`` (a damaged newest one is skipped, by name)."""
-    return find_run_checkpoint(ckpt_dir, allow_unverified=allow_unverified)
+    return find_run_checkpoint(ckpt_dir, allow_unverified=True)
+
+
+def load_state(ckpt_dir: Path) -> dict[str, Any]:
+    """A checkpoint's state (verified), without its replay buffer."""
+    return load_run_checkpoint(ckpt_dir, allow_unverified=True)
 
 
 def load_run(ckpt_dir: Path, replay_buffer: TensorDictReplayBuffer) -> dict[str, Any]:
     """Verifies a checkpoint, restores the replay buffer and the RNG states; returns the state."""
-    state = load_run_checkpoint(ckpt_dir, replay_buffer=replay_buffer)
+    state = load_run_checkpoint(ckpt_dir, replay_buffer=replay_buffer, allow_unverified=True)
     set_rng_state(state["rng"])
     return state
 
@@ -467,11 +474,10 @@ def load_agent(
     A run with feature scaling rescales it with the saved statistics (``state["feature_scaler"]``:
     rebuild it with ``FeatureStandardizer.from_state_dict`` for ``phi`` and the value offset).
     """
-    # state.pt alone loads weights-only: checkpoints from before manifests are still read
-    found = find_checkpoint(Path(ckpt_dir), allow_unverified=True)
+    found = find_checkpoint(Path(ckpt_dir))
     if found is None:
         raise FileNotFoundError(f"no checkpoint in {ckpt_dir}")
-    state = load_run_checkpoint(found, allow_unverified=True)
+    state = load_state(found)
     sizes = checkpoint_sizes(state)
     agent = sizes.pop("agent")
     for run_only in ("features", "feature_scaling", "relabel_goals"):

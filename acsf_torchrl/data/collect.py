@@ -22,7 +22,7 @@ from torchrl.envs import EnvBase
 from tqdm.auto import tqdm
 
 from acsf_torchrl import keys
-from acsf_torchrl.utils import load_tensordict, save_tensordict
+from acsf_torchrl.utils import load_tensordict, read_memmap_tensors, save_tensordict
 
 __all__ = [
     "TRANSITION_KEYS",
@@ -258,8 +258,8 @@ def load_dataset(path: str | os.PathLike) -> tuple[TensorDict, dict[str, Any]]:
 
     Raises:
         FileNotFoundError: ``path`` holds no saved dataset.
-        ValueError: the dataset is empty, or in the older memmap format (whose
-            non-tensor entries unpickle, so it is not read: collect it again).
+        ValueError: the dataset is empty, or damaged (``CheckpointError``: e.g. a
+            non-tensor entry in the older memmap format, which is refused, never unpickled).
 
     Examples:
         >>> load_dataset("/nonexistent/data")
@@ -272,12 +272,10 @@ def load_dataset(path: str | os.PathLike) -> tuple[TensorDict, dict[str, Any]]:
         raise FileNotFoundError(
             f"no dataset at {path} (expected a folder written by save_dataset)."
         )
-    if not (path / _DATA_FILE).is_file():
-        raise ValueError(
-            f"{path} holds no {_DATA_FILE}: a dataset in the older TensorDict memmap format, "
-            "which is not read because loading it can unpickle code; delete it and collect again."
-        )
-    data = load_tensordict(path / _DATA_FILE)
+    if (path / _DATA_FILE).is_file():
+        data = load_tensordict(path / _DATA_FILE)
+    else:  # the older TensorDict memmap format: its plain tensors only, nothing unpickled
+        data = read_memmap_tensors(path)
     if data.batch_dims == 0 or data.batch_size.numel() == 0:
         raise ValueError(f"the dataset at {path} is empty (0 transitions).")
     meta_file = path / _META_FILE

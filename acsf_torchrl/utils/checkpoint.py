@@ -42,6 +42,7 @@ __all__ = [
     "load_checkpoint",
     "load_run_checkpoint",
     "load_tensordict",
+    "read_memmap_tensors",
     "save_checkpoint",
     "save_run_checkpoint",
     "save_tensordict",
@@ -198,6 +199,71 @@ def load_tensordict(
     return data
 
 
+_MEMMAP_DTYPES = {
+    str(d): d
+    for d in (
+        *(torch.float16, torch.bfloat16, torch.float32, torch.float64, torch.bool),
+        *(torch.uint8, torch.int8, torch.int16, torch.int32, torch.int64),
+    )
+}
+# the folder's own metadata; an entry (a key of the tensordict) is a dict instead
+_MEMMAP_META = ("shape", "device", "_type", "_format_version", "_class", "_names")
+
+
+def read_memmap_tensors(folder: str | os.PathLike) -> TensorDict:
+    """Reads the plain tensors of a ``TensorDict.memmap`` folder without unpickling or imports.
+
+    ``TensorDict.load_memmap`` unpickles non-tensor entries and imports the classes the
+    metadata names; this reader only parses the JSON metadata and the raw ``.memmap``
+    bytes, checks their sizes, and refuses anything else. It reads the replay buffers and
+    datasets written before the tensor-only format (:func:`save_tensordict`).
+
+    Raises:
+        CheckpointError: an entry that is not a plain tensor (a pickle, a tensorclass, a
+            nested tensor), a file of the wrong size, or unreadable metadata.
+
+    Examples:
+        >>> import tempfile, pathlib
+        >>> folder = pathlib.Path(tempfile.mkdtemp()) / "mm"
+        >>> data = TensorDict({"x": torch.arange(4.0), "next": {"y": torch.ones(4, 2)}}, [4])
+        >>> _ = data.memmap(folder)
+        >>> (read_memmap_tensors(folder) == data).all()
+        True
+    """
+    folder = Path(folder)
+    try:
+        meta = json.loads((folder / "meta.json").read_text())
+        batch_size = torch.Size(meta["shape"])
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise CheckpointError(f"{folder}/meta.json is missing or damaged: {err}") from err
+    if meta.get("_class", "tensordict:TensorDict") != "tensordict:TensorDict":
+        raise CheckpointError(f"{folder} holds a {meta['_class']}, not a plain TensorDict.")
+    data = TensorDict(batch_size=batch_size)
+    for name, entry in meta.items():
+        if name in _MEMMAP_META and not isinstance(entry, dict):
+            continue
+        if Path(name).name != name or name in ("", ".", ".."):
+            raise CheckpointError(f"{folder}/meta.json names an entry {name!r} outside it.")
+        if isinstance(entry, dict) and entry.get("type") == "TensorDict":
+            data.set(name, read_memmap_tensors(folder / name))
+            continue
+        dtype = _MEMMAP_DTYPES.get(entry.get("dtype")) if isinstance(entry, dict) else None
+        if dtype is None or entry.get("is_nested"):
+            raise CheckpointError(
+                f"{folder}: entry {name!r} is not a plain tensor ({entry!r}): not read, "
+                "since loading it could unpickle code."
+            )
+        shape = torch.Size(entry["shape"])
+        path = folder / f"{name}.memmap"
+        nbytes = shape.numel() * dtype.itemsize
+        if not path.is_file() or path.stat().st_size != nbytes:
+            found = path.stat().st_size if path.is_file() else "no"
+            raise CheckpointError(f"{path} is damaged: {found} bytes, expected {nbytes}.")
+        value = torch.from_file(str(path), shared=False, size=shape.numel(), dtype=dtype)
+        data.set(name, value.reshape(shape))
+    return data
+
+
 # ---------------------------------------------------------------- run checkpoint folders
 def _file_record(path: Path) -> dict[str, Any]:
     digest = hashlib.sha256()
@@ -339,6 +405,11 @@ def save_run_checkpoint(
     return folder
 
 
+def _is_legacy(folder: Path) -> bool:
+    # written before manifests (no replay.pt either): not a new folder that lost its manifest
+    return not (folder / MANIFEST_FILE).exists() and not (folder / REPLAY_FILE).exists()
+
+
 def find_run_checkpoint(
     folder: str | os.PathLike, *, allow_unverified: bool = False
 ) -> Path | None:
@@ -348,8 +419,8 @@ def find_run_checkpoint(
 
     Keyword Args:
         allow_unverified: also accept a folder without a manifest whose ``state.pt`` is there
-            (written before checkpoints verified themselves; reading ``state.pt`` alone is
-            safe, its replay is not read).
+            (written before checkpoints verified themselves: :func:`load_run_checkpoint`
+            reads it without unpickling, but cannot check it for damage).
 
     Raises:
         CheckpointError: there are candidates but none is good (each reason named).
@@ -376,8 +447,7 @@ def find_run_checkpoint(
             verify_run_checkpoint(candidate)
             return candidate
         except CheckpointError as err:
-            unverified = not (candidate / MANIFEST_FILE).exists()
-            if allow_unverified and unverified and (candidate / STATE_FILE).is_file():
+            if allow_unverified and _is_legacy(candidate) and (candidate / STATE_FILE).is_file():
                 return candidate
             reasons.append(str(err))
             warnings.warn(f"skipping checkpoint {candidate}: {err}", stacklevel=2)
@@ -400,16 +470,19 @@ def load_run_checkpoint(
 
     Keyword Args:
         replay_buffer: the buffer to restore into (None: the replay is not read).
-        allow_unverified: read the ``state.pt`` of a folder without a manifest (see
-            :func:`find_run_checkpoint`); its replay is never read.
+        allow_unverified: read a folder without a manifest, written before checkpoints
+            verified themselves (``state.pt``, and its ``replay/`` memmap through
+            :func:`read_memmap_tensors`: plain tensors only, nothing unpickled), with a warning.
         map_location: where tensors go.
 
     Raises:
         CheckpointError: the folder is damaged, or the buffer cannot take its items.
     """
     folder = Path(folder)
-    legacy = not (folder / MANIFEST_FILE).exists()
-    if not (allow_unverified and legacy and replay_buffer is None):
+    legacy = allow_unverified and _is_legacy(folder)
+    if legacy:
+        warnings.warn(f"{folder} has no {MANIFEST_FILE}: read unverified.", stacklevel=2)
+    else:
         verify_run_checkpoint(folder)
     state = load_checkpoint(folder / STATE_FILE, map_location=map_location)
     if replay_buffer is None:
@@ -418,11 +491,14 @@ def load_run_checkpoint(
     if len(replay_buffer):
         raise CheckpointError(f"restoring {folder} needs an empty replay buffer.")
     if size:
-        items = load_tensordict(folder / REPLAY_FILE, map_location=map_location)
+        replay_path = folder / ("replay" if legacy else REPLAY_FILE)
+        if legacy:
+            items = read_memmap_tensors(replay_path)
+        else:
+            items = load_tensordict(replay_path, map_location=map_location)
         if items.batch_size != torch.Size([size]):
             raise CheckpointError(
-                f"{folder / REPLAY_FILE} holds {list(items.batch_size)} items, "
-                f"but {STATE_FILE} says {size}."
+                f"{replay_path} holds {list(items.batch_size)} items, but {STATE_FILE} says {size}."
             )
         capacity = replay_buffer.storage.max_size
         if size > capacity:
@@ -433,6 +509,8 @@ def load_run_checkpoint(
         replay_buffer.extend(items)
     if "writer" in state["replay"]:  # absent when written without a buffer
         replay_buffer.writer.load_state_dict(state["replay"]["writer"])
+    elif "cursor" in state["replay"]:  # written before the writer's state_dict was saved
+        replay_buffer.writer.load_state_dict({"_cursor": int(state["replay"]["cursor"])})
     return state
 
 

@@ -106,9 +106,15 @@ class TestDatasetIO:
         )
         evil.memmap(folder)
         (folder / "collection.json").write_text("{}")
-        with pytest.raises(ValueError, match="older TensorDict memmap format"):
+        with pytest.raises(ValueError, match="entry 'e' is not a plain tensor"):
             load_dataset(folder)
         assert not marker.exists()
+        # its plain tensors still load: datasets saved before the tensor-only format
+        data = _collect()
+        data.memmap(tmp_path / "old")
+        (tmp_path / "old" / "collection.json").write_text('{"expert_share": 0.8}')
+        loaded, meta = load_dataset(tmp_path / "old")
+        assert (loaded == data).all() and meta == {"expert_share": 0.8}
         # what save_dataset writes now holds tensors only
         save_dataset(_collect(), tmp_path / "new")
         assert sorted(p.name for p in (tmp_path / "new").iterdir()) == [

@@ -111,8 +111,9 @@ class TestRunCheckpointRunsNoCode:
         assert (folder / "replay" / "e" / "other.pickle").is_file()
         with pytest.raises(CheckpointError, match=r"has no manifest\.json"):
             load_run_checkpoint(folder, replay_buffer=_buffer())
-        with pytest.raises(CheckpointError, match=r"has no manifest\.json"):
-            load_run_checkpoint(folder, replay_buffer=_buffer(), allow_unverified=True)
+        with pytest.warns(UserWarning, match="read unverified"):
+            with pytest.raises(CheckpointError, match="entry 'e' is not a plain tensor"):
+                load_run_checkpoint(folder, replay_buffer=_buffer(), allow_unverified=True)
         with pytest.warns(UserWarning, match="skipping checkpoint"):
             with pytest.raises(CheckpointError, match="no good checkpoint"):
                 find_run_checkpoint(folder)
@@ -214,10 +215,24 @@ class TestRunCheckpointVerifiesItself:
         with pytest.raises(CheckpointError, match="needs an empty replay buffer"):
             load_run_checkpoint(tmp_path / "c", replay_buffer=_filled(2))
 
-    def test_state_of_an_old_unverified_checkpoint_reads_only_when_allowed(self, tmp_path):
+    def test_an_old_unverified_checkpoint_reads_only_when_allowed(self, tmp_path):
+        # the layout written before manifests: state.pt, the replay as a TensorDict memmap
         folder = tmp_path / "checkpoint"
-        save_checkpoint({"frames": 3}, folder / "state.pt")
+        rb = _filled(n=13, size=10)
+        save_checkpoint({"frames": 13, "replay": {"size": 10, "cursor": 3}}, folder / "state.pt")
+        rb.storage[:10].memmap(folder / "replay")
         with pytest.raises(CheckpointError, match=r"has no manifest\.json"):
             load_run_checkpoint(folder)
         assert find_run_checkpoint(folder, allow_unverified=True) == folder
-        assert load_run_checkpoint(folder, allow_unverified=True)["frames"] == 3
+        restored = _buffer()
+        with pytest.warns(UserWarning, match="read unverified"):
+            state = load_run_checkpoint(folder, replay_buffer=restored, allow_unverified=True)
+        assert state["frames"] == 13 and restored.writer.state_dict()["_cursor"] == 3
+        assert torch.equal(restored.storage[:10]["x"], rb.storage[:10]["x"])
+        # a truncated memmap is refused by name, never read as zeros
+        (folder / "replay" / "x.memmap").write_bytes(b"\0" * 8)
+        with pytest.warns(UserWarning, match="read unverified"):
+            with pytest.raises(
+                CheckpointError, match=r"x\.memmap is damaged: 8 bytes, expected 40"
+            ):
+                load_run_checkpoint(folder, replay_buffer=_buffer(), allow_unverified=True)
