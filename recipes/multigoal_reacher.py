@@ -395,6 +395,7 @@ def train(
 
 def run(cfg: DictConfig, make_setup) -> Path:
     """Trains the configured agent(s) into ``cfg.run_dir`` and plots their learning curves."""
+    utils.validate_config(cfg)
     torch.set_num_threads(cfg.threads)
     run_dir = Path(cfg.run_dir)
     agents = list(utils.AGENTS) if cfg.agent == "both" else [cfg.agent]

@@ -72,6 +72,7 @@ def curve(path: Path, task: str, offset: int) -> list[tuple[int, float]]:
 
 @hydra.main(version_base="1.3", config_path=".", config_name="transfer_metaworld")
 def main(cfg: DictConfig) -> None:
+    utils.validate_config(cfg)
     torch.set_num_threads(cfg.threads)
     device = utils.get_device(cfg.device)
     setup, tasks = new_task_setup(cfg, device)

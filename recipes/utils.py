@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import importlib.util
+import math
 import os
 import warnings
 from collections.abc import Callable, Iterable, Mapping
@@ -17,6 +18,7 @@ from typing import Any
 
 import torch
 from omegaconf import OmegaConf
+from omegaconf.errors import ConfigKeyError
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
@@ -68,6 +70,87 @@ class TaskSetup:
     train_goals: torch.Tensor | None = None
 
 
+# ---------------------------------------------------------------- config checks
+def _integer(low: int) -> Callable[[Any], bool]:
+    return lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= low
+
+
+def _number(low: float, high: float, *, low_open: bool = False, high_open: bool = False):
+    def ok(v: Any) -> bool:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            return False
+        return (v > low if low_open else v >= low) and (v < high if high_open else v <= high)
+
+    return ok
+
+
+def _optional(ok: Callable[[Any], bool]) -> Callable[[Any], bool]:
+    return lambda v: v is None or ok(v)
+
+
+def _plain_name(v: Any) -> bool:
+    return isinstance(v, str) and Path(v).name == v and v not in ("", ".", "..") and "\\" not in v
+
+
+@dataclasses.dataclass(frozen=True)
+class ConfigRule:
+    """One check of a config field: its dotted ``name``, what is ``expected``, and the test."""
+
+    name: str
+    expected: str
+    ok: Callable[[Any], bool]
+
+
+# the values a training run accepts; validate_config names the first one that breaks
+TRAIN_CONFIG_RULES = (
+    ConfigRule("seed", "an integer >= 0", _integer(0)),
+    ConfigRule("collector.total_frames", "an integer >= 1", _integer(1)),
+    ConfigRule("collector.frames_per_batch", "an integer >= 1", _integer(1)),
+    ConfigRule("collector.init_random_frames", "an integer >= 0", _integer(0)),
+    ConfigRule("eval.every_frames", "an integer >= 1", _integer(1)),
+    ConfigRule("checkpoint.every_frames", "an integer >= 1", _integer(1)),
+    ConfigRule("replay_buffer.size", "an integer >= 1", _integer(1)),
+    ConfigRule("replay_buffer.relabel_goals", "a fraction in [0, 1]", _number(0, 1)),
+    ConfigRule("optim.batch_size", "an integer >= 1", _integer(1)),
+    ConfigRule("optim.lr", "a finite number > 0", _number(0, math.inf, low_open=True)),
+    ConfigRule("optim.gamma", "a discount in [0, 1)", _number(0, 1, high_open=True)),
+    ConfigRule("optim.tau", "a soft-update rate in (0, 1]", _number(0, 1, low_open=True)),
+    ConfigRule("optim.utd_ratio", "a number > 0", _number(0, math.inf, low_open=True)),
+    ConfigRule("optim.actor_every", "an integer >= 1", _integer(1)),
+    ConfigRule("optim.target_every", "an integer >= 1", _integer(1)),
+    ConfigRule(
+        "optim.max_grad_norm",
+        "null or a number > 0",
+        _optional(_number(0, math.inf, low_open=True)),
+    ),
+    ConfigRule("loss.alpha_init", "a number > 0", _number(0, math.inf, low_open=True)),
+    ConfigRule("env.max_episode_steps", "an integer >= 1", _integer(1)),
+    ConfigRule("env.frame_skip", "an integer >= 1", _integer(1)),
+    ConfigRule("env.num_envs", "null or an integer >= 1", _optional(_integer(1))),
+    ConfigRule("feature_scaling.frames", "an integer >= 1", _integer(1)),
+    ConfigRule("logger.exp_name", "a plain name (no path: logs stay in run_dir)", _plain_name),
+)
+_ABSENT = object()
+
+
+def validate_config(cfg: Any, rules: Iterable[ConfigRule] = TRAIN_CONFIG_RULES) -> None:
+    """Raises a ``ValueError`` naming the setting, its value and what was expected.
+
+    The one place a recipe's config values are checked before anything runs; fields a
+    config does not have (another recipe's) are skipped.
+    """
+    for rule in rules:
+        value = OmegaConf.select(cfg, rule.name, default=_ABSENT)
+        if value is not _ABSENT and not rule.ok(value):
+            raise ValueError(f"{rule.name}={value!r}: expected {rule.expected}.")
+    batch, size = (OmegaConf.select(cfg, n) for n in ("optim.batch_size", "replay_buffer.size"))
+    if batch is not None and size is not None and batch > size:
+        raise ValueError(
+            f"optim.batch_size={batch} is larger than replay_buffer.size={size}: "
+            "expected a batch that the buffer can hold."
+        )
+
+
 def pretrain_features(
     out: Path, *, env_name: str, feature_dim: int, seed: int, overrides: Mapping[str, Any]
 ) -> Path:
@@ -93,7 +176,13 @@ def pretrain_features(
             "data": {"progress": False},
         }
     )
-    cfg.merge_with(dict(overrides))
+    OmegaConf.set_struct(cfg, True)  # a typo under +pretrain. is refused, not merged
+    try:
+        cfg.merge_with(dict(overrides))
+    except ConfigKeyError as err:
+        raise ValueError(
+            f"pretrain override {err.full_key!r} is not a field of pretrain_features.yaml."
+        ) from err
     pretrain.run(cfg)
     return out
 

@@ -68,6 +68,9 @@ def _check_goals(goals: torch.Tensor | Sequence) -> torch.Tensor:
         raise ValueError(
             f"goals must be a non-empty [N, 2] tensor of xy positions, got shape {tuple(goals.shape)}."
         )
+    if not goals.isfinite().all():
+        idx = int((~goals.isfinite()).any(-1).nonzero()[0])
+        raise ValueError(f"goal {goals[idx].tolist()} is not finite: expected xy positions.")
     radius = goals.norm(dim=-1)
     bad = (radius < REACHER_MIN_GOAL_RADIUS) | (radius > REACHER_MAX_GOAL_RADIUS)
     if bad.any():
@@ -141,10 +144,9 @@ class MultiGoalReacherEnv(EnvBase):
             raise ValueError(f"num_envs must be None or an int >= 1, got {num_envs!r}.")
         batch = torch.Size([]) if num_envs is None else torch.Size([num_envs])
         super().__init__(device=device, batch_size=batch)
-        if frame_skip < 1 or max_episode_steps < 1:
-            raise ValueError(
-                f"frame_skip and max_episode_steps must be >= 1, got {frame_skip} and {max_episode_steps}."
-            )
+        for name, value in (("frame_skip", frame_skip), ("max_episode_steps", max_episode_steps)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}.")
         self.goals = _check_goals(goals)
         self.num_envs = num_envs
         self.frame_skip = frame_skip

@@ -106,6 +106,10 @@ class TestMultiGoalReacher:
             (dict(goals=torch.tensor([[0.0, 0.01]])), r"outside the reachable annulus"),
             (dict(goals=torch.zeros(3)), r"\[N, 2\].*\(3,\)"),
             (dict(goals=torch.zeros(2, 3)), r"\[N, 2\].*\(2, 3\)"),
+            (dict(goals=torch.tensor([[0.1, float("nan")]])), r"goal \[0.1.*nan\] is not finite"),
+            (dict(max_episode_steps=2.5), r"max_episode_steps must be an integer >= 1, got 2.5"),
+            (dict(max_episode_steps=0), r"max_episode_steps must be an integer >= 1, got 0"),
+            (dict(frame_skip=True), r"frame_skip must be an integer >= 1, got True"),
         ],
     )
     def test_bad_input(self, kwargs, match):
@@ -116,6 +120,20 @@ class TestMultiGoalReacher:
         env = make_multigoal_reacher(seed=0)
         with pytest.raises(ValueError, match="outside the reachable"):
             env.reset(TensorDict(goal=torch.tensor([0.5, 0.5])), set_state=True)
+        with pytest.raises(ValueError, match="is not finite"):
+            env.reset(TensorDict(goal=torch.tensor([float("nan"), 0.1])), set_state=True)
+
+    def test_rng_state_replays_the_current_episode(self):
+        env = make_multigoal_reacher(seed=0)
+        env.reset()
+        env.rollout(3, break_when_any_done=False)
+        current = env.reset()  # the episode in progress when a checkpoint is written
+        env.rollout(2, auto_reset=False, tensordict=current)
+        other = make_multigoal_reacher(seed=7)
+        other.set_rng_state(env.get_rng_state())
+        replayed = other.reset()  # a resumed run's first reset
+        assert torch.equal(replayed["goal"], current["goal"])
+        assert torch.equal(replayed["observation"], current["observation"])
 
 
 class TestBatchedReacher:

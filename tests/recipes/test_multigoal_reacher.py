@@ -462,3 +462,58 @@ class TestTrainingGuards:
         state = load_run_checkpoint(run_dir / "acsf" / "checkpoint")
         assert state["frames"] == 100 and state["updates"] == 0
         assert all(v.isfinite().all() for v in state["loss"].values() if v.is_floating_point())
+
+
+class TestConfigChecks:
+    @pytest.mark.parametrize(
+        "override, message",
+        [
+            ("eval.every_frames=0", "eval.every_frames=0: expected an integer >= 1"),
+            ("checkpoint.every_frames=0", "checkpoint.every_frames=0: expected an integer >= 1"),
+            ("collector.frames_per_batch=0", "frames_per_batch=0: expected an integer >= 1"),
+            ("collector.total_frames=0", "total_frames=0: expected an integer >= 1"),
+            ("collector.total_frames=-5", "total_frames=-5: expected an integer >= 1"),
+            ("replay_buffer.size=0", "replay_buffer.size=0: expected an integer >= 1"),
+            ("optim.batch_size=200000", "batch_size=200000 is larger than replay_buffer.size"),
+            ("optim.gamma=1.5", r"optim.gamma=1.5: expected a discount in \[0, 1\)"),
+            ("optim.tau=2", r"optim.tau=2: expected a soft-update rate in \(0, 1\]"),
+            ("optim.tau=0", r"optim.tau=0: expected a soft-update rate in \(0, 1\]"),
+            ("loss.alpha_init=0", "loss.alpha_init=0: expected a number > 0"),
+            ("optim.lr=nan", "optim.lr=nan: expected a finite number > 0"),
+            ("env.max_episode_steps=2.5", "max_episode_steps=2.5: expected an integer >= 1"),
+            ("logger.exp_name=../..", r"logger.exp_name='../..': expected a plain name"),
+            ("logger.exp_name=a/b", r"logger.exp_name='a/b': expected a plain name"),
+        ],
+    )
+    def test_bad_values_are_named(self, tmp_path, override, message):
+        with pytest.raises(ValueError, match=message):
+            utils.validate_config(_config(tmp_path / "run", override))
+
+    @pytest.mark.parametrize(
+        "name, overrides",
+        [
+            ("multigoal_reacher", []),
+            ("multigoal_reacher", ["preset=paper", "loss=paper"]),
+            ("metaworld_multitask", []),
+            ("transfer_metaworld", []),
+        ],
+    )
+    def test_shipped_configs_pass(self, name, overrides):
+        with initialize_config_dir(str(ROOT / "recipes"), version_base="1.3"):
+            utils.validate_config(compose(name, overrides))
+
+    def test_recipe_refuses_before_running(self, tmp_path):
+        bad = run_recipe(tmp_path / "run", *TINY, "collector.frames_per_batch=0", fails=True)
+        assert "collector.frames_per_batch=0: expected an integer >= 1" in bad.stderr
+        assert "ZeroDivisionError" not in bad.stderr
+        assert not (tmp_path / "run" / ".hydra").exists()  # nothing started, nothing recorded
+
+    def test_a_typo_under_pretrain_is_refused(self, tmp_path):
+        with pytest.raises(ValueError, match=r"'optim.stepz' is not a field"):
+            utils.pretrain_features(
+                tmp_path / "features.pt",
+                env_name="reacher",
+                feature_dim=4,
+                seed=0,
+                overrides={"optim": {"stepz": 5}},
+            )
