@@ -148,12 +148,14 @@ def train(
     setup: utils.TaskSetup,
     *,
     start_if_missing: bool = False,
+    record: DictConfig | None = None,
 ) -> None:
     """Trains ``agent`` ("acsf" or "sac") on ``setup``; writes eval.csv, logs and checkpoints in ``out``.
 
     ``cfg.resume`` continues ``out``'s checkpoint, records cut back to its frame count; with
     ``start_if_missing`` an agent without a checkpoint starts fresh instead (``agent=both``
-    interrupted before its second agent's first checkpoint).
+    interrupted before its second agent's first checkpoint). Once the checks pass, ``record``
+    (default ``cfg``) is written as the run's config.
     """
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed)
@@ -269,7 +271,7 @@ def train(
         frames, updates = state["frames"], state["updates"]
     # records past the checkpoint (or of a run that never wrote one) would repeat
     utils.cut_records(out, frames if found is not None else None)
-    utils.write_run_record(cfg)
+    utils.write_run_record(cfg if record is None else record)
     if frames >= cfg.collector.total_frames:
         print(f"{out}: already trained for {frames} frames")
         return

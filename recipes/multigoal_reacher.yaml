@@ -20,7 +20,9 @@ seed: 0                     # seeds torch, numpy, the envs and the evaluation po
 device: cpu                 # cpu | cuda | auto (cuda when available)
 threads: 1                  # torch CPU threads; more than 1 is slower for these small nets on a busy 2-core machine
 run_dir: runs/reacher_${agent}_${features}_s${seed}  # eval CSV, plot, checkpoints, logs go here
-resume: false               # continue from run_dir's last checkpoint (it must exist)
+resume: false               # continue from run_dir's last good checkpoint (it must exist; a damaged newest one is
+                            # skipped for checkpoint.old); eval.csv and CSV logs are cut back to its frames, and a
+                            # changed setting that alters the run (seed, lr, sizes: see RUN_SETTINGS) is refused
 stop_after_frames: null     # stop as if interrupted after this many frames (time-boxed jobs, tests)
 
 env:

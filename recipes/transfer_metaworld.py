@@ -100,7 +100,7 @@ def main(cfg: DictConfig) -> None:
         elif mode != "scratch":
             raise ValueError(f"arm {arm!r}: expected <acsf|sac>_<finetune|scratch>.")
         arm_cfg.collector.total_frames = offset + cfg.finetune.frames
-        train(arm_cfg, agent, out, setup)
+        train(arm_cfg, agent, out, setup, record=cfg)
         curves[arm] = {task: curve(out / "eval.csv", task, offset) for task in tasks}
     write_results(cfg, curves, tasks, run_dir)
 

@@ -344,7 +344,7 @@ def save_run_checkpoint(
 
     The new folder is written as ``<folder>.tmp``, verified as read back from disk, then
     swapped in by renames: ``folder`` becomes ``<folder>.old`` (a damaged ``folder`` is
-    dropped instead, so the last good one stays), ``<folder>.tmp`` becomes ``folder``.
+    dropped instead when ``<folder>.old`` is good), ``<folder>.tmp`` becomes ``folder``.
     A crash at any moment leaves a good checkpoint where :func:`find_run_checkpoint` looks.
 
     Args:
@@ -393,16 +393,22 @@ def save_run_checkpoint(
     _fsync_dir(tmp)
     verify_run_checkpoint(tmp)
     if folder.exists():
-        try:
-            verify_run_checkpoint(folder)
-        except CheckpointError:
-            shutil.rmtree(folder)  # never keep a damaged folder as the fallback
+        if not _verifies(folder) and _verifies(old):
+            shutil.rmtree(folder)  # a damaged newest one never displaces the good fallback
         else:
             shutil.rmtree(old, ignore_errors=True)
             folder.rename(old)
     tmp.rename(folder)
     _fsync_dir(folder.parent)
     return folder
+
+
+def _verifies(folder: Path) -> bool:
+    try:
+        verify_run_checkpoint(folder)
+    except CheckpointError:
+        return False
+    return True
 
 
 def _is_legacy(folder: Path) -> bool:

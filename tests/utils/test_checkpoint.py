@@ -208,6 +208,14 @@ class TestRunCheckpointVerifiesItself:
         assert find_run_checkpoint(folder) == tmp_path / "checkpoint.old"
         assert find_run_checkpoint(tmp_path / "nothing") is None
 
+    def test_an_old_checkpoint_stays_as_the_fallback_of_the_first_new_one(self, tmp_path):
+        folder = tmp_path / "checkpoint"
+        save_checkpoint({"frames": 3, "replay": {"size": 0}}, folder / "state.pt")  # no manifest
+        save_run_checkpoint(folder, {"frames": 5})
+        assert load_run_checkpoint(folder)["frames"] == 5
+        old = tmp_path / "checkpoint.old"
+        assert load_run_checkpoint(old, allow_unverified=True)["frames"] == 3
+
     def test_refuses_a_buffer_that_cannot_take_the_items(self, tmp_path):
         save_run_checkpoint(tmp_path / "c", {"frames": 6}, replay_buffer=_filled(6))
         with pytest.raises(CheckpointError, match="holds 6 replay items but the buffer takes 5"):
