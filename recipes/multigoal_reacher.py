@@ -252,6 +252,10 @@ def train(
     }
 
     settings = {name: utils.config_value(cfg, name) for name in RUN_SETTINGS}
+    allowed = list(cfg.resume_allow or [])
+    if unknown := sorted(set(allowed) - set(RUN_SETTINGS)):
+        raise ValueError(f"resume_allow names {unknown}: expected names in {list(RUN_SETTINGS)}.")
+    setting_changes = []  # what resumes changed, with resume_allow: part of the run's record
     base_env = train_env.base_env  # its goal / pose RNG is saved when it offers one
 
     frames, updates = 0, 0
@@ -259,7 +263,14 @@ def train(
         saved = utils.load_state(found)
         utils.check_compatible(utils.checkpoint_sizes(saved), sizes, sizes)
         if "settings" in saved:  # absent from checkpoints written before they were saved
-            utils.check_compatible(saved["settings"], settings, settings)
+            fixed = [name for name in settings if name not in allowed]
+            utils.check_compatible(saved["settings"], settings, fixed)
+            setting_changes = list(saved.get("setting_changes", []))
+            changed = {n: [saved["settings"].get(n), settings[n]] for n in allowed}
+            changed = {n: v for n, v in changed.items() if v[0] != v[1]}
+            if changed:
+                setting_changes.append({"frames": saved["frames"], "changed": changed})
+                print(f"{out}: resumed at {saved['frames']} frames with changed {changed}")
         state = utils.load_run(found, replay_buffer)
         loss_module.load_state_dict(state["loss"])
         optimizer.load_state_dict(state["optimizer"])
@@ -330,6 +341,7 @@ def train(
             "updates": updates,
             "sizes": sizes,
             "settings": settings,
+            "setting_changes": setting_changes,
             "features_checkpoint": cfg.features_checkpoint,
             "loss": loss_module.state_dict(),
             "optimizer": optimizer.state_dict(),

@@ -23,6 +23,8 @@ run_dir: runs/reacher_${agent}_${features}_s${seed}  # eval CSV, plot, checkpoin
 resume: false               # continue from run_dir's last good checkpoint (it must exist; a damaged newest one is
                             # skipped for checkpoint.old); eval.csv and CSV logs are cut back to its frames, and a
                             # changed setting that alters the run (seed, lr, sizes: see RUN_SETTINGS) is refused
+resume_allow: []            # settings a resume may change all the same, e.g. [optim.lr]; each change is
+                            # recorded in the checkpoint (setting_changes, with the frame count)
 stop_after_frames: null     # stop as if interrupted after this many frames (time-boxed jobs, tests)
 
 env:

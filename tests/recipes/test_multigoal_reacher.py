@@ -151,6 +151,14 @@ class TestMultiGoalReacherRecipe:
             assert f"checkpoint was written with {saved} but the config has {setting}" in bad.stderr
         # a refused resume never rewrites the run's record
         assert (run_dir / ".hydra" / "config.yaml").read_text() == record
+        unknown = run_recipe(run_dir, *TINY, "resume=true", "resume_allow=[lr]", fails=True)
+        assert "resume_allow names ['lr']: expected names in" in unknown.stderr
+        # allowed by name: the change is recorded where it happened
+        run_recipe(run_dir, *TINY, "resume=true", "optim.lr=0.001", "resume_allow=[optim.lr]")
+        state = load_run_checkpoint(run_dir / "acsf" / "checkpoint")
+        assert state["frames"] == 600 and state["settings"]["optim.lr"] == 0.001
+        assert state["setting_changes"] == [{"frames": 200, "changed": {"optim.lr": [3e-4, 1e-3]}}]
+        assert "resume_allow:\n- optim.lr" in (run_dir / ".hydra" / "config.yaml").read_text()
 
     def test_both_resumes_an_agent_that_had_not_started(self, tmp_path):
         run_dir = tmp_path / "run"
