@@ -6,13 +6,12 @@
 random mixture. An actor that maximises ``phi . w`` goes elsewhere: this scores each learned
 feature checkpoint of the learning benchmark on the replay buffers of its 100k-frame runs
 (the transitions each agent collected, with the env's true reward), in windows of frames, and
-close to the goal, where success is decided. The replay is read from its memory-mapped
-tensors and ``meta.json`` (never unpickled).
+close to the goal, where success is decided. The replay is read through the checkpoint
+format's own reader (``acsf_torchrl.utils.load_replay``: verified, never unpickled).
 """
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 from pathlib import Path
@@ -20,13 +19,14 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 import torch
-from tensordict import MemoryMappedTensor, TensorDict
+from tensordict import TensorDict
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import learning_plan
 from learning_plan import FEATURE_DIM, features_ckpt
 
 from acsf_torchrl.objectives import load_decomposition
+from acsf_torchrl.utils import find_run_checkpoint, load_replay
 
 FAMILIES = ("reacher", "reacher_large")
 RUNS = ("acsf_learned_metric_ln_s0", "acsf_learned_large_metric_ln_s0", "acsf_metric_ln_s0")
@@ -35,20 +35,13 @@ NEAR = 0.1  # "close to the goal": twice the success radius
 KEYS = (("observation",), ("action",), ("goal",), ("next", "observation"), ("next", "reward"))
 
 
-def read_replay(folder: Path) -> TensorDict:
-    """The replay's transitions (the keys phi and w read, and the reward), from its memmaps."""
-    out = {}
-    for key in KEYS:
-        where = folder.joinpath(*key[:-1])
-        meta = json.loads((where / "meta.json").read_text())[key[-1]]
-        dtype = getattr(torch, meta["dtype"].removeprefix("torch."))
-        out[key] = MemoryMappedTensor.from_filename(
-            where / f"{key[-1]}.memmap", dtype=dtype, shape=torch.Size(meta["shape"])
-        ).clone()
-    td = TensorDict(batch_size=[out[("goal",)].shape[0]])
-    for key, value in out.items():
-        td.set(key, value)
-    return td
+def read_replay(ckpt_dir: Path) -> TensorDict | None:
+    """The replay's transitions (the keys phi and w read, and the reward), or None without one."""
+    found = find_run_checkpoint(ckpt_dir, allow_unverified=True)
+    if found is None:
+        return None
+    replay = load_replay(found, allow_unverified=True)
+    return replay.select(*KEYS) if len(replay) else None
 
 
 @torch.no_grad()
@@ -91,11 +84,11 @@ def main() -> None:
         "|---|---|---|---|---|---|",
     ]
     for run in RUNS:
-        folder = learning_plan.RUNS / run / "acsf" / "checkpoint" / "replay"
-        if not (folder / "meta.json").is_file():
-            print(f"skipped {run}: no replay at {folder}")
-            continue
+        folder = learning_plan.RUNS / run / "acsf" / "checkpoint"
         replay = read_replay(folder)
+        if replay is None:
+            print(f"skipped {run}: no replay in {folder}")
+            continue
         for family in FAMILIES:
             if not features_ckpt(family).is_file():
                 continue

@@ -40,6 +40,7 @@ __all__ = [
     "find_run_checkpoint",
     "get_rng_state",
     "load_checkpoint",
+    "load_replay",
     "load_run_checkpoint",
     "load_tensordict",
     "read_memmap_tensors",
@@ -462,6 +463,35 @@ def find_run_checkpoint(
     return None
 
 
+def _open_run_checkpoint(
+    folder: Path, allow_unverified: bool, map_location: Any
+) -> tuple[dict[str, Any], bool]:
+    legacy = allow_unverified and _is_legacy(folder)
+    if legacy:
+        warnings.warn(f"{folder} has no {MANIFEST_FILE}: read unverified.", stacklevel=3)
+    else:
+        verify_run_checkpoint(folder)
+    return load_checkpoint(folder / STATE_FILE, map_location=map_location), legacy
+
+
+def _read_replay(
+    folder: Path, state: dict[str, Any], legacy: bool, map_location: Any
+) -> TensorDict:
+    size = int(state["replay"]["size"])
+    if not size:
+        return TensorDict(batch_size=[0])
+    replay_path = folder / ("replay" if legacy else REPLAY_FILE)
+    if legacy:
+        items = read_memmap_tensors(replay_path)
+    else:
+        items = load_tensordict(replay_path, map_location=map_location)
+    if items.batch_size != torch.Size([size]):
+        raise CheckpointError(
+            f"{replay_path} holds {list(items.batch_size)} items, but {STATE_FILE} says {size}."
+        )
+    return items
+
+
 def load_run_checkpoint(
     folder: str | os.PathLike,
     *,
@@ -485,31 +515,17 @@ def load_run_checkpoint(
         CheckpointError: the folder is damaged, or the buffer cannot take its items.
     """
     folder = Path(folder)
-    legacy = allow_unverified and _is_legacy(folder)
-    if legacy:
-        warnings.warn(f"{folder} has no {MANIFEST_FILE}: read unverified.", stacklevel=2)
-    else:
-        verify_run_checkpoint(folder)
-    state = load_checkpoint(folder / STATE_FILE, map_location=map_location)
+    state, legacy = _open_run_checkpoint(folder, allow_unverified, map_location)
     if replay_buffer is None:
         return state
-    size = int(state["replay"]["size"])
     if len(replay_buffer):
         raise CheckpointError(f"restoring {folder} needs an empty replay buffer.")
-    if size:
-        replay_path = folder / ("replay" if legacy else REPLAY_FILE)
-        if legacy:
-            items = read_memmap_tensors(replay_path)
-        else:
-            items = load_tensordict(replay_path, map_location=map_location)
-        if items.batch_size != torch.Size([size]):
-            raise CheckpointError(
-                f"{replay_path} holds {list(items.batch_size)} items, but {STATE_FILE} says {size}."
-            )
+    items = _read_replay(folder, state, legacy, map_location)
+    if len(items):
         capacity = replay_buffer.storage.max_size
-        if size > capacity:
+        if len(items) > capacity:
             raise CheckpointError(
-                f"{folder} holds {size} replay items but the buffer takes {capacity}."
+                f"{folder} holds {len(items)} replay items but the buffer takes {capacity}."
             )
         # extending an empty buffer puts the items back at the same storage indices
         replay_buffer.extend(items)
@@ -518,6 +534,30 @@ def load_run_checkpoint(
     elif "cursor" in state["replay"]:  # written before the writer's state_dict was saved
         replay_buffer.writer.load_state_dict({"_cursor": int(state["replay"]["cursor"])})
     return state
+
+
+def load_replay(
+    folder: str | os.PathLike,
+    *,
+    allow_unverified: bool = False,
+    map_location: str | torch.device | None = "cpu",
+) -> TensorDict:
+    """The replay items of a run checkpoint folder (in storage order), verified, without a buffer.
+
+    ``allow_unverified`` as in :func:`load_run_checkpoint`; no items: a batch of 0.
+
+    Examples:
+        >>> import tempfile, pathlib
+        >>> from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+        >>> rb = TensorDictReplayBuffer(storage=LazyTensorStorage(8))
+        >>> _ = rb.extend(TensorDict({"x": torch.arange(3.0)}, [3]))
+        >>> folder = pathlib.Path(tempfile.mkdtemp()) / "checkpoint"
+        >>> load_replay(save_run_checkpoint(folder, {}, replay_buffer=rb))["x"].tolist()
+        [0.0, 1.0, 2.0]
+    """
+    folder = Path(folder)
+    state, legacy = _open_run_checkpoint(folder, allow_unverified, map_location)
+    return _read_replay(folder, state, legacy, map_location)
 
 
 def check_feature_dim(
