@@ -20,7 +20,9 @@ task keeps the one goal drawn when the env is seeded (the paper's single-goal ta
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -195,7 +197,43 @@ class MetaWorldMultiTaskEnv(EnvBase):
             },
         )
 
+    def _rng_states(self) -> dict[str, Any]:
+        return copy.deepcopy(
+            {
+                "tasks": self._rng.bit_generator.state,
+                "envs": [env.np_random.bit_generator.state for env in self._envs],
+            }
+        )
+
+    def get_rng_state(self) -> dict[str, Any]:
+        """The task and goal RNGs as they were before the last reset drew the current episode.
+
+        Plain values, for a checkpoint. A new env given it by :meth:`set_rng_state` redraws
+        that episode's task and goal at its first reset (a resumed run replays them).
+
+        Examples:
+            >>> env = MetaWorldMultiTaskEnv(("reach-v3", "door-close-v3"), seed=0)
+            >>> first = env.reset()
+            >>> other = MetaWorldMultiTaskEnv(("reach-v3", "door-close-v3"), seed=3)
+            >>> other.set_rng_state(env.get_rng_state())
+            >>> torch.equal(other.reset()["observation"], first["observation"])
+            True
+        """
+        return copy.deepcopy(self._rng_at_reset)
+
+    def set_rng_state(self, state: dict[str, Any]) -> None:
+        """Restores what :meth:`get_rng_state` returned (see its example)."""
+        if len(state["envs"]) != len(self._envs):
+            raise ValueError(
+                f"the RNG state has {len(state['envs'])} task envs, this env {len(self._envs)}."
+            )
+        self._rng.bit_generator.state = state["tasks"]
+        for env, env_state in zip(self._envs, state["envs"], strict=True):
+            env.np_random.bit_generator.state = env_state
+        self._rng_at_reset = self._rng_states()
+
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        self._rng_at_reset = self._rng_states()
         self._task = self._choose_task(tensordict, bool(kwargs.get("set_state")))
         obs, _ = self._envs[self._task].reset()
         td = self._observe(obs, False)
@@ -226,6 +264,7 @@ class MetaWorldMultiTaskEnv(EnvBase):
             if not self.randomize_goals:  # draw this task's single goal now, then keep it
                 env.reset()
                 env._freeze_rand_vec = True
+        self._rng_at_reset = self._rng_states()
 
 
 def make_metaworld(

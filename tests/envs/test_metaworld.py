@@ -68,6 +68,22 @@ class TestMakeMetaWorld:
         fixed = goals(0, False)
         torch.testing.assert_close(fixed, fixed[:1].expand_as(fixed))
 
+    def test_rng_state_replays_the_current_episode(self) -> None:
+        tasks = ("reach-v3", "door-close-v3")
+        env = make_metaworld(tasks, seed=0, max_episode_steps=5)
+        env.rollout(5)
+        current = [env.reset() for _ in range(3)][-1]  # the episode a checkpoint falls in
+        state = (
+            env.get_rng_state() if hasattr(env, "get_rng_state") else env.base_env.get_rng_state()
+        )
+        later = env.reset()
+        other = make_metaworld(tasks, seed=9, max_episode_steps=5)
+        other.base_env.set_rng_state(state)
+        replayed = other.reset()  # a resumed run's first reset: the same task and goal
+        for key in (keys.TASK_ID, keys.GOAL, keys.OBSERVATION):
+            assert torch.equal(replayed[key], current[key]), key
+        assert torch.equal(other.reset()[keys.GOAL], later[keys.GOAL])
+
     def test_task_sampling_fixed_and_requested(self) -> None:
         env = make_metaworld(("reach-v3", "door-close-v3"), seed=0)
         sampled = {env.reset()["task_id"].item() for _ in range(20)}
