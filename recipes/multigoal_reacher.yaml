@@ -77,7 +77,9 @@ eval:
   seed: 1000                # seeds of the evaluation poses (one per goal)
 
 checkpoint:
-  every_frames: 10000       # write run_dir/<agent>/checkpoint every this many frames (and at the end)
+  every_frames: 10000       # write run_dir/<agent>/checkpoint every this many frames (and at the end); at a
+                            # multiple of the episode length (and of frames_per_batch) a resume replays the
+                            # uninterrupted run exactly, elsewhere it restarts the episode in progress
 
 logger:
   backend: csv              # csv | wandb | tensorboard | "" (none); wandb without wandb installed falls back on csv
