@@ -20,7 +20,11 @@ seed: 0                     # seeds torch, numpy, the envs and the evaluation po
 device: cpu                 # cpu | cuda | auto (cuda when available)
 threads: 1                  # torch CPU threads; more than 1 is slower for these small nets on a busy 2-core machine
 run_dir: runs/reacher_${agent}_${features}_s${seed}  # eval CSV, plot, checkpoints, logs go here
-resume: false               # continue from run_dir's last checkpoint (it must exist)
+resume: false               # continue from run_dir's last good checkpoint (it must exist; a damaged newest one is
+                            # skipped for checkpoint.old); eval.csv and CSV logs are cut back to its frames, and a
+                            # changed setting that alters the run (seed, lr, sizes: see RUN_SETTINGS) is refused
+resume_allow: []            # settings a resume may change all the same, e.g. [optim.lr]; each change is
+                            # recorded in the checkpoint (setting_changes, with the frame count)
 stop_after_frames: null     # stop as if interrupted after this many frames (time-boxed jobs, tests)
 
 env:
@@ -73,7 +77,9 @@ eval:
   seed: 1000                # seeds of the evaluation poses (one per goal)
 
 checkpoint:
-  every_frames: 10000       # write run_dir/<agent>/checkpoint every this many frames (and at the end)
+  every_frames: 10000       # write run_dir/<agent>/checkpoint every this many frames (and at the end); at a
+                            # multiple of the episode length (and of frames_per_batch) a resume replays the
+                            # uninterrupted run exactly, elsewhere it restarts the episode in progress
 
 logger:
   backend: csv              # csv | wandb | tensorboard | "" (none); wandb without wandb installed falls back on csv
@@ -86,6 +92,6 @@ logger:
 hydra:
   run:
     dir: ${run_dir}
-  output_subdir: .hydra
+  output_subdir: null      # the recipe writes run_dir/.hydra/config.yaml once the run starts for real
   job:
     chdir: false

@@ -26,7 +26,7 @@ from multigoal_reacher import train
 from omegaconf import DictConfig, OmegaConf
 
 from acsf_torchrl.envs import make_metaworld
-from acsf_torchrl.utils import load_checkpoint, save_checkpoint
+from acsf_torchrl.utils import save_run_checkpoint
 
 import utils
 
@@ -57,11 +57,11 @@ def start_from_pretrained(src: Path, dst: Path, *, keep_replay: bool) -> int:
         raise FileNotFoundError(
             f"no pretrained checkpoint in {src}: run metaworld_multitask.py first."
         )
-    shutil.copytree(found, dst, ignore=None if keep_replay else shutil.ignore_patterns("replay"))
-    state = load_checkpoint(dst / "state.pt")
-    if not keep_replay:
-        state["replay"] = {"size": 0, "cursor": 0}
-        save_checkpoint(state, dst / "state.pt")
+    if keep_replay:
+        shutil.copytree(found, dst)  # the manifest comes along and still verifies
+        return int(utils.load_state(dst)["frames"])
+    state = utils.load_state(found)
+    save_run_checkpoint(dst, state)  # no replay buffer: an empty one on resume
     return int(state["frames"])
 
 
@@ -72,6 +72,7 @@ def curve(path: Path, task: str, offset: int) -> list[tuple[int, float]]:
 
 @hydra.main(version_base="1.3", config_path=".", config_name="transfer_metaworld")
 def main(cfg: DictConfig) -> None:
+    utils.validate_config(cfg)
     torch.set_num_threads(cfg.threads)
     device = utils.get_device(cfg.device)
     setup, tasks = new_task_setup(cfg, device)
@@ -99,7 +100,7 @@ def main(cfg: DictConfig) -> None:
         elif mode != "scratch":
             raise ValueError(f"arm {arm!r}: expected <acsf|sac>_<finetune|scratch>.")
         arm_cfg.collector.total_frames = offset + cfg.finetune.frames
-        train(arm_cfg, agent, out, setup)
+        train(arm_cfg, agent, out, setup, record=cfg)
         curves[arm] = {task: curve(out / "eval.csv", task, offset) for task in tasks}
     write_results(cfg, curves, tasks, run_dir)
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 import csv
 import dataclasses
 import importlib.util
+import math
 import os
-import shutil
 import warnings
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
@@ -18,6 +18,7 @@ from typing import Any
 
 import torch
 from omegaconf import OmegaConf
+from omegaconf.errors import ConfigKeyError
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
@@ -29,7 +30,13 @@ from torchrl.record.loggers import Logger, get_logger
 from acsf_torchrl import keys
 from acsf_torchrl.modules import FeatureStandardizer, SuccessorFeatureNet, make_actor
 from acsf_torchrl.objectives import SFSACLoss, load_decomposition
-from acsf_torchrl.utils import get_rng_state, load_checkpoint, save_checkpoint, set_rng_state
+from acsf_torchrl.utils import (
+    find_run_checkpoint,
+    get_rng_state,
+    load_run_checkpoint,
+    save_run_checkpoint,
+    set_rng_state,
+)
 
 AGENTS = ("acsf", "sac")
 # names `network.activation` accepts (TorchRL's SAC recipe: relu)
@@ -63,6 +70,87 @@ class TaskSetup:
     train_goals: torch.Tensor | None = None
 
 
+# ---------------------------------------------------------------- config checks
+def _integer(low: int) -> Callable[[Any], bool]:
+    return lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= low
+
+
+def _number(low: float, high: float, *, low_open: bool = False, high_open: bool = False):
+    def ok(v: Any) -> bool:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            return False
+        return (v > low if low_open else v >= low) and (v < high if high_open else v <= high)
+
+    return ok
+
+
+def _optional(ok: Callable[[Any], bool]) -> Callable[[Any], bool]:
+    return lambda v: v is None or ok(v)
+
+
+def _plain_name(v: Any) -> bool:
+    return isinstance(v, str) and Path(v).name == v and v not in ("", ".", "..") and "\\" not in v
+
+
+@dataclasses.dataclass(frozen=True)
+class ConfigRule:
+    """One check of a config field: its dotted ``name``, what is ``expected``, and the test."""
+
+    name: str
+    expected: str
+    ok: Callable[[Any], bool]
+
+
+# the values a training run accepts; validate_config names the first one that breaks
+TRAIN_CONFIG_RULES = (
+    ConfigRule("seed", "an integer >= 0", _integer(0)),
+    ConfigRule("collector.total_frames", "an integer >= 1", _integer(1)),
+    ConfigRule("collector.frames_per_batch", "an integer >= 1", _integer(1)),
+    ConfigRule("collector.init_random_frames", "an integer >= 0", _integer(0)),
+    ConfigRule("eval.every_frames", "an integer >= 1", _integer(1)),
+    ConfigRule("checkpoint.every_frames", "an integer >= 1", _integer(1)),
+    ConfigRule("replay_buffer.size", "an integer >= 1", _integer(1)),
+    ConfigRule("replay_buffer.relabel_goals", "a fraction in [0, 1]", _number(0, 1)),
+    ConfigRule("optim.batch_size", "an integer >= 1", _integer(1)),
+    ConfigRule("optim.lr", "a finite number > 0", _number(0, math.inf, low_open=True)),
+    ConfigRule("optim.gamma", "a discount in [0, 1)", _number(0, 1, high_open=True)),
+    ConfigRule("optim.tau", "a soft-update rate in (0, 1]", _number(0, 1, low_open=True)),
+    ConfigRule("optim.utd_ratio", "a number > 0", _number(0, math.inf, low_open=True)),
+    ConfigRule("optim.actor_every", "an integer >= 1", _integer(1)),
+    ConfigRule("optim.target_every", "an integer >= 1", _integer(1)),
+    ConfigRule(
+        "optim.max_grad_norm",
+        "null or a number > 0",
+        _optional(_number(0, math.inf, low_open=True)),
+    ),
+    ConfigRule("loss.alpha_init", "a number > 0", _number(0, math.inf, low_open=True)),
+    ConfigRule("env.max_episode_steps", "an integer >= 1", _integer(1)),
+    ConfigRule("env.frame_skip", "an integer >= 1", _integer(1)),
+    ConfigRule("env.num_envs", "null or an integer >= 1", _optional(_integer(1))),
+    ConfigRule("feature_scaling.frames", "an integer >= 1", _integer(1)),
+    ConfigRule("logger.exp_name", "a plain name (no path: logs stay in run_dir)", _plain_name),
+)
+_ABSENT = object()
+
+
+def validate_config(cfg: Any, rules: Iterable[ConfigRule] = TRAIN_CONFIG_RULES) -> None:
+    """Raises a ``ValueError`` naming the setting, its value and what was expected.
+
+    The one place a recipe's config values are checked before anything runs; fields a
+    config does not have (another recipe's) are skipped.
+    """
+    for rule in rules:
+        value = OmegaConf.select(cfg, rule.name, default=_ABSENT)
+        if value is not _ABSENT and not rule.ok(value):
+            raise ValueError(f"{rule.name}={value!r}: expected {rule.expected}.")
+    batch, size = (OmegaConf.select(cfg, n) for n in ("optim.batch_size", "replay_buffer.size"))
+    if batch is not None and size is not None and batch > size:
+        raise ValueError(
+            f"optim.batch_size={batch} is larger than replay_buffer.size={size}: "
+            "expected a batch that the buffer can hold."
+        )
+
+
 def pretrain_features(
     out: Path, *, env_name: str, feature_dim: int, seed: int, overrides: Mapping[str, Any]
 ) -> Path:
@@ -88,7 +176,13 @@ def pretrain_features(
             "data": {"progress": False},
         }
     )
-    cfg.merge_with(dict(overrides))
+    OmegaConf.set_struct(cfg, True)  # a typo under +pretrain. is refused, not merged
+    try:
+        cfg.merge_with(dict(overrides))
+    except ConfigKeyError as err:
+        raise ValueError(
+            f"pretrain override {err.full_key!r} is not a field of pretrain_features.yaml."
+        ) from err
     pretrain.run(cfg)
     return out
 
@@ -139,7 +233,7 @@ def feature_scaler(
             "them (Figure 2's regressed variants): set feature_scaling.method=none."
         )
     if checkpoint is not None:
-        saved = load_checkpoint(checkpoint / "state.pt").get("feature_scaler")
+        saved = load_state(checkpoint).get("feature_scaler")
         if saved is None:
             raise ValueError(
                 f"{checkpoint} was written without feature scaling: resume with feature_scaling.method=none."
@@ -261,6 +355,53 @@ def make_replay_buffer(
     )
 
 
+# ---------------------------------------------------------------- training guards
+class NonFiniteError(FloatingPointError):
+    """A NaN or infinity in a transition, a loss, a gradient or a parameter: the run stops."""
+
+
+def check_finite(
+    named: Iterable[tuple[Any, torch.Tensor | None]], *, what: str, where: str
+) -> None:
+    """Raises :class:`NonFiniteError` naming the first non-finite tensor of ``named``.
+
+    One device sync for all of them: the check costs a reduction per tensor, not a copy.
+    """
+    named = [(n, t) for n, t in named if t is not None and t.is_floating_point()]
+    if not named:
+        return
+    finite = torch.stack([t.isfinite().all() for _, t in named])
+    if bool(finite.all()):
+        return
+    bad = [name for (name, _), ok in zip(named, finite.tolist(), strict=True) if not ok]
+    more = f" (and {len(bad) - 4} more)" if len(bad) > 4 else ""
+    names = ", ".join(repr(name) for name in bad[:4])
+    raise NonFiniteError(f"non-finite {what} {names}{more} {where}.")
+
+
+def check_transitions(data: TensorDictBase, *, frames: int) -> None:
+    """Refuses a collected batch with a NaN or infinity before it enters the replay buffer."""
+    check_finite(
+        data.items(include_nested=True, leaves_only=True),
+        what="transition entries",
+        where=f"in the batch collected after {frames} frames: it is not added to the replay "
+        "buffer and the run stops (the env or the features produced it)",
+    )
+
+
+def check_update(
+    losses: Mapping[str, torch.Tensor] | TensorDictBase, module: torch.nn.Module, *, step: int
+) -> None:
+    """Refuses an update whose ``loss_*`` or gradients are not finite, before ``optimizer.step()``."""
+    where = f"at update {step}: stopped before optimizer.step(), the last checkpoint is untouched"
+    check_finite(
+        ((k, v) for k, v in losses.items() if k.startswith("loss_")), what="losses", where=where
+    )
+    check_finite(
+        ((n, p.grad) for n, p in module.named_parameters()), what="gradients of", where=where
+    )
+
+
 # ---------------------------------------------------------------- logging
 def make_logger(
     backend: str | None,
@@ -365,45 +506,28 @@ def save_run(
     state: Mapping[str, Any],
     replay_buffer: TensorDictReplayBuffer,
 ) -> None:
-    """Writes ``state.pt`` and the replay buffer (tensordict memmap) atomically as one folder.
+    """Writes a run checkpoint (``acsf_torchrl.utils.save_run_checkpoint``) with the RNG states.
 
-    The new checkpoint is built beside the old one and swapped in by renames; a crash
-    at any point leaves a complete checkpoint (``checkpoint`` or ``checkpoint.old``).
+    The previous checkpoint stays as ``checkpoint.old`` until the new one is verified.
     """
-    tmp = ckpt_dir.with_name(ckpt_dir.name + ".tmp")
-    old = ckpt_dir.with_name(ckpt_dir.name + ".old")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    size = len(replay_buffer)
-    if size:
-        replay_buffer.storage[:size].memmap(tmp / "replay")
-    writer = replay_buffer._writer
-    save_checkpoint(
-        {**state, "replay": {"size": size, "cursor": int(writer._cursor)}, "rng": get_rng_state()},
-        tmp / "state.pt",
-    )
-    if ckpt_dir.exists():
-        shutil.rmtree(old, ignore_errors=True)
-        ckpt_dir.rename(old)
-    tmp.rename(ckpt_dir)
-    shutil.rmtree(old, ignore_errors=True)
+    save_run_checkpoint(ckpt_dir, {**state, "rng": get_rng_state()}, replay_buffer=replay_buffer)
 
 
+# Checkpoints written before manifests are read too (unverified, with a warning, and never
+# unpickled): runs of earlier versions can still be resumed and evaluated.
 def find_checkpoint(ckpt_dir: Path) -> Path | None:
-    for candidate in (ckpt_dir, ckpt_dir.with_name(ckpt_dir.name + ".old")):
-        if (candidate / "state.pt").is_file():
-            return candidate
-    return None
+    """The newest good checkpoint of ``ckpt_dir`` (a damaged newest one is skipped, by name)."""
+    return find_run_checkpoint(ckpt_dir, allow_unverified=True)
+
+
+def load_state(ckpt_dir: Path) -> dict[str, Any]:
+    """A checkpoint's state (verified), without its replay buffer."""
+    return load_run_checkpoint(ckpt_dir, allow_unverified=True)
 
 
 def load_run(ckpt_dir: Path, replay_buffer: TensorDictReplayBuffer) -> dict[str, Any]:
-    """Restores the replay buffer and the RNG states; returns the rest of the state."""
-    state = load_checkpoint(ckpt_dir / "state.pt")
-    size = state["replay"]["size"]
-    if size:
-        # extend from an empty buffer puts items back at the same storage indices
-        replay_buffer.extend(TensorDict.load_memmap(ckpt_dir / "replay").to_tensordict())
-        replay_buffer._writer._cursor = state["replay"]["cursor"]
+    """Verifies a checkpoint, restores the replay buffer and the RNG states; returns the state."""
+    state = load_run_checkpoint(ckpt_dir, replay_buffer=replay_buffer, allow_unverified=True)
     set_rng_state(state["rng"])
     return state
 
@@ -442,7 +566,7 @@ def load_agent(
     found = find_checkpoint(Path(ckpt_dir))
     if found is None:
         raise FileNotFoundError(f"no checkpoint in {ckpt_dir}")
-    state = load_checkpoint(found / "state.pt")
+    state = load_state(found)
     sizes = checkpoint_sizes(state)
     agent = sizes.pop("agent")
     for run_only in ("features", "feature_scaling", "relabel_goals"):
@@ -460,6 +584,56 @@ def load_agent(
     )
     loss.load_state_dict(state["loss"])
     return actor, loss, state
+
+
+def config_value(cfg: Any, name: str) -> Any:
+    """The plain value of the dotted config field ``name`` (None when the config has none)."""
+    value = OmegaConf.select(cfg, name, default=None)
+    return OmegaConf.to_container(value) if OmegaConf.is_config(value) else value
+
+
+def write_run_record(cfg: Any) -> Path:
+    """Writes the run's config to ``<run_dir>/.hydra/config.yaml`` once it starts for real.
+
+    Hydra's own copy (``hydra.output_subdir``) is off: it is written before a resume is
+    checked, so a refused resume would leave a record of settings that never ran.
+    """
+    path = Path(cfg.run_dir) / ".hydra" / "config.yaml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    os.replace(tmp, path)
+    return path
+
+
+def _cut_csv(path: Path, last_frame: int, *, header: bool) -> None:
+    """Keeps the rows of ``path`` whose first column (the frame count) is <= ``last_frame``."""
+    with path.open(newline="") as f:
+        rows = list(csv.reader(f))
+    head, body = (rows[:1], rows[1:]) if header else ([], rows)
+    kept = [row for row in body if row and int(row[0]) <= last_frame]
+    if len(kept) == len(body):
+        return
+    if not kept:  # a new file starts with its header again
+        path.unlink()
+        return
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w", newline="") as f:
+        csv.writer(f).writerows(head + kept)
+    os.replace(tmp, path)
+
+
+def cut_records(out: Path, frames: int | None) -> None:
+    """Drops the rows of ``out/eval.csv`` and of the CSV logger past ``frames`` (None: all).
+
+    A resumed run repeats what came after its checkpoint: without the cut, those frames
+    would have two rows. wandb and tensorboard records cannot be cut this way.
+    """
+    last_frame = -1 if frames is None else frames
+    if (out / "eval.csv").is_file():
+        _cut_csv(out / "eval.csv", last_frame, header=True)
+    for path in (out / "logs").glob("*/scalars/**/*.csv"):
+        _cut_csv(path, last_frame, header=False)
 
 
 def check_compatible(

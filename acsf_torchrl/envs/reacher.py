@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -67,6 +68,9 @@ def _check_goals(goals: torch.Tensor | Sequence) -> torch.Tensor:
         raise ValueError(
             f"goals must be a non-empty [N, 2] tensor of xy positions, got shape {tuple(goals.shape)}."
         )
+    if not goals.isfinite().all():
+        idx = int((~goals.isfinite()).any(-1).nonzero()[0])
+        raise ValueError(f"goal {goals[idx].tolist()} is not finite: expected xy positions.")
     radius = goals.norm(dim=-1)
     bad = (radius < REACHER_MIN_GOAL_RADIUS) | (radius > REACHER_MAX_GOAL_RADIUS)
     if bad.any():
@@ -140,10 +144,9 @@ class MultiGoalReacherEnv(EnvBase):
             raise ValueError(f"num_envs must be None or an int >= 1, got {num_envs!r}.")
         batch = torch.Size([]) if num_envs is None else torch.Size([num_envs])
         super().__init__(device=device, batch_size=batch)
-        if frame_skip < 1 or max_episode_steps < 1:
-            raise ValueError(
-                f"frame_skip and max_episode_steps must be >= 1, got {frame_skip} and {max_episode_steps}."
-            )
+        for name, value in (("frame_skip", frame_skip), ("max_episode_steps", max_episode_steps)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}.")
         self.goals = _check_goals(goals)
         self.num_envs = num_envs
         self.frame_skip = frame_skip
@@ -153,6 +156,7 @@ class MultiGoalReacherEnv(EnvBase):
         self._physics = [dm_reacher.Physics.from_xml_string(*model) for _ in range(n)]
         self._finger_id = self.physics.model.name2id("finger", "geom")
         self._rng = np.random.RandomState(seed)
+        self._rng_at_reset = self._rng.get_state()
         self._goal = self.goals[:1].expand(n, 2).clone()  # [n, 2]
         self._steps = np.zeros(n, dtype=np.int64)
         self._state = np.zeros((n, 6))
@@ -219,6 +223,7 @@ class MultiGoalReacherEnv(EnvBase):
         self, tensordict: TensorDictBase | None = None, *, set_state: bool = False, **kwargs
     ) -> TensorDictBase:
         n = len(self._physics)
+        self._rng_at_reset = self._rng.get_state()
         mask = None if tensordict is None else tensordict.get("_reset", None)
         envs = range(n) if mask is None else mask.reshape(n).nonzero().squeeze(-1).tolist()
         goal = None
@@ -269,6 +274,36 @@ class MultiGoalReacherEnv(EnvBase):
 
     def _set_seed(self, seed: int | None) -> None:
         self._rng = np.random.RandomState(seed)
+        self._rng_at_reset = self._rng.get_state()
+
+    def get_rng_state(self) -> dict[str, Any]:
+        """The goal / pose RNG as it was before the last reset drew the current episode.
+
+        Tensors and numbers, for a checkpoint. A new env given it by :meth:`set_rng_state`
+        redraws that episode at its first reset: a resumed run replays the goals and poses
+        of the uninterrupted one (exactly when it was saved between episodes, for one env).
+
+        Examples:
+            >>> env = MultiGoalReacherEnv(REACHER_TRAIN_GOALS, seed=0)
+            >>> first = env.reset()["goal"]
+            >>> other = MultiGoalReacherEnv(REACHER_TRAIN_GOALS, seed=5)
+            >>> other.set_rng_state(env.get_rng_state())
+            >>> torch.equal(other.reset()["goal"], first)
+            True
+        """
+        _, key, pos, has_gauss, cached = self._rng_at_reset
+        return {
+            "keys": torch.from_numpy(key.astype(np.int64)),
+            "pos": int(pos),
+            "has_gauss": int(has_gauss),
+            "cached": float(cached),
+        }
+
+    def set_rng_state(self, state: dict[str, Any]) -> None:
+        """Restores what :meth:`get_rng_state` returned (see its example)."""
+        key = state["keys"].numpy().astype(np.uint32)
+        self._rng.set_state(("MT19937", key, state["pos"], state["has_gauss"], state["cached"]))
+        self._rng_at_reset = self._rng.get_state()
 
 
 def make_multigoal_reacher(

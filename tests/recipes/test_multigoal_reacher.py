@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import shutil
 import sys
 from pathlib import Path
@@ -10,10 +11,12 @@ from typing import ClassVar
 
 import pytest
 import torch
+from hydra import compose, initialize_config_dir
 from tensordict import TensorDict
+from torchrl.envs import Transform, TransformedEnv
 
 from acsf_torchrl.envs import REACHER_TRAIN_GOALS, make_multigoal_reacher
-from acsf_torchrl.utils import load_checkpoint
+from acsf_torchrl.utils import load_checkpoint, load_run_checkpoint, save_checkpoint
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "recipes"))
@@ -132,6 +135,47 @@ class TestMultiGoalReacherRecipe:
         run_recipe(run_dir, *TINY, "stop_after_frames=300")
         bad = run_recipe(run_dir, *TINY, "resume=true", "network.num_cells=[16,16]", fails=True)
         assert "num_cells=[32, 32]" in bad.stderr
+
+    def test_resume_refuses_a_changed_setting_and_keeps_the_record(self, tmp_path):
+        run_dir = tmp_path / "run"
+        run_recipe(run_dir, *TINY, "stop_after_frames=300")
+        record = (run_dir / ".hydra" / "config.yaml").read_text()
+        assert "max_episode_steps: 50" in record
+        for setting, saved in [
+            ("optim.lr=0.001", "optim.lr=0.0003"),
+            ("seed=1", "seed=0"),
+            ("env.frame_skip=3", "env.frame_skip=2"),
+            ("replay_buffer.size=500", "replay_buffer.size=100000"),
+        ]:
+            bad = run_recipe(run_dir, *TINY, "resume=true", setting, fails=True)
+            assert f"checkpoint was written with {saved} but the config has {setting}" in bad.stderr
+        # a refused resume never rewrites the run's record
+        assert (run_dir / ".hydra" / "config.yaml").read_text() == record
+        unknown = run_recipe(run_dir, *TINY, "resume=true", "resume_allow=[lr]", fails=True)
+        assert "resume_allow names ['lr']: expected names in" in unknown.stderr
+        # allowed by name: the change is recorded where it happened
+        run_recipe(run_dir, *TINY, "resume=true", "optim.lr=0.001", "resume_allow=[optim.lr]")
+        state = load_run_checkpoint(run_dir / "acsf" / "checkpoint")
+        assert state["frames"] == 600 and state["settings"]["optim.lr"] == 0.001
+        assert state["setting_changes"] == [{"frames": 200, "changed": {"optim.lr": [3e-4, 1e-3]}}]
+        assert "resume_allow:\n- optim.lr" in (run_dir / ".hydra" / "config.yaml").read_text()
+
+    def test_both_resumes_an_agent_that_had_not_started(self, tmp_path):
+        run_dir = tmp_path / "run"
+        short = (*TINY, "collector.total_frames=300", "eval.every_frames=300")
+        # as if agent=both was killed before SAC's first checkpoint: ACSF done, SAC absent
+        run_recipe(run_dir, *short, "agent=acsf")
+        acsf_rows = (run_dir / "acsf" / "eval.csv").read_text()
+        (run_dir / "sac").mkdir()
+        (run_dir / "sac" / "eval.csv").write_text("frames,split,return\n0,train,-1.0\n")
+        run_recipe(run_dir, *short, "agent=both", "resume=true")
+        assert (run_dir / "acsf" / "eval.csv").read_text() == acsf_rows  # not trained again
+        sac = load_run_checkpoint(run_dir / "sac" / "checkpoint")
+        assert sac["frames"] == 300 and sac["sizes"]["agent"] == "sac"
+        rows = read_rows(run_dir / "sac" / "eval.csv")
+        assert [(r["frames"], r["split"]) for r in rows] == [
+            (f, s) for f in ("0", "300") for s in ("train", "test")
+        ]
 
     def test_compiled_loss_trains_like_eager(self, tmp_path):
         # compile.compile=true (inductor, as on a GPU) must change speed, not the updates
@@ -271,6 +315,18 @@ class TestReplayBufferCheckpoint:
             == 4
         )
 
+    def test_load_agent_reads_a_checkpoint_from_before_manifests(self, tmp_path):
+        # state.pt alone loads weights-only; such runs stay usable for transfer and reports
+        spec = make_multigoal_reacher(goals=REACHER_TRAIN_GOALS).action_spec
+        kw = {k: v for k, v in TestAgentArchitecture.KW.items() if k not in ("task_weights",)}
+        _, loss, _ = utils.make_agent_and_loss("acsf", action_spec=spec, task_weights=None, **kw)
+        sizes = {k: v for k, v in kw.items() if k != "device"}
+        sizes.update(agent="acsf", features="handcrafted")
+        save_checkpoint({"sizes": sizes, "loss": loss.state_dict()}, tmp_path / "c" / "state.pt")
+        _, restored, _ = utils.load_agent(tmp_path / "c", action_spec=spec, task_weights=None)
+        for name, value in loss.state_dict().items():
+            assert torch.equal(restored.state_dict()[name], value), name
+
 
 class TestAgentArchitecture:
     KW: ClassVar[dict] = dict(
@@ -346,3 +402,126 @@ class TestAgentArchitecture:
             norms = [m for m in net.modules() if isinstance(m, torch.nn.LayerNorm)]
             assert [n.normalized_shape for n in norms] == [(16,), (16,)], agent
             assert not any(isinstance(m, torch.nn.LayerNorm) for m in actor.modules())
+
+
+class _NaNRewardAfter(Transform):
+    """Makes every reward NaN after ``frames`` env steps: a broken env or reward function."""
+
+    def __init__(self, frames: int):
+        super().__init__()
+        self.frames, self.seen = frames, 0
+
+    def _step(self, tensordict, next_tensordict):
+        self.seen += 1
+        if self.seen > self.frames:
+            next_tensordict.set("reward", torch.full_like(next_tensordict["reward"], float("nan")))
+        return next_tensordict
+
+
+def _config(run_dir: Path, *overrides: str):
+    with initialize_config_dir(str(ROOT / "recipes"), version_base="1.3"):
+        return compose("multigoal_reacher", [f"run_dir={run_dir}", *TINY, *overrides])
+
+
+class TestTrainingGuards:
+    def test_check_finite_names_the_tensor_and_the_place(self):
+        data = TensorDict({"next": {"reward": torch.tensor([[0.0], [float("nan")]])}}, [2])
+        with pytest.raises(
+            utils.NonFiniteError, match=r"entries \('next', 'reward'\) in the batch"
+        ):
+            utils.check_transitions(data, frames=300)
+        utils.check_transitions(data[:1], frames=300)
+        net = torch.nn.Linear(2, 1)
+        net(torch.ones(1, 2)).sum().backward()
+        utils.check_update({"loss_psi": torch.tensor(1.0)}, net, step=5)
+        net.bias.grad[0] = float("inf")
+        with pytest.raises(utils.NonFiniteError, match="gradients of 'bias' at update 5"):
+            utils.check_update({"loss_psi": torch.tensor(1.0)}, net, step=5)
+        with pytest.raises(utils.NonFiniteError, match="losses 'loss_q' at update 7"):
+            utils.check_update({"loss_q": torch.tensor(float("nan"))}, net, step=7)
+
+    def test_nan_transition_never_enters_the_buffer(self, tmp_path):
+        import multigoal_reacher as recipe
+
+        run_dir = tmp_path / "run"
+        cfg = _config(run_dir, "agent=sac")
+        setup = recipe.reacher_setup(cfg, torch.device("cpu"))
+        make = setup.make_train_env
+        broken = dataclasses.replace(
+            setup, make_train_env=lambda: TransformedEnv(make(), _NaNRewardAfter(300))
+        )
+        with pytest.raises(
+            utils.NonFiniteError, match=r"\('next', 'reward'\).* in the batch collected after 300"
+        ):
+            recipe.train(cfg, "sac", run_dir / "sac", broken)
+        # the checkpoint at 200 frames is the last one, and all of it is finite
+        rb = utils.make_replay_buffer(1000, 32, torch.device("cpu"))
+        state = load_run_checkpoint(run_dir / "sac" / "checkpoint", replay_buffer=rb)
+        assert state["frames"] == 200 and len(rb) == 200
+        assert all(v.isfinite().all() for v in rb.storage[:200].values(True, True))
+
+    def test_diverged_update_stops_before_the_step_and_keeps_the_checkpoint(self, tmp_path):
+        run_dir = tmp_path / "run"
+        # Adam's first steps are about lr in size: the networks overflow within a few updates
+        overrides = ("optim.lr=1e30", "checkpoint.every_frames=100")
+        bad = run_recipe(run_dir, *TINY, *overrides, fails=True)
+        assert "NonFiniteError: non-finite" in bad.stderr
+        assert "stopped before optimizer.step()" in bad.stderr
+        state = load_run_checkpoint(run_dir / "acsf" / "checkpoint")
+        assert state["frames"] == 100 and state["updates"] == 0
+        assert all(v.isfinite().all() for v in state["loss"].values() if v.is_floating_point())
+
+
+class TestConfigChecks:
+    @pytest.mark.parametrize(
+        "override, message",
+        [
+            ("eval.every_frames=0", "eval.every_frames=0: expected an integer >= 1"),
+            ("checkpoint.every_frames=0", "checkpoint.every_frames=0: expected an integer >= 1"),
+            ("collector.frames_per_batch=0", "frames_per_batch=0: expected an integer >= 1"),
+            ("collector.total_frames=0", "total_frames=0: expected an integer >= 1"),
+            ("collector.total_frames=-5", "total_frames=-5: expected an integer >= 1"),
+            ("replay_buffer.size=0", "replay_buffer.size=0: expected an integer >= 1"),
+            ("optim.batch_size=200000", "batch_size=200000 is larger than replay_buffer.size"),
+            ("optim.gamma=1.5", r"optim.gamma=1.5: expected a discount in \[0, 1\)"),
+            ("optim.tau=2", r"optim.tau=2: expected a soft-update rate in \(0, 1\]"),
+            ("optim.tau=0", r"optim.tau=0: expected a soft-update rate in \(0, 1\]"),
+            ("loss.alpha_init=0", "loss.alpha_init=0: expected a number > 0"),
+            ("optim.lr=nan", "optim.lr=nan: expected a finite number > 0"),
+            ("env.max_episode_steps=2.5", "max_episode_steps=2.5: expected an integer >= 1"),
+            ("logger.exp_name=../..", r"logger.exp_name='../..': expected a plain name"),
+            ("logger.exp_name=a/b", r"logger.exp_name='a/b': expected a plain name"),
+        ],
+    )
+    def test_bad_values_are_named(self, tmp_path, override, message):
+        with pytest.raises(ValueError, match=message):
+            utils.validate_config(_config(tmp_path / "run", override))
+
+    @pytest.mark.parametrize(
+        "name, overrides",
+        [
+            ("multigoal_reacher", []),
+            ("multigoal_reacher", ["preset=paper", "loss=paper"]),
+            ("metaworld_multitask", []),
+            ("transfer_metaworld", []),
+        ],
+    )
+    def test_shipped_configs_pass(self, name, overrides):
+        with initialize_config_dir(str(ROOT / "recipes"), version_base="1.3"):
+            utils.validate_config(compose(name, overrides))
+
+    def test_recipe_refuses_before_running(self, tmp_path):
+        bad = run_recipe(tmp_path / "run", *TINY, "collector.frames_per_batch=0", fails=True)
+        assert "collector.frames_per_batch=0: expected an integer >= 1" in bad.stderr
+        assert "ZeroDivisionError" not in bad.stderr
+        assert not (tmp_path / "run" / ".hydra").exists()  # nothing started, nothing recorded
+
+    def test_a_typo_under_pretrain_is_refused(self, tmp_path):
+        with pytest.raises(ValueError, match=r"'optim.stepz' is not a field"):
+            utils.pretrain_features(
+                tmp_path / "features.pt",
+                env_name="reacher",
+                feature_dim=4,
+                seed=0,
+                overrides={"optim": {"stepz": 5}},
+            )
