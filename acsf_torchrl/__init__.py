@@ -14,16 +14,10 @@ Examples:
 
 from __future__ import annotations
 
-from acsf_torchrl import keys
-from acsf_torchrl.envs import (
-    FeatureRewardTransform,
-    FeatureTransform,
-    GoalTransform,
-    MetaWorldExpert,
-    ReacherExpert,
-    make_metaworld,
-    make_multigoal_reacher,
-)
+from typing import Any
+
+from acsf_torchrl import envs, keys
+from acsf_torchrl.envs import FeatureRewardTransform, FeatureTransform, GoalTransform
 from acsf_torchrl.modules import (
     FeatureNet,
     FeatureStandardizer,
@@ -38,6 +32,23 @@ from acsf_torchrl.objectives import SFSACLoss, UpdateSchedule
 from acsf_torchrl.transfer import GPIPolicy, infer_task_weights
 
 __version__ = "0.1.0"
+
+# The simulator-backed names resolve on first access, so that ``import acsf_torchrl`` does not
+# import dm_control or Meta-World (see :mod:`acsf_torchrl.envs`).
+_LAZY_ENVS = ("MetaWorldExpert", "ReacherExpert", "make_metaworld", "make_multigoal_reacher")
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _LAZY_ENVS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(envs, name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY_ENVS})
+
 
 __all__ = [
     "FeatureNet",

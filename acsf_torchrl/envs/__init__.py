@@ -1,35 +1,73 @@
-"""Environments, transforms and scripted experts."""
+"""Environments, transforms and scripted experts.
+
+The transforms import eagerly; the environments and experts import lazily, on first access,
+because they need dm_control (the reacher) or Meta-World, which are heavy to import and
+optional for a user who brings their own TorchRL env. Every name listed in ``__all__``
+stays importable from here as before.
+
+Examples:
+    >>> import sys
+    >>> from acsf_torchrl.envs import FeatureTransform  # no simulator is imported for this
+    >>> from acsf_torchrl.envs import REACHER_TRAIN_GOALS  # this one imports dm_control
+    >>> REACHER_TRAIN_GOALS.shape, "dm_control" in sys.modules
+    (torch.Size([8, 2]), True)
+"""
 
 from __future__ import annotations
 
+import importlib
 import os
+from typing import Any
 
 # Headless by default: nothing here renders, and CI has no display.
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 from acsf_torchrl.envs.goal_transform import GoalTransform
-from acsf_torchrl.envs.metaworld import (
-    METAWORLD_GOAL_DIM,
-    METAWORLD_OBS_DIM,
-    METAWORLD_TASKS,
-    MetaWorldMultiTaskEnv,
-    make_metaworld,
-)
-from acsf_torchrl.envs.metaworld_experts import METAWORLD_EXPERT_POLICIES, MetaWorldExpert
-from acsf_torchrl.envs.reacher import (
-    REACHER_MAX_GOAL_RADIUS,
-    REACHER_MIN_GOAL_RADIUS,
-    REACHER_SUCCESS_RADIUS,
-    REACHER_TEST_GOALS,
-    REACHER_TRAIN_GOALS,
-    MultiGoalReacherEnv,
-    make_multigoal_reacher,
-    reacher_episode_success,
-)
-from acsf_torchrl.envs.reacher_expert import ReacherExpert
 from acsf_torchrl.envs.reward_terms import RewardTermsTransform
 from acsf_torchrl.envs.task_weights import TaskWeightsTransform
 from acsf_torchrl.envs.transforms import FeatureRewardTransform, FeatureTransform, GoalRelabel
+
+# name -> the submodule that defines it, imported on first access (PEP 562).
+_LAZY = {
+    **dict.fromkeys(
+        [
+            "METAWORLD_GOAL_DIM",
+            "METAWORLD_OBS_DIM",
+            "METAWORLD_TASKS",
+            "MetaWorldMultiTaskEnv",
+            "make_metaworld",
+        ],
+        "metaworld",
+    ),
+    **dict.fromkeys(["METAWORLD_EXPERT_POLICIES", "MetaWorldExpert"], "metaworld_experts"),
+    **dict.fromkeys(
+        [
+            "REACHER_MAX_GOAL_RADIUS",
+            "REACHER_MIN_GOAL_RADIUS",
+            "REACHER_SUCCESS_RADIUS",
+            "REACHER_TEST_GOALS",
+            "REACHER_TRAIN_GOALS",
+            "MultiGoalReacherEnv",
+            "make_multigoal_reacher",
+            "reacher_episode_success",
+        ],
+        "reacher",
+    ),
+    "ReacherExpert": "reacher_expert",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+    globals()[name] = value  # later lookups skip __getattr__
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})
+
 
 __all__ = [
     "METAWORLD_EXPERT_POLICIES",
