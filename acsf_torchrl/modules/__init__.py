@@ -1,4 +1,4 @@
-"""TensorDictModules: phi, w, psi, the actor builder, hand-crafted reacher phi / w, feature scale."""
+"""TensorDictModules: phi, w, psi, the actor builder, hand-crafted reacher phi / w, feature scale, reward models."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from acsf_torchrl.modules.reacher_features import (
     ReacherL2Features,
     ReacherL2TaskWeights,
 )
+from acsf_torchrl.modules.reward_models import JointRewardMLP, LinearReward, MultiHeadReward
 
 __all__ = [
     "REACHER_L2_DIM",
@@ -18,6 +19,9 @@ __all__ = [
     "FeatureStandardizer",
     "FixedTaskWeights",
     "GaussianHead",
+    "JointRewardMLP",
+    "LinearReward",
+    "MultiHeadReward",
     "ReacherL2Features",
     "ReacherL2TaskWeights",
     "SuccessorFeatureNet",

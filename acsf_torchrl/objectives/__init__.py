@@ -1,7 +1,13 @@
-"""Losses: the SF-SAC loss and its update schedule."""
+"""Losses: the SF-SAC loss, its update schedule, the reward-decomposition loss (eq. 11).
+
+Also re-exported here, where they were first published: the reward models (now in
+:mod:`acsf_torchrl.modules`), the eq. 9 functions (in :mod:`acsf_torchrl.task_inference`)
+and the phi / w checkpoint functions.
+"""
 
 from __future__ import annotations
 
+from acsf_torchrl.modules.reward_models import JointRewardMLP, LinearReward, MultiHeadReward
 from acsf_torchrl.objectives.decomposition import (
     DecompositionLoss,
     fit_task_weights,
@@ -9,7 +15,6 @@ from acsf_torchrl.objectives.decomposition import (
     solve_task_weights,
 )
 from acsf_torchrl.objectives.feature_checkpoint import load_decomposition, save_decomposition
-from acsf_torchrl.objectives.reward_models import JointRewardMLP, LinearReward, MultiHeadReward
 from acsf_torchrl.objectives.schedule import UpdateSchedule
 from acsf_torchrl.objectives.sfsac import SFSACLoss
 

@@ -1,12 +1,10 @@
-"""Learning ``phi`` and ``w`` from rewards: eq. 9 least squares, the eq. 11 loss, reward metrics.
+"""Learning ``phi`` and ``w`` from rewards: the eq. 11 loss.
 
-- :func:`solve_task_weights` solves eq. 9 for one task (``p = 2``, optional ridge):
-  given features ``phi`` of rewarded transitions, the ``w`` that best explains ``r``.
-- :func:`fit_task_weights` does it for every task of a dataset (stage 2 of Barreto et
-  al. 2020, or few-shot inference of a new task's ``w``).
-- :class:`DecompositionLoss` is eq. 11, ``mean |r_hat - r|^p`` plus optional penalties,
-  for any reward model of :mod:`acsf_torchrl.objectives.reward_models`.
-- :func:`reward_metrics` gives the reward MSE and R^2 used in every results table.
+:class:`DecompositionLoss` is eq. 11, ``mean |r_hat - r|^p`` plus optional penalties, for any
+reward model of :mod:`acsf_torchrl.modules.reward_models`. The eq. 9 least squares it is paired
+with (:func:`solve_task_weights`, :func:`fit_task_weights`) and the reward metrics of every
+results table (:func:`reward_metrics`) live in :mod:`acsf_torchrl.task_inference`, the one home
+of eq. 9; they are re-exported here, where they were first published.
 """
 
 from __future__ import annotations
@@ -17,121 +15,22 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from tensordict.utils import NestedKey
-from torch import Tensor
 from torchrl.objectives import LossModule
 
 from acsf_torchrl import keys
+from acsf_torchrl.task_inference import fit_task_weights, reward_metrics, solve_task_weights
 
 __all__ = ["DecompositionLoss", "fit_task_weights", "reward_metrics", "solve_task_weights"]
-
-
-def solve_task_weights(features: Tensor, reward: Tensor, *, l2: float = 0.0) -> Tensor:
-    """Eq. 9 with ``p = 2``: ``argmin_w sum_i (phi_i . w - r_i)^2 + l2 * ||w||^2``.
-
-    With ``l2 = 0`` this is :func:`torch.linalg.lstsq` (minimum-norm when ``phi`` is
-    rank deficient, via the ``gelsd`` driver); with ``l2 > 0`` it is ridge regression,
-    solved as least squares on ``phi`` stacked over ``sqrt(l2) * I``.
-
-    Args:
-        features: ``[N, D]`` features of ``N`` rewarded transitions of one task.
-        reward: ``[N]`` or ``[N, 1]`` rewards.
-
-    Keyword Args:
-        l2: ridge coefficient (eq. 9's optional regularisation), ``>= 0``.
-
-    Returns:
-        ``w``, shape ``[D]``.
-
-    Examples:
-        >>> phi = torch.randn(50, 4, dtype=torch.float64)
-        >>> w_true = torch.tensor([1.0, -2.0, 0.5, 3.0], dtype=torch.float64)
-        >>> torch.allclose(solve_task_weights(phi, phi @ w_true), w_true)
-        True
-        >>> solve_task_weights(phi, phi @ w_true, l2=1e3).norm() < w_true.norm()
-        tensor(True)
-    """
-    if features.ndim != 2:
-        raise ValueError(f"features must be [N, D], got shape {tuple(features.shape)}.")
-    reward = reward.reshape(-1)
-    if reward.shape[0] != features.shape[0]:
-        raise ValueError(
-            f"features has {features.shape[0]} rows but reward has {reward.shape[0]} entries."
-        )
-    if l2 < 0:
-        raise ValueError(f"l2 must be >= 0, got {l2}.")
-    a, b = features, reward.to(features.dtype)
-    if l2 > 0:
-        eye = torch.eye(a.shape[1], dtype=a.dtype, device=a.device)
-        a = torch.cat([a, l2**0.5 * eye], 0)
-        b = torch.cat([b, b.new_zeros(a.shape[1])], 0)
-    # gelsd (SVD) is CPU-only; on other devices lstsq's default (QR) needs full rank.
-    driver = "gelsd" if a.device.type == "cpu" else None
-    return torch.linalg.lstsq(a, b.unsqueeze(-1), driver=driver).solution.squeeze(-1)
-
-
-def fit_task_weights(
-    features: Tensor, reward: Tensor, task_index: Tensor, *, l2: float = 0.0
-) -> Tensor:
-    """Eq. 9 per task: one ``w`` for each task index in ``[0, K)``.
-
-    Args:
-        features: ``[N, D]``.
-        reward: ``[N]`` or ``[N, 1]``.
-        task_index: ``[N]`` integers; every index in ``[0, max]`` must appear.
-
-    Keyword Args:
-        l2: ridge coefficient.
-
-    Returns:
-        ``[K, D]`` task weights.
-
-    Examples:
-        >>> phi = torch.randn(40, 3, dtype=torch.float64)
-        >>> w = torch.tensor([[1.0, 0.0, 2.0], [0.0, -1.0, 1.0]], dtype=torch.float64)
-        >>> task = torch.arange(40) % 2
-        >>> torch.allclose(fit_task_weights(phi, (phi * w[task]).sum(-1), task), w)
-        True
-    """
-    task_index = task_index.reshape(-1)
-    reward = reward.reshape(-1)
-    out = []
-    for i in range(int(task_index.max()) + 1):
-        mask = task_index == i
-        if not mask.any():
-            raise ValueError(f"task {i} has no transitions to fit its weights on.")
-        out.append(solve_task_weights(features[mask], reward[mask], l2=l2))
-    return torch.stack(out)
-
-
-def reward_metrics(prediction: Tensor, target: Tensor) -> dict[str, float]:
-    """Reward MSE and coefficient of determination R^2 = 1 - SSE / SST (pooled over all samples).
-
-    Examples:
-        >>> r = torch.tensor([0.0, 1.0, 2.0, 3.0])
-        >>> reward_metrics(r, r)
-        {'mse': 0.0, 'r2': 1.0}
-        >>> reward_metrics(torch.full((4,), 1.5), r)  # predicting the mean: R^2 = 0
-        {'mse': 1.25, 'r2': 0.0}
-    """
-    if prediction.shape != target.shape:
-        raise ValueError(
-            f"prediction {tuple(prediction.shape)} and target {tuple(target.shape)} differ in shape."
-        )
-    prediction, target = prediction.detach().double(), target.detach().double()
-    sse = (prediction - target).pow(2).sum()
-    sst = (target - target.mean()).pow(2).sum()
-    r2 = 1.0 - sse / sst if sst > 0 else torch.tensor(float("nan"))
-    return {"mse": (sse / target.numel()).item(), "r2": r2.item()}
 
 
 class DecompositionLoss(LossModule):
     """Eq. 11: ``mean |r_hat(s, a, s', g) - r|^p`` for a reward model, plus optional penalties.
 
-    With :class:`~acsf_torchrl.objectives.LinearReward` (``r_hat = phi . w(g)``) this is
+    With :class:`~acsf_torchrl.modules.LinearReward` (``r_hat = phi . w(g)``) this is
     the paper's joint decomposition: ``phi`` and ``w`` get gradients together. With a
     hand-crafted ``phi`` or ``w`` only the other learns (Figure 2's sanity checks);
-    with :class:`~acsf_torchrl.objectives.MultiHeadReward` it is stage 1 of
-    Barreto et al. 2020; with :class:`~acsf_torchrl.objectives.JointRewardMLP` it is
+    with :class:`~acsf_torchrl.modules.MultiHeadReward` it is stage 1 of
+    Barreto et al. 2020; with :class:`~acsf_torchrl.modules.JointRewardMLP` it is
     plain reward regression (Figure 5's baselines).
 
     ``phi . w`` is invariant to ``phi -> c phi, w -> w / c``; the optional penalties
@@ -148,7 +47,7 @@ class DecompositionLoss(LossModule):
 
     Examples:
         >>> from acsf_torchrl.modules import FeatureNet, TaskWeightNet
-        >>> from acsf_torchrl.objectives import LinearReward
+        >>> from acsf_torchrl.modules import LinearReward
         >>> model = LinearReward(FeatureNet(3, 1, 4, num_cells=(16,)), TaskWeightNet(2, 4, num_cells=(16,)))
         >>> loss = DecompositionLoss(model, p=2.0, weight_reg=1e-3)
         >>> batch = TensorDict({"observation": torch.randn(8, 3), "action": torch.randn(8, 1),

@@ -24,8 +24,8 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from acsf_torchrl import keys
 from acsf_torchrl.modules import FixedTaskWeights  # re-exported: it lived here before modules
+from acsf_torchrl.task_inference import infer_task_weights
 from acsf_torchrl.transfer.gpi import GPIPolicy
-from acsf_torchrl.transfer.task_inference import infer_task_weights
 
 __all__ = ["FixedTaskWeights", "collect_transitions", "evaluate_episodes", "zero_shot_transfer"]
 

@@ -7,21 +7,15 @@ from tensordict import TensorDict
 from acsf_torchrl import keys
 from acsf_torchrl.modules import (
     FeatureNet,
+    JointRewardMLP,
+    LinearReward,
+    MultiHeadReward,
     ReacherL2Features,
     ReacherL2TaskWeights,
     TaskWeightNet,
 )
-from acsf_torchrl.objectives import (
-    DecompositionLoss,
-    JointRewardMLP,
-    LinearReward,
-    MultiHeadReward,
-    fit_task_weights,
-    load_decomposition,
-    reward_metrics,
-    save_decomposition,
-    solve_task_weights,
-)
+from acsf_torchrl.objectives import DecompositionLoss, load_decomposition, save_decomposition
+from acsf_torchrl.task_inference import reward_metrics
 
 OBS, ACT, GOAL_DIM = 8, 2, 2
 
@@ -78,42 +72,6 @@ def r2(model, data: TensorDict) -> float:
 
 def small_phi() -> FeatureNet:
     return FeatureNet(OBS, ACT, 4, num_cells=(64, 64))
-
-
-class TestLeastSquares:
-    def test_matches_torch_lstsq(self):
-        phi = torch.randn(64, 5, dtype=torch.float64)
-        reward = torch.randn(64, 1, dtype=torch.float64)
-        expected = torch.linalg.lstsq(phi, reward).solution.squeeze(-1)
-        torch.testing.assert_close(solve_task_weights(phi, reward), expected)
-
-    def test_ridge_is_the_closed_form(self):
-        phi, reward = torch.randn(30, 4, dtype=torch.float64), torch.randn(30, dtype=torch.float64)
-        expected = torch.linalg.solve(phi.T @ phi + 0.5 * torch.eye(4, dtype=phi.dtype), phi.T @ reward)  # fmt: skip
-        torch.testing.assert_close(solve_task_weights(phi, reward, l2=0.5), expected)
-
-    def test_per_task(self):
-        phi, reward = torch.randn(90, 3, dtype=torch.float64), torch.randn(90, dtype=torch.float64)
-        task = torch.arange(90) % 3
-        w = fit_task_weights(phi, reward, task)
-        for i in range(3):
-            expected = torch.linalg.lstsq(phi[task == i], reward[task == i, None]).solution
-            torch.testing.assert_close(w[i], expected.squeeze(-1))
-
-    def test_errors(self):
-        with pytest.raises(ValueError, match="rows"):
-            solve_task_weights(torch.randn(5, 2), torch.randn(4))
-        with pytest.raises(ValueError, match="task 1 has no transitions"):
-            fit_task_weights(torch.randn(4, 2), torch.randn(4), torch.tensor([0, 0, 2, 2]))
-
-
-class TestRewardMetrics:
-    def test_values(self):
-        r = torch.randn(100, 1)
-        assert reward_metrics(r, r) == {"mse": 0.0, "r2": 1.0}
-        assert abs(reward_metrics(torch.full_like(r, r.mean().item()), r)["r2"]) < 1e-6
-        with pytest.raises(ValueError, match="differ in shape"):
-            reward_metrics(r.squeeze(-1), r)
 
 
 class TestDecompositionLoss:

@@ -1,5 +1,8 @@
 """Reward models compared in the paper's Figure 5 (and Figure 2's sanity variants).
 
+They are modules, not losses; :mod:`acsf_torchrl.objectives` re-exports them, where they
+were first published.
+
 Every model writes a predicted reward to ``("next", "predicted_reward")``, so one
 loss (:class:`~acsf_torchrl.objectives.DecompositionLoss`) trains them all:
 
@@ -21,7 +24,7 @@ from torch import Tensor, nn
 from torchrl.modules import MLP
 
 from acsf_torchrl import keys
-from acsf_torchrl.objectives.decomposition import fit_task_weights
+from acsf_torchrl.task_inference import fit_task_weights
 
 __all__ = ["JointRewardMLP", "LinearReward", "MultiHeadReward"]
 

@@ -3,9 +3,18 @@ from __future__ import annotations
 import pytest
 import torch
 
+import acsf_torchrl.objectives
+import acsf_torchrl.objectives.decomposition
+import acsf_torchrl.transfer
+import acsf_torchrl.transfer.task_inference
 from acsf_torchrl.modules import ReacherL2TaskWeights
-from acsf_torchrl.objectives import solve_task_weights
-from acsf_torchrl.transfer import infer_goal, infer_task_weights
+from acsf_torchrl.task_inference import (
+    fit_task_weights,
+    infer_goal,
+    infer_task_weights,
+    reward_metrics,
+    solve_task_weights,
+)
 
 D = 4
 
@@ -172,3 +181,60 @@ class TestInferTaskWeightsIllPosed:
         assert w_hat.dtype == torch.get_default_dtype()
         torch.testing.assert_close(w_hat, w_true)
         assert r2 == pytest.approx(1.0)
+
+
+class TestLeastSquares:
+    def test_matches_torch_lstsq(self):
+        phi = torch.randn(64, 5, dtype=torch.float64)
+        reward = torch.randn(64, 1, dtype=torch.float64)
+        expected = torch.linalg.lstsq(phi, reward).solution.squeeze(-1)
+        torch.testing.assert_close(solve_task_weights(phi, reward), expected)
+
+    def test_ridge_is_the_closed_form(self):
+        phi, reward = torch.randn(30, 4, dtype=torch.float64), torch.randn(30, dtype=torch.float64)
+        expected = torch.linalg.solve(phi.T @ phi + 0.5 * torch.eye(4, dtype=phi.dtype), phi.T @ reward)  # fmt: skip
+        torch.testing.assert_close(solve_task_weights(phi, reward, l2=0.5), expected)
+
+    def test_per_task(self):
+        phi, reward = torch.randn(90, 3, dtype=torch.float64), torch.randn(90, dtype=torch.float64)
+        task = torch.arange(90) % 3
+        w = fit_task_weights(phi, reward, task)
+        for i in range(3):
+            expected = torch.linalg.lstsq(phi[task == i], reward[task == i, None]).solution
+            torch.testing.assert_close(w[i], expected.squeeze(-1))
+
+    def test_errors(self):
+        with pytest.raises(ValueError, match="rows"):
+            solve_task_weights(torch.randn(5, 2), torch.randn(4))
+        with pytest.raises(ValueError, match="task 1 has no transitions"):
+            fit_task_weights(torch.randn(4, 2), torch.randn(4), torch.tensor([0, 0, 2, 2]))
+
+
+class TestRewardMetrics:
+    def test_values(self):
+        r = torch.randn(100, 1)
+        assert reward_metrics(r, r) == {"mse": 0.0, "r2": 1.0}
+        assert abs(reward_metrics(torch.full_like(r, r.mean().item()), r)["r2"]) < 1e-6
+        with pytest.raises(ValueError, match="differ in shape"):
+            reward_metrics(r.squeeze(-1), r)
+
+
+class TestOneHome:
+    @pytest.mark.parametrize(
+        ("module", "names"),
+        [
+            (acsf_torchrl.objectives, ("fit_task_weights", "reward_metrics", "solve_task_weights")),
+            (
+                acsf_torchrl.objectives.decomposition,
+                ("fit_task_weights", "reward_metrics", "solve_task_weights"),
+            ),
+            (acsf_torchrl.transfer, ("infer_goal", "infer_task_weights")),
+            (acsf_torchrl.transfer.task_inference, ("infer_goal", "infer_task_weights")),
+        ],
+    )
+    def test_published_names_are_this_modules_functions(self, module, names):
+        import acsf_torchrl.task_inference as home
+
+        for name in names:
+            assert getattr(module, name) is getattr(home, name), f"{module.__name__}.{name}"
+            assert getattr(home, name).__module__ == "acsf_torchrl.task_inference"
