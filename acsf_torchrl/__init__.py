@@ -1,10 +1,16 @@
 """Actor-Critic Successor Features as TorchRL components.
 
 Subpackages: :mod:`acsf_torchrl.envs` (environments, transforms, experts),
-:mod:`acsf_torchrl.modules` (phi, w, psi, actor, feature scale), :mod:`acsf_torchrl.objectives`
-(the SF-SAC loss, reward decomposition), :mod:`acsf_torchrl.transfer` (eq. 9, GPI),
-:mod:`acsf_torchrl.utils` (checkpoint io);
-key names in :mod:`acsf_torchrl.keys`. The most used names are re-exported here.
+:mod:`acsf_torchrl.modules` (phi, w, psi, actor, feature scale, reward models),
+:mod:`acsf_torchrl.objectives` (the SF-SAC loss, its update schedule, the reward-decomposition
+loss), :mod:`acsf_torchrl.transfer` (GPI, zero-shot evaluation), :mod:`acsf_torchrl.data`
+(offline datasets for learning phi / w), :mod:`acsf_torchrl.utils` (checkpoint io).
+Modules: :mod:`acsf_torchrl.task_inference` (eq. 9: task weights from rewards),
+:mod:`acsf_torchrl.keys` (the tensordict key names). ``docs/layout.md`` draws who owns what.
+
+The most used names are re-exported here. Importing the package does not import dm_control
+or Meta-World: the names that need them (the env factories and experts) import their simulator
+on first access.
 
 Examples:
     >>> import acsf_torchrl

@@ -3,7 +3,7 @@
 # recipes/multigoal_reacher.py agent=both (hand-crafted features) in run_dir, e.g.
 #   python recipes/transfer_reacher.py run_dir=runs/reacher_both_handcrafted_s0
 seed: 0                       # seeds the exploration data, the cover goals and GPI's action samples
-threads: 1                    # torch CPU threads (1 is fastest on a busy 2-core machine)
+threads: 1                    # torch CPU threads (why 1: docs/results/throughput.md, Threads)
 device: cpu                   # cpu | cuda | auto
 run_dir: runs/reacher_both_handcrafted_s0  # holds acsf/checkpoint (and sac/checkpoint, optional)
 sac_run_dir: ${run_dir}       # where sac/checkpoint is, if not beside ACSF's (e.g. another benchmark run)

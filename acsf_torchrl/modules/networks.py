@@ -47,7 +47,8 @@ def _mlp(
 class FeatureNet(TensorDictModule):
     """Reward features ``phi(s, a, s')``: an MLP over observation, action and next observation.
 
-    ``phi`` sees the dynamics only, never the goal (DESIGN.md). Together with
+    ``phi`` sees the dynamics only, never the goal, so one ``phi`` serves every task and a
+    new task changes only ``w``. Together with
     :class:`TaskWeightNet` it decomposes the reward as ``r = phi . w`` (eq. 2, 11).
 
     Args:

@@ -56,12 +56,12 @@ class SFSACLoss(LossModule):
     loss and gradient equals :class:`torchrl.objectives.SACLoss` with ``loss_function="l2"``.
 
     Which configuration to use: ``psi_loss="task_metric"``, ``twin_rule="q"``,
-    ``entropy_in="separate"`` and a psi with ``layer_norm=True``, the recipe default
-    (standardising the features with :class:`~acsf_torchrl.modules.FeatureStandardizer` is
-    an option that did not help on the reacher). The paper's
-    critic (``psi_loss="per_feature"``, ``twin_rule="feature_mean"``, the class defaults,
-    kept exactly) learns fast and then decays below goal-conditioned SAC on the multi-goal
-    reacher; measured in ``docs/results/learning.md`` and ``docs/results/critic_accuracy.md``.
+    ``entropy_in="separate"`` and a psi with ``layer_norm=True``, the recipe default; the
+    features may also be standardised with :class:`~acsf_torchrl.modules.FeatureStandardizer`.
+    The class defaults are the paper's critic (``psi_loss="per_feature"``,
+    ``twin_rule="feature_mean"``), kept exactly. How each option learns and how accurate its
+    critic is are measured in ``docs/results/learning.md`` (curves, and one change from the
+    default at a time) and ``docs/results/critic_accuracy.md``.
 
     Twin selection (``twin_rule``), used to build the target from the ``num_qvalue_nets`` targets:
 
@@ -69,15 +69,16 @@ class SFSACLoss(LossModule):
       It is pessimistic in Q only when ``w`` weighs the features alike. With the reacher's
       eq. 8 (``phi = (1, mu, ||mu||^2)``, ``w = (-||g||^2, 2g, -1)``) the mean is dominated
       by ``psi_1 ~ 1 / (1 - gamma)``, the constant feature's, which is action-independent and
-      weighs little in Q: the rule then picks a twin nearly at random for Q and the target
-      overestimates (``docs/results/critic_accuracy.md``).
+      weighs little in Q: the rule then chooses by a component Q hardly depends on, so the
+      chosen twin need not have the lower Q and the target is not pessimistic in Q (the
+      measured bias: ``docs/results/critic_accuracy.md``).
     - ``"q"``: the twin with the lower ``psi . w`` (GPI-PD, controllable_agent): SAC's clipped
       double Q, in Q.
     - ``"elementwise"``: the element-wise minimum per feature (mixes twins across features).
       It is pessimistic in Q only where ``w >= 0``: a feature with a negative weight (eq. 8's
       ``-||g||^2`` and ``-1``) takes its *optimistic* value, and the mixed target can exceed
-      every twin's Q (the largest overestimation on the reacher, ``critic_accuracy.md``).
-      It is SAC's minimum only for ``D = 1``, ``w = 1``.
+      every twin's Q (measured in ``docs/results/critic_accuracy.md``). It is SAC's minimum
+      only for ``D = 1``, ``w = 1``.
 
     The actor always uses the lower ``Q_i = psi_i . w`` (Algorithm 1's ``min_i Q``).
     Entropy placement (``entropy_in``):
@@ -108,8 +109,8 @@ class SFSACLoss(LossModule):
 
     - ``"per_feature"`` (paper, eq. 12): ``mean_k e_k^2``, the identity metric. With eq. 8's
       features it spends most of the critic on ``psi_1 ~ 1 / (1 - gamma)`` and on the ``mu``
-      components, which ``w`` weighs little, and ACSF decays after its early lead
-      (``docs/results/learning.md``).
+      components, which ``w`` weighs little (how ACSF then learns:
+      ``docs/results/learning.md``).
     - ``"q"``: own-task TD in Q space, ``(e . w)^2`` (``loss_function`` applies to
       ``psi . w - y . w``), as the ``q_loss`` of controllable_agent's SF agent. It trains only
       the direction of psi that the batch's own task uses.

@@ -1,4 +1,8 @@
-"""Transfer to new tasks: task-weight inference (eq. 9), GPI over a policy library, zero-shot evaluation."""
+"""Transfer to new tasks: GPI over a policy library, zero-shot evaluation.
+
+The task-weight inference it needs (eq. 9) lives in :mod:`acsf_torchrl.task_inference` and is
+re-exported here.
+"""
 
 from __future__ import annotations
 
