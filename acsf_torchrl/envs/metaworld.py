@@ -67,6 +67,8 @@ def _check_tasks(tasks: Sequence[str]) -> tuple[str, ...]:
 
 def _make_raw_env(name: str, max_episode_steps: int):
     """A Meta-World env with the goal in its observation and a fresh goal each reset."""
+    # Meta-World has no public switch for the private attributes set here and in _set_seed:
+    # tests/test_private_names.py checks that it still reads them.
     env = ALL_V3_ENVIRONMENTS[name]()
     env._partially_observable = False  # the goal goes in the observation's last 3 entries
     del env.sawyer_observation_space  # cached with a zero goal: recompute (used to clip)

@@ -89,6 +89,7 @@ def check_finite(values: Mapping[NestedKey, Tensor]) -> None:
 
     if torch.compiler.is_compiling():
         for key, value in values.items():
+            # private in torch, no public in-graph assert: pinned by tests/test_private_names.py
             torch._assert_async(torch.isfinite(value).all(), message(key, value))
         return
     if not values:

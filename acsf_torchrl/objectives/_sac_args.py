@@ -8,7 +8,9 @@ from __future__ import annotations
 import math
 
 from tensordict.nn import TensorDictModule
-from torchrl.objectives.utils import _GAMMA_LMBDA_DEPREC_ERROR
+from torchrl.objectives.utils import (
+    _GAMMA_LMBDA_DEPREC_ERROR,  # private in TorchRL: pinned by tests/test_private_names.py
+)
 
 CRITIC_LOSS_KEYS = ("loss_psi", "loss_qvalue")
 SCALAR_OUTPUT_MODES = (None, "exclude", "non_tensor")

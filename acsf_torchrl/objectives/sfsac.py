@@ -15,11 +15,10 @@ from torch import Tensor
 from torchrl.data import Composite, TensorSpec
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.objectives import LossModule
-from torchrl.objectives.common import _make_target_param
 from torchrl.objectives.sac import compute_rsample_log_prob
 from torchrl.objectives.utils import (
     ValueEstimators,
-    _vmap_func,
+    _vmap_func,  # private in TorchRL (SACLoss uses it): pinned by tests/test_private_names.py
     dispatch_value_estimator,
     distance_loss,
 )
@@ -370,7 +369,7 @@ class SFSACLoss(LossModule):
         else:
             self.convert_to_functional(task_weight_network, "task_weight_network")
             if not train_task_weights:  # frozen: keep the weights as buffers, not parameters
-                frozen = self.task_weight_network_params.apply(_make_target_param(clone=True))
+                frozen = self.task_weight_network_params.apply(lambda p: p.data.clone())
                 self.task_weight_network_params = TensorDictParams(frozen, no_convert=True)
         device = next(self.parameters()).device
         if fixed_alpha:
@@ -479,6 +478,7 @@ class SFSACLoss(LossModule):
             self.log_alpha.data.clamp_(self.min_log_alpha, self.max_log_alpha)  # as SACLoss
         return self.log_alpha.detach().exp()
 
+    # LossModule's protected helpers, as SACLoss uses them: pinned by tests/test_private_names.py
     def _reduce(self, loss: Tensor, tensordict: TensorDictBase) -> Tensor:
         weights = self._maybe_get_priority_weight(tensordict)
         return self._reduce_loss(loss, tensordict=tensordict, weights=weights)
