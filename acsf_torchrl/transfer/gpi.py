@@ -2,7 +2,7 @@
 
 A goal-conditioned ACSF agent is a whole family of policies ``pi(.|s, g)`` with their
 successor features ``psi(s, a, g)``. For a new task ``w`` (e.g. from
-:func:`~acsf_torchrl.transfer.infer_task_weights`), ``Q_i(s, a) = psi(s, a, g_i) . w`` is
+:func:`~acsf_torchrl.task_inference.infer_task_weights`), ``Q_i(s, a) = psi(s, a, g_i) . w`` is
 the value of ``pi_i = pi(.|s, g_i)`` on that task (eq. 4), and GPI acts with::
 
     pi_GPI(s) = argmax_a max_i Q_i(s, a)
