@@ -17,39 +17,41 @@ ROOT = Path(__file__).resolve().parents[1]
 SIMULATORS = ("metaworld", "dm_control")
 
 
-def _loaded_after(statement: str) -> dict[str, bool]:
-    """In a fresh interpreter: which simulator packages are in ``sys.modules`` after ``statement``."""
-    code = f"import json, sys\n{statement}\nprint(json.dumps({{m: m in sys.modules for m in {SIMULATORS!r}}}))"
+def _loaded_after(*statements: str) -> list[dict[str, bool]]:
+    """In one fresh interpreter: which simulators are in ``sys.modules`` after each statement."""
+    report = f"print(json.dumps({{m: m in sys.modules for m in {SIMULATORS!r}}}))"
+    code = "\n".join(["import json, sys", *(f"{s}\n{report}" for s in statements)])
     env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable"}
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT, check=True
     )
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return [json.loads(line) for line in out.stdout.strip().splitlines()[-len(statements) :]]
 
 
 class TestLazySimulators:
-    @pytest.mark.parametrize(
-        "statement",
-        [
+    def test_no_simulator_is_imported(self):
+        # one interpreter for all: sys.modules only grows, so each line is checked on its own
+        statements = [
             "import acsf_torchrl",
             "from acsf_torchrl.objectives import SFSACLoss",
             "import acsf_torchrl.envs, acsf_torchrl.modules, acsf_torchrl.transfer, acsf_torchrl.data",
             "from acsf_torchrl.envs import FeatureTransform, GoalTransform, TaskWeightsTransform",
-        ],
-    )
-    def test_no_simulator_is_imported(self, statement):
-        assert _loaded_after(statement) == dict.fromkeys(SIMULATORS, False)
+        ]
+        loaded = _loaded_after(*statements)
+        assert dict(zip(statements, loaded, strict=True)) == dict.fromkeys(
+            statements, dict.fromkeys(SIMULATORS, False)
+        )
 
     @pytest.mark.parametrize(
-        ("statement", "expected"),
+        ("statement", "simulator"),
         [
-            ("from acsf_torchrl import make_multigoal_reacher", {"dm_control": True}),
-            ("from acsf_torchrl.envs import MetaWorldExpert", {"metaworld": True}),
+            ("from acsf_torchrl import make_multigoal_reacher", "dm_control"),
+            ("from acsf_torchrl.envs import MetaWorldExpert", "metaworld"),
         ],
     )
-    def test_a_simulator_name_imports_its_simulator(self, statement, expected):
-        loaded = _loaded_after(statement)
-        assert {k: loaded[k] for k in expected} == expected
+    def test_a_simulator_name_imports_its_simulator(self, statement, simulator):
+        before, after = _loaded_after("import acsf_torchrl", statement)
+        assert not before[simulator] and after[simulator]
 
 
 class TestPublicNames:
