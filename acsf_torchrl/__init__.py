@@ -1,10 +1,16 @@
 """Actor-Critic Successor Features as TorchRL components.
 
 Subpackages: :mod:`acsf_torchrl.envs` (environments, transforms, experts),
-:mod:`acsf_torchrl.modules` (phi, w, psi, actor, feature scale), :mod:`acsf_torchrl.objectives`
-(the SF-SAC loss, reward decomposition), :mod:`acsf_torchrl.transfer` (eq. 9, GPI),
-:mod:`acsf_torchrl.utils` (checkpoint io);
-key names in :mod:`acsf_torchrl.keys`. The most used names are re-exported here.
+:mod:`acsf_torchrl.modules` (phi, w, psi, actor, feature scale, reward models),
+:mod:`acsf_torchrl.objectives` (the SF-SAC loss, its update schedule, the reward-decomposition
+loss), :mod:`acsf_torchrl.transfer` (GPI, zero-shot evaluation), :mod:`acsf_torchrl.data`
+(offline datasets for learning phi / w), :mod:`acsf_torchrl.utils` (checkpoint io).
+Modules: :mod:`acsf_torchrl.task_inference` (eq. 9: task weights from rewards),
+:mod:`acsf_torchrl.keys` (the tensordict key names). ``docs/layout.md`` draws who owns what.
+
+The most used names are re-exported here. Importing the package does not import dm_control
+or Meta-World: the names that need them (the env factories and experts) import their simulator
+on first access.
 
 Examples:
     >>> import acsf_torchrl
@@ -14,16 +20,10 @@ Examples:
 
 from __future__ import annotations
 
-from acsf_torchrl import keys
-from acsf_torchrl.envs import (
-    FeatureRewardTransform,
-    FeatureTransform,
-    GoalTransform,
-    MetaWorldExpert,
-    ReacherExpert,
-    make_metaworld,
-    make_multigoal_reacher,
-)
+from typing import Any
+
+from acsf_torchrl import envs, keys
+from acsf_torchrl.envs import FeatureRewardTransform, FeatureTransform, GoalTransform
 from acsf_torchrl.modules import (
     FeatureNet,
     FeatureStandardizer,
@@ -38,6 +38,23 @@ from acsf_torchrl.objectives import SFSACLoss, UpdateSchedule
 from acsf_torchrl.transfer import GPIPolicy, infer_task_weights
 
 __version__ = "0.1.0"
+
+# The simulator-backed names resolve on first access, so that ``import acsf_torchrl`` does not
+# import dm_control or Meta-World (see :mod:`acsf_torchrl.envs`).
+_LAZY_ENVS = ("MetaWorldExpert", "ReacherExpert", "make_metaworld", "make_multigoal_reacher")
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _LAZY_ENVS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(envs, name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY_ENVS})
+
 
 __all__ = [
     "FeatureNet",
