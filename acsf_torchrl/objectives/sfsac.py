@@ -60,7 +60,10 @@ class SFSACLoss(LossModule):
     The class defaults are the paper's critic (``psi_loss="per_feature"``,
     ``twin_rule="feature_mean"``), kept exactly. How each option learns and how accurate its
     critic is are measured in ``docs/results/learning.md`` (curves, and one change from the
-    default at a time) and ``docs/results/critic_accuracy.md``.
+    default at a time) and ``docs/results/critic_accuracy.md``. With learned features the actor
+    maximises ``phi . w``, not the env's reward: it finds the states where the reward model is
+    too high unless the model fits the reward where the agent goes, which takes more pretraining
+    data than a good held-out R^2 suggests (``docs/results/reward_fit.md``).
 
     Twin selection (``twin_rule``), used to build the target from the ``num_qvalue_nets`` targets:
 
