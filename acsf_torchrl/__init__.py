@@ -4,7 +4,7 @@ Subpackages: :mod:`acsf_torchrl.envs` (environments, transforms, experts),
 :mod:`acsf_torchrl.modules` (phi, w, psi, actor, feature scale, reward models),
 :mod:`acsf_torchrl.objectives` (the SF-SAC loss, its update schedule, the reward-decomposition
 loss), :mod:`acsf_torchrl.transfer` (GPI, zero-shot evaluation), :mod:`acsf_torchrl.data`
-(offline datasets for learning phi / w), :mod:`acsf_torchrl.utils` (checkpoint io).
+(offline datasets for learning phi / w), :mod:`acsf_torchrl.checkpoint` (checkpoint io).
 Modules: :mod:`acsf_torchrl.task_inference` (eq. 9: task weights from rewards),
 :mod:`acsf_torchrl.keys` (the tensordict key names). ``docs/layout.md`` draws who owns what.
 

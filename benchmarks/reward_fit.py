@@ -7,7 +7,7 @@ random mixture. An actor that maximises ``phi . w`` goes elsewhere: this scores 
 feature checkpoint of the learning benchmark on the replay buffers of its 100k-frame runs
 (the transitions each agent collected, with the env's true reward), in windows of frames, and
 close to the goal, where success is decided. The replay is read through the checkpoint
-format's own reader (``acsf_torchrl.utils.load_replay``: verified, never unpickled).
+format's own reader (``acsf_torchrl.checkpoint.load_replay``: verified, never unpickled).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import learning_plan
 from learning_plan import FEATURE_DIM, features_ckpt
 
 from acsf_torchrl.objectives import load_decomposition
-from acsf_torchrl.utils import find_run_checkpoint, load_replay
+from acsf_torchrl.checkpoint import find_run_checkpoint, load_replay
 
 FAMILIES = ("reacher", "reacher_large")
 RUNS = ("acsf_learned_metric_ln_s0", "acsf_learned_large_metric_ln_s0", "acsf_metric_ln_s0")

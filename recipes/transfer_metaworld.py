@@ -26,7 +26,7 @@ from multigoal_reacher import train
 from omegaconf import DictConfig, OmegaConf
 
 from acsf_torchrl.envs import make_metaworld
-from acsf_torchrl.utils import save_run_checkpoint
+from acsf_torchrl.checkpoint import save_run_checkpoint
 
 import utils
 

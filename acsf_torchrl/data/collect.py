@@ -22,7 +22,7 @@ from torchrl.envs import EnvBase
 from tqdm.auto import tqdm
 
 from acsf_torchrl import keys
-from acsf_torchrl.utils import load_tensordict, read_memmap_tensors, save_tensordict
+from acsf_torchrl.checkpoint import load_tensordict, read_memmap_tensors, save_tensordict
 
 __all__ = [
     "TRANSITION_KEYS",
@@ -230,7 +230,7 @@ def save_dataset(
     """Saves a dataset in the folder ``path``: ``data.pt`` (tensors only) and ``meta.json``.
 
     ``metadata`` (JSON-serialisable: how the data was collected) is written beside it.
-    The format loads without unpickling (:func:`~acsf_torchrl.utils.save_tensordict`).
+    The format loads without unpickling (:func:`~acsf_torchrl.checkpoint.save_tensordict`).
 
     Examples:
         >>> import tempfile

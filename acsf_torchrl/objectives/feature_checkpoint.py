@@ -1,7 +1,7 @@
 """Save and load a learned ``phi`` / ``w`` pair, so RL recipes can plug pretrained features in.
 
 Checkpoint format (a dict, written by :func:`save_decomposition` through
-:func:`~acsf_torchrl.utils.save_checkpoint`, read back with ``weights_only=True``)::
+:func:`~acsf_torchrl.checkpoint.save_checkpoint`, read back with ``weights_only=True``)::
 
     {
         "format": "acsf_decomposition", "version": 1,
@@ -30,7 +30,7 @@ import torch
 from tensordict.nn import TensorDictModuleBase
 
 from acsf_torchrl.modules import FeatureNet, ReacherL2Features, ReacherL2TaskWeights, TaskWeightNet
-from acsf_torchrl.utils import check_feature_dim, load_checkpoint, save_checkpoint
+from acsf_torchrl.checkpoint import check_feature_dim, load_checkpoint, save_checkpoint
 
 __all__ = ["MODULE_CLASSES", "build_module", "load_decomposition", "save_decomposition"]
 

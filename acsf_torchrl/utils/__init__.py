@@ -1,37 +1,18 @@
-"""Small shared helpers: checkpoint io (every file format) and RNG state."""
+"""Deprecated: the checkpoint io moved to :mod:`acsf_torchrl.checkpoint`.
+
+``from acsf_torchrl.utils import save_checkpoint`` keeps working, with a
+``DeprecationWarning``; import from :mod:`acsf_torchrl.checkpoint` instead.
+"""
 
 from __future__ import annotations
 
-from acsf_torchrl.utils.checkpoint import (
-    CheckpointError,
-    check_feature_dim,
-    find_run_checkpoint,
-    get_rng_state,
-    load_checkpoint,
-    load_replay,
-    load_run_checkpoint,
-    load_tensordict,
-    read_memmap_tensors,
-    save_checkpoint,
-    save_run_checkpoint,
-    save_tensordict,
-    set_rng_state,
-    verify_run_checkpoint,
-)
+import warnings
 
-__all__ = [
-    "CheckpointError",
-    "check_feature_dim",
-    "find_run_checkpoint",
-    "get_rng_state",
-    "load_checkpoint",
-    "load_replay",
-    "load_run_checkpoint",
-    "load_tensordict",
-    "read_memmap_tensors",
-    "save_checkpoint",
-    "save_run_checkpoint",
-    "save_tensordict",
-    "set_rng_state",
-    "verify_run_checkpoint",
-]
+from acsf_torchrl.checkpoint import *  # noqa: F403
+from acsf_torchrl.checkpoint import __all__  # noqa: F401
+
+warnings.warn(
+    "acsf_torchrl.utils is deprecated: import from acsf_torchrl.checkpoint instead.",
+    DeprecationWarning,
+    stacklevel=2,
+)

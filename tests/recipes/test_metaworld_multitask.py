@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from acsf_torchrl.utils import load_checkpoint
+from acsf_torchrl.checkpoint import load_checkpoint
 
 sys.path.insert(0, str(Path(__file__).parent))
 from recipe_runner import read_rows, run_recipe

@@ -16,7 +16,7 @@ from tensordict import TensorDict
 from torchrl.envs import Transform, TransformedEnv
 
 from acsf_torchrl.envs import REACHER_TRAIN_GOALS, make_multigoal_reacher
-from acsf_torchrl.utils import load_checkpoint, load_run_checkpoint, save_checkpoint
+from acsf_torchrl.checkpoint import load_checkpoint, load_run_checkpoint, save_checkpoint
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "recipes"))
