@@ -31,7 +31,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 from functools import partial
 from pathlib import Path
 
@@ -40,7 +39,6 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-sys.path.insert(0, str(lp.ROOT / "recipes"))
 from acsf_torchrl import keys
 from acsf_torchrl.envs import (
     REACHER_TEST_GOALS,
@@ -48,8 +46,8 @@ from acsf_torchrl.envs import (
     make_multigoal_reacher,
 )
 from acsf_torchrl.modules import FeatureStandardizer, ReacherL2Features, ReacherL2TaskWeights
-
-import utils
+from acsf_torchrl.training.features import load_features
+from acsf_torchrl.training.run_state import find_checkpoint, load_agent, load_state
 
 HORIZON, STATES = 600, 100
 GOALS = {"train": REACHER_TRAIN_GOALS, "held-out": REACHER_TEST_GOALS}
@@ -91,7 +89,7 @@ def run_checkpoint(run_dir: Path) -> tuple[str, Path, Path | None]:
     """The run's agent ("sac" or "acsf"), its checkpoint folder and the complete one found there."""
     agent = "sac" if run_dir.name.startswith("sac") else "acsf"
     ckpt = run_dir / agent / "checkpoint"
-    return agent, ckpt, utils.find_checkpoint(ckpt)
+    return agent, ckpt, find_checkpoint(ckpt)
 
 
 @torch.no_grad()
@@ -103,7 +101,7 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
         return None
     env = make_multigoal_reacher("train", max_episode_steps=HORIZON)
     # the features decide which w to rebuild the agent with, so read the sizes first
-    sizes = utils.load_state(found)["sizes"]
+    sizes = load_state(found)["sizes"]
     features = sizes["features"] if agent == "acsf" else None
     if features not in (None, "handcrafted", "learned"):
         return None  # Figure 2's regressed variants: not in the benchmark
@@ -111,10 +109,8 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
     if features == "handcrafted":
         w_net = ReacherL2TaskWeights()
     elif features == "learned":  # the frozen w(g) the run trained with; its psi has no exact sums
-        _, w_net, _ = utils.load_features(
-            lp.features_ckpt("reacher"), lp.FEATURE_DIM["reacher"], "cpu"
-        )
-    actor, loss, state = utils.load_agent(ckpt, action_spec=env.action_spec, task_weights=w_net)
+        _, w_net, _ = load_features(lp.features_ckpt("reacher"), lp.FEATURE_DIM["reacher"], "cpu")
+    actor, loss, state = load_agent(ckpt, action_spec=env.action_spec, task_weights=w_net)
     gamma = float(state["sizes"]["gamma"])
     # standardised features: Q = psi' . w' + the constant part's closed-form value (no
     # termination in the reacher); psi' has no per-feature Monte Carlo table here
@@ -236,7 +232,7 @@ def write_report(results: dict[str, dict], out: Path) -> None:
 
 def checkpoint_frames(run_dir: Path) -> int | None:
     found = run_checkpoint(run_dir)[2]
-    return None if found is None else int(utils.load_state(found)["frames"])
+    return None if found is None else int(load_state(found)["frames"])
 
 
 def measure(run_dir: Path) -> dict | None:

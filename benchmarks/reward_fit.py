@@ -13,20 +13,17 @@ format's own reader (``acsf_torchrl.checkpoint.load_replay``: verified, never un
 from __future__ import annotations
 
 import os
-import sys
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
+import learning_plan
 import torch
+from learning_plan import FEATURE_DIM, features_ckpt
 from tensordict import TensorDict
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import learning_plan
-from learning_plan import FEATURE_DIM, features_ckpt
-
-from acsf_torchrl.objectives import load_decomposition
 from acsf_torchrl.checkpoint import find_run_checkpoint, load_replay
+from acsf_torchrl.objectives import load_decomposition
 
 FAMILIES = ("reacher", "reacher_large")
 RUNS = ("acsf_learned_metric_ln_s0", "acsf_learned_large_metric_ln_s0", "acsf_metric_ln_s0")

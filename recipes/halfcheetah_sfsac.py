@@ -39,9 +39,10 @@ from acsf_torchrl.envs import (
 )
 from acsf_torchrl.modules import SuccessorFeatureNet, make_actor
 from acsf_torchrl.objectives import SFSACLoss
+from acsf_torchrl.training.agent import get_device, make_replay_buffer
+from acsf_torchrl.training.loop import crossed
+from acsf_torchrl.training.records import append_csv, log_metrics, make_logger
 from acsf_torchrl.transfer import GPIPolicy, TwinSuccessorFeatures, evaluate_episodes
-
-import utils
 
 
 def make_env(cfg: DictConfig, weights: list, seed: int) -> TransformedEnv:
@@ -134,7 +135,7 @@ def eval_policies(cfg: DictConfig, actor, loss: LossModule, w: torch.Tensor) -> 
 
 def train(cfg: DictConfig) -> Path:
     torch.manual_seed(cfg.seed)
-    device = utils.get_device(cfg.device)
+    device = get_device(cfg.device)
     out = Path(cfg.run_dir)
     if (out / "eval.csv").exists():
         raise FileExistsError(f"{out / 'eval.csv'} exists: pass another run_dir.")
@@ -148,14 +149,14 @@ def train(cfg: DictConfig) -> Path:
     relabel = GoalRelabel(
         torch.tensor(weights), fraction=cfg.replay_buffer.relabel, goal_key=keys.TASK_WEIGHTS
     )
-    buffer = utils.make_replay_buffer(
+    buffer = make_replay_buffer(
         cfg.replay_buffer.size,
         cfg.optim.batch_size,
         device,
         transform=relabel if cfg.agent == "sfsac" and cfg.replay_buffer.relabel else None,
     )
     config = OmegaConf.to_container(cfg, resolve=True)
-    logger = utils.make_logger(
+    logger = make_logger(
         cfg.logger.backend,
         out,
         exp_name=f"{cfg.logger.exp_name}_{cfg.agent}",
@@ -188,9 +189,9 @@ def train(cfg: DictConfig) -> Path:
                 )
                 row = {"frames": frames, "agent": cfg.agent, "policy": name}
                 row.update(w_forward=w[0], w_ctrl=w[1], **result)
-                utils.append_csv(out / "eval.csv", row)
+                append_csv(out / "eval.csv", row)
                 metrics[f"eval/{name}/w={w[0]:g},{w[1]:g}/return"] = result["return"]
-        utils.log_metrics(logger, metrics, frames)
+        log_metrics(logger, metrics, frames)
         return metrics
 
     # --- the loop: collect -> extend -> sample -> update -> log (-> evaluate)
@@ -219,8 +220,8 @@ def train(cfg: DictConfig) -> Path:
         ended = data["next", keys.DONE].squeeze(-1)
         if ended.any():
             metrics["train/episode_return"] = data["next", "episode_reward"][ended].mean().item()
-        utils.log_metrics(logger, metrics, frames)
-        if utils.crossed(frames, new_frames, cfg.eval.every_frames) or frames >= total:
+        log_metrics(logger, metrics, frames)
+        if crossed(frames, new_frames, cfg.eval.every_frames) or frames >= total:
             evaluate(frames)
         pbar.update(new_frames)
         pbar.set_postfix(fps=f"{frames / (time.perf_counter() - start):.0f}")

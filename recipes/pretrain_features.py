@@ -60,6 +60,7 @@ from acsf_torchrl.objectives import (
     save_decomposition,
 )
 from acsf_torchrl.objectives.feature_checkpoint import build_module
+from acsf_torchrl.training.agent import get_device
 
 METHODS = ("joint", "stagewise", "mlp_goal", "mlp_no_goal", "fixed_phi", "fixed_w")
 
@@ -200,12 +201,6 @@ def evaluate(cfg: DictConfig, model, seen: TensorDict, unseen: TensorDict, train
         pred = (features(held) * w_held).sum(-1, keepdim=True).float()
         out |= _metrics("unseen_refit", pred, held)
     return out
-
-
-def get_device(name: str) -> torch.device:
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(name)
 
 
 # ------------------------------------------------------------------------------ main

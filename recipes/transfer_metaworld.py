@@ -5,7 +5,7 @@
 
 The paper's appendix A.3 found fine-tuning to the reacher-with-a-wall unstable. For each arm
 (``acsf`` / ``sac`` x ``finetune`` / ``scratch``) this trains ``finetune.frames`` env steps on
-reach-wall with the shared loop (:func:`multigoal_reacher.train`) and evaluates reach-wall and
+reach-wall with the shared loop (:func:`acsf_torchrl.training.loop.train`) and evaluates reach-wall and
 door-close (forgetting) as it goes. reach-wall takes the one-hot slot of ``new_task_slot``
 (reach), so the pretrained networks' input sizes fit. A fine-tuned arm starts from the
 pretrained checkpoint (``finetune.keep_replay`` keeps or drops its replay buffer; the random
@@ -21,22 +21,24 @@ from pathlib import Path
 
 import hydra
 import torch
-from metaworld_multitask import metaworld_setup
-from multigoal_reacher import train
 from omegaconf import DictConfig, OmegaConf
 
-from acsf_torchrl.envs import make_metaworld
 from acsf_torchrl.checkpoint import save_run_checkpoint
+from acsf_torchrl.envs import make_metaworld
+from acsf_torchrl.training.agent import TaskSetup, get_device
+from acsf_torchrl.training.config import validate_config
+from acsf_torchrl.training.loop import train
+from acsf_torchrl.training.metaworld import metaworld_setup
+from acsf_torchrl.training.records import append_csv, read_csv
+from acsf_torchrl.training.run_state import find_checkpoint, load_agent, load_state
 
-import utils
 
-
-def new_task_setup(cfg: DictConfig, device: torch.device) -> tuple[utils.TaskSetup, tuple]:
+def new_task_setup(cfg: DictConfig, device: torch.device) -> tuple[TaskSetup, tuple]:
     """metaworld_multitask's setup with the new task in its slot, training on the new task only."""
     tasks = list(cfg.env.tasks)
     tasks[cfg.new_task_slot] = cfg.new_task
     cfg = OmegaConf.merge(cfg, {"env": {"tasks": tasks}})
-    setup = metaworld_setup(cfg, device)
+    setup = metaworld_setup(cfg, device, recipes=Path(__file__).parent)
 
     def make_train_env():
         return make_metaworld(
@@ -52,29 +54,29 @@ def new_task_setup(cfg: DictConfig, device: torch.device) -> tuple[utils.TaskSet
 
 def start_from_pretrained(src: Path, dst: Path, *, keep_replay: bool) -> int:
     """Copies a pretrained checkpoint to ``dst`` (optionally without its replay); returns its frames."""
-    found = utils.find_checkpoint(src)
+    found = find_checkpoint(src)
     if found is None:
         raise FileNotFoundError(
             f"no pretrained checkpoint in {src}: run metaworld_multitask.py first."
         )
     if keep_replay:
         shutil.copytree(found, dst)  # the manifest comes along and still verifies
-        return int(utils.load_state(dst)["frames"])
-    state = utils.load_state(found)
+        return int(load_state(dst)["frames"])
+    state = load_state(found)
     save_run_checkpoint(dst, state)  # no replay buffer: an empty one on resume
     return int(state["frames"])
 
 
 def curve(path: Path, task: str, offset: int) -> list[tuple[int, float]]:
-    rows = [r for r in utils.read_csv(path) if r["split"] == task] if path.exists() else []
+    rows = [r for r in read_csv(path) if r["split"] == task] if path.exists() else []
     return [(int(r["frames"]) - offset, float(r["success"])) for r in rows]
 
 
 @hydra.main(version_base="1.3", config_path=".", config_name="transfer_metaworld")
 def main(cfg: DictConfig) -> None:
-    utils.validate_config(cfg)
+    validate_config(cfg)
     torch.set_num_threads(cfg.threads)
-    device = utils.get_device(cfg.device)
+    device = get_device(cfg.device)
     setup, tasks = new_task_setup(cfg, device)
     run_dir, pretrained = Path(cfg.run_dir), Path(cfg.pretrained_dir)
     curves: dict[str, dict[str, list]] = {}
@@ -88,14 +90,14 @@ def main(cfg: DictConfig) -> None:
                 out / "checkpoint",
                 keep_replay=cfg.finetune.keep_replay,
             )
-            actor, _, _ = utils.load_agent(
+            actor, _, _ = load_agent(
                 out / "checkpoint",
                 action_spec=setup.make_train_env().action_spec,
                 task_weights=setup.task_weights,
                 device=device,
             )
             for split, result in setup.evaluate(actor).items():  # the zero-shot point
-                utils.append_csv(out / "eval.csv", {"frames": offset, "split": split, **result})
+                append_csv(out / "eval.csv", {"frames": offset, "split": split, **result})
             arm_cfg = OmegaConf.merge(cfg, {"resume": True})
         elif mode != "scratch":
             raise ValueError(f"arm {arm!r}: expected <acsf|sac>_<finetune|scratch>.")

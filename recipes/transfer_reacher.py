@@ -56,6 +56,9 @@ from acsf_torchrl.envs import (
     reacher_episode_success,
 )
 from acsf_torchrl.modules import FeatureStandardizer, ReacherL2Features, ReacherL2TaskWeights
+from acsf_torchrl.training.agent import get_device
+from acsf_torchrl.training.records import append_csv
+from acsf_torchrl.training.run_state import checkpoint_sizes, find_checkpoint, load_agent
 from acsf_torchrl.transfer import (
     FixedTaskWeights,
     GPIPolicy,
@@ -66,8 +69,6 @@ from acsf_torchrl.transfer import (
     infer_task_weights,
     zero_shot_transfer,
 )
-
-import utils
 
 
 def task_env(cfg: DictConfig, goal: torch.Tensor, *, w: torch.Tensor | None, seed: int, device):
@@ -185,10 +186,10 @@ def markdown(table: list[dict], columns: list[str]) -> str:
 def main(cfg: DictConfig) -> None:
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
-    device = utils.get_device(cfg.device)
+    device = get_device(cfg.device)
     run_dir, start = Path(cfg.run_dir), time.perf_counter()
     spec = make_multigoal_reacher("test").action_spec.to(device)
-    actor, loss, state = utils.load_agent(
+    actor, loss, state = load_agent(
         run_dir / "acsf" / "checkpoint",
         action_spec=spec,
         task_weights=ReacherL2TaskWeights(),
@@ -196,11 +197,11 @@ def main(cfg: DictConfig) -> None:
     )
     sac_actor, sac_critic = None, "no SAC checkpoint"
     sac_ckpt = Path(cfg.sac_run_dir) / "sac" / "checkpoint"
-    if utils.find_checkpoint(sac_ckpt) is not None:
-        sac_actor, _, sac_state = utils.load_agent(
+    if find_checkpoint(sac_ckpt) is not None:
+        sac_actor, _, sac_state = load_agent(
             sac_ckpt, action_spec=spec, task_weights=None, device=device
         )
-        sac_critic = f"{utils.checkpoint_sizes(sac_state)['critic_activation']} in Q"
+        sac_critic = f"{checkpoint_sizes(sac_state)['critic_activation']} in Q"
     # psi of standardised features: w is inferred from the raw eq. 8 features, GPI maps it
     scaler = state.get("feature_scaler")
     scaler = None if scaler is None else FeatureStandardizer.from_state_dict(scaler).to(device)
@@ -358,7 +359,7 @@ def main(cfg: DictConfig) -> None:
         print(f"{task}: done ({time.perf_counter() - start:.0f} s)", flush=True)
 
     for row in rows:
-        utils.append_csv(
+        append_csv(
             Path(cfg.raw_csv),
             {k: row.get(k, "") for k in ("method", "N", "return", "success", "r2", "w_error")},
         )

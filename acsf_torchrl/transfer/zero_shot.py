@@ -5,7 +5,8 @@ The workflow for a new task (an env whose reward is the new task's)::
     features, rewards = collect_transitions(env, 100)            # e.g. a random policy
     metrics = zero_shot_transfer(gpi_policy, env, num_transitions=100)
 
-:class:`~acsf_torchrl.modules.FixedTaskWeights` (re-exported here) defines a task by its
+The episodes are scored by :func:`acsf_torchrl.evaluation.evaluate_episodes` (re-exported
+here). :class:`~acsf_torchrl.modules.FixedTaskWeights` (re-exported here) defines a task by its
 weights alone, for a reward that is no goal (put it in a
 :class:`~acsf_torchrl.envs.FeatureRewardTransform`).
 """
@@ -15,14 +16,14 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import torch
-from tensordict import TensorDict, TensorDictBase
+from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from tensordict.utils import NestedKey
 from torch import Tensor
 from torchrl.envs import EnvBase
-from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from acsf_torchrl import keys
+from acsf_torchrl.evaluation import evaluate_episodes  # re-exported: it lived here first
 from acsf_torchrl.modules import FixedTaskWeights  # re-exported: it lived here before modules
 from acsf_torchrl.task_inference import infer_task_weights
 from acsf_torchrl.transfer.gpi import GPIPolicy
@@ -65,60 +66,6 @@ def collect_transitions(
     rollout = env.rollout(num_transitions, policy, break_when_any_done=False)
     rollout = rollout.reshape(-1)[:num_transitions]
     return rollout.get(features_key), rollout.get(reward_key).reshape(-1)
-
-
-@torch.no_grad()
-def evaluate_episodes(
-    env: EnvBase,
-    policy: TensorDictModuleBase,
-    *,
-    num_episodes: int,
-    max_steps: int,
-    seed: int,
-    goal: Tensor | None = None,
-    success_fn: Callable[[TensorDictBase], Tensor] | None = None,
-) -> dict[str, float]:
-    """Mean return (and success) of ``policy`` over seeded episodes, acting deterministically.
-
-    Episode ``i`` starts from ``env.set_seed(seed + i)``, so two policies evaluated with
-    the same seed start from the same states.
-
-    Args:
-        env: the task's env.
-        policy: the policy to evaluate.
-
-    Keyword Args:
-        num_episodes: episodes to average over.
-        max_steps: steps per episode.
-        seed: seed of the first episode.
-        goal: pinned at each reset with ``env.reset(TensorDict(goal=...), set_state=True)``.
-        success_fn: maps one episode's rollout to a boolean; its mean is ``"success"``.
-
-    Examples:
-        >>> from acsf_torchrl.envs import make_multigoal_reacher
-        >>> from torchrl.envs.utils import RandomPolicy
-        >>> env = make_multigoal_reacher("test", seed=0, max_episode_steps=5)
-        >>> m = evaluate_episodes(env, RandomPolicy(env.action_spec), num_episodes=2,
-        ...                       max_steps=5, seed=0, goal=torch.tensor([0.1, 0.1]))
-        >>> sorted(m), m["return"] < 0
-        (['return'], True)
-    """
-    returns, successes = [], []
-    with set_exploration_type(ExplorationType.DETERMINISTIC):
-        for i in range(num_episodes):
-            env.set_seed(seed + i)
-            if goal is None:
-                start = env.reset()
-            else:
-                start = env.reset(TensorDict({keys.GOAL: goal.to(env.device)}), set_state=True)
-            rollout = env.rollout(max_steps, policy, auto_reset=False, tensordict=start)
-            returns.append(rollout.get(keys.NEXT_REWARD).sum().item())
-            if success_fn is not None:
-                successes.append(float(success_fn(rollout)))
-    metrics = {"return": sum(returns) / len(returns)}
-    if success_fn is not None:
-        metrics["success"] = sum(successes) / len(successes)
-    return metrics
 
 
 def zero_shot_transfer(

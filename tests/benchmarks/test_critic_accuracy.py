@@ -4,14 +4,10 @@ trained checkpoints and are not run here)."""
 from __future__ import annotations
 
 import json
-import sys
-from pathlib import Path
 
+import critic_accuracy as ca
 import pytest
 import torch
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
-import critic_accuracy as ca
 
 
 def result(frames: int, **extra) -> dict:

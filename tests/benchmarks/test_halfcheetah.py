@@ -3,10 +3,6 @@ The benchmark itself trains for hours and is not run here (its --dry-run is the 
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 import halfcheetah as hc
 
 

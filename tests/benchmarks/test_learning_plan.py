@@ -3,13 +3,10 @@ what counts as done. The benchmark itself trains for hours and is not run here."
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
-import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 import learning_plan as lp
+import pytest
 
 
 @pytest.fixture

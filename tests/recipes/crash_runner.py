@@ -16,13 +16,10 @@ import signal
 import sys
 from pathlib import Path
 
+from acsf_torchrl.checkpoint import run as checkpoint_format
+from acsf_torchrl.training import records, run_state
+
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "recipes"))
-
-
-from acsf_torchrl.utils import checkpoint as checkpoint_format  # noqa: E402
-
-import utils  # noqa: E402
 
 
 def die() -> None:
@@ -36,8 +33,8 @@ def main() -> None:
     overrides = [a for a in sys.argv[1:] if a != kill_at]
     sys.argv = [str(ROOT / "recipes" / "multigoal_reacher.py"), *overrides]
     append_csv, save_run, save_tensordict = (
-        utils.append_csv,
-        utils.save_run,
+        records.append_csv,
+        run_state.save_run,
         checkpoint_format.save_tensordict,
     )
     saving = {}
@@ -58,10 +55,11 @@ def main() -> None:
             die()
         return save_tensordict(data, path)
 
-    utils.append_csv = append_then_die
-    utils.save_run = save_run_noting
+    # the training loop calls them as records.append_csv and run_state.save_run
+    records.append_csv = append_then_die
+    run_state.save_run = save_run_noting
     checkpoint_format.save_tensordict = save_tensordict_dying
-    # run as a script, as a user would; its `import utils` finds the module wrapped here
+    # run as a script, as a user would; the loop it runs calls the functions wrapped here
     runpy.run_path(sys.argv[0], run_name="__main__")
 
 

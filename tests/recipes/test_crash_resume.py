@@ -7,17 +7,14 @@ the same frames, replay contents, networks, evaluation rows and logger rows, non
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import pytest
 import torch
+from recipe_runner import read_rows, run_recipe
 
-sys.path.insert(0, str(Path(__file__).parent))
-from recipe_runner import ROOT, read_rows, run_recipe
-
-sys.path.insert(0, str(ROOT / "recipes"))
-import utils
+from acsf_torchrl.training.agent import make_replay_buffer
+from acsf_torchrl.training.run_state import load_run
 
 CRASH = str(Path(__file__).with_name("crash_runner.py"))
 # checkpoints every 200 frames fall between episodes (50 steps): resumes replay exactly
@@ -36,8 +33,8 @@ SMALL = [
 
 
 def _final(run_dir: Path) -> tuple[dict, dict]:
-    rb = utils.make_replay_buffer(1000, 16, torch.device("cpu"))
-    state = utils.load_run(run_dir / "acsf" / "checkpoint", rb)
+    rb = make_replay_buffer(1000, 16, torch.device("cpu"))
+    state = load_run(run_dir / "acsf" / "checkpoint", rb)
     return state, rb.storage[: len(rb)].to_dict()
 
 

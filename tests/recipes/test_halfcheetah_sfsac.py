@@ -2,12 +2,7 @@
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import pytest
-
-sys.path.insert(0, str(Path(__file__).parent))
 from recipe_runner import read_rows, run_recipe
 
 pytest.importorskip("gymnasium")

@@ -2,13 +2,9 @@
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
+from recipe_runner import read_rows, run_recipe
 
 from acsf_torchrl.checkpoint import load_checkpoint
-
-sys.path.insert(0, str(Path(__file__).parent))
-from recipe_runner import read_rows, run_recipe
 
 TINY = [
     "collector.total_frames=300",

@@ -5,26 +5,31 @@ from __future__ import annotations
 import csv
 import dataclasses
 import shutil
-import sys
 from pathlib import Path
 from typing import ClassVar
 
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
+from recipe_runner import read_rows, run_recipe
 from tensordict import TensorDict
 from torchrl.envs import Transform, TransformedEnv
 
-from acsf_torchrl.envs import REACHER_TRAIN_GOALS, make_multigoal_reacher
 from acsf_torchrl.checkpoint import load_checkpoint, load_run_checkpoint, save_checkpoint
+from acsf_torchrl.envs import REACHER_TRAIN_GOALS, make_multigoal_reacher
+from acsf_torchrl.training.agent import make_agent_and_loss, make_replay_buffer
+from acsf_torchrl.training.config import validate_config
+from acsf_torchrl.training.features import pretrain_features
+from acsf_torchrl.training.guards import NonFiniteError, check_transitions, check_update
+from acsf_torchrl.training.run_state import (
+    checkpoint_sizes,
+    find_checkpoint,
+    load_agent,
+    load_run,
+    save_run,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "recipes"))
-sys.path.insert(0, str(Path(__file__).parent))
-from recipe_runner import read_rows, run_recipe  # noqa: E402
-
-import utils  # noqa: E402  (recipes/utils.py)
-
 TINY = [
     "collector.total_frames=600",
     "collector.init_random_frames=200",
@@ -279,15 +284,15 @@ class TestMultiGoalReacherRecipe:
 
 class TestReplayBufferCheckpoint:
     def test_round_trip_after_wrap_around(self, tmp_path):
-        rb = utils.make_replay_buffer(50, 8, torch.device("cpu"))
+        rb = make_replay_buffer(50, 8, torch.device("cpu"))
         data = TensorDict(
             {"x": torch.arange(70.0).unsqueeze(-1), "next": {"y": torch.randn(70, 2)}},
             batch_size=[70],
         )
         rb.extend(data)
-        utils.save_run(tmp_path / "ckpt", state={"frames": 70}, replay_buffer=rb)
-        restored = utils.make_replay_buffer(50, 8, torch.device("cpu"))
-        state = utils.load_run(tmp_path / "ckpt", restored)
+        save_run(tmp_path / "ckpt", state={"frames": 70}, replay_buffer=rb)
+        restored = make_replay_buffer(50, 8, torch.device("cpu"))
+        state = load_run(tmp_path / "ckpt", restored)
         assert state["frames"] == 70 and len(restored) == len(rb) == 50
         torch.manual_seed(3)
         a = rb.sample()
@@ -303,27 +308,24 @@ class TestReplayBufferCheckpoint:
         assert torch.equal(rb.storage[:50]["x"], restored.storage[:50]["x"])
 
     def test_interrupted_write_keeps_the_previous_checkpoint(self, tmp_path):
-        rb = utils.make_replay_buffer(10, 2, torch.device("cpu"))
+        rb = make_replay_buffer(10, 2, torch.device("cpu"))
         rb.extend(TensorDict({"x": torch.ones(4, 1)}, batch_size=[4]))
-        utils.save_run(tmp_path / "ckpt", state={"frames": 4}, replay_buffer=rb)
+        save_run(tmp_path / "ckpt", state={"frames": 4}, replay_buffer=rb)
         # a crash after the old checkpoint was moved aside, before the new one was in place
         (tmp_path / "ckpt").rename(tmp_path / "ckpt.old")
-        found = utils.find_checkpoint(tmp_path / "ckpt")
+        found = find_checkpoint(tmp_path / "ckpt")
         assert found == tmp_path / "ckpt.old"
-        assert (
-            utils.load_run(found, utils.make_replay_buffer(10, 2, torch.device("cpu")))["frames"]
-            == 4
-        )
+        assert load_run(found, make_replay_buffer(10, 2, torch.device("cpu")))["frames"] == 4
 
     def test_load_agent_reads_a_checkpoint_from_before_manifests(self, tmp_path):
         # state.pt alone loads weights-only; such runs stay usable for transfer and reports
         spec = make_multigoal_reacher(goals=REACHER_TRAIN_GOALS).action_spec
         kw = {k: v for k, v in TestAgentArchitecture.KW.items() if k not in ("task_weights",)}
-        _, loss, _ = utils.make_agent_and_loss("acsf", action_spec=spec, task_weights=None, **kw)
+        _, loss = make_agent_and_loss("acsf", action_spec=spec, task_weights=None, **kw)
         sizes = {k: v for k, v in kw.items() if k != "device"}
         sizes.update(agent="acsf", features="handcrafted")
         save_checkpoint({"sizes": sizes, "loss": loss.state_dict()}, tmp_path / "c" / "state.pt")
-        _, restored, _ = utils.load_agent(tmp_path / "c", action_spec=spec, task_weights=None)
+        _, restored, _ = load_agent(tmp_path / "c", action_spec=spec, task_weights=None)
         for name, value in loss.state_dict().items():
             assert torch.equal(restored.state_dict()[name], value), name
 
@@ -350,7 +352,7 @@ class TestAgentArchitecture:
 
     def critic_and_actor(self, agent: str, **kw) -> tuple[list[type], list[type]]:
         spec = make_multigoal_reacher(goals=REACHER_TRAIN_GOALS).action_spec
-        actor, loss, _ = utils.make_agent_and_loss(agent, action_spec=spec, **self.KW, **kw)
+        actor, loss = make_agent_and_loss(agent, action_spec=spec, **self.KW, **kw)
         net = loss.psi_network if agent == "acsf" else loss.qvalue_network
         return self.activations(net), self.activations(actor)
 
@@ -368,13 +370,10 @@ class TestAgentArchitecture:
 
     def test_old_checkpoints_rebuild_with_their_activations(self):
         old = {"agent": "sac", "features": "handcrafted", "num_cells": [16, 16]}
-        assert utils.checkpoint_sizes({"sizes": old})["critic_activation"] == "tanh"
-        assert (
-            utils.checkpoint_sizes({"sizes": {**old, "agent": "acsf"}})["critic_activation"]
-            == "relu"
-        )
+        assert checkpoint_sizes({"sizes": old})["critic_activation"] == "tanh"
+        assert checkpoint_sizes({"sizes": {**old, "agent": "acsf"}})["critic_activation"] == "relu"
         # before the psi-loss option, layer norm and feature scaling: the paper's critic
-        filled = utils.checkpoint_sizes({"sizes": {**old, "agent": "acsf"}})
+        filled = checkpoint_sizes({"sizes": {**old, "agent": "acsf"}})
         assert (
             filled["psi_loss"],
             filled["layer_norm"],
@@ -390,14 +389,12 @@ class TestAgentArchitecture:
             "feature_scaling": "standardize",
             "relabel_goals": 0.5,
         }
-        assert utils.checkpoint_sizes({"sizes": new}) == new
+        assert checkpoint_sizes({"sizes": new}) == new
 
     def test_layer_norm_in_both_critics_and_no_actor(self):
         for agent in ("acsf", "sac"):
             spec = make_multigoal_reacher(goals=REACHER_TRAIN_GOALS).action_spec
-            actor, loss, _ = utils.make_agent_and_loss(
-                agent, action_spec=spec, **self.KW, layer_norm=True
-            )
+            actor, loss = make_agent_and_loss(agent, action_spec=spec, **self.KW, layer_norm=True)
             net = loss.psi_network if agent == "acsf" else loss.qvalue_network
             norms = [m for m in net.modules() if isinstance(m, torch.nn.LayerNorm)]
             assert [n.normalized_shape for n in norms] == [(16,), (16,)], agent
@@ -426,22 +423,22 @@ def _config(run_dir: Path, *overrides: str):
 class TestTrainingGuards:
     def test_check_finite_names_the_tensor_and_the_place(self):
         data = TensorDict({"next": {"reward": torch.tensor([[0.0], [float("nan")]])}}, [2])
-        with pytest.raises(
-            utils.NonFiniteError, match=r"entries \('next', 'reward'\) in the batch"
-        ):
-            utils.check_transitions(data, frames=300)
-        utils.check_transitions(data[:1], frames=300)
+        with pytest.raises(NonFiniteError, match=r"entries \('next', 'reward'\) in the batch"):
+            check_transitions(data, frames=300)
+        check_transitions(data[:1], frames=300)
         net = torch.nn.Linear(2, 1)
         net(torch.ones(1, 2)).sum().backward()
-        utils.check_update({"loss_psi": torch.tensor(1.0)}, net, step=5)
+        check_update({"loss_psi": torch.tensor(1.0)}, net, step=5)
         net.bias.grad[0] = float("inf")
-        with pytest.raises(utils.NonFiniteError, match="gradients of 'bias' at update 5"):
-            utils.check_update({"loss_psi": torch.tensor(1.0)}, net, step=5)
-        with pytest.raises(utils.NonFiniteError, match="losses 'loss_q' at update 7"):
-            utils.check_update({"loss_q": torch.tensor(float("nan"))}, net, step=7)
+        with pytest.raises(NonFiniteError, match="gradients of 'bias' at update 5"):
+            check_update({"loss_psi": torch.tensor(1.0)}, net, step=5)
+        with pytest.raises(NonFiniteError, match="losses 'loss_q' at update 7"):
+            check_update({"loss_q": torch.tensor(float("nan"))}, net, step=7)
 
     def test_nan_transition_never_enters_the_buffer(self, tmp_path):
         import multigoal_reacher as recipe
+
+        from acsf_torchrl.training.loop import train
 
         run_dir = tmp_path / "run"
         cfg = _config(run_dir, "agent=sac")
@@ -451,11 +448,11 @@ class TestTrainingGuards:
             setup, make_train_env=lambda: TransformedEnv(make(), _NaNRewardAfter(300))
         )
         with pytest.raises(
-            utils.NonFiniteError, match=r"\('next', 'reward'\).* in the batch collected after 300"
+            NonFiniteError, match=r"\('next', 'reward'\).* in the batch collected after 300"
         ):
-            recipe.train(cfg, "sac", run_dir / "sac", broken)
+            train(cfg, "sac", run_dir / "sac", broken)
         # the checkpoint at 200 frames is the last one, and all of it is finite
-        rb = utils.make_replay_buffer(1000, 32, torch.device("cpu"))
+        rb = make_replay_buffer(1000, 32, torch.device("cpu"))
         state = load_run_checkpoint(run_dir / "sac" / "checkpoint", replay_buffer=rb)
         assert state["frames"] == 200 and len(rb) == 200
         assert all(v.isfinite().all() for v in rb.storage[:200].values(True, True))
@@ -495,7 +492,7 @@ class TestConfigChecks:
     )
     def test_bad_values_are_named(self, tmp_path, override, message):
         with pytest.raises(ValueError, match=message):
-            utils.validate_config(_config(tmp_path / "run", override))
+            validate_config(_config(tmp_path / "run", override))
 
     @pytest.mark.parametrize(
         "name, overrides",
@@ -508,7 +505,7 @@ class TestConfigChecks:
     )
     def test_shipped_configs_pass(self, name, overrides):
         with initialize_config_dir(str(ROOT / "recipes"), version_base="1.3"):
-            utils.validate_config(compose(name, overrides))
+            validate_config(compose(name, overrides))
 
     def test_recipe_refuses_before_running(self, tmp_path):
         bad = run_recipe(tmp_path / "run", *TINY, "collector.frames_per_batch=0", fails=True)
@@ -518,8 +515,9 @@ class TestConfigChecks:
 
     def test_a_typo_under_pretrain_is_refused(self, tmp_path):
         with pytest.raises(ValueError, match=r"'optim.stepz' is not a field"):
-            utils.pretrain_features(
+            pretrain_features(
                 tmp_path / "features.pt",
+                script=ROOT / "recipes" / "pretrain_features.py",
                 env_name="reacher",
                 feature_dim=4,
                 seed=0,

@@ -1,0 +1,172 @@
+"""The agents a recipe trains, built from plain sizes: SF-SAC or SAC, their buffer, the device.
+
+:func:`make_agent_and_loss` is the one factory of a trained agent: the training loop calls
+it with the config's sizes and :func:`~acsf_torchrl.training.run_state.load_agent` with the
+sizes a checkpoint saved, so a reloaded agent is the one that was trained.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any
+
+import torch
+from tensordict.nn import TensorDictModule
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.envs import EnvBase
+from torchrl.objectives import LossModule, SACLoss
+
+from acsf_torchrl import keys
+from acsf_torchrl.modules import SuccessorFeatureNet, make_actor
+from acsf_torchrl.objectives import SFSACLoss
+
+__all__ = [
+    "ACTIVATIONS",
+    "AGENTS",
+    "TaskSetup",
+    "activation_class",
+    "get_device",
+    "make_agent_and_loss",
+    "make_replay_buffer",
+]
+
+AGENTS = ("acsf", "sac")
+# names `network.activation` accepts (TorchRL's SAC recipe: relu)
+ACTIVATIONS = {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh, "elu": torch.nn.ELU}
+
+
+@dataclasses.dataclass
+class TaskSetup:
+    """What a recipe's environment family gives the shared training loop.
+
+    Attributes:
+        observation_dim, goal_dim, feature_dim: input sizes and ``D``.
+        make_train_env: builds the training env (without feature transform: the loop adds it).
+        evaluate: ``actor -> {split: {metric: value}}``, deterministic.
+        phi: features attached at every step (None: ``online_phi`` computes them at update time).
+        task_weights: ``w`` for the loss (None: read ``"task_weights"`` from the batch).
+        train_task_weights: whether the loss trains ``w`` (Figure 2: phi fixed, w regressed).
+        online_phi: a phi trained by reward regression during RL (Figure 2: w fixed, phi regressed).
+        train_goals: the goals training samples from, for goal relabelling (None: not offered).
+    """
+
+    observation_dim: int
+    goal_dim: int
+    feature_dim: int
+    make_train_env: Callable[[], EnvBase]
+    evaluate: Callable[[TensorDictModule], dict[str, dict[str, float]]]
+    phi: TensorDictModule | None
+    task_weights: TensorDictModule | None
+    train_task_weights: bool = False
+    online_phi: TensorDictModule | None = None
+    train_goals: torch.Tensor | None = None
+
+
+def get_device(name: str | None) -> torch.device:
+    """The device ``device=`` names: ``"auto"`` (or empty) is CUDA when there is one, else CPU.
+
+    Examples:
+        >>> get_device("cpu")
+        device(type='cpu')
+    """
+    if name in (None, "", "auto"):
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    device = torch.device(name)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device={name!r} was asked for but CUDA is not available here.")
+    return device
+
+
+def make_agent_and_loss(
+    agent: str,
+    *,
+    observation_dim: int,
+    goal_dim: int,
+    action_spec: Any,
+    feature_dim: int,
+    task_weights: TensorDictModule | None,
+    train_task_weights: bool,
+    num_cells: list[int],
+    twin_rule: str,
+    entropy_in: str,
+    alpha_init: float,
+    gamma: float,
+    device: torch.device,
+    activation: str = "relu",
+    critic_activation: str | None = None,
+    psi_loss: str = "per_feature",
+    layer_norm: bool = False,
+) -> tuple[TensorDictModule, LossModule]:
+    """Actor and loss for ``agent``: SF-SAC on the features, or SAC on the true reward.
+
+    Both use the same actor and critic sizes, activations (``critic_activation``, default
+    ``activation``, is the critic's: psi or Q) and ``layer_norm`` (the critic's hidden layers,
+    psi or Q), so ACSF and SAC compare on equal terms.
+    Returns the actor and the loss module.
+    """
+    if agent not in AGENTS:
+        raise ValueError(f"unknown agent {agent!r}: expected one of {AGENTS}.")
+    act_cls = activation_class(activation)
+    critic_cls = activation_class(critic_activation or activation)
+    action_dim = action_spec.shape[-1]
+    actor = make_actor(
+        observation_dim, goal_dim, action_spec=action_spec, num_cells=num_cells, activation=act_cls
+    )
+    if agent == "acsf":
+        psi = SuccessorFeatureNet(
+            observation_dim,
+            action_dim,
+            goal_dim,
+            feature_dim,
+            num_cells=num_cells,
+            activation=critic_cls,
+            entropy_component=entropy_in == "separate",
+            layer_norm=layer_norm,
+        )
+        loss = SFSACLoss(
+            actor,
+            psi,
+            task_weight_network=task_weights,
+            train_task_weights=train_task_weights,
+            twin_rule=twin_rule,
+            entropy_in=entropy_in,
+            psi_loss=psi_loss,
+            alpha_init=alpha_init,
+        )
+    else:
+        # psi's own MLP with one output: the same activation (MLP's default Tanh is not psi's)
+        # and the same layer norm
+        critic = SuccessorFeatureNet(
+            observation_dim,
+            action_dim,
+            goal_dim,
+            1,
+            num_cells=num_cells,
+            activation=critic_cls,
+            layer_norm=layer_norm,
+        )
+        qvalue = TensorDictModule(
+            critic.module,
+            in_keys=[keys.OBSERVATION, keys.ACTION, keys.GOAL],
+            out_keys=["state_action_value"],
+        )
+        loss = SACLoss(actor, qvalue, num_qvalue_nets=2, loss_function="l2", alpha_init=alpha_init)
+    loss.make_value_estimator(gamma=gamma)
+    return actor.to(device), loss.to(device)
+
+
+def activation_class(name: str) -> type[torch.nn.Module]:
+    """The ``torch.nn`` activation class ``network.activation`` names."""
+    if name not in ACTIVATIONS:
+        raise ValueError(f"unknown activation {name!r}: expected one of {tuple(ACTIVATIONS)}.")
+    return ACTIVATIONS[name]
+
+
+def make_replay_buffer(
+    size: int, batch_size: int, device: torch.device, *, transform: Any = None
+) -> TensorDictReplayBuffer:
+    """TorchRL's replay buffer on a ``LazyTensorStorage``; ``transform`` applies to samples."""
+    return TensorDictReplayBuffer(
+        storage=LazyTensorStorage(size, device=device), batch_size=batch_size, transform=transform
+    )

@@ -1,0 +1,137 @@
+"""A recipe run's config: the checks of its values, its plain values, its record.
+
+:func:`validate_config` is the one place a training config is checked before anything
+runs; :func:`check_compatible` is the resume check against a checkpoint's settings.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from omegaconf import OmegaConf
+
+__all__ = [
+    "TRAIN_CONFIG_RULES",
+    "ConfigRule",
+    "check_compatible",
+    "config_value",
+    "validate_config",
+    "write_run_record",
+]
+
+
+def _integer(low: int) -> Callable[[Any], bool]:
+    return lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= low
+
+
+def _number(low: float, high: float, *, low_open: bool = False, high_open: bool = False):
+    def ok(v: Any) -> bool:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            return False
+        return (v > low if low_open else v >= low) and (v < high if high_open else v <= high)
+
+    return ok
+
+
+def _optional(ok: Callable[[Any], bool]) -> Callable[[Any], bool]:
+    return lambda v: v is None or ok(v)
+
+
+def _plain_name(v: Any) -> bool:
+    return isinstance(v, str) and Path(v).name == v and v not in ("", ".", "..") and "\\" not in v
+
+
+@dataclasses.dataclass(frozen=True)
+class ConfigRule:
+    """One check of a config field: its dotted ``name``, what is ``expected``, and the test."""
+
+    name: str
+    expected: str
+    ok: Callable[[Any], bool]
+
+
+# the values a training run accepts; validate_config names the first one that breaks
+TRAIN_CONFIG_RULES = (
+    ConfigRule("seed", "an integer >= 0", _integer(0)),
+    ConfigRule("collector.total_frames", "an integer >= 1", _integer(1)),
+    ConfigRule("collector.frames_per_batch", "an integer >= 1", _integer(1)),
+    ConfigRule("collector.init_random_frames", "an integer >= 0", _integer(0)),
+    ConfigRule("eval.every_frames", "an integer >= 1", _integer(1)),
+    ConfigRule("checkpoint.every_frames", "an integer >= 1", _integer(1)),
+    ConfigRule("replay_buffer.size", "an integer >= 1", _integer(1)),
+    ConfigRule("replay_buffer.relabel_goals", "a fraction in [0, 1]", _number(0, 1)),
+    ConfigRule("optim.batch_size", "an integer >= 1", _integer(1)),
+    ConfigRule("optim.lr", "a finite number > 0", _number(0, math.inf, low_open=True)),
+    ConfigRule("optim.gamma", "a discount in [0, 1)", _number(0, 1, high_open=True)),
+    ConfigRule("optim.tau", "a soft-update rate in (0, 1]", _number(0, 1, low_open=True)),
+    ConfigRule("optim.utd_ratio", "a number > 0", _number(0, math.inf, low_open=True)),
+    ConfigRule("optim.actor_every", "an integer >= 1", _integer(1)),
+    ConfigRule("optim.target_every", "an integer >= 1", _integer(1)),
+    ConfigRule(
+        "optim.max_grad_norm",
+        "null or a number > 0",
+        _optional(_number(0, math.inf, low_open=True)),
+    ),
+    ConfigRule("loss.alpha_init", "a number > 0", _number(0, math.inf, low_open=True)),
+    ConfigRule("env.max_episode_steps", "an integer >= 1", _integer(1)),
+    ConfigRule("env.frame_skip", "an integer >= 1", _integer(1)),
+    ConfigRule("env.num_envs", "null or an integer >= 1", _optional(_integer(1))),
+    ConfigRule("feature_scaling.frames", "an integer >= 1", _integer(1)),
+    ConfigRule("logger.exp_name", "a plain name (no path: logs stay in run_dir)", _plain_name),
+)
+_ABSENT = object()
+
+
+def validate_config(cfg: Any, rules: Iterable[ConfigRule] = TRAIN_CONFIG_RULES) -> None:
+    """Raises a ``ValueError`` naming the setting, its value and what was expected.
+
+    The one place a recipe's config values are checked before anything runs; fields a
+    config does not have (another recipe's) are skipped.
+    """
+    for rule in rules:
+        value = OmegaConf.select(cfg, rule.name, default=_ABSENT)
+        if value is not _ABSENT and not rule.ok(value):
+            raise ValueError(f"{rule.name}={value!r}: expected {rule.expected}.")
+    batch, size = (OmegaConf.select(cfg, n) for n in ("optim.batch_size", "replay_buffer.size"))
+    if batch is not None and size is not None and batch > size:
+        raise ValueError(
+            f"optim.batch_size={batch} is larger than replay_buffer.size={size}: "
+            "expected a batch that the buffer can hold."
+        )
+
+
+def config_value(cfg: Any, name: str) -> Any:
+    """The plain value of the dotted config field ``name`` (None when the config has none)."""
+    value = OmegaConf.select(cfg, name, default=None)
+    return OmegaConf.to_container(value) if OmegaConf.is_config(value) else value
+
+
+def write_run_record(cfg: Any) -> Path:
+    """Writes the run's config to ``<run_dir>/.hydra/config.yaml`` once it starts for real.
+
+    Hydra's own copy (``hydra.output_subdir``) is off: it is written before a resume is
+    checked, so a refused resume would leave a record of settings that never ran.
+    """
+    path = Path(cfg.run_dir) / ".hydra" / "config.yaml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    os.replace(tmp, path)
+    return path
+
+
+def check_compatible(
+    saved: Mapping[str, Any], current: Mapping[str, Any], names: Iterable[str]
+) -> None:
+    """Raises when a checkpoint was written with other sizes than the current config."""
+    for name in names:
+        if saved.get(name) != current.get(name):
+            raise ValueError(
+                f"checkpoint was written with {name}={saved.get(name)!r} but the config has "
+                f"{name}={current.get(name)!r}: resume with the same settings or use another run_dir."
+            )

@@ -1,0 +1,141 @@
+"""phi and w for a recipe run: pretrained (eq. 11) by ``recipes/pretrain_features.py``, loaded, scaled."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import torch
+from omegaconf import OmegaConf
+from omegaconf.errors import ConfigKeyError
+from tensordict.nn import TensorDictModule
+
+from acsf_torchrl.modules import FeatureStandardizer
+from acsf_torchrl.objectives import load_decomposition
+from acsf_torchrl.training.agent import TaskSetup
+from acsf_torchrl.training.run_state import load_state
+
+__all__ = ["FEATURE_SCALINGS", "feature_scaler", "load_features", "pretrain_features"]
+
+
+def pretrain_features(
+    out: Path,
+    *,
+    script: Path,
+    env_name: str,
+    feature_dim: int,
+    seed: int,
+    overrides: Mapping[str, Any],
+) -> Path:
+    """Runs the pretraining recipe ``script`` (joint decomposition, eq. 11) into ``out``.
+
+    For ``features=learned`` without a ``features_checkpoint``: phi and w are pretrained
+    in the same run, on the expert / random mixture, then frozen for RL. A checkpoint
+    already at ``out`` (a resumed run) is reused.
+
+    ``script`` is ``recipes/pretrain_features.py`` (the RL recipe passes it: recipes never
+    import each other). Its YAML beside it, with the run's seed and sizes and ``overrides``
+    merged in, is written to ``<out stem>_config.yaml`` and run in a fresh interpreter, as
+    ``python <script> --config-dir ... --config-name ...`` would be. An override that is no
+    field of that YAML raises a ``ValueError`` before anything runs.
+    """
+    out = Path(out).resolve()
+    if out.is_file():
+        return out
+    script = Path(script)
+    cfg = OmegaConf.load(script.with_suffix(".yaml"))
+    cfg.merge_with(
+        {
+            "seed": seed,
+            "method": "joint",
+            "checkpoint": str(out),
+            "threads": torch.get_num_threads(),
+            "env": {"name": env_name},
+            "model": {"feature_dim": feature_dim},
+            "data": {"progress": False},
+        }
+    )
+    OmegaConf.set_struct(cfg, True)  # a typo under +pretrain. is refused, not merged
+    try:
+        cfg.merge_with(dict(overrides))
+    except ConfigKeyError as err:
+        raise ValueError(
+            f"pretrain override {err.full_key!r} is not a field of {script.with_suffix('.yaml').name}."
+        ) from err
+    out.parent.mkdir(parents=True, exist_ok=True)
+    record = out.with_name(f"{out.stem}_config.yaml")
+    record.write_text(OmegaConf.to_yaml(cfg))
+    command = [
+        sys.executable,
+        str(script),
+        f"--config-dir={record.parent}",
+        f"--config-name={record.stem}",
+        f"hydra.run.dir={out.parent}",
+        "hydra.output_subdir=null",
+        "hydra.job.chdir=false",
+    ]
+    subprocess.run(command, check=True, env={**os.environ})
+    if not out.is_file():
+        raise FileNotFoundError(f"{script.name} finished without writing {out}.")
+    return out
+
+
+def load_features(
+    path: str | os.PathLike | None, feature_dim: int, device: torch.device
+) -> tuple[TensorDictModule, TensorDictModule, int]:
+    """Frozen phi and w from a ``recipes/pretrain_features.py`` checkpoint (``features=learned``)."""
+    if path is None:
+        raise ValueError(
+            "features=learned needs features_checkpoint=<file written by pretrain_features.py>."
+        )
+    phi, w, _ = load_decomposition(path, feature_dim=feature_dim, device=device)
+    if w is None:
+        raise ValueError(f"{path} has no w(g) network (a stage-wise checkpoint?): ACSF needs one.")
+    return phi.requires_grad_(False), w.requires_grad_(False), feature_dim
+
+
+FEATURE_SCALINGS = ("standardize", "drop_constant", "none")
+
+
+def feature_scaler(
+    method: str,
+    setup: TaskSetup,
+    *,
+    frames: int,
+    seed: int,
+    checkpoint: Path | None,
+) -> FeatureStandardizer | None:
+    """The run's :class:`FeatureStandardizer` (``feature_scaling.method``), or None for ``"none"``.
+
+    ``"standardize"``: every feature standardised, constant ones dropped; ``"drop_constant"``:
+    only the constant features dropped, the others raw.
+
+    A resumed run reads the statistics it was calibrated with from ``checkpoint``; a new one
+    calibrates them on ``frames`` random transitions of a fresh training env (the global RNG
+    untouched). Needs phi and w both fixed: Figure 2's regressed variants train one of them.
+    """
+    if method not in FEATURE_SCALINGS:
+        raise ValueError(
+            f"unknown feature_scaling.method {method!r}: expected one of {FEATURE_SCALINGS}."
+        )
+    if method == "none":
+        return None
+    if setup.phi is None or setup.task_weights is None or setup.train_task_weights:
+        raise ValueError(
+            "feature_scaling.method=standardize needs fixed phi and w; this run trains one of "
+            "them (Figure 2's regressed variants): set feature_scaling.method=none."
+        )
+    if checkpoint is not None:
+        saved = load_state(checkpoint).get("feature_scaler")
+        if saved is None:
+            raise ValueError(
+                f"{checkpoint} was written without feature scaling: resume with feature_scaling.method=none."
+            )
+        return FeatureStandardizer.from_state_dict(saved)
+    return FeatureStandardizer.calibrate(
+        setup.make_train_env(), setup.phi, frames=frames, seed=seed
+    )

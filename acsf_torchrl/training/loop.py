@@ -1,0 +1,361 @@
+"""The training loop the RL recipes share: collect -> extend -> sample -> update -> log.
+
+:func:`train` is one visible loop (evaluate and checkpoint every ``eval.every_frames`` /
+``checkpoint.every_frames``, resume from the last checkpoint); :func:`run` trains the
+configured agent(s) and plots their learning curves. ``recipes/multigoal_reacher.py``,
+``recipes/metaworld_multitask.py`` and ``recipes/transfer_metaworld.py`` call it with their
+own :class:`~acsf_torchrl.training.agent.TaskSetup` (envs, features, evaluation): the recipes
+say what their task is, this module how an agent is trained on it.
+
+It reads the run config (the keys of ``recipes/multigoal_reacher.yaml``). The counters
+``frames`` and ``updates`` belong to the loop: ``update``, ``evaluate`` and ``checkpoint``
+get them as arguments, never through a closure over a name the loop rebinds.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import torch
+import tqdm
+from omegaconf import DictConfig, OmegaConf
+from tensordict import TensorDictBase
+from torchrl.collectors import Collector
+from torchrl.envs import Compose, RewardSum, TransformedEnv
+from torchrl.objectives import SoftUpdate
+
+from acsf_torchrl import keys
+from acsf_torchrl.envs.transforms import FeatureTransform, GoalRelabel
+from acsf_torchrl.objectives import UpdateSchedule
+from acsf_torchrl.training import guards, records, run_state
+from acsf_torchrl.training.agent import (
+    AGENTS,
+    TaskSetup,
+    get_device,
+    make_agent_and_loss,
+    make_replay_buffer,
+)
+from acsf_torchrl.training.config import (
+    check_compatible,
+    config_value,
+    validate_config,
+    write_run_record,
+)
+from acsf_torchrl.training.features import feature_scaler
+
+__all__ = ["RUN_SETTINGS", "crossed", "run", "train"]
+
+
+def crossed(frames: int, new_frames: int, every: int) -> bool:
+    """Whether the last ``new_frames`` frames crossed a multiple of ``every``.
+
+    Examples:
+        >>> crossed(300, 100, 250), crossed(300, 100, 400)
+        (True, False)
+    """
+    return frames // every > (frames - new_frames) // every
+
+
+# settings that change what a run does: a resume must not change them (checkpoint "settings")
+RUN_SETTINGS = (
+    "seed",
+    "features_checkpoint",
+    "env.max_episode_steps",
+    "env.frame_skip",
+    "env.num_envs",
+    "env.tasks",
+    "collector.frames_per_batch",
+    "collector.init_random_frames",
+    "replay_buffer.size",
+    "optim.batch_size",
+    "optim.lr",
+    "optim.tau",
+    "optim.utd_ratio",
+    "optim.actor_every",
+    "optim.target_every",
+    "optim.max_grad_norm",
+)
+
+
+def train(
+    cfg: DictConfig,
+    agent: str,
+    out: Path,
+    setup: TaskSetup,
+    *,
+    start_if_missing: bool = False,
+    record: DictConfig | None = None,
+) -> None:
+    """Trains ``agent`` ("acsf" or "sac") on ``setup``; writes eval.csv, logs and checkpoints in ``out``.
+
+    ``cfg.resume`` continues ``out``'s checkpoint, records cut back to its frame count; with
+    ``start_if_missing`` an agent without a checkpoint starts fresh instead (``agent=both``
+    interrupted before its second agent's first checkpoint). Once the checks pass, ``record``
+    (default ``cfg``) is written as the run's config.
+    """
+    torch.manual_seed(cfg.seed)
+    np.random.seed(cfg.seed)
+    device = get_device(cfg.device)
+    ckpt_dir = out / "checkpoint"
+    found = run_state.find_checkpoint(ckpt_dir)
+    if found is not None and not cfg.resume:
+        raise FileExistsError(
+            f"{out} already holds a checkpoint: pass resume=true to continue it, or another run_dir."
+        )
+    if cfg.resume and found is None and not start_if_missing:
+        raise FileNotFoundError(f"resume=true but {ckpt_dir} holds no checkpoint.")
+    out.mkdir(parents=True, exist_ok=True)
+
+    # --- features (standardised for ACSF unless feature_scaling.method=none)
+    phi, task_weights, feature_dim = setup.phi, setup.task_weights, setup.feature_dim
+    scaler = None
+    if agent == "acsf":
+        scaler = feature_scaler(
+            cfg.feature_scaling.method,
+            setup,
+            frames=cfg.feature_scaling.frames,
+            seed=cfg.seed,
+            checkpoint=found,
+        )
+    if scaler is not None:
+        phi, task_weights = scaler.features(phi), scaler.task_weights(task_weights)
+        feature_dim = scaler.feature_dim
+
+    # --- env (phi attached at every step for ACSF), agent, loss, optimiser, buffer, logger
+    env = setup.make_train_env()
+    transforms = [RewardSum()]
+    if agent == "acsf" and phi is not None:
+        transforms.append(FeatureTransform(phi))
+    train_env = TransformedEnv(env, Compose(*transforms))
+    agent_kwargs = {
+        "observation_dim": setup.observation_dim,
+        "goal_dim": setup.goal_dim,
+        "feature_dim": feature_dim,
+        "train_task_weights": setup.train_task_weights,
+        "num_cells": list(cfg.network.num_cells),
+        "activation": cfg.network.activation,
+        "critic_activation": cfg.network.critic_activation or cfg.network.activation,
+        "twin_rule": cfg.loss.twin_rule,
+        "entropy_in": cfg.loss.entropy_in,
+        "psi_loss": cfg.loss.psi_loss,
+        "layer_norm": cfg.network.layer_norm,
+        "alpha_init": cfg.loss.alpha_init,
+        "gamma": cfg.optim.gamma,
+    }
+    actor, loss_module = make_agent_and_loss(
+        agent,
+        action_spec=train_env.action_spec,
+        task_weights=task_weights,
+        device=device,
+        **agent_kwargs,
+    )
+    # the compiled wrapper shares loss_module's parameters; checkpoints keep using loss_module
+    loss_fn = (
+        torch.compile(loss_module, mode=cfg.compile.compile_mode, backend=cfg.compile.backend)
+        if cfg.compile.compile
+        else loss_module
+    )
+    target_updater = SoftUpdate(loss_module, tau=cfg.optim.tau)
+    optimizer = torch.optim.Adam(loss_module.parameters(), lr=cfg.optim.lr)
+    online_phi = setup.online_phi if agent == "acsf" else None
+    phi_optimizer = (
+        torch.optim.Adam(online_phi.parameters(), lr=cfg.optim.lr) if online_phi else None
+    )
+    schedule = UpdateSchedule(
+        actor_every=cfg.optim.actor_every, target_every=cfg.optim.target_every
+    )
+    # goal relabelling (ACSF only: SAC's stored reward belongs to the goal it was collected for)
+    relabel = float(cfg.replay_buffer.relabel_goals) if agent == "acsf" else 0.0
+    if relabel and setup.train_goals is None:
+        raise ValueError(
+            f"replay_buffer.relabel_goals={relabel} but this env family gives no train goals to "
+            "relabel with: set replay_buffer.relabel_goals=0."
+        )
+    replay_buffer = make_replay_buffer(
+        cfg.replay_buffer.size,
+        cfg.optim.batch_size,
+        device,
+        transform=GoalRelabel(setup.train_goals, fraction=relabel) if relabel else None,
+    )
+    # what a checkpoint must agree on to be resumed, and what rebuilds the agent from it
+    scaling = cfg.feature_scaling.method if agent == "acsf" else "none"
+    sizes = {
+        "agent": agent,
+        "features": cfg.features,
+        "feature_scaling": scaling,
+        "relabel_goals": relabel,
+        **agent_kwargs,
+    }
+
+    settings = {name: config_value(cfg, name) for name in RUN_SETTINGS}
+    allowed = list(cfg.resume_allow or [])
+    if unknown := sorted(set(allowed) - set(RUN_SETTINGS)):
+        raise ValueError(f"resume_allow names {unknown}: expected names in {list(RUN_SETTINGS)}.")
+    setting_changes = []  # what resumes changed, with resume_allow: part of the run's record
+    base_env = train_env.base_env  # its goal / pose RNG is saved when it offers one
+
+    frames, updates = 0, 0
+    if found is not None:
+        saved = run_state.load_state(found)
+        check_compatible(run_state.checkpoint_sizes(saved), sizes, sizes)
+        if "settings" in saved:  # absent from checkpoints written before they were saved
+            fixed = [name for name in settings if name not in allowed]
+            check_compatible(saved["settings"], settings, fixed)
+            setting_changes = list(saved.get("setting_changes", []))
+            changed = {n: [saved["settings"].get(n), settings[n]] for n in allowed}
+            changed = {n: v for n, v in changed.items() if v[0] != v[1]}
+            if changed:
+                setting_changes.append({"frames": saved["frames"], "changed": changed})
+                print(f"{out}: resumed at {saved['frames']} frames with changed {changed}")
+        state = run_state.load_run(found, replay_buffer)
+        loss_module.load_state_dict(state["loss"])
+        optimizer.load_state_dict(state["optimizer"])
+        if online_phi is not None:
+            online_phi.load_state_dict(state["phi"])
+            phi_optimizer.load_state_dict(state["phi_optimizer"])
+        if "env_rng" in state and hasattr(base_env, "set_rng_state"):
+            base_env.set_rng_state(state["env_rng"])
+        frames, updates = state["frames"], state["updates"]
+    # records past the checkpoint (or of a run that never wrote one) would repeat
+    records.cut_records(out, frames if found is not None else None)
+    write_run_record(cfg if record is None else record)
+    if frames >= cfg.collector.total_frames:
+        print(f"{out}: already trained for {frames} frames")
+        return
+    config = OmegaConf.to_container(cfg, resolve=True)
+    logger = records.make_logger(
+        cfg.logger.backend,
+        out,
+        exp_name=f"{cfg.logger.exp_name}_{agent}",
+        config=config,
+        wandb=cfg.logger,
+    )
+
+    def update(batch: TensorDictBase, step: int) -> TensorDictBase:
+        if online_phi is not None:  # Figure 2: w fixed, phi regressed on the reward, then used
+            phi_optimizer.zero_grad(set_to_none=True)
+            features = online_phi(batch.copy())[keys.FEATURES]
+            weights = setup.task_weights(batch.copy())[keys.TASK_WEIGHTS]
+            predicted = (features * weights).sum(-1, keepdim=True)
+            phi_loss = ((predicted - batch[keys.NEXT_REWARD]) ** 2).mean()
+            phi_loss.backward()
+            guards.check_update({"loss_phi": phi_loss}, online_phi, step=step)
+            phi_optimizer.step()
+            with torch.no_grad():
+                online_phi(batch)
+        loss_td = loss_fn(batch)
+        optimizer.zero_grad(set_to_none=True)
+        schedule.objective(loss_td, step).backward()
+        guards.check_update(loss_td, loss_module, step=step)
+        if cfg.optim.max_grad_norm is not None:
+            torch.nn.clip_grad_norm_(loss_module.parameters(), cfg.optim.max_grad_norm)
+        optimizer.step()
+        if schedule.update_target(step):
+            target_updater.step()
+        return loss_td.detach()
+
+    def evaluate(frames: int) -> dict[str, float]:
+        metrics = {}
+        for split, result in setup.evaluate(actor).items():
+            records.append_csv(out / "eval.csv", {"frames": frames, "split": split, **result})
+            metrics.update({f"eval/{split}/{k}": v for k, v in result.items()})
+        records.log_metrics(logger, metrics, frames)
+        return metrics
+
+    def checkpoint(frames: int, updates: int) -> None:
+        # a non-finite network is never written over the last good checkpoint
+        check_finite_state = [*loss_module.state_dict().items()]
+        if online_phi is not None:
+            check_finite_state += online_phi.state_dict().items()
+        guards.check_finite(
+            check_finite_state,
+            what="parameters",
+            where=f"after {frames} frames: the checkpoint is not written",
+        )
+        state = {
+            "frames": frames,
+            "updates": updates,
+            "sizes": sizes,
+            "settings": settings,
+            "setting_changes": setting_changes,
+            "features_checkpoint": cfg.features_checkpoint,
+            "loss": loss_module.state_dict(),
+            "optimizer": optimizer.state_dict(),
+        }
+        if online_phi is not None:
+            state.update(phi=online_phi.state_dict(), phi_optimizer=phi_optimizer.state_dict())
+        if scaler is not None:
+            state["feature_scaler"] = scaler.state_dict()
+        if hasattr(base_env, "get_rng_state"):
+            state["env_rng"] = base_env.get_rng_state()
+        run_state.save_run(ckpt_dir, state=state, replay_buffer=replay_buffer)
+
+    # --- the loop: collect -> extend -> sample -> update -> log
+    total = cfg.collector.total_frames
+    collector = Collector(
+        train_env,
+        actor,
+        frames_per_batch=cfg.collector.frames_per_batch,
+        total_frames=max(total - frames, 1),
+        init_random_frames=max(cfg.collector.init_random_frames - frames, 0),
+        device=device,
+        auto_register_policy_transforms=False,  # a feed-forward actor needs no InitTracker
+    )
+    pbar = tqdm.tqdm(total=total, initial=frames, desc=agent, unit="frames")
+    last_eval = evaluate(frames) if frames == 0 else {}
+    start, start_frames = time.perf_counter(), frames
+    for data in collector:
+        if frames >= total:
+            break
+        # the collector's trajectory ids restart in a resumed run: not part of a transition
+        data = data.exclude("collector")
+        guards.check_transitions(data, frames=frames)
+        replay_buffer.extend(data.reshape(-1))
+        new_frames = data.numel()
+        frames += new_frames
+        metrics = {}
+        if frames >= cfg.collector.init_random_frames:
+            losses = []
+            for _ in range(max(1, int(new_frames * cfg.optim.utd_ratio))):
+                losses.append(update(replay_buffer.sample(), updates))
+                updates += 1
+            metrics.update({f"train/{k}": v.item() for k, v in torch.stack(losses).mean().items()})
+        ended = data["next", keys.DONE].squeeze(-1)
+        if ended.any():
+            metrics["train/episode_return"] = data["next", "episode_reward"][ended].mean().item()
+        records.log_metrics(logger, metrics, frames)
+        if crossed(frames, new_frames, cfg.eval.every_frames) or frames >= total:
+            last_eval = evaluate(frames)
+        if crossed(frames, new_frames, cfg.checkpoint.every_frames) or frames >= total:
+            checkpoint(frames, updates)
+        pbar.update(new_frames)
+        pbar.set_postfix(
+            fps=f"{(frames - start_frames) / (time.perf_counter() - start):.0f}",
+            **{
+                k.split("/", 1)[1]: f"{v:.2f}"
+                for k, v in last_eval.items()
+                if k.endswith("/return")
+            },
+        )
+        if cfg.stop_after_frames is not None and frames >= cfg.stop_after_frames:
+            break  # as if interrupted: no final checkpoint
+    pbar.close()
+    collector.shutdown()
+
+
+def run(cfg: DictConfig, make_setup: Callable[[DictConfig, torch.device], TaskSetup]) -> Path:
+    """Trains the configured agent(s) into ``cfg.run_dir`` and plots their learning curves."""
+    validate_config(cfg)
+    torch.set_num_threads(cfg.threads)
+    run_dir = Path(cfg.run_dir)
+    agents = list(AGENTS) if cfg.agent == "both" else [cfg.agent]
+    for i, agent in enumerate(agents):
+        setup = make_setup(cfg, get_device(cfg.device))
+        # a resumed agent=both starts an agent its interrupted run had not checkpointed yet
+        train(cfg, agent, run_dir / agent, setup, start_if_missing=i > 0)
+    plot = records.plot_learning_curves(run_dir, run_dir / "learning_curves.png")
+    print(f"eval.csv, checkpoints and {plot.name} in {run_dir}")
+    return run_dir
