@@ -1,8 +1,11 @@
 from __future__ import annotations
 
 import importlib.util
+import re
 import subprocess
 from pathlib import Path
+
+import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -38,3 +41,27 @@ class TestQuickstart:
     def test_main_command_script_exists(self):
         script = _readme_command("install").rsplit("python ", 1)[-1].split()[0]
         assert (ROOT / script).is_file(), script
+
+
+def _readme_snippet() -> str:
+    match = re.search(
+        r"<!-- sfsac-loop[^\n]*-->\s*```python\n(.*?)\n```",
+        (ROOT / "README.md").read_text(),
+        flags=re.S,
+    )
+    assert match is not None, "README has no <!-- sfsac-loop --> python block"
+    return match.group(1)
+
+
+class TestSFSACLossSnippet:
+    def test_the_readme_loop_trains(self):
+        namespace: dict = {}
+        exec(compile(_readme_snippet(), "README.md (sfsac-loop)", "exec"), namespace)
+        losses, buffer = namespace["losses"], namespace["buffer"]
+        assert sorted(k for k in losses.keys() if k.startswith("loss_")) == [
+            "loss_actor",
+            "loss_alpha",
+            "loss_psi",
+        ]
+        assert all(torch.isfinite(v).all() for k, v in losses.items() if k.startswith("loss_"))
+        assert len(buffer) == 300  # every collected frame went in
