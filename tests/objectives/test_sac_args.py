@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import pytest
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -16,14 +14,6 @@ from acsf_torchrl.modules import SuccessorFeatureNet, make_actor
 from acsf_torchrl.objectives import SFSACLoss
 
 OBS, ACT, GOAL, B = 3, 2, 2, 16
-
-
-@pytest.fixture(autouse=True)
-def _one_thread() -> Iterator[None]:
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 def make_batch(*, batch: int = B, seed: int = 0) -> TensorDict:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import warnings
-from collections.abc import Iterator
 
 import pytest
 import torch
@@ -20,15 +19,6 @@ OBS, ACT, GOAL, D, B = 3, 2, 2, 4, 8
 RULES = ("feature_mean", "q", "elementwise")
 PLACEMENTS = ("features", "separate")
 PSI_LOSSES = ("per_feature", "q", "task_metric")
-
-
-@pytest.fixture(autouse=True)
-def _one_thread() -> Iterator[None]:
-    """Tiny nets: a second intra-op thread only adds contention on a shared CPU (30x slower)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 def make_batch(*, d: int = D, batch: int = B, seed: int = 0, with_w: bool = True) -> TensorDict:

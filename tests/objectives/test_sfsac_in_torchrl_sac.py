@@ -8,8 +8,6 @@ whose reward splits into ``phi = (reward_forward, reward_ctrl)``, ``w = (1, 1)``
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-
 import pytest
 import torch
 from tensordict.nn import NormalParamExtractor, TensorDictModule
@@ -25,14 +23,6 @@ from acsf_torchrl.modules import FixedTaskWeights
 from acsf_torchrl.objectives import SFSACLoss
 
 TERMS = ["reward_forward", "reward_ctrl"]
-
-
-@pytest.fixture(autouse=True)
-def _one_thread() -> Iterator[None]:
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 def make_env() -> TransformedEnv:

@@ -6,7 +6,6 @@ import csv
 import dataclasses
 import shutil
 from pathlib import Path
-from typing import ClassVar
 
 import pytest
 import torch
@@ -15,19 +14,12 @@ from recipe_runner import read_rows, run_recipe
 from tensordict import TensorDict
 from torchrl.envs import Transform, TransformedEnv
 
-from acsf_torchrl.checkpoint import load_checkpoint, load_run_checkpoint, save_checkpoint
+from acsf_torchrl.checkpoint import load_checkpoint, load_run_checkpoint
 from acsf_torchrl.envs import REACHER_TRAIN_GOALS, make_multigoal_reacher
-from acsf_torchrl.training.agent import make_agent_and_loss, make_replay_buffer
+from acsf_torchrl.training.agent import make_replay_buffer
 from acsf_torchrl.training.config import validate_config
 from acsf_torchrl.training.features import pretrain_features
 from acsf_torchrl.training.guards import NonFiniteError, check_transitions, check_update
-from acsf_torchrl.training.run_state import (
-    checkpoint_sizes,
-    find_checkpoint,
-    load_agent,
-    load_run,
-    save_run,
-)
 
 ROOT = Path(__file__).resolve().parents[2]
 TINY = [
@@ -280,125 +272,6 @@ class TestMultiGoalReacherRecipe:
             )
         ]
         assert sum(losses[-3:]) / 3 < losses[0] / 3, losses
-
-
-class TestReplayBufferCheckpoint:
-    def test_round_trip_after_wrap_around(self, tmp_path):
-        rb = make_replay_buffer(50, 8, torch.device("cpu"))
-        data = TensorDict(
-            {"x": torch.arange(70.0).unsqueeze(-1), "next": {"y": torch.randn(70, 2)}},
-            batch_size=[70],
-        )
-        rb.extend(data)
-        save_run(tmp_path / "ckpt", state={"frames": 70}, replay_buffer=rb)
-        restored = make_replay_buffer(50, 8, torch.device("cpu"))
-        state = load_run(tmp_path / "ckpt", restored)
-        assert state["frames"] == 70 and len(restored) == len(rb) == 50
-        torch.manual_seed(3)
-        a = rb.sample()
-        torch.manual_seed(3)
-        b = restored.sample()
-        assert (a == b).all()
-        # the next write lands where the original's would
-        more = TensorDict(
-            {"x": torch.full((1, 1), -1.0), "next": {"y": torch.zeros(1, 2)}}, batch_size=[1]
-        )
-        rb.extend(more)
-        restored.extend(more.clone())
-        assert torch.equal(rb.storage[:50]["x"], restored.storage[:50]["x"])
-
-    def test_interrupted_write_keeps_the_previous_checkpoint(self, tmp_path):
-        rb = make_replay_buffer(10, 2, torch.device("cpu"))
-        rb.extend(TensorDict({"x": torch.ones(4, 1)}, batch_size=[4]))
-        save_run(tmp_path / "ckpt", state={"frames": 4}, replay_buffer=rb)
-        # a crash after the old checkpoint was moved aside, before the new one was in place
-        (tmp_path / "ckpt").rename(tmp_path / "ckpt.old")
-        found = find_checkpoint(tmp_path / "ckpt")
-        assert found == tmp_path / "ckpt.old"
-        assert load_run(found, make_replay_buffer(10, 2, torch.device("cpu")))["frames"] == 4
-
-    def test_load_agent_reads_a_checkpoint_from_before_manifests(self, tmp_path):
-        # state.pt alone loads weights-only; such runs stay usable for transfer and reports
-        spec = make_multigoal_reacher(goals=REACHER_TRAIN_GOALS).action_spec
-        kw = {k: v for k, v in TestAgentArchitecture.KW.items() if k not in ("task_weights",)}
-        _, loss = make_agent_and_loss("acsf", action_spec=spec, task_weights=None, **kw)
-        sizes = {k: v for k, v in kw.items() if k != "device"}
-        sizes.update(agent="acsf", features="handcrafted")
-        save_checkpoint({"sizes": sizes, "loss": loss.state_dict()}, tmp_path / "c" / "state.pt")
-        _, restored, _ = load_agent(tmp_path / "c", action_spec=spec, task_weights=None)
-        for name, value in loss.state_dict().items():
-            assert torch.equal(restored.state_dict()[name], value), name
-
-
-class TestAgentArchitecture:
-    KW: ClassVar[dict] = dict(
-        observation_dim=8,
-        goal_dim=2,
-        feature_dim=4,
-        task_weights=None,
-        train_task_weights=False,
-        num_cells=[16, 16],
-        twin_rule="feature_mean",
-        entropy_in="separate",
-        alpha_init=0.05,
-        gamma=0.99,
-        device=torch.device("cpu"),
-    )
-
-    @staticmethod
-    def activations(module: torch.nn.Module) -> list[type]:
-        kinds = (torch.nn.ReLU, torch.nn.Tanh, torch.nn.ELU)
-        return [type(m) for m in module.modules() if isinstance(m, kinds)]
-
-    def critic_and_actor(self, agent: str, **kw) -> tuple[list[type], list[type]]:
-        spec = make_multigoal_reacher(goals=REACHER_TRAIN_GOALS).action_spec
-        actor, loss = make_agent_and_loss(agent, action_spec=spec, **self.KW, **kw)
-        net = loss.psi_network if agent == "acsf" else loss.qvalue_network
-        return self.activations(net), self.activations(actor)
-
-    def test_sac_and_acsf_critics_match(self):
-        # SAC's Q once had TorchRL MLP's default Tanh while psi had ReLU: a confound
-        psi_acts, acsf_actor = self.critic_and_actor("acsf")
-        q_acts, sac_actor = self.critic_and_actor("sac")
-        assert psi_acts == q_acts == acsf_actor == sac_actor == [torch.nn.ReLU] * 2
-        q_tanh, actor = self.critic_and_actor("sac", critic_activation="tanh")
-        assert q_tanh == [torch.nn.Tanh] * 2 and actor == [torch.nn.ReLU] * 2
-
-    def test_unknown_activation_is_named(self):
-        with pytest.raises(ValueError, match=r"'gelu'.*relu"):
-            self.critic_and_actor("sac", activation="gelu")
-
-    def test_old_checkpoints_rebuild_with_their_activations(self):
-        old = {"agent": "sac", "features": "handcrafted", "num_cells": [16, 16]}
-        assert checkpoint_sizes({"sizes": old})["critic_activation"] == "tanh"
-        assert checkpoint_sizes({"sizes": {**old, "agent": "acsf"}})["critic_activation"] == "relu"
-        # before the psi-loss option, layer norm and feature scaling: the paper's critic
-        filled = checkpoint_sizes({"sizes": {**old, "agent": "acsf"}})
-        assert (
-            filled["psi_loss"],
-            filled["layer_norm"],
-            filled["feature_scaling"],
-            filled["relabel_goals"],
-        ) == ("per_feature", False, "none", 0.0)
-        new = {
-            **old,
-            "activation": "relu",
-            "critic_activation": "relu",
-            "psi_loss": "task_metric",
-            "layer_norm": True,
-            "feature_scaling": "standardize",
-            "relabel_goals": 0.5,
-        }
-        assert checkpoint_sizes({"sizes": new}) == new
-
-    def test_layer_norm_in_both_critics_and_no_actor(self):
-        for agent in ("acsf", "sac"):
-            spec = make_multigoal_reacher(goals=REACHER_TRAIN_GOALS).action_spec
-            actor, loss = make_agent_and_loss(agent, action_spec=spec, **self.KW, layer_norm=True)
-            net = loss.psi_network if agent == "acsf" else loss.qvalue_network
-            norms = [m for m in net.modules() if isinstance(m, torch.nn.LayerNorm)]
-            assert [n.normalized_shape for n in norms] == [(16,), (16,)], agent
-            assert not any(isinstance(m, torch.nn.LayerNorm) for m in actor.modules())
 
 
 class _NaNRewardAfter(Transform):

@@ -1,4 +1,4 @@
-"""recipes/make_logger: wandb offline by default, CSV when wandb is missing."""
+"""training/records.py make_logger: wandb offline by default, CSV when wandb is missing."""
 
 from __future__ import annotations
 

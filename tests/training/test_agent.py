@@ -1,0 +1,59 @@
+"""training/agent.py: SF-SAC and SAC built from the same sizes, activations and layer norm."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from acsf_torchrl.envs import REACHER_TRAIN_GOALS, make_multigoal_reacher
+from acsf_torchrl.training.agent import get_device, make_agent_and_loss
+
+
+class TestAgentArchitecture:
+    @staticmethod
+    def activations(module: torch.nn.Module) -> list[type]:
+        kinds = (torch.nn.ReLU, torch.nn.Tanh, torch.nn.ELU)
+        return [type(m) for m in module.modules() if isinstance(m, kinds)]
+
+    @classmethod
+    def critic_and_actor(cls, agent_sizes: dict, agent: str, **kw) -> tuple[list[type], list[type]]:
+        spec = make_multigoal_reacher(goals=REACHER_TRAIN_GOALS).action_spec
+        actor, loss = make_agent_and_loss(agent, action_spec=spec, **agent_sizes, **kw)
+        net = loss.psi_network if agent == "acsf" else loss.qvalue_network
+        return cls.activations(net), cls.activations(actor)
+
+    def test_sac_and_acsf_critics_match(self, agent_sizes):
+        # SAC's Q once had TorchRL MLP's default Tanh while psi had ReLU: a confound
+        psi_acts, acsf_actor = self.critic_and_actor(agent_sizes, "acsf")
+        q_acts, sac_actor = self.critic_and_actor(agent_sizes, "sac")
+        assert psi_acts == q_acts == acsf_actor == sac_actor == [torch.nn.ReLU] * 2
+        q_tanh, actor = self.critic_and_actor(agent_sizes, "sac", critic_activation="tanh")
+        assert q_tanh == [torch.nn.Tanh] * 2 and actor == [torch.nn.ReLU] * 2
+
+    def test_unknown_activation_is_named(self, agent_sizes):
+        with pytest.raises(ValueError, match=r"'gelu'.*relu"):
+            self.critic_and_actor(agent_sizes, "sac", activation="gelu")
+
+    def test_layer_norm_in_both_critics_and_no_actor(self, agent_sizes):
+        for agent in ("acsf", "sac"):
+            spec = make_multigoal_reacher(goals=REACHER_TRAIN_GOALS).action_spec
+            actor, loss = make_agent_and_loss(
+                agent, action_spec=spec, **agent_sizes, layer_norm=True
+            )
+            net = loss.psi_network if agent == "acsf" else loss.qvalue_network
+            norms = [m for m in net.modules() if isinstance(m, torch.nn.LayerNorm)]
+            assert [n.normalized_shape for n in norms] == [(16,), (16,)], agent
+            assert not any(isinstance(m, torch.nn.LayerNorm) for m in actor.modules())
+
+
+class TestGetDevice:
+    def test_auto_and_names(self):
+        assert get_device("cpu") == torch.device("cpu")
+        expected = "cuda" if torch.cuda.is_available() else "cpu"
+        assert get_device("auto").type == get_device(None).type == expected
+
+    def test_cuda_without_cuda_is_refused(self):
+        if torch.cuda.is_available():
+            pytest.skip("CUDA is available here")
+        with pytest.raises(ValueError, match="CUDA is not available"):
+            get_device("cuda")
