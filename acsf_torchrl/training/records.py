@@ -61,6 +61,7 @@ def make_logger(
 
 
 def log_metrics(logger: Logger | None, metrics: Mapping[str, float], step: int) -> None:
+    """Logs each of ``metrics`` as a scalar at ``step`` (nothing without a logger)."""
     if logger is None:
         return
     for name, value in metrics.items():
@@ -68,6 +69,16 @@ def log_metrics(logger: Logger | None, metrics: Mapping[str, float], step: int) 
 
 
 def append_csv(path: Path, row: Mapping[str, Any]) -> None:
+    """Appends ``row`` to the CSV file ``path``, with the header first when the file is new.
+
+    Examples:
+        >>> import tempfile
+        >>> path = Path(tempfile.mkdtemp()) / "eval.csv"
+        >>> append_csv(path, {"frames": 0, "return": -1.5})
+        >>> append_csv(path, {"frames": 10, "return": -0.5})
+        >>> read_csv(path)
+        [{'frames': '0', 'return': '-1.5'}, {'frames': '10', 'return': '-0.5'}]
+    """
     new = not path.exists()
     with path.open("a", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(row))
@@ -77,6 +88,7 @@ def append_csv(path: Path, row: Mapping[str, Any]) -> None:
 
 
 def read_csv(path: Path) -> list[dict[str, str]]:
+    """The rows of the CSV file ``path`` as dicts of strings (see :func:`append_csv`)."""
     with path.open() as f:
         return list(csv.DictReader(f))
 
