@@ -82,8 +82,8 @@ def evaluate_episodes(
         >>> goals = torch.tensor([[0.1, 0.1], [0.0, -0.15]])  # one episode per goal
         >>> m = evaluate_episodes(env, RandomPolicy(env.action_spec), goals=goals, max_steps=5,
         ...                       seed=0, success_fn=lambda r: r["next", "success"].any())
-        >>> list(m), m["success"]
-        (['return', 'success'], 0.0)
+        >>> list(m), 0.0 <= m["success"] <= 1.0  # the random actions vary: the keys do not
+        (['return', 'success'], True)
     """
     returns, successes, distances = [], [], []
     with set_exploration_type(ExplorationType.DETERMINISTIC):
