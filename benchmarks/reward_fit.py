@@ -60,7 +60,6 @@ def fit(family: str, replay: TensorDict) -> list[dict]:
                 "frames": f"{lo // 1000}k-{hi // 1000}k",
                 "r2": float(1 - ((p - r) ** 2).mean() / r.var()),
                 "near_corr": float(torch.corrcoef(torch.stack([p[near], r[near]]))[0, 1]),
-                "positive": float((p > 0).float().mean()),  # true rewards are <= 0
             }
         )
     return rows
@@ -77,11 +76,10 @@ def main() -> None:
         "D = 8; both the joint decomposition of eq. 11, seed 0) and each run's replay buffer (100k",
         "transitions collected by that agent, true reward `-||finger - goal||^2`): R^2 of",
         "`phi . w(g)` against the reward, its correlation with the reward within",
-        f"{NEAR} of the goal (twice the success radius), and the share of predicted rewards above 0",
-        "(no true reward is).",
+        f"{NEAR} of the goal (twice the success radius), where success is decided.",
         "",
-        "| replay of | features | frames | R^2 | corr near goal | predicted > 0 |",
-        "|---|---|---|---|---|---|",
+        "| replay of | features | frames | R^2 | corr near goal |",
+        "|---|---|---|---|---|",
     ]
     for run in RUNS:
         folder = learning_plan.RUNS / run / "acsf" / "checkpoint"
@@ -95,7 +93,7 @@ def main() -> None:
             for row in fit(family, replay):
                 lines.append(
                     f"| `{run}` | `{family}` | {row['frames']} | {row['r2']:.3f} | "
-                    f"{row['near_corr']:.2f} | {row['positive']:.3f} |"
+                    f"{row['near_corr']:.2f} |"
                 )
     out = learning_plan.RESULTS / "reward_fit.md"
     out.write_text("\n".join(lines) + "\n")
