@@ -11,7 +11,7 @@ agent: acsf                 # acsf (SF-SAC on phi) | sac (SACLoss on the true re
 features: handcrafted       # handcrafted (eq. 8) | learned (phi, w from features_checkpoint) | phi_fixed_w_regressed | w_fixed_phi_regressed (Figure 2)
 features_checkpoint: null   # phi / w checkpoint written by recipes/pretrain_features.py (features=learned); null: pretrain them first, in this run
 pretrain: {}                # overrides of pretrain_features.yaml for that in-run pretraining, e.g. +pretrain.optim.steps=2000
-feature_dim: 4              # D of the learned features; must match features_checkpoint (hand-crafted: 4)
+feature_dim: 8              # D of the learned features; must match features_checkpoint (hand-crafted: 4, eq. 8)
 feature_scaling:            # ACSF only (FeatureStandardizer): phi' = (phi - mean) / std, w' = std * w,
   method: none              # standardize (constant features dropped: their psi is closed-form) |
                             # drop_constant (only that, the rest raw) | none (the paper)

@@ -1,7 +1,7 @@
 # Learning phi and w from rewards (paper 3.2.2-3.2.3, Figure 5, A.1). Every field can be
 # overridden on the command line, e.g.
 #   python recipes/pretrain_features.py method=stagewise optim.steps=2000
-# The default (joint decomposition on the multi-goal reacher) takes about a minute on 2 CPU cores.
+# The default: the joint decomposition (eq. 11) on the multi-goal reacher.
 seed: 0                      # seeds data collection, the split and training
 device: cpu                  # cpu | cuda | auto (cuda when available)
 method: joint                # joint (eq. 11) | stagewise (Barreto et al. 2020) | mlp_goal | mlp_no_goal (Figure 5) | fixed_phi | fixed_w (Figure 2, reacher only)
@@ -19,7 +19,7 @@ env:
 
 data:
   path: null                 # folder with train/ and test/ datasets: loaded if there, else collected and saved there; null: collect, don't save
-  episodes_per_task: 20      # collected episodes per training goal / task
+  episodes_per_task: 50      # collected episodes per training goal / task (fewer fit the reward worse where the RL agent goes: docs/results/reward_fit.md)
   test_episodes_per_task: 6  # collected episodes per unseen goal / task
   expert_share: 0.8          # share of expert episodes (paper: 0.75-0.85)
   action_noise: 0.1          # std of Gaussian noise on the random policy's actions
@@ -40,7 +40,7 @@ loss:
   weight_reg: 0.0            # coefficient of mean ||w||^2
 
 optim:
-  steps: 5000                # gradient steps (stage 1 for stagewise)
+  steps: 10000               # gradient steps (stage 1 for stagewise)
   batch_size: 256            # transitions per step (Table 1: 256)
   lr: 1.0e-3                 # Adam learning rate
   stage2_l2: 0.0             # stagewise: ridge coefficient when refitting the heads by eq. 9

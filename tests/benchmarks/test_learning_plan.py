@@ -118,3 +118,17 @@ def test_learned_feature_families_agree_with_their_dimension():
     assert lp.ACSF_LEARNED_DEFAULT.learned == "reacher_large"
     assert lp.ACSF_LEARNED_DEFAULT.recipe == lp.REACHER_RECIPE
     assert lp.MW_ACSF_DEFAULT.recipe == lp.METAWORLD_RECIPE
+
+
+def test_learned_default_is_the_recipes_learned_features():
+    # features=learned without overrides pretrains what acsf_learned_large_metric_ln measured
+    from omegaconf import OmegaConf
+
+    pretrain = OmegaConf.load(lp.PRETRAIN_RECIPE.with_name("pretrain_features.yaml"))
+    recipe = OmegaConf.load(lp.REACHER_RECIPE.with_name("multigoal_reacher.yaml"))
+    for override in lp.FEATURES["reacher_large"]:
+        key, value = override.split("=", 1)
+        if key == "model.feature_dim":  # the RL recipe passes its own feature_dim
+            assert recipe.feature_dim == int(value)
+        else:
+            assert str(OmegaConf.select(pretrain, key)) == value, override

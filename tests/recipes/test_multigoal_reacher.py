@@ -219,9 +219,9 @@ class TestMultiGoalReacherRecipe:
         ]
         run_recipe(run_dir, *TINY, "features=learned", "collector.total_frames=200", *pretrain)
         features = run_dir / "features.pt"
-        assert load_checkpoint(features)["feature_dim"] == 4
+        assert load_checkpoint(features)["feature_dim"] == 8  # the recipe's feature_dim
         state = load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")
-        assert state["sizes"]["features"] == "learned" and state["sizes"]["feature_dim"] == 4
+        assert state["sizes"]["features"] == "learned" and state["sizes"]["feature_dim"] == 8
         # the same phi / w from a file, with a config that expects another D: a clear error
         bad = run_recipe(
             tmp_path / "other",
@@ -231,7 +231,7 @@ class TestMultiGoalReacherRecipe:
             "feature_dim=6",
             fails=True,
         )
-        assert "feature_dim=4 but the config expects feature_dim=6" in bad.stderr
+        assert "feature_dim=8 but the config expects feature_dim=6" in bad.stderr
 
     def test_learns_with_handcrafted_features(self, tmp_path):
         """A short ACSF run beats the random policy by a margin a broken loss would not reach."""
