@@ -211,19 +211,23 @@ def main(cfg: DictConfig) -> None:
         name = f"GPI, train + cover goals ({8 + cfg.gpi.cover_goals})"
         libraries[name] = torch.cat([REACHER_TRAIN_GOALS, cover])
 
-    def gpi_over(goals: torch.Tensor) -> GPIPolicy:
+    def gpi_over(goals: torch.Tensor, num_samples: int | None = None, top_k=-1) -> GPIPolicy:
         return GPIPolicy(
             actor,
             critic,
             goals.to(device),
             task_weights=torch.zeros(4),
-            num_samples=cfg.gpi.num_samples,
-            top_k=cfg.gpi.top_k,
+            num_samples=cfg.gpi.num_samples if num_samples is None else num_samples,
+            top_k=cfg.gpi.top_k if top_k == -1 else top_k,
             entropy_weight=cfg.gpi.entropy_weight,
             feature_standardizer=scaler,
         )
 
     gpis = {name: gpi_over(goals) for name, goals in libraries.items()}
+    if cfg.gpi.alternative is not None:  # the same library, more actions scored across policies
+        alt = cfg.gpi.alternative
+        name = f"GPI, train goals (8), {alt.num_samples} samples + mean of the top {alt.top_k}"
+        gpis[name] = gpi_over(REACHER_TRAIN_GOALS, alt.num_samples, alt.top_k)
     candidates = goal_grid(cfg.inference.goal_grid_step)
     horizon = cfg.env.max_episode_steps
 
@@ -402,7 +406,9 @@ For each held-out goal, `w` is inferred by `infer_task_weights` (eq. 9, p={cfg.i
 reward noise {cfg.inference.reward_noise}) from N transitions of that task collected with uniformly random actions,
 features from eq. 8's `phi = (1, mu, ||mu||^2)`; the policy never sees the goal. `GPIPolicy` scores
 {cfg.gpi.num_samples} samples + the mean of each of the top {cfg.gpi.top_k} library policies per state by
-`max_i min_twins psi(s, a, g_i)[:D] . w` (entropy weight {cfg.gpi.entropy_weight}; with standardised
+`max_i min_twins psi(s, a, g_i)[:D] . w` (the top policies: those whose own mean action has the
+highest `Q_i`; with one and no samples GPI acts with that policy's mean, judged by its own psi
+only; the "samples + mean of the top k" row scores more actions under every kept policy's psi) (entropy weight {cfg.gpi.entropy_weight}; with standardised
 features `w` is mapped to psi's features by the run's `FeatureStandardizer`, the constant part dropped). Libraries: the 8 train goals'
 policies `pi(.|s, g_i)`, and those plus {len(cover)} goals drawn uniformly in the reachable annulus
 (seed {cfg.seed + 1}, independent of the held-out set; distance from each held-out goal to its nearest

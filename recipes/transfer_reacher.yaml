@@ -22,8 +22,9 @@ inference:
   reward_noise: 0.0           # std of Gaussian noise on the observed rewards (0: the env's exact reward)
 
 gpi:
-  num_samples: 4              # sampled candidate actions per kept library policy (besides its mean)
-  top_k: 4                    # per state, score only the k policies whose own mean action is worth most
+  num_samples: 0              # sampled candidate actions per kept library policy (besides its mean)
+  top_k: 1                    # per state, score only the k policies whose own mean action is worth most (1 with no samples: act with the best policy's mean)
+  alternative: {num_samples: 4, top_k: 4}  # a second GPI over the train goals for comparison (null: none)
   entropy_weight: 0.0         # weight of psi_H in Q (0: the new task's reward only)
   cover_goals: 32             # extra library goals drawn uniformly in the reachable annulus (0: train goals only)
 

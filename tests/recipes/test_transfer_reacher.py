@@ -47,6 +47,7 @@ class TestTransferReacherRecipe:
         assert "| ACSF actor, inferred goal | 10 |" in text
         assert "| best single train-goal policy (hindsight) | - |" in text
         assert "| held-out goals |" in text
+        assert "| GPI, train goals (8), 4 samples + mean of the top 4 | 10 |" in text
         assert "hidden [16, 16],\ntraining seed 0); SAC from" in text
         assert "(the same sizes, relu in Q,\ntraining seed 5). Transfer seed 0" in text
         assert (run_dir / "transfer.csv").stat().st_size > 0
