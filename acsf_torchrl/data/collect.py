@@ -10,8 +10,10 @@ task (``env.reset(task_td, set_state=True)``), with any expert policy.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -22,7 +24,12 @@ from torchrl.envs import EnvBase
 from tqdm.auto import tqdm
 
 from acsf_torchrl import keys
-from acsf_torchrl.utils import load_tensordict, read_memmap_tensors, save_tensordict
+from acsf_torchrl.utils import (
+    CheckpointError,
+    load_tensordict,
+    read_memmap_tensors,
+    save_tensordict,
+)
 
 __all__ = [
     "TRANSITION_KEYS",
@@ -46,6 +53,7 @@ TRANSITION_KEYS = (
 )
 _META_FILE = "collection.json"
 _DATA_FILE = "data.pt"
+_MANIFEST_FILE = "manifest.json"  # size and sha256 of data.pt: damage is refused, not read
 
 Policy = Callable[[TensorDictBase], TensorDictBase]
 
@@ -227,10 +235,11 @@ def split_episodes(
 def save_dataset(
     data: TensorDictBase, path: str | os.PathLike, *, metadata: dict[str, Any] | None = None
 ) -> Path:
-    """Saves a dataset in the folder ``path``: ``data.pt`` (tensors only) and ``meta.json``.
+    """Saves a dataset in the folder ``path``: ``data.pt`` (tensors only), its manifest, metadata.
 
     ``metadata`` (JSON-serialisable: how the data was collected) is written beside it.
-    The format loads without unpickling (:func:`~acsf_torchrl.utils.save_tensordict`).
+    The format loads without unpickling (:func:`~acsf_torchrl.utils.save_tensordict`);
+    ``manifest.json`` records the size and sha256 of ``data.pt``, checked by :func:`load_dataset`.
 
     Examples:
         >>> import tempfile
@@ -249,8 +258,39 @@ def save_dataset(
         raise ValueError("refusing to save an empty dataset (0 transitions).")
     path = Path(path)
     save_tensordict(data, path / _DATA_FILE)
+    manifest = {"files": {_DATA_FILE: _file_record(path / _DATA_FILE)}}
+    (path / _MANIFEST_FILE).write_text(json.dumps(manifest, indent=1))
     (path / _META_FILE).write_text(json.dumps(metadata or {}, indent=1))
     return path
+
+
+def _file_record(path: Path) -> dict[str, Any]:
+    return {"bytes": path.stat().st_size, "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+
+
+def _verify_data_file(path: Path) -> None:
+    """Checks ``data.pt`` against the manifest; a dataset saved without one is read with a warning."""
+    manifest_path = path / _MANIFEST_FILE
+    if not manifest_path.is_file():
+        warnings.warn(
+            f"{path} has no {_MANIFEST_FILE}: {_DATA_FILE} read unverified.", stacklevel=3
+        )
+        return
+    try:
+        expected = json.loads(manifest_path.read_text())["files"][_DATA_FILE]
+    except (ValueError, KeyError, TypeError) as err:
+        raise CheckpointError(f"{manifest_path} is damaged: {err!r}") from err
+    found = _file_record(path / _DATA_FILE)
+    if found["bytes"] != expected["bytes"]:
+        raise CheckpointError(
+            f"{path / _DATA_FILE} is damaged: {found['bytes']} bytes, "
+            f"but {expected['bytes']} were written."
+        )
+    if found["sha256"] != expected["sha256"]:
+        raise CheckpointError(
+            f"{path / _DATA_FILE} is damaged: its sha256 differs from the one recorded when it "
+            "was written."
+        )
 
 
 def load_dataset(path: str | os.PathLike) -> tuple[TensorDict, dict[str, Any]]:
@@ -258,8 +298,9 @@ def load_dataset(path: str | os.PathLike) -> tuple[TensorDict, dict[str, Any]]:
 
     Raises:
         FileNotFoundError: ``path`` holds no saved dataset.
-        ValueError: the dataset is empty, or damaged (``CheckpointError``: e.g. a
-            non-tensor entry in the older memmap format, which is refused, never unpickled).
+        ValueError: the dataset is empty, or damaged (``CheckpointError``: ``data.pt``
+            changed since it was written, or a non-tensor entry in the older memmap format,
+            which is refused, never unpickled).
 
     Examples:
         >>> load_dataset("/nonexistent/data")
@@ -273,6 +314,7 @@ def load_dataset(path: str | os.PathLike) -> tuple[TensorDict, dict[str, Any]]:
             f"no dataset at {path} (expected a folder written by save_dataset)."
         )
     if (path / _DATA_FILE).is_file():
+        _verify_data_file(path)
         data = load_tensordict(path / _DATA_FILE)
     else:  # the older TensorDict memmap format: its plain tensors only, nothing unpickled
         data = read_memmap_tensors(path)

@@ -120,7 +120,18 @@ class TestDatasetIO:
         assert sorted(p.name for p in (tmp_path / "new").iterdir()) == [
             "collection.json",
             "data.pt",
+            "manifest.json",
         ]
+
+    def test_saved_without_a_manifest_is_read_with_a_warning(self, tmp_path):
+        # a data.pt from before manifests: nothing to verify it against (damage is the
+        # robustness catalogue's case data_garbled)
+        data = _collect()
+        save_dataset(data, tmp_path / "d")
+        (tmp_path / "d" / "manifest.json").unlink()
+        with pytest.warns(UserWarning, match=r"has no manifest.json: data.pt read unverified"):
+            loaded, _ = load_dataset(tmp_path / "d")
+        assert (loaded == data).all()
 
     def test_empty_and_missing(self, tmp_path):
         with pytest.raises(ValueError, match="empty dataset"):
