@@ -14,6 +14,7 @@ Checkpoint format (a dict, written by :func:`save_decomposition` through
         "w_class", "w_args", "w_kwargs", "w": the same for w(g), or None when there is none
         "heads": Tensor[K, D] | None,  # stage-wise baseline: one w per training task
         "metrics": dict[str, float],   # reward MSE / R^2 at save time
+        "sha256": str,              # of every other entry, checked on load (absent: older files)
     }
 
 so ``FeatureNet(*ckpt["phi_args"], **ckpt["phi_kwargs"]).load_state_dict(ckpt["phi"])``
@@ -22,7 +23,9 @@ rebuilds ``phi`` (and likewise ``w``); :func:`load_decomposition` does exactly t
 
 from __future__ import annotations
 
+import hashlib
 import os
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +33,7 @@ import torch
 from tensordict.nn import TensorDictModuleBase
 
 from acsf_torchrl.modules import FeatureNet, ReacherL2Features, ReacherL2TaskWeights, TaskWeightNet
-from acsf_torchrl.utils import check_feature_dim, load_checkpoint, save_checkpoint
+from acsf_torchrl.utils import CheckpointError, check_feature_dim, load_checkpoint, save_checkpoint
 
 __all__ = ["MODULE_CLASSES", "build_module", "load_decomposition", "save_decomposition"]
 
@@ -74,6 +77,30 @@ def _entries(prefix: str, spec: dict[str, Any] | None, module: TensorDictModuleB
         f"{prefix}_args": [_plain(a) for a in spec.get("args", ())],
         f"{prefix}_kwargs": {k: _plain(v) for k, v in spec.get("kwargs", {}).items()},
     }
+
+
+def _digest(checkpoint: dict[str, Any]) -> str:
+    """sha256 of every entry but ``"sha256"``: tensors by dtype, shape and bytes, the rest by repr."""
+    digest = hashlib.sha256()
+
+    def feed(value: Any) -> None:
+        if isinstance(value, torch.Tensor):
+            t = value.detach().cpu().contiguous()
+            digest.update(f"{t.dtype}{tuple(t.shape)}".encode())
+            digest.update(t.reshape(-1).view(torch.uint8).numpy().tobytes())
+        elif isinstance(value, dict):
+            for key, item in value.items():
+                digest.update(repr(key).encode())
+                feed(item)
+        elif isinstance(value, list | tuple):
+            digest.update(f"{type(value).__name__}{len(value)}".encode())
+            for item in value:
+                feed(item)
+        else:
+            digest.update(repr(value).encode())
+
+    feed({k: v for k, v in checkpoint.items() if k != "sha256"})
+    return digest.hexdigest()
 
 
 def save_decomposition(
@@ -125,6 +152,7 @@ def save_decomposition(
         "heads": None if heads is None else heads.detach().cpu(),
         "metrics": dict(metrics or {}),
     }
+    checkpoint["sha256"] = _digest(checkpoint)
     return save_checkpoint(checkpoint, path)
 
 
@@ -149,11 +177,18 @@ def load_decomposition(
 
     Raises:
         FileNotFoundError: no file at ``path``.
-        ValueError: not a decomposition checkpoint, or ``feature_dim`` differs.
+        ValueError: not a decomposition checkpoint, ``feature_dim`` differs, or the file
+            changed since it was written (``CheckpointError``: its ``sha256`` differs).
     """
     checkpoint = load_checkpoint(path)
     if checkpoint.get("format") != _FORMAT:
         raise ValueError(f"{path} is not a phi / w checkpoint (no format={_FORMAT!r} entry).")
+    if "sha256" not in checkpoint:
+        warnings.warn(f"{path} has no sha256 entry (an older file): read unverified.", stacklevel=2)
+    elif _digest(checkpoint) != checkpoint["sha256"]:
+        raise CheckpointError(
+            f"{path} is damaged: its contents differ from the sha256 recorded when it was written."
+        )
     check_feature_dim(checkpoint, feature_dim, source=str(path))
     modules = []
     for prefix in ("phi", "w"):

@@ -182,6 +182,17 @@ class TestFeatureCheckpoint:
         ):
             load_decomposition(path, feature_dim=8)
 
+    def test_written_without_a_sha256_is_read_with_a_warning(self, tmp_path):
+        # files from before the digest (damage is the robustness catalogue's case)
+        spec = {"class": "ReacherL2Features", "args": [], "kwargs": {}}
+        path = save_decomposition(tmp_path / "c.pt", method="fixed_phi", phi_spec=spec, phi=ReacherL2Features())  # fmt: skip
+        checkpoint = torch.load(path, weights_only=True)
+        del checkpoint["sha256"]
+        torch.save(checkpoint, path)
+        with pytest.warns(UserWarning, match="has no sha256 entry .*read unverified"):
+            phi, _, _ = load_decomposition(path, feature_dim=4)
+        assert isinstance(phi, ReacherL2Features)
+
     def test_not_a_decomposition(self, tmp_path):
         torch.save({"feature_dim": 4}, tmp_path / "other.pt")
         with pytest.raises(ValueError, match="not a phi / w checkpoint"):
