@@ -22,7 +22,7 @@ PAGE = ROOT / "docs" / "results" / "robustness.md"
 GROUPS = {
     "api": "Bad inputs to the public API",
     "config": "Config values (the recipe's command line)",
-    "checkpoint": "Damaged checkpoints (`resume=true` on a finished tiny run)",
+    "checkpoint": "Damaged checkpoints (`resume=true` on a finished tiny run) and data files",
     "training": "NaN in training",
 }
 MAX_MESSAGE = 400

@@ -433,6 +433,66 @@ def _damaged(spoil: Callable[[Path, Path], None], names: str) -> Callable[[Works
     return run
 
 
+def _garble_middle(path: Path) -> None:
+    data = bytearray(path.read_bytes())
+    middle = len(data) // 2
+    data[middle : middle + 256] = bytes(range(256))
+    path.write_bytes(bytes(data))
+
+
+def _garbled_dataset(ws: Workspace) -> Outcome:
+    """256 garbled bytes in the middle of a saved dataset's ``data.pt`` (its tensor bytes)."""
+    from acsf_torchrl.data import load_dataset, save_dataset
+
+    folder = ws.folder("dataset") / "train"
+    data = TensorDict(observation=torch.randn(500, 8), action=torch.rand(500, 2), batch_size=[500])
+    save_dataset(data, folder)
+    _garble_middle(folder / "data.pt")
+    outcome = expect_error(lambda: load_dataset(folder), r"data\.pt is damaged")
+    if outcome.category == SILENT_GARBAGE:
+        loaded, _ = load_dataset(folder)
+        if (loaded == data).all():  # the bytes hit nothing read: a harmless case
+            return Outcome(CORRECT, "loaded, unchanged")
+    return outcome
+
+
+def _pickle_in_dataset(ws: Workspace) -> Outcome:
+    from acsf_torchrl.data import load_dataset, save_dataset
+
+    folder = ws.folder("dataset_pickle") / "train"
+    marker = folder.parent / "attacker_code_ran"
+    save_dataset(TensorDict(x=torch.ones(4, 1), batch_size=[4]), folder)
+    torch.save({"format": "acsf_torchrl.tensordict", "obj": _RunsCode(marker)}, folder / "data.pt")
+    if (folder / "manifest.json").is_file():
+        _rewrite_manifest(folder)
+    outcome = expect_error(lambda: load_dataset(folder), r"data\.pt")
+    if marker.exists():
+        return Outcome(CODE_EXECUTION, "the pickle ran os.mkdir")
+    return outcome
+
+
+def _garbled_features(ws: Workspace) -> Outcome:
+    """256 garbled bytes in the middle of a ``phi`` / ``w`` checkpoint (``features_checkpoint=``)."""
+    from acsf_torchrl.objectives import load_decomposition, save_decomposition
+    from acsf_torchrl.objectives.feature_checkpoint import build_module
+
+    spec = {"class": "FeatureNet", "args": [8, 2, 4], "kwargs": {"num_cells": [64, 64]}}
+    torch.manual_seed(0)
+    phi = build_module(spec)
+    path = save_decomposition(
+        ws.folder("features") / "phi_w.pt", method="joint", phi_spec=spec, phi=phi
+    )
+    _garble_middle(path)
+    outcome = expect_error(lambda: load_decomposition(path, feature_dim=4), r"phi_w\.pt is damaged")
+    if outcome.category == SILENT_GARBAGE:
+        loaded, _, _ = load_decomposition(path, feature_dim=4)
+        same = all(
+            torch.equal(a, b) for a, b in zip(phi.parameters(), loaded.parameters(), strict=True)
+        )
+        return Outcome(CORRECT, "loaded, unchanged") if same else outcome
+    return outcome
+
+
 # ---------------------------------------------------------------- NaN in training
 def _nan_reward(ws: Workspace) -> Outcome:
     """agent=sac whose training env's reward turns NaN after 250 steps; then resumed, healthy."""
@@ -725,6 +785,29 @@ CASES: list[Case] = [
         "a `replay/` memmap (the layout before manifests) holding a pickle that calls `os.mkdir`",
         CLEAR_ERROR,
         _damaged(_pickle_in_legacy_memmap, r"entry 'e' is not a plain tensor"),
+    ),
+    # damaged data files, read through the public API
+    Case(
+        "dataset_garbled",
+        "checkpoint",
+        "`load_dataset` on a dataset whose `data.pt` has 256 garbled bytes",
+        CLEAR_ERROR,
+        _garbled_dataset,
+    ),
+    Case(
+        "dataset_pickle",
+        "checkpoint",
+        "`load_dataset` on a dataset whose `data.pt` is a pickle that calls `os.mkdir`, manifest hash recomputed",
+        CONFUSING_ERROR,
+        _pickle_in_dataset,
+        note="as checkpoint_pickle_in_replay: no code runs, torch's message names no file",
+    ),
+    Case(
+        "features_checkpoint_garbled",
+        "checkpoint",
+        "`load_decomposition` (`features_checkpoint=`) on a file with 256 garbled bytes",
+        CLEAR_ERROR,
+        _garbled_features,
     ),
     # NaN in training
     Case(
