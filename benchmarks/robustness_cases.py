@@ -433,6 +433,21 @@ def _damaged(spoil: Callable[[Path, Path], None], names: str) -> Callable[[Works
     return run
 
 
+def _resume_changed(override: str, match: str) -> Callable[[Workspace], Outcome]:
+    """Resumes a finished run with one setting changed; its recorded config must stay its own."""
+
+    def run(ws: Workspace) -> Outcome:
+        run_dir = ws.copy_of_trained_run(f"resume {override}")
+        record = run_dir / ".hydra" / "config.yaml"
+        before = record.read_text()
+        outcome = expect_refusal(run_recipe(run_dir, *TINY, "resume=true", override), match)
+        if record.read_text() != before:
+            return Outcome(DATA_LOST, f"{record.name} rewritten by the refused resume")
+        return outcome
+
+    return run
+
+
 def _garble_middle(path: Path) -> None:
     data = bytearray(path.read_bytes())
     middle = len(data) // 2
@@ -785,6 +800,20 @@ CASES: list[Case] = [
         "a `replay/` memmap (the layout before manifests) holding a pickle that calls `os.mkdir`",
         CLEAR_ERROR,
         _damaged(_pickle_in_legacy_memmap, r"entry 'e' is not a plain tensor"),
+    ),
+    Case(
+        "resume_changed_seed",
+        "checkpoint",
+        "`resume=true seed=1` on a run trained with `seed=0`",
+        CLEAR_ERROR,
+        _resume_changed("seed=1", r"ValueError: .*seed=0 but the config has seed=1"),
+    ),
+    Case(
+        "resume_changed_buffer_size",
+        "checkpoint",
+        "`resume=true replay_buffer.size=1000` on a run trained with the default size",
+        CLEAR_ERROR,
+        _resume_changed("replay_buffer.size=1000", r"ValueError: .*replay_buffer.size"),
     ),
     # damaged data files, read through the public API
     Case(
