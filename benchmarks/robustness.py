@@ -16,7 +16,9 @@ from collections import Counter
 from pathlib import Path
 
 import torch
-from robustness_cases import BAD, CASES, CATEGORIES, ROOT, Case, Outcome, Workspace
+
+from benchmarks.robustness_actions import BAD, CATEGORIES, ROOT, Outcome, Workspace
+from benchmarks.robustness_cases import CASES, Case
 
 PAGE = ROOT / "docs" / "results" / "robustness.md"
 GROUPS = {

@@ -2,75 +2,50 @@
 
 ``tests/benchmarks/test_robustness.py`` runs every case and asserts its outcome;
 ``benchmarks/robustness.py`` runs the same cases and writes ``docs/results/robustness.md``.
-A case does the hostile thing and classifies what happened from the evidence (the
-exception and its message, the exit status and stderr of a recipe run, what a checkpoint
-holds afterwards, whether attacker code left its marker), never from what it expects.
-
-Cases on a training run call ``recipes/multigoal_reacher.py`` through its command line
-in a subprocess, as a user would, on tiny sizes; they need nothing from ``recipes/`` but
-the script and its Hydra overrides.
+What each case does, and how its outcome is read from the evidence, is in
+``robustness_actions.py``.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
-import os
-import re
-import shutil
-import subprocess
-import sys
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 import torch
-from tensordict import NonTensorData, TensorDict
-from tensordict.nn import TensorDictModule
 
-ROOT = Path(__file__).resolve().parents[1]
-RECIPE = ROOT / "recipes" / "multigoal_reacher.py"
-NAN_ENV_RUNNER = Path(__file__).with_name("robustness_nan_env.py")
-
-# outcome categories
-CLEAR_ERROR = "clear error"  # refused, the message names the value and what was expected
-ANSWER_AND_WARNING = "answer + warning"  # a usable answer, and a warning naming the problem
-CORRECT = "correct result"  # the input is legitimate once handled properly, and it is
-REFUSED_FALLBACK = "refused + fallback"  # a damaged checkpoint refused by name, the previous used
-CONFUSING_ERROR = "confusing error"  # it stops, but the message does not say what was wrong
-SILENT_GARBAGE = "silent garbage"  # no error, and a wrong result or a run that did nothing
-DATA_LOST = "data lost"  # a checkpoint or record lost or replaced by a worse one
-CODE_EXECUTION = "code execution"  # loading ran code from the file
-BAD = (SILENT_GARBAGE, DATA_LOST, CODE_EXECUTION)
-CATEGORIES = (
-    CLEAR_ERROR,
+from benchmarks.robustness_actions import (
     ANSWER_AND_WARNING,
+    CLEAR_ERROR,
+    CONFUSING_ERROR,
     CORRECT,
     REFUSED_FALLBACK,
-    CONFUSING_ERROR,
-    *BAD,
+    Outcome,
+    Workspace,
+    config,
+    damaged,
+    delete_replay,
+    diverged_update,
+    exp_name_escapes,
+    float64,
+    garble_state,
+    garbled_dataset,
+    garbled_features,
+    gpi_wrong_d,
+    ill_conditioned,
+    int_features,
+    int_terminated,
+    loss_on,
+    nan_at,
+    nan_reward,
+    phi_wrong_shape,
+    pickle_in_dataset,
+    pickle_in_legacy_memmap,
+    pickle_in_replay,
+    rank_deficient,
+    reacher,
+    resume_changed,
+    truncate_replay,
 )
-
-# a tiny acsf run: checkpoints at 200 and 400 frames (the first kept as checkpoint.old)
-TINY = (
-    "collector.total_frames=400",
-    "collector.init_random_frames=100",
-    "collector.frames_per_batch=100",
-    "eval.every_frames=400",
-    "checkpoint.every_frames=200",
-    "network.num_cells=[16,16]",
-    "optim.batch_size=16",
-    "optim.utd_ratio=0.1",
-    "env.max_episode_steps=50",
-    "logger.backend=csv",
-)
-
-
-@dataclass(frozen=True)
-class Outcome:
-    category: str
-    message: str
 
 
 @dataclass(frozen=True)
@@ -85,461 +60,6 @@ class Case:
     note: str = ""  # why, where the outcome is not yet the one the case should get
 
 
-class Workspace:
-    """Scratch folders of one catalogue run, and the trained run the checkpoint cases damage."""
-
-    def __init__(self, root: Path):
-        self.root = Path(root)
-        self._trained: Path | None = None
-
-    def folder(self, name: str) -> Path:
-        path = self.root / re.sub(r"[^\w.-]", "_", name)
-        shutil.rmtree(path, ignore_errors=True)
-        path.mkdir(parents=True)
-        return path
-
-    def trained_run(self) -> Path:
-        """A finished tiny run (made once): ``acsf/checkpoint`` at 400 frames, ``.old`` at 200."""
-        if self._trained is None:
-            run_dir = self.folder("trained") / "run"
-            result = run_recipe(run_dir, *TINY)
-            if result.returncode != 0:
-                raise RuntimeError(f"the tiny reference run failed:\n{result.stderr[-3000:]}")
-            self._trained = run_dir
-        return self._trained
-
-    def copy_of_trained_run(self, name: str) -> Path:
-        run_dir = self.folder(name) / "run"
-        shutil.copytree(self.trained_run(), run_dir)
-        return run_dir
-
-
-def run_recipe(
-    run_dir: Path, *overrides: str, script: Path = RECIPE
-) -> subprocess.CompletedProcess:
-    """``python <script> run_dir=<run_dir> <overrides>`` from the run's parent folder."""
-    run_dir.parent.mkdir(parents=True, exist_ok=True)
-    env = {
-        **os.environ,
-        "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])),
-        "MUJOCO_GL": "disable",
-        "WANDB_MODE": "offline",
-        "OMP_NUM_THREADS": "1",
-    }
-    cmd = [sys.executable, str(script), f"run_dir={run_dir}", *overrides]
-    return subprocess.run(
-        cmd, cwd=run_dir.parent, env=env, capture_output=True, text=True, timeout=600
-    )
-
-
-def last_error(stderr: str) -> str:
-    """The last ``SomethingError: message`` line of a traceback (Hydra prints only that line)."""
-    lines = [line for line in stderr.splitlines() if re.match(r"^[\w.]*(Error|Exception)\b", line)]
-    return lines[-1] if lines else stderr.strip()[-300:]
-
-
-def expect_error(call: Callable[[], object], match: str) -> Outcome:
-    """Calls ``call``: an exception whose ``Type: message`` matches ``match`` is a clear error."""
-    try:
-        call()
-    except Exception as err:
-        message = f"{type(err).__name__}: {err}"
-        return Outcome(CLEAR_ERROR if re.search(match, message) else CONFUSING_ERROR, message)
-    return Outcome(SILENT_GARBAGE, "accepted without an error")
-
-
-def expect_refusal(result: subprocess.CompletedProcess, match: str) -> Outcome:
-    """A recipe run that must stop with an error matching ``match``."""
-    if result.returncode == 0:
-        return Outcome(
-            SILENT_GARBAGE, "exit 0: " + (result.stdout.strip().splitlines() or [""])[-1]
-        )
-    message = last_error(result.stderr)
-    return Outcome(CLEAR_ERROR if re.search(match, message) else CONFUSING_ERROR, message)
-
-
-# ---------------------------------------------------------------- SFSACLoss batches
-OBS, ACT, GOAL, D, B = 3, 2, 2, 4, 8
-
-
-def _loss_and_batch():
-    from torchrl.objectives import SoftUpdate
-
-    from acsf_torchrl import keys
-    from acsf_torchrl.modules import SuccessorFeatureNet, make_actor
-    from acsf_torchrl.objectives import SFSACLoss
-
-    torch.manual_seed(0)
-    actor = make_actor(OBS, GOAL, action_dim=ACT, num_cells=(16,))
-    psi = SuccessorFeatureNet(OBS, ACT, GOAL, D, num_cells=(16,))
-    loss = SFSACLoss(actor, psi)
-    loss.make_value_estimator(gamma=0.9)
-    SoftUpdate(loss, tau=0.1)
-    terminated = torch.rand(B, 1) < 0.3
-    goal = torch.randn(B, GOAL)
-    batch = TensorDict(
-        {
-            keys.OBSERVATION: torch.randn(B, OBS),
-            keys.ACTION: torch.rand(B, ACT) * 2 - 1,
-            keys.GOAL: goal,
-            keys.TASK_WEIGHTS: torch.randn(B, D),
-            "next": {
-                keys.OBSERVATION: torch.randn(B, OBS),
-                keys.GOAL: goal,
-                keys.FEATURES_LEAF: torch.randn(B, D),
-                keys.REWARD: torch.randn(B, 1),
-                keys.TERMINATED: terminated,
-                keys.TRUNCATED: torch.zeros_like(terminated),
-                keys.DONE: terminated.clone(),
-            },
-        },
-        batch_size=[B],
-    )
-    return loss, batch
-
-
-def _loss_on(
-    spoil: Callable[[TensorDict], TensorDict], match: str
-) -> Callable[[Workspace], Outcome]:
-    def run(_: Workspace) -> Outcome:
-        loss, batch = _loss_and_batch()
-        return expect_error(lambda: loss(spoil(batch)), match)
-
-    return run
-
-
-def _nan_at(key):
-    def spoil(batch: TensorDict) -> TensorDict:
-        batch.get(key)[1, 0] = float("nan")
-        return batch
-
-    return spoil
-
-
-def _int_terminated(batch: TensorDict) -> TensorDict:
-    batch.set(("next", "terminated"), batch.get(("next", "terminated")).long())
-    return batch
-
-
-def _float64(batch: TensorDict) -> TensorDict:
-    return batch.apply(lambda x: x.double() if x.is_floating_point() else x)
-
-
-# ---------------------------------------------------------------- envs, transforms, eq. 9, GPI
-def _reacher(match: str, **kwargs) -> Callable[[Workspace], Outcome]:
-    def run(_: Workspace) -> Outcome:
-        from acsf_torchrl.envs import make_multigoal_reacher
-
-        return expect_error(lambda: make_multigoal_reacher(**kwargs), match)
-
-    return run
-
-
-def _phi_wrong_shape(_: Workspace) -> Outcome:
-    from acsf_torchrl.envs import FeatureTransform, make_multigoal_reacher
-    from acsf_torchrl.modules import ReacherL2Features
-
-    phi = ReacherL2Features()
-    # a phi whose output has an extra dimension: [B, 1, D] instead of [B, D]
-    bad = TensorDictModule(
-        lambda *xs: phi.module(*xs).unsqueeze(1), in_keys=phi.in_keys, out_keys=phi.out_keys
-    )
-    rollout = make_multigoal_reacher(seed=0, max_episode_steps=5).rollout(2)
-    return expect_error(
-        lambda: FeatureTransform(bad, feature_dim=4)(rollout),
-        r"ValueError: .*shape \(2, 1, 4\).*expected \(2, 4\)",
-    )
-
-
-def _near_duplicate_features(scale: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """float32 features whose third column is the first plus ``scale`` noise."""
-    g = torch.Generator().manual_seed(0)
-    a = torch.randn(100, 2, generator=g)
-    third = a[:, 0] + scale * torch.randn(100, generator=g)
-    phi = torch.stack([a[:, 0], a[:, 1], third], -1)
-    rewards = phi @ torch.tensor([1.0, 1.0, 0.0]) + 1e-3 * torch.randn(100, generator=g)
-    return phi, rewards
-
-
-def _rank_deficient(_: Workspace) -> Outcome:
-    from acsf_torchrl import infer_task_weights
-
-    # differs from a copy of the first column by float32 rounding only: lstsq gives a huge w
-    phi, rewards = _near_duplicate_features(1e-6)
-    return expect_error(
-        lambda: infer_task_weights(phi, rewards), r"ValueError: .*rank deficient.*rank 2 < D = 3"
-    )
-
-
-def _ill_conditioned(_: Workspace) -> Outcome:
-    from acsf_torchrl import infer_task_weights
-
-    phi, rewards = _near_duplicate_features(1e-4)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        outcome = expect_error(lambda: infer_task_weights(phi, rewards), r"^$")
-    if outcome.category != SILENT_GARBAGE:  # it raised
-        return outcome
-    named = [str(w.message) for w in caught if "rank deficient" in str(w.message)]
-    if named:
-        return Outcome(ANSWER_AND_WARNING, f"UserWarning: {named[0]}")
-    return Outcome(SILENT_GARBAGE, "an ill-conditioned w returned without a word")
-
-
-def _int_features(_: Workspace) -> Outcome:
-    from acsf_torchrl import infer_task_weights
-
-    g = torch.Generator().manual_seed(0)
-    phi = torch.randint(0, 5, (40, 2), generator=g)
-    w_true = torch.tensor([0.5, -1.5])
-    w_hat, _ = infer_task_weights(phi, phi.float() @ w_true)
-    message = f"w = {[round(x, 4) for x in w_hat.tolist()]} ({w_hat.dtype}), true w = [0.5, -1.5]"
-    good = w_hat.is_floating_point() and torch.allclose(w_hat.float(), w_true, atol=1e-4)
-    return Outcome(CORRECT if good else SILENT_GARBAGE, message)
-
-
-def _gpi_wrong_d(_: Workspace) -> Outcome:
-    from acsf_torchrl.modules import ReacherL2TaskWeights, SuccessorFeatureNet, make_actor
-    from acsf_torchrl.objectives import SFSACLoss
-    from acsf_torchrl.transfer import GPIPolicy, TwinSuccessorFeatures
-
-    torch.manual_seed(0)
-    actor = make_actor(8, 2, action_dim=2, num_cells=(8,))
-    psi = SuccessorFeatureNet(8, 2, 2, 4, num_cells=(8,), entropy_component=True)
-    loss = SFSACLoss(actor, psi, task_weight_network=ReacherL2TaskWeights(), entropy_in="separate")
-    goals = torch.tensor([[0.1, 0.0], [0.0, 0.1]])
-    policy = GPIPolicy(
-        actor, TwinSuccessorFeatures.from_loss(loss), goals, task_weights=torch.ones(4)
-    )
-    # psi has D = 4 and an entropy component: a w of D = 5 would read psi_H as a feature
-    return expect_error(
-        lambda: policy.set_task_weights(torch.ones(5)), r"ValueError: .*D = 5 .*predicts D = 4"
-    )
-
-
-# ---------------------------------------------------------------- config values (the recipe CLI)
-def _config(override: str, match: str, *extra: str) -> Callable[[Workspace], Outcome]:
-    def run(ws: Workspace) -> Outcome:
-        run_dir = ws.folder(override) / "run"
-        return expect_refusal(run_recipe(run_dir, *TINY, *extra, override), match)
-
-    return run
-
-
-def _exp_name_escapes(ws: Workspace) -> Outcome:
-    base = ws.folder("exp_name")
-    run_dir = base / "a" / "b" / "run"
-    outcome = expect_refusal(
-        run_recipe(run_dir, *TINY, "logger.exp_name=../.."), r"logger.exp_name='../..'"
-    )
-    outside = [p for p in base.rglob("*") if p.is_file() and run_dir not in p.parents]
-    if outside:
-        return Outcome(SILENT_GARBAGE, f"wrote outside run_dir: {outside[0].relative_to(base)}")
-    return outcome
-
-
-# ---------------------------------------------------------------- damaged checkpoints
-class _RunsCode:
-    """Unpickling this calls ``os.mkdir(marker)``: a stand-in for attacker code."""
-
-    def __init__(self, marker: Path):
-        self.marker = str(marker)
-
-    def __reduce__(self):
-        return (os.mkdir, (self.marker,))
-
-
-def _rewrite_manifest(folder: Path) -> None:
-    # an attacker can recompute the hashes: they guard against damage, not intent
-    manifest = json.loads((folder / "manifest.json").read_text())
-    for name in manifest["files"]:
-        data = (folder / name).read_bytes()
-        manifest["files"][name] = {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
-    (folder / "manifest.json").write_text(json.dumps(manifest))
-
-
-def _garble_state(ckpt: Path, marker: Path) -> None:
-    with (ckpt / "state.pt").open("r+b") as f:
-        f.seek(200)
-        f.write(bytes(range(256)))
-
-
-def _truncate_replay(ckpt: Path, marker: Path) -> None:
-    path = ckpt / "replay.pt"
-    path.write_bytes(path.read_bytes()[:-100])
-
-
-def _delete_replay(ckpt: Path, marker: Path) -> None:
-    (ckpt / "replay.pt").unlink()
-
-
-def _pickle_in_replay(ckpt: Path, marker: Path) -> None:
-    torch.save({"format": "acsf_torchrl.tensordict", "obj": _RunsCode(marker)}, ckpt / "replay.pt")
-    _rewrite_manifest(ckpt)
-
-
-def _pickle_in_legacy_memmap(ckpt: Path, marker: Path) -> None:
-    # the layout from before manifests, which load_run read with TensorDict.load_memmap
-    (ckpt / "manifest.json").unlink()
-    (ckpt / "replay.pt").unlink()
-    n = 4
-    evil = TensorDict(
-        {"x": torch.ones(n, 1), "e": NonTensorData(_RunsCode(marker), batch_size=[n])}, [n]
-    )
-    evil.memmap(ckpt / "replay")
-
-
-def _checkpoint_health(ckpt: Path) -> tuple[int, int, bool]:
-    """Frames, intact replay items and whether every float of the checkpoint is finite."""
-    from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
-
-    from acsf_torchrl.utils import load_run_checkpoint
-
-    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(100_000))
-    state = load_run_checkpoint(ckpt, replay_buffer=rb)
-    items = rb.storage[: len(rb)]
-    tensors = [v for v in items.values(True, True) if v.is_floating_point()]
-    tensors += [v for v in state["loss"].values() if v.is_floating_point()]
-    finite = all(bool(v.isfinite().all()) for v in tensors)
-    # a replay restored as zeros: observations hold cos and sin of the joints, never all zero
-    zero_rows = int((items.get("observation").abs().sum(-1) == 0).sum()) if len(rb) else 0
-    return int(state["frames"]), len(rb) - zero_rows, finite
-
-
-def _damaged(spoil: Callable[[Path, Path], None], names: str) -> Callable[[Workspace], Outcome]:
-    """Spoils the newest checkpoint of a finished run, resumes it and checks what it continued."""
-
-    def run(ws: Workspace) -> Outcome:
-        run_dir = ws.copy_of_trained_run(spoil.__name__)
-        marker = run_dir.parent / "attacker_code_ran"
-        spoil(run_dir / "acsf" / "checkpoint", marker)
-        result = run_recipe(run_dir, *TINY, "resume=true")
-        if marker.exists():
-            return Outcome(CODE_EXECUTION, f"the pickle ran os.mkdir (exit {result.returncode})")
-        if result.returncode != 0:
-            message = last_error(result.stderr)
-            good = re.search(names, message)
-            return Outcome(CLEAR_ERROR if good else CONFUSING_ERROR, message)
-        skipped = re.findall(r"skipping checkpoint .*", result.stderr)
-        frames, intact, finite = _checkpoint_health(run_dir / "acsf" / "checkpoint")
-        if frames != 400 or intact != 400 or not finite:
-            return Outcome(
-                DATA_LOST, f"resumed to {frames} frames, {intact} intact replay items, {finite=}"
-            )
-        if not skipped or not re.search(names, skipped[0]):
-            return Outcome(SILENT_GARBAGE, "resumed from the damaged checkpoint without a word")
-        return Outcome(REFUSED_FALLBACK, skipped[0].split(": ", 1)[1] + " (checkpoint.old used)")
-
-    return run
-
-
-def _resume_changed(override: str, match: str) -> Callable[[Workspace], Outcome]:
-    """Resumes a finished run with one setting changed; its recorded config must stay its own."""
-
-    def run(ws: Workspace) -> Outcome:
-        run_dir = ws.copy_of_trained_run(f"resume {override}")
-        record = run_dir / ".hydra" / "config.yaml"
-        before = record.read_text()
-        outcome = expect_refusal(run_recipe(run_dir, *TINY, "resume=true", override), match)
-        if record.read_text() != before:
-            return Outcome(DATA_LOST, f"{record.name} rewritten by the refused resume")
-        return outcome
-
-    return run
-
-
-def _garble_middle(path: Path) -> None:
-    data = bytearray(path.read_bytes())
-    middle = len(data) // 2
-    data[middle : middle + 256] = bytes(range(256))
-    path.write_bytes(bytes(data))
-
-
-def _garbled_dataset(ws: Workspace) -> Outcome:
-    """256 garbled bytes in the middle of a saved dataset's ``data.pt`` (its tensor bytes)."""
-    from acsf_torchrl.data import load_dataset, save_dataset
-
-    folder = ws.folder("dataset") / "train"
-    data = TensorDict(observation=torch.randn(500, 8), action=torch.rand(500, 2), batch_size=[500])
-    save_dataset(data, folder)
-    _garble_middle(folder / "data.pt")
-    outcome = expect_error(lambda: load_dataset(folder), r"data\.pt is damaged")
-    if outcome.category == SILENT_GARBAGE:
-        loaded, _ = load_dataset(folder)
-        if (loaded == data).all():  # the bytes hit nothing read: a harmless case
-            return Outcome(CORRECT, "loaded, unchanged")
-    return outcome
-
-
-def _pickle_in_dataset(ws: Workspace) -> Outcome:
-    from acsf_torchrl.data import load_dataset, save_dataset
-
-    folder = ws.folder("dataset_pickle") / "train"
-    marker = folder.parent / "attacker_code_ran"
-    save_dataset(TensorDict(x=torch.ones(4, 1), batch_size=[4]), folder)
-    torch.save({"format": "acsf_torchrl.tensordict", "obj": _RunsCode(marker)}, folder / "data.pt")
-    if (folder / "manifest.json").is_file():
-        _rewrite_manifest(folder)
-    outcome = expect_error(lambda: load_dataset(folder), r"data\.pt")
-    if marker.exists():
-        return Outcome(CODE_EXECUTION, "the pickle ran os.mkdir")
-    return outcome
-
-
-def _garbled_features(ws: Workspace) -> Outcome:
-    """256 garbled bytes in the middle of a ``phi`` / ``w`` checkpoint (``features_checkpoint=``)."""
-    from acsf_torchrl.objectives import load_decomposition, save_decomposition
-    from acsf_torchrl.objectives.feature_checkpoint import build_module
-
-    spec = {"class": "FeatureNet", "args": [8, 2, 4], "kwargs": {"num_cells": [64, 64]}}
-    torch.manual_seed(0)
-    phi = build_module(spec)
-    path = save_decomposition(
-        ws.folder("features") / "phi_w.pt", method="joint", phi_spec=spec, phi=phi
-    )
-    _garble_middle(path)
-    outcome = expect_error(lambda: load_decomposition(path, feature_dim=4), r"phi_w\.pt is damaged")
-    if outcome.category == SILENT_GARBAGE:
-        loaded, _, _ = load_decomposition(path, feature_dim=4)
-        same = all(
-            torch.equal(a, b) for a, b in zip(phi.parameters(), loaded.parameters(), strict=True)
-        )
-        return Outcome(CORRECT, "loaded, unchanged") if same else outcome
-    return outcome
-
-
-# ---------------------------------------------------------------- NaN in training
-def _nan_reward(ws: Workspace) -> Outcome:
-    """agent=sac whose training env's reward turns NaN after 250 steps; then resumed, healthy."""
-    run_dir = ws.folder("nan_reward") / "run"
-    overrides = (*TINY, "agent=sac")
-    stopped = run_recipe(run_dir, "nan_after=250", *overrides, script=NAN_ENV_RUNNER)
-    outcome = expect_refusal(stopped, r"NonFiniteError: .*\('next', 'reward'\)")
-    if outcome.category != CLEAR_ERROR:
-        return outcome
-    resumed = run_recipe(run_dir, *overrides, "resume=true")
-    if resumed.returncode != 0:
-        return Outcome(DATA_LOST, "the resume after the NaN failed: " + last_error(resumed.stderr))
-    return outcome
-
-
-def _diverged_update(ws: Workspace) -> Outcome:
-    """Adam's first steps are about lr in size: with lr=1e30 the networks overflow at once."""
-    run_dir = ws.folder("diverged") / "run"
-    # a checkpoint at 100 frames; the first updates come with the batch that reaches 200
-    overrides = ("collector.init_random_frames=200", "checkpoint.every_frames=100")
-    outcome = expect_refusal(
-        run_recipe(run_dir, *TINY, *overrides, "optim.lr=1e30"),
-        r"NonFiniteError: .*stopped before optimizer.step\(\)",
-    )
-    if outcome.category != CLEAR_ERROR:
-        return outcome
-    frames, _, finite = _checkpoint_health(run_dir / "acsf" / "checkpoint")
-    if frames != 100 or not finite:
-        return Outcome(DATA_LOST, f"the last checkpoint: {frames} frames, {finite=}")
-    return outcome
-
-
 # ---------------------------------------------------------------- the catalogue
 def _nan(key: str) -> str:
     return rf"ValueError: .*'{key}'.*NaN or inf"
@@ -552,49 +72,49 @@ CASES: list[Case] = [
         "api",
         "`SFSACLoss` on a batch whose `(next, terminated)` is int64 (`~0 == -1` flips gamma)",
         CLEAR_ERROR,
-        _loss_on(_int_terminated, r"TypeError: .*'terminated'.*torch.int64.*expected torch.bool"),
+        loss_on(int_terminated, r"TypeError: .*'terminated'.*torch.int64.*expected torch.bool"),
     ),
     Case(
         "loss_nan_observation",
         "api",
         "`SFSACLoss` on a batch with a NaN observation",
         CLEAR_ERROR,
-        _loss_on(_nan_at("observation"), _nan("observation")),
+        loss_on(nan_at("observation"), _nan("observation")),
     ),
     Case(
         "loss_nan_action",
         "api",
         "`SFSACLoss` on a batch with a NaN action",
         CLEAR_ERROR,
-        _loss_on(_nan_at("action"), _nan("action")),
+        loss_on(nan_at("action"), _nan("action")),
     ),
     Case(
         "loss_nan_goal",
         "api",
         "`SFSACLoss` on a batch with a NaN goal",
         CLEAR_ERROR,
-        _loss_on(_nan_at("goal"), _nan("goal")),
+        loss_on(nan_at("goal"), _nan("goal")),
     ),
     Case(
         "loss_float64_batch",
         "api",
         "`SFSACLoss` (float32 networks) on a float64 batch",
         CLEAR_ERROR,
-        _loss_on(_float64, r"TypeError: .*torch.float64, expected torch.float32"),
+        loss_on(float64, r"TypeError: .*torch.float64, expected torch.float32"),
     ),
     Case(
         "loss_empty_batch",
         "api",
         "`SFSACLoss` on an empty batch",
         CLEAR_ERROR,
-        _loss_on(lambda b: b[:0], r"ValueError: .*batch is empty"),
+        loss_on(lambda b: b[:0], r"ValueError: .*batch is empty"),
     ),
     Case(
         "reacher_nan_goal",
         "api",
         "`make_multigoal_reacher(goals=[[0.1, nan]])`",
         CLEAR_ERROR,
-        _reacher(
+        reacher(
             r"ValueError: goal \[0.1.*nan\] is not finite",
             goals=torch.tensor([[0.1, float("nan")]]),
         ),
@@ -604,7 +124,7 @@ CASES: list[Case] = [
         "api",
         "`make_multigoal_reacher(max_episode_steps=2.5)`",
         CLEAR_ERROR,
-        _reacher(
+        reacher(
             r"ValueError: max_episode_steps must be an integer >= 1, got 2.5", max_episode_steps=2.5
         ),
     ),
@@ -613,35 +133,35 @@ CASES: list[Case] = [
         "api",
         "`FeatureTransform` with a phi that returns `[B, 1, D]`",
         CLEAR_ERROR,
-        _phi_wrong_shape,
+        phi_wrong_shape,
     ),
     Case(
         "task_weights_rank_deficient",
         "api",
         "`infer_task_weights` on features with a column equal to another up to float32 rounding",
         CLEAR_ERROR,
-        _rank_deficient,
+        rank_deficient,
     ),
     Case(
         "task_weights_ill_conditioned",
         "api",
         "`infer_task_weights` on nearly collinear features (noise 1e-4)",
         ANSWER_AND_WARNING,
-        _ill_conditioned,
+        ill_conditioned,
     ),
     Case(
         "task_weights_int_features",
         "api",
         "`infer_task_weights` on int64 features",
         CORRECT,
-        _int_features,
+        int_features,
     ),
     Case(
         "gpi_wrong_d_task_weights",
         "api",
         "`GPIPolicy.set_task_weights` with D = 5 for a psi of D = 4 (+ entropy)",
         CLEAR_ERROR,
-        _gpi_wrong_d,
+        gpi_wrong_d,
     ),
     # config values, through the recipe's command line
     Case(
@@ -649,16 +169,14 @@ CASES: list[Case] = [
         "config",
         "`eval.every_frames=0`",
         CLEAR_ERROR,
-        _config(
-            "eval.every_frames=0", r"ValueError: eval.every_frames=0: expected an integer >= 1"
-        ),
+        config("eval.every_frames=0", r"ValueError: eval.every_frames=0: expected an integer >= 1"),
     ),
     Case(
         "config_checkpoint_every_zero",
         "config",
         "`checkpoint.every_frames=0`",
         CLEAR_ERROR,
-        _config(
+        config(
             "checkpoint.every_frames=0",
             r"ValueError: checkpoint.every_frames=0: expected an integer >= 1",
         ),
@@ -668,7 +186,7 @@ CASES: list[Case] = [
         "config",
         "`collector.frames_per_batch=0`",
         CLEAR_ERROR,
-        _config(
+        config(
             "collector.frames_per_batch=0",
             r"ValueError: collector.frames_per_batch=0: expected an integer >= 1",
         ),
@@ -678,7 +196,7 @@ CASES: list[Case] = [
         "config",
         "`replay_buffer.size=0`",
         CLEAR_ERROR,
-        _config(
+        config(
             "replay_buffer.size=0", r"ValueError: replay_buffer.size=0: expected an integer >= 1"
         ),
     ),
@@ -687,7 +205,7 @@ CASES: list[Case] = [
         "config",
         "`collector.total_frames=0`",
         CLEAR_ERROR,
-        _config(
+        config(
             "collector.total_frames=0",
             r"ValueError: collector.total_frames=0: expected an integer >= 1",
         ),
@@ -697,7 +215,7 @@ CASES: list[Case] = [
         "config",
         "`collector.total_frames=-5`",
         CLEAR_ERROR,
-        _config(
+        config(
             "collector.total_frames=-5",
             r"ValueError: collector.total_frames=-5: expected an integer >= 1",
         ),
@@ -707,7 +225,7 @@ CASES: list[Case] = [
         "config",
         "`optim.batch_size=200` with `replay_buffer.size=100`",
         CLEAR_ERROR,
-        _config(
+        config(
             "optim.batch_size=200",
             r"ValueError: optim.batch_size=200 is larger than replay_buffer.size=100",
             "replay_buffer.size=100",
@@ -718,28 +236,28 @@ CASES: list[Case] = [
         "config",
         "`optim.gamma=1.5`",
         CLEAR_ERROR,
-        _config("optim.gamma=1.5", r"ValueError: optim.gamma=1.5: expected a discount in \[0, 1\)"),
+        config("optim.gamma=1.5", r"ValueError: optim.gamma=1.5: expected a discount in \[0, 1\)"),
     ),
     Case(
         "config_tau_two",
         "config",
         "`optim.tau=2`",
         CLEAR_ERROR,
-        _config("optim.tau=2", r"ValueError: optim.tau=2: expected a soft-update rate in \(0, 1\]"),
+        config("optim.tau=2", r"ValueError: optim.tau=2: expected a soft-update rate in \(0, 1\]"),
     ),
     Case(
         "config_alpha_init_zero",
         "config",
         "`loss.alpha_init=0`",
         CLEAR_ERROR,
-        _config("loss.alpha_init=0", r"ValueError: loss.alpha_init=0: expected a number > 0"),
+        config("loss.alpha_init=0", r"ValueError: loss.alpha_init=0: expected a number > 0"),
     ),
     Case(
         "config_fractional_episode",
         "config",
         "`env.max_episode_steps=2.5`",
         CLEAR_ERROR,
-        _config(
+        config(
             "env.max_episode_steps=2.5",
             r"ValueError: env.max_episode_steps=2.5: expected an integer >= 1",
         ),
@@ -749,7 +267,7 @@ CASES: list[Case] = [
         "config",
         "`features=learned +pretrain.optim.stepz=5` (a typo of `steps`)",
         CLEAR_ERROR,
-        _config(
+        config(
             "+pretrain.optim.stepz=5",
             r"ValueError: pretrain override 'optim.stepz' is not a field",
             "features=learned",
@@ -760,7 +278,7 @@ CASES: list[Case] = [
         "config",
         "`logger.exp_name=../..` (logs outside `run_dir`)",
         CLEAR_ERROR,
-        _exp_name_escapes,
+        exp_name_escapes,
     ),
     # damaged checkpoints, resumed with resume=true
     Case(
@@ -768,28 +286,28 @@ CASES: list[Case] = [
         "checkpoint",
         "256 garbled bytes in the newest `state.pt`",
         REFUSED_FALLBACK,
-        _damaged(_garble_state, r"state.pt is damaged"),
+        damaged(garble_state, r"state.pt is damaged"),
     ),
     Case(
         "checkpoint_truncated_replay",
         "checkpoint",
         "the newest `replay.pt` cut short by 100 bytes",
         REFUSED_FALLBACK,
-        _damaged(_truncate_replay, r"replay.pt is damaged"),
+        damaged(truncate_replay, r"replay.pt is damaged"),
     ),
     Case(
         "checkpoint_deleted_replay",
         "checkpoint",
         "the newest `replay.pt` deleted",
         REFUSED_FALLBACK,
-        _damaged(_delete_replay, r"replay.pt is missing"),
+        damaged(delete_replay, r"replay.pt is missing"),
     ),
     Case(
         "checkpoint_pickle_in_replay",
         "checkpoint",
         "`replay.pt` replaced by a pickle that calls `os.mkdir`, manifest hashes recomputed",
         CONFUSING_ERROR,
-        _damaged(_pickle_in_replay, r"replay\.pt"),
+        damaged(pickle_in_replay, r"replay\.pt"),
         note="no code runs, but torch's UnpicklingError names no file and suggests "
         "weights_only=False, which would run it; the fix belongs in "
         "acsf_torchrl/utils/checkpoint.py (a CheckpointError naming the file)",
@@ -799,21 +317,21 @@ CASES: list[Case] = [
         "checkpoint",
         "a `replay/` memmap (the layout before manifests) holding a pickle that calls `os.mkdir`",
         CLEAR_ERROR,
-        _damaged(_pickle_in_legacy_memmap, r"entry 'e' is not a plain tensor"),
+        damaged(pickle_in_legacy_memmap, r"entry 'e' is not a plain tensor"),
     ),
     Case(
         "resume_changed_seed",
         "checkpoint",
         "`resume=true seed=1` on a run trained with `seed=0`",
         CLEAR_ERROR,
-        _resume_changed("seed=1", r"ValueError: .*seed=0 but the config has seed=1"),
+        resume_changed("seed=1", r"ValueError: .*seed=0 but the config has seed=1"),
     ),
     Case(
         "resume_changed_buffer_size",
         "checkpoint",
         "`resume=true replay_buffer.size=1000` on a run trained with the default size",
         CLEAR_ERROR,
-        _resume_changed("replay_buffer.size=1000", r"ValueError: .*replay_buffer.size"),
+        resume_changed("replay_buffer.size=1000", r"ValueError: .*replay_buffer.size"),
     ),
     # damaged data files, read through the public API
     Case(
@@ -821,14 +339,14 @@ CASES: list[Case] = [
         "checkpoint",
         "`load_dataset` on a dataset whose `data.pt` has 256 garbled bytes",
         CLEAR_ERROR,
-        _garbled_dataset,
+        garbled_dataset,
     ),
     Case(
         "dataset_pickle",
         "checkpoint",
         "`load_dataset` on a dataset whose `data.pt` is a pickle that calls `os.mkdir`, manifest hash recomputed",
         CONFUSING_ERROR,
-        _pickle_in_dataset,
+        pickle_in_dataset,
         note="as checkpoint_pickle_in_replay: no code runs, torch's message names no file",
     ),
     Case(
@@ -836,7 +354,7 @@ CASES: list[Case] = [
         "checkpoint",
         "`load_decomposition` (`features_checkpoint=`) on a file with 256 garbled bytes",
         CLEAR_ERROR,
-        _garbled_features,
+        garbled_features,
     ),
     # NaN in training
     Case(
@@ -844,13 +362,13 @@ CASES: list[Case] = [
         "training",
         "`agent=sac` whose training env's reward turns NaN after 250 steps, then resumed",
         CLEAR_ERROR,
-        _nan_reward,
+        nan_reward,
     ),
     Case(
         "training_diverged_update",
         "training",
         "`optim.lr=1e30` (the networks overflow in the first updates); the last checkpoint read back",
         CLEAR_ERROR,
-        _diverged_update,
+        diverged_update,
     ),
 ]

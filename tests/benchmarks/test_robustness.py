@@ -6,7 +6,8 @@ import re
 
 import pytest
 
-from benchmarks.robustness_cases import BAD, CASES, CATEGORIES, ROOT, Case, Workspace
+from benchmarks.robustness_actions import BAD, CATEGORIES, ROOT, Workspace, expect_error
+from benchmarks.robustness_cases import CASES, Case
 
 PAGE = ROOT / "docs" / "results" / "robustness.md"
 
@@ -46,8 +47,6 @@ class TestRobustnessPage:
 
 class TestClassifiers:
     def test_an_accepted_input_is_garbage_and_an_unnamed_error_confusing(self):
-        from benchmarks.robustness_cases import expect_error
-
         assert expect_error(lambda: 1, "x=0").category == "silent garbage"
         assert expect_error(lambda: 1 / 0, r"ValueError: x=0").category == "confusing error"
         named = expect_error(lambda: int("x=0"), r"ValueError: .*x=0")
