@@ -4,7 +4,7 @@
 
 After ``<steps>`` steps of the training env (the one the recipe seeds; its evaluation envs
 are left healthy) every reward is NaN: a broken env or reward function. The recipe itself
-is unchanged: only the env factory it imports from ``acsf_torchrl.envs`` is wrapped.
+is unchanged: only the env factory ``make_multigoal_reacher`` is wrapped.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ import torch
 from torchrl.envs import Transform, TransformedEnv
 
 import acsf_torchrl.envs
+import acsf_torchrl.envs.reacher
 
 RECIPE = Path(__file__).resolve().parents[1] / "recipes" / "multigoal_reacher.py"
 
@@ -45,7 +46,9 @@ def main() -> None:
         # the recipe seeds its training env; evaluation envs get seed=None
         return env if seed is None else TransformedEnv(env, NaNRewardAfter(steps))
 
+    # both homes of the name: the recipe (or a loop moved into the package) may import either
     acsf_torchrl.envs.make_multigoal_reacher = make_broken
+    acsf_torchrl.envs.reacher.make_multigoal_reacher = make_broken
     sys.argv = [str(RECIPE), *(a for a in sys.argv[1:] if a != arg)]
     sys.path.insert(0, str(RECIPE.parent))  # as `python recipes/<script>.py` would
     runpy.run_path(sys.argv[0], run_name="__main__")
