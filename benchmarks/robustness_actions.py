@@ -193,7 +193,7 @@ def loss_on(
     return run
 
 
-def nan_at(key):
+def nan_at(key: str) -> Callable[[TensorDict], TensorDict]:
     def spoil(batch: TensorDict) -> TensorDict:
         batch.get(key)[1, 0] = float("nan")
         return batch
@@ -202,7 +202,9 @@ def nan_at(key):
 
 
 def int_terminated(batch: TensorDict) -> TensorDict:
-    batch.set(("next", "terminated"), batch.get(("next", "terminated")).long())
+    from acsf_torchrl import keys
+
+    batch.set(keys.NEXT_TERMINATED, batch.get(keys.NEXT_TERMINATED).long())
     return batch
 
 
