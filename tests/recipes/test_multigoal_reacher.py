@@ -12,7 +12,7 @@ import torch
 from hydra import compose, initialize_config_dir
 from recipe_runner import read_rows, run_recipe
 from tensordict import TensorDict
-from torchrl.envs import Transform, TransformedEnv
+from torchrl.envs import TransformedEnv
 
 from acsf_torchrl.checkpoint import load_checkpoint, load_run_checkpoint
 from acsf_torchrl.envs import REACHER_TRAIN_GOALS, make_multigoal_reacher
@@ -20,6 +20,7 @@ from acsf_torchrl.training.agent import make_replay_buffer
 from acsf_torchrl.training.config import validate_config
 from acsf_torchrl.training.features import pretrain_features
 from acsf_torchrl.training.guards import NonFiniteError, check_transitions, check_update
+from benchmarks.robustness_nan_env import NaNRewardAfter  # the robustness case's broken env
 
 ROOT = Path(__file__).resolve().parents[2]
 TINY = [
@@ -274,20 +275,6 @@ class TestMultiGoalReacherRecipe:
         assert sum(losses[-3:]) / 3 < losses[0] / 3, losses
 
 
-class _NaNRewardAfter(Transform):
-    """Makes every reward NaN after ``frames`` env steps: a broken env or reward function."""
-
-    def __init__(self, frames: int):
-        super().__init__()
-        self.frames, self.seen = frames, 0
-
-    def _step(self, tensordict, next_tensordict):
-        self.seen += 1
-        if self.seen > self.frames:
-            next_tensordict.set("reward", torch.full_like(next_tensordict["reward"], float("nan")))
-        return next_tensordict
-
-
 def _config(run_dir: Path, *overrides: str):
     with initialize_config_dir(str(ROOT / "recipes"), version_base="1.3"):
         return compose("multigoal_reacher", [f"run_dir={run_dir}", *TINY, *overrides])
@@ -318,7 +305,7 @@ class TestTrainingGuards:
         setup = recipe.reacher_setup(cfg, torch.device("cpu"))
         make = setup.make_train_env
         broken = dataclasses.replace(
-            setup, make_train_env=lambda: TransformedEnv(make(), _NaNRewardAfter(300))
+            setup, make_train_env=lambda: TransformedEnv(make(), NaNRewardAfter(300))
         )
         with pytest.raises(
             NonFiniteError, match=r"\('next', 'reward'\).* in the batch collected after 300"
