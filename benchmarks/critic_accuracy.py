@@ -101,7 +101,8 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
         return None
     env = make_multigoal_reacher("train", max_episode_steps=HORIZON)
     # the features decide which w to rebuild the agent with, so read the sizes first
-    sizes = load_state(found)["sizes"]
+    saved = load_state(found)
+    sizes = saved["sizes"]
     features = sizes["features"] if agent == "acsf" else None
     if features not in (None, "handcrafted", "learned"):
         return None  # Figure 2's regressed variants: not in the benchmark
@@ -109,7 +110,9 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
     if features == "handcrafted":
         w_net = ReacherL2TaskWeights()
     elif features == "learned":  # the frozen w(g) the run trained with; its psi has no exact sums
-        _, w_net, _ = load_features(lp.features_ckpt("reacher"), lp.FEATURE_DIM["reacher"], "cpu")
+        # the run names its phi / w file; benchmark files live in RUNS/features, wherever it ran
+        name = Path(saved.get("features_checkpoint") or lp.features_ckpt("reacher")).name
+        _, w_net, _ = load_features(lp.RUNS / "features" / name, sizes["feature_dim"], "cpu")
     actor, loss, state = load_agent(ckpt, action_spec=env.action_spec, task_weights=w_net)
     gamma = float(state["sizes"]["gamma"])
     # standardised features: Q = psi' . w' + the constant part's closed-form value (no
