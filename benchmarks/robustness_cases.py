@@ -16,7 +16,6 @@ import torch
 from benchmarks.robustness_actions import (
     ANSWER_AND_WARNING,
     CLEAR_ERROR,
-    CONFUSING_ERROR,
     CORRECT,
     REFUSED_FALLBACK,
     Outcome,
@@ -306,11 +305,8 @@ CASES: list[Case] = [
         "checkpoint_pickle_in_replay",
         "checkpoint",
         "`replay.pt` replaced by a pickle that calls `os.mkdir`, manifest hashes recomputed",
-        CONFUSING_ERROR,
-        damaged(pickle_in_replay, r"replay\.pt"),
-        note="no code runs, but torch's UnpicklingError names no file and suggests "
-        "weights_only=False, which would run it; the fix belongs in "
-        "acsf_torchrl/checkpoint/files.py (a CheckpointError naming the file)",
+        CLEAR_ERROR,
+        damaged(pickle_in_replay, r"replay\.pt holds objects other than tensors"),
     ),
     Case(
         "checkpoint_pickle_in_memmap",
@@ -345,9 +341,8 @@ CASES: list[Case] = [
         "dataset_pickle",
         "checkpoint",
         "`load_dataset` on a dataset whose `data.pt` is a pickle that calls `os.mkdir`, manifest hash recomputed",
-        CONFUSING_ERROR,
+        CLEAR_ERROR,
         pickle_in_dataset,
-        note="as checkpoint_pickle_in_replay: no code runs, torch's message names no file",
     ),
     Case(
         "features_checkpoint_garbled",

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -85,6 +86,8 @@ def load_checkpoint(
 
     Raises:
         FileNotFoundError: no file at ``path``.
+        CheckpointError: the file holds more than tensors and plain containers (a pickle that
+            would run code when loaded): refused by name, never loaded.
 
     Examples:
         >>> load_checkpoint("/nonexistent/ckpt.pt")
@@ -95,7 +98,13 @@ def load_checkpoint(
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no checkpoint at {path}")
-    return torch.load(path, map_location=map_location, weights_only=True)
+    try:
+        return torch.load(path, map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError as err:  # torch's own message advises weights_only=False
+        raise CheckpointError(
+            f"{path} holds objects other than tensors and plain containers: refused, not "
+            "loaded (loading it unrestricted could run code). Rewrite it with save_checkpoint."
+        ) from err
 
 
 def save_tensordict(data: TensorDictBase, path: str | os.PathLike) -> Path:
