@@ -3,7 +3,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import pickle
 import random
 
 import numpy as np
@@ -50,7 +49,7 @@ class TestCheckpointIO:
     def test_refuses_arbitrary_pickle(self, tmp_path):
         path = tmp_path / "evil.pt"
         torch.save({"obj": object()}, path)
-        with pytest.raises(Exception, match="weights_only"):
+        with pytest.raises(CheckpointError, match=r"evil\.pt holds objects other than tensors"):
             load_checkpoint(path)
 
     def test_feature_dim_mismatch(self):
@@ -125,7 +124,7 @@ class TestRunCheckpointRunsNoCode:
         save_run_checkpoint(folder, {"frames": 4}, replay_buffer=_filled())
         torch.save({"format": "acsf_torchrl.tensordict", "obj": _RunsCode(marker)}, folder / name)
         _rewrite_manifest(folder)
-        with pytest.raises(pickle.UnpicklingError, match="Weights only load failed"):
+        with pytest.raises(CheckpointError, match=rf"{name} holds objects other than tensors"):
             load_run_checkpoint(folder, replay_buffer=_buffer())
         assert not marker.exists()
 
