@@ -238,7 +238,7 @@ def phi_wrong_shape(_: Workspace) -> Outcome:
     )
 
 
-def _near_duplicate_features(scale: float) -> tuple[torch.Tensor, torch.Tensor]:
+def near_duplicate_features(scale: float) -> tuple[torch.Tensor, torch.Tensor]:
     """float32 features whose third column is the first plus ``scale`` noise."""
     g = torch.Generator().manual_seed(0)
     a = torch.randn(100, 2, generator=g)
@@ -252,7 +252,7 @@ def rank_deficient(_: Workspace) -> Outcome:
     from acsf_torchrl import infer_task_weights
 
     # differs from a copy of the first column by float32 rounding only: lstsq gives a huge w
-    phi, rewards = _near_duplicate_features(1e-6)
+    phi, rewards = near_duplicate_features(1e-6)
     return expect_error(
         lambda: infer_task_weights(phi, rewards), r"ValueError: .*rank deficient.*rank 2 < D = 3"
     )
@@ -261,7 +261,7 @@ def rank_deficient(_: Workspace) -> Outcome:
 def ill_conditioned(_: Workspace) -> Outcome:
     from acsf_torchrl import infer_task_weights
 
-    phi, rewards = _near_duplicate_features(1e-4)
+    phi, rewards = near_duplicate_features(1e-4)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         outcome = expect_error(lambda: infer_task_weights(phi, rewards), r"^$")

@@ -15,6 +15,7 @@ from acsf_torchrl.task_inference import (
     reward_metrics,
     solve_task_weights,
 )
+from benchmarks.robustness_actions import near_duplicate_features
 
 D = 4
 
@@ -145,26 +146,16 @@ class TestInferGoal:
 
 
 class TestInferTaskWeightsIllPosed:
-    @staticmethod
-    def near_duplicate(scale: float) -> tuple[torch.Tensor, torch.Tensor]:
-        """float32 features whose third column is the first plus ``scale`` noise."""
-        g = torch.Generator().manual_seed(0)
-        a = torch.randn(100, 2, generator=g)
-        third = a[:, 0] + scale * torch.randn(100, generator=g)
-        phi = torch.stack([a[:, 0], a[:, 1], third], -1)
-        rewards = phi @ torch.tensor([1.0, 1.0, 0.0]) + 1e-3 * torch.randn(100, generator=g)
-        return phi, rewards
-
     def test_below_the_float32_resolution_is_rank_deficient(self):
         # the third column differs from the first by float32 rounding noise only: w ~ 1e1..1e6
-        phi, rewards = self.near_duplicate(1e-6)
+        phi, rewards = near_duplicate_features(1e-6)
         with pytest.raises(ValueError, match=r"rank deficient.*rank 2 < D = 3"):
             infer_task_weights(phi, rewards)
         w_hat, _ = infer_task_weights(phi, rewards, l2=1e-3)  # ridge still answers
         assert w_hat.abs().max() < 2
 
     def test_ill_conditioned_warns(self):
-        phi, rewards = self.near_duplicate(1e-4)
+        phi, rewards = near_duplicate_features(1e-4)
         with pytest.warns(UserWarning, match="nearly rank deficient.*condition number"):
             infer_task_weights(phi, rewards)
 
