@@ -22,7 +22,8 @@ PRETRAIN_RECIPE = ROOT / "recipes" / "pretrain_features.py"
 
 
 # pretrain_features.py overrides per feature family (joint decomposition, eq. 11, seed 0);
-# Meta-World uses D = 16 (the recipe docstring's example). "reacher" is the small pretraining
+# Meta-World uses D = 16 (the recipe docstring's example); "metaworld" is the small pretraining
+# of the paper-critic runs. "reacher" is the small pretraining
 # the paper-critic runs used; "reacher_large" (2.5x the data, 2x the steps, D = 8) fits the
 # reward on the agents' own replay far better (learning.md)
 FEATURES = {
@@ -33,9 +34,21 @@ FEATURES = {
         "data.episodes_per_task=50",
         "optim.steps=10000",
     ),
-    "metaworld": ("env.name=metaworld", "model.feature_dim=16"),
+    "metaworld": (
+        "env.name=metaworld",
+        "model.feature_dim=16",
+        "data.episodes_per_task=20",
+        "optim.steps=5000",
+    ),
+    # the pretraining recipe's defaults (what fixed the reacher's learned features)
+    "metaworld_large": (
+        "env.name=metaworld",
+        "model.feature_dim=16",
+        "data.episodes_per_task=50",
+        "optim.steps=10000",
+    ),
 }
-FEATURE_DIM = {"reacher": 4, "reacher_large": 8, "metaworld": 16}
+FEATURE_DIM = {"reacher": 4, "reacher_large": 8, "metaworld": 16, "metaworld_large": 16}
 
 
 def features_ckpt(family: str) -> Path:
@@ -130,7 +143,7 @@ def metric_acsf(
         *extra,
     )
     learned = family if features == "learned" else None
-    recipe = METAWORLD_RECIPE if family == "metaworld" else REACHER_RECIPE
+    recipe = METAWORLD_RECIPE if family.startswith("metaworld") else REACHER_RECIPE
     return Method(name, recipe, "acsf", overrides, group=group, learned=learned)
 
 
@@ -227,7 +240,7 @@ MW_ACSF_DEFAULT = metric_acsf(
     features="learned",
     scaling="none",
     group="metaworld",
-    family="metaworld",
+    family="metaworld_large",
 )
 MW_SAC_LN = Method("mw_sac_ln", METAWORLD_RECIPE, "sac", LAYER_NORM, group="metaworld")
 # every method by name (the SAC runs made before `sac` had ReLU in Q like psi included)
@@ -269,8 +282,10 @@ def plan() -> list[Run]:
     runs += [Run(ACSF_RELABEL, 0, 100_000), Run(ACSF_LEARNED_SMALL, 0, 100_000)]
     runs += [Run(METRIC_ABLATIONS[1], 0, 100_000)]
     runs += [Run(ACSF_LEARNED_DEFAULT, seed, 100_000) for seed in (0, 1, 2)]
-    runs += [Run(m, 0, 100_000) for m in METRIC_ABLATIONS[2:]]
+    runs += [Run(m, 0, 100_000) for m in METRIC_ABLATIONS[2:4]]
+    # Meta-World (Fig. 7) before the last two ablations: the issue's targets need it
     runs += [Run(m, seed, 100_000) for seed in (0, 1) for m in (MW_ACSF_DEFAULT, MW_SAC_LN)]
+    runs += [Run(m, 0, 100_000) for m in METRIC_ABLATIONS[4:]]
     # stage 1: the paper's comparison at 30k frames, seeds interleaved across methods. The
     # twin rule "q" comes early: with eq. 8's signed w (-1 on ||mu||^2) the paper's
     # feature-mean rule need not pick the pessimistic twin (seed 0's value estimate was far
