@@ -6,12 +6,11 @@ rewritten from every ``eval.csv`` and training log found under ``learning_plan.R
 from __future__ import annotations
 
 import csv
-import math
 import statistics
-from collections import defaultdict
 from pathlib import Path
 
 import learning_plan
+from learning_critic import critic_diagnostics, critic_error, critic_values, overestimation_note
 from learning_plan import (
     ABLATIONS,
     ACSF,
@@ -21,7 +20,6 @@ from learning_plan import (
     ACSF_LEARNED_SMALL,
     ACSF_RELABEL,
     FEATURE_DIM,
-    METHODS,
     METRIC_ABLATIONS,
     MW_ACSF,
     MW_ACSF_DEFAULT,
@@ -43,17 +41,7 @@ from learning_plan import (
     unavailable,
 )
 from learning_plots import plot
-
-
-def _last_scalar(run_dir: Path, name: str, *, frames: int, window: int = 2000) -> float | None:
-    """Mean of a logged training scalar over the last ``window`` frames up to ``frames``."""
-    paths = sorted(run_dir.glob(f"logs/*/scalars/train/{name}.csv"))
-    if not paths:
-        return None
-    with paths[0].open() as f:
-        rows = [(int(float(r[0])), float(r[1])) for r in csv.reader(f) if r]
-    tail = [v for step, v in rows if frames - window < step <= frames]
-    return sum(tail) / len(tail) if tail else None
+from learning_tables import agreement, mean_at, table, tables
 
 
 def _features_note() -> list[str]:
@@ -78,108 +66,11 @@ def _features_note() -> list[str]:
     return lines
 
 
-def critic_values(names: list[str], frames: int) -> dict[str, dict[str, list[float]]]:
-    """Per method, one entry per seed: the critic's value estimate ``-loss_actor``, alpha,
-    entropy and the bound ``alpha * H / (1 - gamma)``, averaged over the last 2k frames
-    before ``frames`` (from the recipe's CSV logs)."""
-    out: dict[str, dict[str, list[float]]] = {}
-    for name in names:
-        vals: dict[str, list[float]] = defaultdict(list)
-        for _, run_dir in learning_plan.seed_dirs(name):
-            agent_dir = run_dir / METHODS[name].agent
-            got = {
-                k: _last_scalar(agent_dir, k, frames=frames)
-                for k in ("loss_actor", "alpha", "entropy")
-            }
-            if all(v is not None for v in got.values()):
-                vals["q"].append(-got["loss_actor"])
-                vals["alpha"].append(got["alpha"])
-                vals["entropy"].append(got["entropy"])
-                vals["bound"].append(got["alpha"] * got["entropy"] / (1 - 0.99))
-        if vals:
-            out[name] = dict(vals)
-    return out
-
-
-def critic_diagnostics(values: dict[str, dict[str, list[float]]]) -> list[str]:
-    """The critic's own value estimate at the end, against what rewards <= 0 allow.
-
-    ``-loss_actor = Q(s, pi(s)) - alpha * log pi`` is logged by both losses; rewards are
-    ``-||finger - goal||^2 <= 0``, so the soft Q is at most the entropy bonus
-    ``alpha * H / (1 - gamma)``: an estimate far above that is overestimation.
-    """
-    if not values:
-        return []
-    lines = [
-        "| method | n | -loss_actor (≈ Q + alpha H) | alpha | entropy H | bound alpha H / (1 - gamma) |",
-        "|---|---|---|---|---|---|",
-    ]
-    for name, v in values.items():
-        lines.append(
-            f"| {name} | {len(v['q'])} | {_cell(v['q'], 2)} | {_cell(v['alpha'], 4)} | "
-            f"{_cell(v['entropy'], 2)} | {_cell(v['bound'], 2)} |"
-        )
-    return lines
-
-
-def _overestimation_note(values: dict[str, dict[str, list[float]]]) -> list[str]:
-    """Names the methods whose critics sit far above the bound (by more than 0.5 on average)."""
-
-    def excess(v: dict[str, list[float]]) -> float:
-        return sum(q - b for q, b in zip(v["q"], v["bound"], strict=True)) / len(v["q"])
-
-    over = [n for n, v in values.items() if excess(v) > 0.5]
-    if not over:
-        return []
-    fine = [n for n in values if n not in over]
-    return [
-        "Overestimation: the value estimates of "
-        + ", ".join(f"`{n}` (n={len(values[n]['q'])})" for n in over)
-        + " lie far above what rewards `<= 0` allow, while "
-        + (
-            ", ".join(f"`{n}`" for n in fine) + " stay near the bound."
-            if fine
-            else "no other method has logs at this budget."
-        ),
-        "The cause, as `critic_accuracy.md` measures it: the paper's twin rule",
-        "(`twin_rule=feature_mean`) takes the twin with the lower *mean* of psi over features. With",
-        "eq. 8's features that mean is dominated by `psi_1`, the successor feature of the constant",
-        "feature (about 1 / (1 - gamma) = 100), which does not depend on the action and enters Q",
-        "only with the small weight `-||g||^2`. So the rule picks the twin with the lower `psi_1`,",
-        "close to a coin flip for Q, and loses the pessimism of clipped double Q; its `psi_1` also",
-        "ends below that of the `q` rule's runs. The `q` rule takes the twin with the lower",
-        "`psi . w`; its critic still sits above the returns, by less. What the rules change in",
-        "return and success is in the twin rule table above (`acsf_q_separate`).",
-        "",
-    ]
-
-
-def _mean_at(results, name: str, frames: int, split: str, metric: str = "success"):
-    """Mean over the seeds of ``name`` evaluated at ``frames`` on ``split``, and their number."""
-    vals = [
-        r[(frames, split)][metric] for r in results.get(name, {}).values() if (frames, split) in r
-    ]
-    return (sum(vals) / len(vals), len(vals)) if vals else (None, 0)
-
-
-def _critic_error(name: str) -> float | None:
-    """Mean ``|Q - MC|`` over splits and seeds of ``name`` (``critic_accuracy.json`` files)."""
-    import json
-
-    errs = []
-    for _, run_dir in learning_plan.seed_dirs(name):
-        path = run_dir / "critic_accuracy.json"
-        if path.is_file():
-            got = json.loads(path.read_text())
-            errs += [s["abs_err"] for s in got["splits"].values()]
-    return sum(errs) / len(errs) if errs else None
-
-
 def targets(results, acsf: str, sac: str, learned: str) -> list[str]:
     """The default's targets (mean success over seeds), each met or missed, with its numbers."""
 
     def at(name, frames, split):
-        return _mean_at(results, name, frames, split)
+        return mean_at(results, name, frames, split)
 
     lines = []
 
@@ -225,123 +116,11 @@ def targets(results, acsf: str, sac: str, learned: str) -> list[str]:
     ok = None if a is None or b is None else a >= b
     detail = "" if ok is None else f"{a:.2f} (n={na}) vs {b:.2f} (n={nb})"
     check(f"learned features (`{learned}`): held-out success at 100k >= `{sac}`'s", ok, detail)
-    ea, eb = _critic_error(acsf), _critic_error(sac)
+    ea, eb = critic_error(acsf), critic_error(sac)
     ok = None if ea is None or eb is None else ea <= 2 * eb
     detail = "" if ok is None else f"mean abs(Q - MC) {ea:.2f} vs {eb:.2f}, `critic_accuracy.md`"
     check(f"critic error at most 2x `{sac}`'s", ok, detail)
     return lines
-
-
-def _stats(values: list[float]) -> tuple[float, float]:
-    mean = sum(values) / len(values)
-    var = sum((v - mean) ** 2 for v in values) / (len(values) - 1) if len(values) > 1 else 0.0
-    return mean, math.sqrt(var)
-
-
-def _cell(values: list[float], digits: int) -> str:
-    if not values:
-        return "–"
-    mean, std = _stats(values)
-    return f"{mean:.{digits}f} ± {std:.{digits}f}" if len(values) > 1 else f"{mean:.{digits}f}"
-
-
-def table(
-    results, names: list[str], frames: int, splits: tuple[str, ...] = REACHER_SPLITS
-) -> list[str]:
-    """Markdown rows: return and success per split at ``frames`` (mean ± std over seeds, n)."""
-    heads = [f"{SPLIT_LABEL.get(sp, sp)} {m}" for sp in splits for m in ("return", "success")]
-    lines = [
-        "| method | n (seeds) | " + " | ".join(heads) + " |",
-        "|---|---|" + "---|" * len(heads),
-    ]
-    for name in names:
-        seeds = [
-            s
-            for s, rows in results.get(name, {}).items()
-            if all((frames, sp) in rows for sp in splits)
-        ]
-        if not seeds:
-            continue
-        rows = results[name]
-        cells = [
-            _cell([rows[s][(frames, split)][metric] for s in seeds], digits)
-            for split in splits
-            for metric, digits in (("return", 1), ("success", 2))
-        ]
-        lines.append(
-            f"| {name} | {len(seeds)} ({','.join(map(str, sorted(seeds)))}) | "
-            + " | ".join(cells)
-            + " |"
-        )
-    return lines if len(lines) > 2 else []
-
-
-def _tables(
-    results, names: list[str], report_frames: list[int], splits: tuple[str, ...] = REACHER_SPLITS
-) -> list[str]:
-    lines = []
-    for frames in report_frames:
-        rows = table(results, names, frames, splits)
-        if rows:
-            lines += [f"### {frames / 1000:g}k frames", "", *rows, ""]
-    return lines
-
-
-def _agreement(
-    results,
-    frames: int,
-    split: str,
-    *,
-    wants: str,
-    names: tuple[str, str] = ("acsf_handcrafted", "sac"),
-) -> list[str]:
-    """A claim of the paper on ``split`` checked on the runs of ``names`` (ACSF, SAC) at ``frames``.
-
-    ``wants="equal"``: ACSF should match SAC; ``"better"``: ACSF should beat it. A difference
-    counts only when it exceeds the larger of the two spreads over seeds (and at least 0.05
-    success or 0.1 return): with 3 seeds a rough screen, not a significance test.
-    """
-
-    def stats(name: str, metric: str) -> tuple[float, float, int] | None:
-        vals = [
-            r[(frames, split)][metric]
-            for r in results.get(name, {}).values()
-            if (frames, split) in r
-        ]
-        return (*_stats(vals), len(vals)) if vals else None
-
-    parts, verdicts, ns = [], [], []
-    for metric, floor, digits in (("success", 0.05, 2), ("return", 0.1, 1)):
-        a, s = stats(names[0], metric), stats(names[1], metric)
-        if a is None or s is None:
-            continue
-        diff, tol = a[0] - s[0], max(a[1], s[1], floor)
-        verdict = "no resolvable difference"
-        if abs(diff) > tol:
-            verdict = "ACSF better" if diff > 0 else "SAC better"
-        verdicts.append(verdict)
-        ns += [a[2], s[2]]
-        parts.append(
-            f"{metric} ACSF {a[0]:.{digits}f} ± {a[1]:.{digits}f} (n={a[2]}) vs SAC "
-            f"{s[0]:.{digits}f} ± {s[1]:.{digits}f} (n={s[2]}): {verdict}"
-        )
-    if not parts:
-        return []
-    differences = sorted(set(verdicts) - {"no resolvable difference"})
-    if wants == "equal":
-        summary = "agrees" if not differences else f"differs ({', '.join(differences)})"
-    elif all(v == "ACSF better" for v in verdicts):
-        summary = "agrees"
-    elif "ACSF better" in verdicts:
-        summary = "partly agrees"
-    elif "SAC better" in verdicts:
-        summary = "disagrees (SAC better)"
-    else:
-        summary = "not confirmed (no resolvable difference)"
-    if min(ns) < 2:
-        summary += ", single seed: no spread to judge by"
-    where = "" if split in REACHER_SPLITS else f" {split}"
-    return [f"  - {frames / 1000:g}k frames{where}: **{summary}**; " + "; ".join(parts) + "."]
 
 
 def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
@@ -456,7 +235,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
     for sac in (SAC_LN.name, SAC.name):
         lines += [f"Targets against `{sac}`:", ""]
         lines += [*targets(results, ACSF_DEFAULT.name, sac, ACSF_LEARNED_DEFAULT.name), ""]
-    lines += _tables(results, default_names, report_frames)
+    lines += tables(results, default_names, report_frames)
     lines += [
         "### What each part contributes (hand-crafted features, one change from the default each)",
         "",
@@ -471,15 +250,15 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
     ]
     if figures["metric_ablation"]:
         lines += ["![ablation learning curves](learning_reacher_metric_ablation.png)", ""]
-    lines += _tables(results, metric_ablation_names, report_frames)
+    lines += tables(results, metric_ablation_names, report_frames)
     lines += ["## Multi-goal reacher: the paper's critic (ACSF) vs SAC", ""]
     if figures["main"]:
         lines += ["![reacher learning curves](learning_reacher.png)", ""]
-    lines += _tables(results, main_names, report_frames)
+    lines += tables(results, main_names, report_frames)
     lines += ["## Twin rule x entropy placement (hand-crafted features)", ""]
     if figures["ablation"]:
         lines += ["![ablation learning curves](learning_reacher_ablation.png)", ""]
-    lines += _tables(results, ablation_names, report_frames)
+    lines += tables(results, ablation_names, report_frames)
     lines += [
         "## Meta-World reach-v3 + door-close-v3 (jointly)",
         "",
@@ -494,7 +273,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
     ]
     if figures["metaworld"]:
         lines += ["![Meta-World learning curves](learning_metaworld.png)", ""]
-    lines += _tables(results, mw_names, report_frames, MW_SPLITS) or [
+    lines += tables(results, mw_names, report_frames, MW_SPLITS) or [
         "Not run yet (see Status).",
         "",
     ]
@@ -515,7 +294,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
             "",
             *diag,
             "",
-            *_overestimation_note(values),
+            *overestimation_note(values),
         ]
     lines += ["## The paper's claims vs ours", ""]
     # against SAC as it runs now (ReLU critic, as psi) and as it ran before (Tanh critic)
@@ -530,7 +309,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
             lines.append(head + ("" if common else " not measured yet."))
             for frames in common:
                 wants = "equal" if split == "train" else "better"
-                lines += _agreement(results, frames, split, wants=wants, names=pair)
+                lines += agreement(results, frames, split, wants=wants, names=pair)
     for acsf, sac in (
         (MW_ACSF.name, MW_SAC.name),
         (MW_ACSF.name, MW_SAC_TANH.name),
@@ -544,7 +323,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         )
         for frames in common:
             for split in MW_SPLITS:
-                lines += _agreement(results, frames, split, wants="equal", names=pair)
+                lines += agreement(results, frames, split, wants="equal", names=pair)
     lines += ["", *CLAIMS_NOTE]
     out = results_dir / "learning.md"
     out.write_text("\n".join(lines) + "\n")
