@@ -4,82 +4,23 @@ from __future__ import annotations
 
 import pytest
 import torch
-from tensordict import TensorDict, TensorDictBase
+from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 from torch import nn
-from torchrl.objectives import SACLoss, SoftUpdate
+from torchrl.objectives import SoftUpdate
 
 from acsf_torchrl import keys
 from acsf_torchrl.modules import SuccessorFeatureNet, make_actor
 from acsf_torchrl.objectives import SFSACLoss
+from tests.objectives import sfsac_cases as cases
+from tests.objectives.sfsac_cases import ACT, GOAL, OBS, assert_same_as_sac, leaves, sac_pair
 
-OBS, ACT, GOAL, B = 3, 2, 2, 16
+B = 16
 
 
 def make_batch(*, batch: int = B, seed: int = 0) -> TensorDict:
-    """D = 1: phi = reward, w = 1; done == terminated (no truncation)."""
-    g = torch.Generator().manual_seed(seed)
-    goal = torch.randn(batch, GOAL, generator=g)
-    terminated = torch.rand(batch, 1, generator=g) < 0.3
-    reward = torch.randn(batch, 1, generator=g)
-    return TensorDict(
-        {
-            keys.OBSERVATION: torch.randn(batch, OBS, generator=g),
-            keys.ACTION: torch.rand(batch, ACT, generator=g) * 2 - 1,
-            keys.GOAL: goal,
-            keys.TASK_WEIGHTS: torch.ones(batch, 1),
-            "next": {
-                keys.OBSERVATION: torch.randn(batch, OBS, generator=g),
-                keys.GOAL: goal,
-                keys.FEATURES_LEAF: reward.clone(),
-                keys.REWARD: reward,
-                keys.TERMINATED: terminated,
-                keys.TRUNCATED: torch.zeros_like(terminated),
-                keys.DONE: terminated.clone(),
-            },
-        },
-        batch_size=[batch],
-    )
-
-
-def sac_pair(**kwargs) -> tuple[SACLoss, SFSACLoss]:
-    """SACLoss and SFSACLoss built with the same keyword arguments, same twin weights."""
-    torch.manual_seed(0)
-    actor = make_actor(OBS, GOAL, action_dim=ACT, num_cells=(16,))
-    psi = SuccessorFeatureNet(OBS, ACT, GOAL, 1, num_cells=(16,))
-    qvalue = TensorDictModule(psi.module, in_keys=psi.in_keys, out_keys=["state_action_value"])
-    sac = SACLoss(actor, qvalue_network=qvalue, loss_function="l2", **kwargs)
-    sf = SFSACLoss(actor, qvalue_network=psi, twin_rule="elementwise", **kwargs)
-    for loss in (sac, sf):
-        loss.make_value_estimator(gamma=0.9)
-    sf.qvalue_network_params.data.update_(sac.qvalue_network_params.data)
-    if kwargs.get("delay_qvalue", True):
-        sf._updater = SoftUpdate(sf, tau=0.1)
-        sac._updater = SoftUpdate(sac, tau=0.1)
-        sac.target_qvalue_network_params.data.apply_(lambda x: x + 0.1 * torch.randn_like(x))
-        sf.target_qvalue_network_params.data.update_(sac.target_qvalue_network_params.data)
-    return sac, sf
-
-
-def leaves(params: TensorDictBase) -> list[torch.Tensor]:
-    return [params.get(k) for k in sorted(params.keys(True, True), key=str)]
-
-
-def assert_same_as_sac(sac: SACLoss, sf: SFSACLoss, batch: TensorDict) -> None:
-    td_sac, td_sf = batch.clone(), batch.clone()
-    torch.manual_seed(1)
-    out_sac = sac(td_sac)
-    torch.manual_seed(1)
-    out_sf = sf(td_sf)
-    tol = {"rtol": 1e-5, "atol": 1e-6}
-    for k in ("loss_qvalue", "loss_actor", "loss_alpha", "alpha", "entropy"):
-        torch.testing.assert_close(out_sf[k], out_sac[k], **tol)
-    torch.testing.assert_close(td_sf[keys.PRIORITY], td_sac[keys.PRIORITY], **tol)
-    g_sac = torch.autograd.grad(out_sac["loss_qvalue"], leaves(sac.qvalue_network_params))
-    g_sf = torch.autograd.grad(out_sf["loss_qvalue"], leaves(sf.qvalue_network_params))
-    assert any(g.abs().sum() > 0 for g in g_sac)
-    for a, b in zip(g_sf, g_sac, strict=True):
-        torch.testing.assert_close(a, b, **tol)
+    """D = 1: phi = reward, w = 1."""
+    return cases.make_batch(d=1, batch=batch, seed=seed, reward_features=True)
 
 
 class TestSFSACLossAsSACLoss:

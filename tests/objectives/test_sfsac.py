@@ -6,64 +6,29 @@ import warnings
 
 import pytest
 import torch
-from tensordict import TensorDict, TensorDictBase
-from tensordict.nn import TensorDictModule
+from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
-from torchrl.objectives import SACLoss, SoftUpdate
+from torchrl.objectives import SoftUpdate
 
 from acsf_torchrl import keys
-from acsf_torchrl.modules import FixedTaskWeights, SuccessorFeatureNet, TaskWeightNet, make_actor
+from acsf_torchrl.modules import FixedTaskWeights, SuccessorFeatureNet, make_actor
 from acsf_torchrl.objectives import SFSACLoss
+from tests.objectives.sfsac_cases import (
+    ACT,
+    GOAL,
+    OBS,
+    B,
+    D,
+    assert_same_as_sac,
+    leaves,
+    make_batch,
+    make_loss,
+    sac_pair,
+)
 
-OBS, ACT, GOAL, D, B = 3, 2, 2, 4, 8
 RULES = ("feature_mean", "q", "elementwise")
 PLACEMENTS = ("features", "separate")
 PSI_LOSSES = ("per_feature", "q", "task_metric")
-
-
-def make_batch(*, d: int = D, batch: int = B, seed: int = 0, with_w: bool = True) -> TensorDict:
-    g = torch.Generator().manual_seed(seed)
-    goal = torch.randn(batch, GOAL, generator=g)
-    terminated = torch.rand(batch, 1, generator=g) < 0.3
-    td = TensorDict(
-        {
-            keys.OBSERVATION: torch.randn(batch, OBS, generator=g),
-            keys.ACTION: torch.rand(batch, ACT, generator=g) * 2 - 1,
-            keys.GOAL: goal,
-            "next": {
-                keys.OBSERVATION: torch.randn(batch, OBS, generator=g),
-                keys.GOAL: goal,
-                keys.FEATURES_LEAF: torch.randn(batch, d, generator=g),
-                keys.REWARD: torch.randn(batch, 1, generator=g),
-                keys.TERMINATED: terminated,
-                keys.TRUNCATED: torch.zeros_like(terminated),
-                keys.DONE: terminated.clone(),
-            },
-        },
-        batch_size=[batch],
-    )
-    if with_w:
-        td.set(keys.TASK_WEIGHTS, torch.randn(batch, d, generator=g))
-    return td
-
-
-def make_loss(
-    *, d: int = D, seed: int = 0, w_net: bool = False, updater: bool = True, **kwargs
-) -> SFSACLoss:
-    torch.manual_seed(seed)
-    actor = make_actor(OBS, GOAL, action_dim=ACT, num_cells=(16,))
-    separate = kwargs.get("entropy_in") == "separate"
-    psi = SuccessorFeatureNet(OBS, ACT, GOAL, d, num_cells=(16,), entropy_component=separate)
-    task_net = TaskWeightNet(GOAL, d, num_cells=(8,)) if w_net else None
-    loss = SFSACLoss(actor, psi, task_weight_network=task_net, **kwargs)
-    loss.make_value_estimator(gamma=0.9)
-    if updater:
-        loss._test_updater = SoftUpdate(loss, tau=0.1)  # silences the target-net warning
-    return loss
-
-
-def leaves(params: TensorDictBase) -> list[torch.Tensor]:
-    return [params.get(k) for k in sorted(params.keys(True, True), key=str)]
 
 
 class TestSFSACLossReductionToSAC:
@@ -74,54 +39,12 @@ class TestSFSACLossReductionToSAC:
     def test_losses_gradients_and_priority_equal_sac(
         self, fixed_alpha: bool, psi_loss: str
     ) -> None:
-        torch.manual_seed(0)
-        actor = make_actor(OBS, GOAL, action_dim=ACT, num_cells=(16,))
-        psi = SuccessorFeatureNet(OBS, ACT, GOAL, 1, num_cells=(16,))
-        qvalue = TensorDictModule(psi.module, in_keys=psi.in_keys, out_keys=["state_action_value"])
-        common = {"alpha_init": 0.7, "fixed_alpha": fixed_alpha}
-        sac = SACLoss(actor, qvalue, num_qvalue_nets=2, loss_function="l2", **common)
-        sf = SFSACLoss(
-            actor, psi, twin_rule="elementwise", entropy_in="features", psi_loss=psi_loss, **common
+        sac, sf = sac_pair(
+            alpha_init=0.7, fixed_alpha=fixed_alpha, psi_loss=psi_loss, entropy_in="features"
         )
-        sac.make_value_estimator(gamma=0.9)
-        sf.make_value_estimator(gamma=0.9)
-        updaters = [SoftUpdate(sac, tau=0.1), SoftUpdate(sf, tau=0.1)]
-        assert len(updaters) == 2
-        # same twin weights; targets moved off the online weights so a mix-up shows
-        sac.target_qvalue_network_params.data.apply_(lambda x: x + 0.1 * torch.randn_like(x))
-        sf.psi_network_params.data.update_(sac.qvalue_network_params.data)
-        sf.target_psi_network_params.data.update_(sac.target_qvalue_network_params.data)
-
-        batch = make_batch(d=1, batch=16, with_w=False)
-        batch.set(("next", keys.FEATURES_LEAF), batch.get(("next", keys.REWARD)).clone())
-        batch.set(keys.TASK_WEIGHTS, torch.ones(16, 1))
+        batch = make_batch(d=1, batch=16, reward_features=True)
         assert batch.get(("next", keys.TERMINATED)).any()  # both branches of the bootstrap
-        td_sac, td_sf = batch.clone(), batch.clone()
-        torch.manual_seed(1)
-        out_sac = sac(td_sac)
-        torch.manual_seed(1)
-        out_sf = sf(td_sf)
-
-        tol = {"rtol": 1e-5, "atol": 1e-6}
-        pairs = {"loss_qvalue": "loss_psi", "loss_actor": "loss_actor", "loss_alpha": "loss_alpha"}
-        for k_sac, k_sf in pairs.items():
-            torch.testing.assert_close(out_sf[k_sf], out_sac[k_sac], **tol)
-        torch.testing.assert_close(out_sf["entropy"], out_sac["entropy"], **tol)
-        torch.testing.assert_close(td_sf[keys.PRIORITY], td_sac["td_error"], **tol)
-        groups = {
-            "loss_qvalue": (sac.qvalue_network_params, sf.psi_network_params),
-            "loss_actor": (sac.actor_network_params, sf.actor_network_params),
-        }
-        for k_sac, (p_sac, p_sf) in groups.items():
-            g_sac = torch.autograd.grad(out_sac[k_sac], leaves(p_sac), retain_graph=True)
-            g_sf = torch.autograd.grad(out_sf[pairs[k_sac]], leaves(p_sf), retain_graph=True)
-            assert any(g.abs().sum() > 0 for g in g_sac)
-            for a, b in zip(g_sf, g_sac, strict=True):
-                torch.testing.assert_close(a, b, **tol)
-        if not fixed_alpha:
-            (g_sac,) = torch.autograd.grad(out_sac["loss_alpha"], [sac.log_alpha])
-            (g_sf,) = torch.autograd.grad(out_sf["loss_alpha"], [sf.log_alpha])
-            torch.testing.assert_close(g_sf, g_sac, **tol)
+        assert_same_as_sac(sac, sf, batch)
 
 
 class TestSFSACLossGradients:
