@@ -3,7 +3,8 @@
 ``tests/benchmarks/test_robustness.py`` runs every case and asserts its outcome;
 ``benchmarks/robustness.py`` runs the same cases and writes ``docs/results/robustness.md``.
 What each case does, and how its outcome is read from the evidence, is in
-``robustness_actions.py``.
+``robustness_actions.py`` (API inputs and configs) and ``robustness_files.py`` (damaged
+files, NaN in training).
 """
 
 from __future__ import annotations
@@ -21,27 +22,29 @@ from benchmarks.robustness_actions import (
     Outcome,
     Workspace,
     config,
-    damaged,
-    delete_replay,
-    diverged_update,
     exp_name_escapes,
     float64,
-    garble_state,
-    garbled_dataset,
-    garbled_features,
     gpi_wrong_d,
     ill_conditioned,
     int_features,
     int_terminated,
     loss_on,
     nan_at,
-    nan_reward,
     phi_wrong_shape,
+    rank_deficient,
+    reacher,
+)
+from benchmarks.robustness_files import (
+    damaged,
+    delete_replay,
+    diverged_update,
+    garble_state,
+    garbled_dataset,
+    garbled_features,
+    nan_reward,
     pickle_in_dataset,
     pickle_in_legacy_memmap,
     pickle_in_replay,
-    rank_deficient,
-    reacher,
     resume_changed,
     truncate_replay,
 )
