@@ -5,8 +5,6 @@ import re
 import subprocess
 from pathlib import Path
 
-import torch
-
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -43,25 +41,17 @@ class TestQuickstart:
         assert (ROOT / script).is_file(), script
 
 
-def _readme_snippet() -> str:
-    match = re.search(
-        r"<!-- sfsac-loop[^\n]*-->\s*```python\n(.*?)\n```",
-        (ROOT / "README.md").read_text(),
-        flags=re.S,
-    )
-    assert match is not None, "README has no <!-- sfsac-loop --> python block"
-    return match.group(1)
+class TestFrontDoor:
+    def test_every_relative_link_resolves(self):
+        # the README links the site's pages as files, which GitHub renders too
+        readme = (ROOT / "README.md").read_text()
+        links = re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", readme)
+        local = [link for link in links if not link.startswith(("http://", "https://"))]
+        assert "docs/own_agent.md" in local and "docs/concepts.md" in local
+        missing = [link for link in local if not (ROOT / link).exists()]
+        assert not missing, f"README links to files that do not exist: {missing}"
 
-
-class TestSFSACLossSnippet:
-    def test_the_readme_loop_trains(self):
-        namespace: dict = {}
-        exec(compile(_readme_snippet(), "README.md (sfsac-loop)", "exec"), namespace)
-        losses, buffer = namespace["losses"], namespace["buffer"]
-        assert sorted(k for k in losses.keys() if k.startswith("loss_")) == [
-            "loss_actor",
-            "loss_alpha",
-            "loss_psi",
-        ]
-        assert all(torch.isfinite(v).all() for k, v in losses.items() if k.startswith("loss_"))
-        assert len(buffer) == 300  # every collected frame went in
+    def test_the_loop_example_lives_in_docs(self):
+        # one home: the README links the example the site includes and the tests run
+        assert "<!-- sfsac-loop" not in (ROOT / "README.md").read_text()
+        assert (ROOT / "docs" / "examples" / "reacher_loop.py").is_file()

@@ -1,0 +1,106 @@
+# The documentation site: `mkdocs serve` (live preview) or `mkdocs build --strict` (what
+# tests/test_docs_site.py runs). Nothing is fetched at build or view time: no remote fonts,
+# scripts or analytics.
+site_name: acsf_torchrl
+site_description: TorchRL components for Actor-Critic Successor Features (SF-SAC)
+docs_dir: docs
+site_dir: site
+strict: true
+validation:  # broken links and anchors fail the strict build
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
+use_directory_urls: false  # the built site also works from file:// without a server
+
+theme:
+  name: material
+  font: false  # system fonts: no request to Google Fonts
+  features:
+    - navigation.sections
+    - navigation.indexes
+    - content.code.copy
+    - search.highlight
+
+exclude_docs: |
+  examples/__pycache__/
+  sacloss_migration.md
+
+hooks:
+  - docs_hooks.py
+
+markdown_extensions:
+  - admonition
+  - attr_list
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.details
+  - pymdownx.highlight
+  - pymdownx.superfences
+  - pymdownx.snippets:
+      base_path: ["."]
+      check_paths: true
+
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: ["."]
+          options:
+            docstring_style: google
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: false
+            show_symbol_type_heading: true
+            members_order: source
+            filters: ["!^_"]
+            show_if_no_docstring: false
+            merge_init_into_class: true
+            separate_signature: true
+            show_signature_annotations: true
+            signature_crossrefs: false
+
+nav:
+  - Home: index.md
+  - Concepts: concepts.md
+  - SF-SAC in your own TorchRL agent: own_agent.md
+  - Recipes:
+      - recipes/index.md
+      - Multi-goal reacher: recipes/multigoal_reacher.md
+      - Meta-World multi-task: recipes/metaworld_multitask.md
+      - Pretraining phi and w: recipes/pretrain_features.md
+      - Transfer on the reacher: recipes/transfer_reacher.md
+      - Transfer on Meta-World: recipes/transfer_metaworld.md
+      - HalfCheetah, one agent over w: recipes/halfcheetah_sfsac.md
+  - Results:
+      - Our numbers beside the paper's: paper.md
+      - Learning: results/learning.md
+      - Critic accuracy: results/critic_accuracy.md
+      - Reward fit: results/reward_fit.md
+      - Decomposition: results/decomposition.md
+      - Decomposition (large pretraining): results/decomposition_reacher_large.md
+      - Transfer: results/transfer.md
+      - Transfer at 10k frames: results/transfer_10k.md
+      - Transfer, the paper's critic: results/transfer_paper_critic.md
+      - Transfer without the task metric: results/transfer_qloss.md
+      - Transfer with goal relabelling: results/transfer_relabel.md
+      - Transfer on Meta-World: results/transfer_metaworld.md
+      - Meta-World, replay kept: results/transfer_metaworld_keep_replay.md
+      - Robustness: results/robustness.md
+      - Throughput: results/throughput.md
+  - Layout: layout.md
+  - API reference:
+      - api/index.md
+      - Loss and schedule: api/objectives.md
+      - Modules: api/modules.md
+      - Environments and transforms: api/envs.md
+      - Transfer: api/transfer.md
+      - Task inference (eq. 9): api/task_inference.md
+      - Evaluation: api/evaluation.md
+      - Data: api/data.md
+      - Checkpoints: api/checkpoint.md
+      - Keys: api/keys.md
+      - Training (the recipes' side): api/training.md

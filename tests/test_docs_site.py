@@ -1,0 +1,122 @@
+"""The documentation site builds ``--strict``, fetches nothing remote, and documents every field.
+
+``mkdocs build --strict`` fails on a broken link or anchor, a page missing from the nav, a
+missing snippet file and a docstring warning; the hooks in ``docs_hooks.py`` fail it on a
+config field without a comment or a source excerpt whose name is gone.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import docs_hooks
+
+ROOT = Path(__file__).resolve().parents[1]
+RECIPES = ROOT / "recipes"
+# Hydra override groups: their fields override multigoal_reacher.yaml's, documented there
+OVERRIDE_BASE = RECIPES / "multigoal_reacher.yaml"
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("site")
+    env = {**os.environ, "NO_MKDOCS_2_WARNING": "1", "MUJOCO_GL": "disable"}
+    result = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "-f", "mkdocs.yml", "-d", str(out)],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    return out
+
+
+class TestSiteBuild:
+    def test_strict_build_writes_every_page(self, site: Path) -> None:
+        for page in ("index", "concepts", "own_agent", "paper", "recipes/multigoal_reacher"):
+            assert (site / f"{page}.html").is_file(), page
+        assert (site / "results" / "learning.html").is_file()
+
+    def test_nothing_is_fetched_from_the_network(self, site: Path) -> None:
+        remote = re.compile(
+            r"fonts\.googleapis|fonts\.gstatic|<script[^>]*\ssrc=\"https?://"
+            r"|<link[^>]*\shref=\"https?://[^\"]*\.css"
+        )
+        offenders = [
+            str(path.relative_to(site))
+            for path in site.rglob("*.html")
+            if remote.search(path.read_text(encoding="utf-8"))
+        ]
+        assert not offenders, f"pages that load remote fonts or scripts: {offenders}"
+
+    def test_the_api_reference_is_generated_from_docstrings(self, site: Path) -> None:
+        page = (site / "api" / "objectives.html").read_text(encoding="utf-8")
+        assert 'id="acsf_torchrl.objectives.SFSACLoss"' in page
+        first_line = "The ACSF loss: SAC with a twin successor-feature critic"
+        assert first_line in page  # SFSACLoss's docstring, not a pasted copy
+
+    def test_included_source_is_the_current_source(self, site: Path) -> None:
+        page = (site / "concepts.html").read_text(encoding="utf-8")
+        assert "take_along_dim" in page  # from SFSACLoss._select_twin, included by name
+        assert "<!-- source:" not in page and "--8&lt;--" not in page
+
+
+class TestConfigTables:
+    @pytest.mark.parametrize(
+        "path", sorted(RECIPES.rglob("*.yaml")), ids=lambda p: str(p.relative_to(RECIPES))
+    )
+    def test_every_config_field_is_documented(self, path: Path) -> None:
+        base = OVERRIDE_BASE if path.parent != RECIPES else None
+        fields = docs_hooks.documented_fields(path, base)
+        assert fields, path
+        assert not [f.name for f in fields if not f.doc]
+
+    def test_fields_nesting_continuations_lists_and_inheritance(self, tmp_path: Path) -> None:
+        (tmp_path / "base.yaml").write_text("optim:\n  lr: 0.1  # step size\n")
+        (tmp_path / "child.yaml").write_text(
+            "defaults:\n  - base\n  - _self_\n"
+            "seed: 0  # the seed\n"
+            "weights:  # tasks\n  - [1, 2]  # forwards\n  - [3, 4]\n"
+            "optim:\n  lr: 0.2\n  steps: 5  # gradient steps,\n"
+            "            # one per batch\n"
+            "hydra:\n  run:\n    dir: out\n"
+        )
+        fields = docs_hooks.documented_fields(tmp_path / "child.yaml")
+        got = {f.name: (f.default, f.doc) for f in fields}
+        assert got == {
+            "seed": ("0", "the seed"),
+            "weights": ("[1, 2], [3, 4]", "tasks `[1, 2]`: forwards."),
+            "optim.lr": ("0.2", "as in the file it extends: step size"),
+            "optim.steps": ("5", "gradient steps, one per batch"),
+        }
+
+    def test_an_undocumented_field_fails_the_table(self, tmp_path: Path) -> None:
+        (tmp_path / "x.yaml").write_text("seed: 0\n")
+        with pytest.raises(ValueError, match="seed"):
+            docs_hooks.config_table(str(tmp_path / "x.yaml"))
+
+    def test_every_recipe_page_shows_its_config(self) -> None:
+        for script in RECIPES.glob("*.py"):
+            if script.stem == "rollout_demo":  # a 10-second env check, no config
+                continue
+            page = ROOT / "docs" / "recipes" / f"{script.stem}.md"
+            assert f"<!-- config-table: recipes/{script.stem}.yaml" in page.read_text(), page
+
+
+class TestSourceExcerpts:
+    def test_a_method_is_found_by_its_dotted_name(self) -> None:
+        code = docs_hooks.source_of("acsf_torchrl/objectives/sfsac.py", "SFSACLoss._select_twin")
+        assert code.startswith("def _select_twin(self")
+        assert "psi out of the" not in code  # its docstring is the API reference's
+        assert code.rstrip().endswith("[0]")
+
+    def test_a_missing_name_fails(self) -> None:
+        with pytest.raises(ValueError, match=r"no 'SFSACLoss\._gone'"):
+            docs_hooks.source_of("acsf_torchrl/objectives/sfsac.py", "SFSACLoss._gone")
