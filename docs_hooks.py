@@ -11,6 +11,8 @@ Two placeholders, replaced in every page's markdown before it is rendered:
   assignment (its docstring left to the API reference), as a fenced code block, found with
   :mod:`ast` by name (no line numbers to drift).
 
+A third hook turns the Sphinx roles left in rendered docstrings into cross-references.
+
 Nothing is pasted: the tables and code always show what the files say. A missing file, field
 doc or name fails the build (``tests/test_docs_site.py`` builds it ``--strict``).
 """
@@ -27,6 +29,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent
 CONFIG_TABLE = re.compile(r"<!-- config-table: (?P<path>\S+)(?: base=(?P<base>\S+))? -->")
 SOURCE = re.compile(r"<!-- source: (?P<path>[^:\s]+):(?P<name>[\w.]+) -->")
+# a Sphinx role left in a docstring, as mkdocstrings renders it: :class:<code>~a.b.C</code>
+LITERAL_MARKER = re.compile(r"::(?=(?:</p>)?\s*<div class=\"(?:language-|highlight))")
+ROLE = re.compile(
+    r":(?:class|func|meth|mod|attr|data|exc|obj):<code>(?P<tilde>~?)(?P<id>[\w.]+)</code>"
+)
 KEY_LINE = re.compile(r"^(?P<indent> *)(?P<item>- )?(?P<key>[\w-]+):(?P<rest>.*)$")
 LIST_ITEM = re.compile(r"^(?P<indent> *)- (?P<rest>.*)$")
 
@@ -186,6 +193,54 @@ def render(markdown: str) -> str:
     )
 
 
-def on_page_markdown(markdown: str, **kwargs) -> str:
-    """mkdocs hook: fill in the placeholders of each page."""
+def cross_references(html_text: str) -> str:
+    """Sphinx roles in rendered docstrings (``:class:`~a.b.C```) as mkdocs-autorefs references.
+
+    The docstrings keep the roles (``help()`` and IDEs show them as they are); on the site each
+    becomes a link to the object's API entry where there is one, plain code otherwise.
+    """
+
+    def link(match: re.Match) -> str:
+        identifier = match["id"]
+        title = identifier.rsplit(".", 1)[-1] if match["tilde"] else identifier
+        return f'<autoref identifier="{identifier}" optional><code>{title}</code></autoref>'
+
+    html_text = ROLE.sub(link, html_text)
+    return LITERAL_MARKER.sub(":", html_text)  # "text::" before a code block reads "text:"
+
+
+PLACEHOLDER_TAG = re.compile(r"<(?P<name>[a-z][\w-]*)>")
+HTML_TAGS = {"br", "code", "details", "div", "em", "kbd", "p", "span", "strong", "sub", "sup"}
+
+
+def escape_placeholders(markdown: str) -> str:
+    """``<tmp>``-style placeholders outside code as text, not as unknown HTML tags.
+
+    The generated result pages write paths such as ``<tmp>/run/...`` in table cells; a browser
+    would swallow the ``<tmp>`` as a tag. Code spans and fenced blocks are left alone.
+    """
+    lines, fenced = [], False
+    for line in markdown.split("\n"):
+        if line.lstrip().startswith("```"):
+            fenced = not fenced
+        elif not fenced:
+            parts = line.split("`")
+            for i in range(0, len(parts), 2):  # outside code spans
+                parts[i] = PLACEHOLDER_TAG.sub(
+                    lambda m: m[0] if m["name"] in HTML_TAGS else f"&lt;{m['name']}&gt;", parts[i]
+                )
+            line = "`".join(parts)
+        lines.append(line)
+    return "\n".join(lines)
+
+
+def on_page_markdown(markdown: str, *, page, **kwargs) -> str:
+    """mkdocs hook: fill in the placeholders of each page (results pages: escape ``<tmp>``)."""
+    if page.file.src_uri.startswith("results/"):
+        markdown = escape_placeholders(markdown)
     return render(markdown)
+
+
+def on_page_content(html_text: str, **kwargs) -> str:
+    """mkdocs hook: Sphinx roles of the rendered docstrings as cross-references."""
+    return cross_references(html_text)

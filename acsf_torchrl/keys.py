@@ -3,18 +3,16 @@
 Every component takes overrides for these (``set_keys`` on losses, ``*_key``
 arguments on modules and transforms); these are only the defaults:
 
-=============================  ===========================================================  ==============
-key                            meaning                                                      shape
-=============================  ===========================================================  ==============
-``"observation"``              state for the dynamics (no goal in it)                       ``[*B, obs]``
-``"goal"``                     task description: a goal position and / or task one-hot      ``[*B, g]``
-``"action"``                   action                                                       ``[*B, act]``
-``("next", "reward")``         true reward (kept for evaluation and regression)             ``[*B, 1]``
-``("next", "features")``       ``phi(s, a, s')``, attached by a transform or a module       ``[*B, D]``
-``"task_weights"``             ``w(goal)``                                                  ``[*B, D]``
-``"successor_features"``       ``psi(s, a, goal)``; ``[n, *B, D]`` in the loss (n critics)  ``[*B, D]``
-``("next", "terminated")``     bootstrapping stops on termination only, never truncation    ``[*B, 1]``
-=============================  ===========================================================  ==============
+| key                        | meaning                                                     | shape         |
+|----------------------------|-------------------------------------------------------------|---------------|
+| ``"observation"``          | state for the dynamics (no goal in it)                      | ``[*B, obs]`` |
+| ``"goal"``                 | task description: a goal position and / or task one-hot     | ``[*B, g]``   |
+| ``"action"``               | action                                                      | ``[*B, act]`` |
+| ``("next", "reward")``     | true reward (kept for evaluation and regression)            | ``[*B, 1]``   |
+| ``("next", "features")``   | ``phi(s, a, s')``, attached by a transform or a module      | ``[*B, D]``   |
+| ``"task_weights"``         | ``w(goal)``                                                 | ``[*B, D]``   |
+| ``"successor_features"``   | ``psi(s, a, goal)``; ``[n, *B, D]`` in the loss (n critics) | ``[*B, D]``   |
+| ``("next", "terminated")`` | bootstrapping stops on termination only, never truncation   | ``[*B, 1]``   |
 
 Examples:
     >>> from acsf_torchrl import keys

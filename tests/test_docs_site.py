@@ -62,6 +62,14 @@ class TestSiteBuild:
         first_line = "The ACSF loss: SAC with a twin successor-feature critic"
         assert first_line in page  # SFSACLoss's docstring, not a pasted copy
 
+    def test_sphinx_roles_become_links(self, site: Path) -> None:
+        pages = [p.read_text(encoding="utf-8") for p in (site / "api").glob("*.html")]
+        assert not [p for p in pages if re.search(r":(class|func|mod|meth):<code>", p)]
+        objectives = (site / "api" / "objectives.html").read_text(encoding="utf-8")
+        assert 'href="modules.html#acsf_torchrl.modules.FeatureNet"><code>FeatureNet</code>' in (
+            objectives
+        )
+
     def test_included_source_is_the_current_source(self, site: Path) -> None:
         page = (site / "concepts.html").read_text(encoding="utf-8")
         assert "take_along_dim" in page  # from SFSACLoss._select_twin, included by name
@@ -120,3 +128,19 @@ class TestSourceExcerpts:
     def test_a_missing_name_fails(self) -> None:
         with pytest.raises(ValueError, match=r"no 'SFSACLoss\._gone'"):
             docs_hooks.source_of("acsf_torchrl/objectives/sfsac.py", "SFSACLoss._gone")
+
+
+class TestHtmlFixes:
+    def test_a_role_becomes_an_optional_cross_reference(self) -> None:
+        html = "see :class:<code>~acsf_torchrl.modules.FeatureNet</code> and :func:<code>f</code>"
+        assert docs_hooks.cross_references(html) == (
+            'see <autoref identifier="acsf_torchrl.modules.FeatureNet" optional>'
+            '<code>FeatureNet</code></autoref> and <autoref identifier="f" optional>'
+            "<code>f</code></autoref>"
+        )
+
+    def test_placeholders_are_escaped_outside_code_only(self) -> None:
+        markdown = "| <tmp>/x is damaged | `<tmp>` |\n```\n<tmp>\n```\n<br>"
+        assert docs_hooks.escape_placeholders(markdown) == (
+            "| &lt;tmp&gt;/x is damaged | `<tmp>` |\n```\n<tmp>\n```\n<br>"
+        )

@@ -7,9 +7,9 @@ Nothing here unpickles code: every file is read with ``torch.load(weights_only=T
 - a tensordict file (:func:`save_tensordict`): the tensor leaves of a tensordict, by key;
 - a run checkpoint folder (:func:`save_run_checkpoint`)::
 
-      <folder>/state.pt        the run's state (save_checkpoint)
-      <folder>/replay.pt       the replay buffer's items (save_tensordict), when it holds any
-      <folder>/manifest.json   {"format", "version", "files": {name: {"bytes", "sha256"}}}
+        <folder>/state.pt        the run's state (save_checkpoint)
+        <folder>/replay.pt       the replay buffer's items (save_tensordict), when it holds any
+        <folder>/manifest.json   {"format", "version", "files": {name: {"bytes", "sha256"}}}
 
   written beside the previous one and swapped in by renames; the previous one stays as
   ``<folder>.old``. The manifest is written last and checked on load, so a damaged or
