@@ -57,7 +57,7 @@ plugins:
             show_symbol_type_heading: true
             members_order: source
             filters: ["!^_"]
-            show_if_no_docstring: false
+            show_if_no_docstring: true  # constants (keys, goal sets) have none
             merge_init_into_class: true
             separate_signature: true
             show_signature_annotations: true

@@ -7,6 +7,7 @@ config field without a comment or a source excerpt whose name is gone.
 
 from __future__ import annotations
 
+import importlib
 import os
 import re
 import subprocess
@@ -21,6 +22,18 @@ ROOT = Path(__file__).resolve().parents[1]
 RECIPES = ROOT / "recipes"
 # Hydra override groups: their fields override multigoal_reacher.yaml's, documented there
 OVERRIDE_BASE = RECIPES / "multigoal_reacher.yaml"
+PUBLIC = [
+    "acsf_torchrl",
+    "acsf_torchrl.checkpoint",
+    "acsf_torchrl.data",
+    "acsf_torchrl.envs",
+    "acsf_torchrl.evaluation",
+    "acsf_torchrl.keys",
+    "acsf_torchrl.modules",
+    "acsf_torchrl.objectives",
+    "acsf_torchrl.task_inference",
+    "acsf_torchrl.transfer",
+]
 
 
 @pytest.fixture(scope="module")
@@ -61,6 +74,15 @@ class TestSiteBuild:
         assert 'id="acsf_torchrl.objectives.SFSACLoss"' in page
         first_line = "The ACSF loss: SAC with a twin successor-feature critic"
         assert first_line in page  # SFSACLoss's docstring, not a pasted copy
+
+    @pytest.mark.parametrize("package", PUBLIC)
+    def test_every_public_name_has_an_api_entry(self, site: Path, package: str) -> None:
+        pages = "".join(p.read_text(encoding="utf-8") for p in (site / "api").glob("*.html"))
+        documented = {
+            i.rsplit(".", 1)[-1] for i in re.findall(r'id="(acsf_torchrl\.[\w.]+)"', pages)
+        }
+        missing = set(importlib.import_module(package).__all__) - documented
+        assert not missing, f"{package}: no API entry for {sorted(missing)}"
 
     def test_sphinx_roles_become_links(self, site: Path) -> None:
         pages = [p.read_text(encoding="utf-8") for p in (site / "api").glob("*.html")]

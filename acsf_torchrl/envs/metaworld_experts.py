@@ -75,7 +75,9 @@ class MetaWorldExpert(TensorDictModule):
         tasks: the env's task names, in the env's order (they define the one-hot).
 
     Keyword Args:
-        observation_key, goal_key, action_key: tensordict keys.
+        observation_key: the observation's tensordict key.
+        goal_key: the goal's tensordict key.
+        action_key: where the action is written.
 
     Examples:
         >>> from acsf_torchrl.envs.metaworld import make_metaworld

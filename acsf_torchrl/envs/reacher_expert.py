@@ -49,7 +49,9 @@ class ReacherExpert(TensorDictModule):
     Keyword Args:
         kp: proportional gain (action units per radian).
         kd: derivative gain (action units per rad/s).
-        observation_key, goal_key, action_key: tensordict keys.
+        observation_key: the observation's tensordict key.
+        goal_key: the goal's tensordict key.
+        action_key: where the action is written.
 
     Examples:
         >>> from acsf_torchrl.envs import make_multigoal_reacher, reacher_episode_success
