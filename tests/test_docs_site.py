@@ -142,8 +142,13 @@ class TestConfigTables:
 
 class TestSourceExcerpts:
     def test_a_method_is_found_by_its_dotted_name(self) -> None:
-        code = docs_hooks.source_of("acsf_torchrl/objectives/sfsac.py", "SFSACLoss._select_twin")
-        assert code.startswith("def _select_twin(self")
+        code = docs_hooks.source_of("acsf_torchrl/objectives/sfsac.py", "SFSACLoss._psi_loss")
+        assert code.startswith("def _psi_loss(\n    self, tensordict")
+        assert code.rstrip().endswith("return self._reduce(loss.sum(0), tensordict), td_error")
+
+    def test_a_function_is_found_without_its_docstring(self) -> None:
+        code = docs_hooks.source_of("acsf_torchrl/objectives/functional.py", "select_twin")
+        assert code.startswith("def select_twin(psi")
         assert "psi out of the" not in code  # its docstring is the API reference's
         assert code.rstrip().endswith("[0]")
 

@@ -11,6 +11,8 @@ from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 from torch import Tensor
 
+from acsf_torchrl.objectives._sac_args import CRITIC_LOSS_KEYS, SCALAR_OUTPUT_MODES
+
 
 def check_keys(tensordict: TensorDictBase, in_keys: Iterable[NestedKey]) -> None:
     """Raise ``KeyError`` naming the first of ``in_keys`` missing from ``tensordict``."""
@@ -129,3 +131,61 @@ def warn_entropy_scale(w: Tensor, *, atol: float = 1e-3) -> None:
         UserWarning,
         stacklevel=4,
     )
+
+
+TWIN_RULES = ("feature_mean", "q", "elementwise")
+ENTROPY_PLACEMENTS = ("features", "separate")
+PSI_LOSSES = ("per_feature", "q", "task_metric")
+
+
+def check_options(
+    *,
+    twin_rule: str,
+    entropy_in: str,
+    psi_loss: str,
+    reduction: str,
+    scalar_output_mode: str | None,
+    critic_loss_key: str,
+    loss_function: str,
+    task_metric: Tensor | None,
+) -> str | None:
+    """Refuse SFSACLoss options by name; returns ``scalar_output_mode`` as the loss uses it."""
+    for name, value, allowed in (
+        ("twin_rule", twin_rule, TWIN_RULES),
+        ("entropy_in", entropy_in, ENTROPY_PLACEMENTS),
+        ("psi_loss", psi_loss, PSI_LOSSES),
+        ("reduction", reduction, ("mean", "sum", "none")),
+        ("scalar_output_mode", scalar_output_mode, SCALAR_OUTPUT_MODES),
+        ("critic_loss_key", critic_loss_key, CRITIC_LOSS_KEYS),
+    ):
+        if value not in allowed:
+            raise ValueError(f"{name} must be one of {allowed}, got {value!r}.")
+    if psi_loss == "task_metric" and loss_function != "l2":
+        raise ValueError(
+            f"psi_loss='task_metric' is a quadratic form: it needs loss_function='l2', "
+            f"got {loss_function!r} (psi_loss='q' accepts any distance)."
+        )
+    if task_metric is not None and psi_loss != "task_metric":
+        raise ValueError(f"task_metric is only used by psi_loss='task_metric', not {psi_loss!r}.")
+    if reduction == "none" and scalar_output_mode is None:
+        warnings.warn(  # SACLoss's behaviour: per-sample losses leave no room for scalars
+            "SFSACLoss with reduction='none' leaves the scalar diagnostics (alpha, entropy, "
+            "q_value, psi_td_error) out of its output; pass scalar_output_mode='exclude' to "
+            "silence this or 'non_tensor' to keep them as non-tensor entries.",
+            UserWarning,
+            stacklevel=3,
+        )
+        return "exclude"
+    return scalar_output_mode
+
+
+def as_task_metric(task_metric: Tensor) -> Tensor:
+    """``task_metric`` as a float32 ``[D', D']`` symmetric matrix, or a ``ValueError``."""
+    task_metric = torch.as_tensor(task_metric, dtype=torch.float32)
+    if task_metric.ndim != 2 or task_metric.shape[0] != task_metric.shape[1]:
+        raise ValueError(
+            f"task_metric must be a square [D', D'] matrix, got shape {tuple(task_metric.shape)}."
+        )
+    if not torch.allclose(task_metric, task_metric.T, atol=1e-6):
+        raise ValueError("task_metric must be symmetric (a second moment E[w w^T]).")
+    return task_metric

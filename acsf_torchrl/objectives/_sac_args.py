@@ -1,4 +1,5 @@
-"""SACLoss's constructor arguments in SFSACLoss: the ones taken over, and why the others are refused.
+"""SACLoss in SFSACLoss: the constructor arguments taken over, why the others are refused, and
+SACLoss's names and protocols (:class:`SACLossProtocol`).
 
 The full table, argument by argument, is ``docs/sacloss_migration.md``.
 """
@@ -6,10 +7,16 @@ The full table, argument by argument, is ``docs/sacloss_migration.md``.
 from __future__ import annotations
 
 import math
+from typing import ClassVar
 
+from tensordict import TensorDictBase, TensorDictParams
 from tensordict.nn import TensorDictModule
+from torch import Tensor
+from torchrl.data import Composite, TensorSpec
 from torchrl.objectives.utils import (
     _GAMMA_LMBDA_DEPREC_ERROR,  # private in TorchRL: pinned by tests/test_private_names.py
+    ValueEstimators,
+    dispatch_value_estimator,
 )
 
 CRITIC_LOSS_KEYS = ("loss_psi", "loss_qvalue")
@@ -69,3 +76,61 @@ def log_alpha_bounds(
     low = math.log(min_alpha) if min_alpha else None
     high = None if max_alpha is None else math.log(max_alpha)
     return low, high
+
+
+class SACLossProtocol:
+    """What makes :class:`~acsf_torchrl.objectives.SFSACLoss` answer as ``SACLoss`` does: the
+    critic under SACLoss's names (optimisers and updaters written for it find psi), the value
+    estimator (TD(0), ``gamma``), the temperature, and LossModule's protected reduction
+    helpers, used as ``SACLoss`` uses them (pinned by ``tests/test_private_names.py``)."""
+
+    default_value_estimator = ValueEstimators.TD0
+    SUPPORTED_VALUE_ESTIMATORS: ClassVar[tuple[ValueEstimators, ...]] = (ValueEstimators.TD0,)
+
+    @property
+    def qvalue_network(self) -> TensorDictModule:
+        """The psi network under SACLoss's name."""
+        return self.psi_network
+
+    @property
+    def qvalue_network_params(self) -> TensorDictParams:
+        """The stacked twin psi parameters under SACLoss's name."""
+        return self.psi_network_params
+
+    @property
+    def target_qvalue_network_params(self) -> TensorDictParams:
+        """The target psi parameters under SACLoss's name."""
+        return self.target_psi_network_params
+
+    def _target_entropy(self, target_entropy: str | float, action_spec: TensorSpec | None) -> float:
+        if target_entropy != "auto":
+            return float(target_entropy)
+        spec = action_spec if action_spec is not None else getattr(self.actor_network, "spec", None)
+        if spec is None:
+            raise ValueError("target_entropy='auto' needs an action_spec or an actor with a spec.")
+        if isinstance(spec, Composite):
+            spec = spec[self.tensor_keys.action]
+        return -float(spec.shape[-1:].numel())
+
+    def make_value_estimator(
+        self, value_type: ValueEstimators | None = None, **hyperparams
+    ) -> None:
+        """Set the discount: ``make_value_estimator(gamma=0.99)``; only TD(0) is supported."""
+        value_type, hp = self._prepare_value_estimator_kwargs(value_type, **hyperparams)
+        if value_type is not None:
+            supported = self.SUPPORTED_VALUE_ESTIMATORS
+            dispatch_value_estimator(self, value_type, supported=supported, **hp)
+
+    def _forward_value_estimator_keys(self, **kwargs) -> None:
+        pass  # the estimator only holds gamma; the target is computed in _psi_target
+
+    @property
+    def _alpha(self) -> Tensor:
+        if self.min_log_alpha is not None or self.max_log_alpha is not None:
+            self.log_alpha.data.clamp_(self.min_log_alpha, self.max_log_alpha)  # as SACLoss
+        return self.log_alpha.detach().exp()
+
+    # LossModule's protected helpers, as SACLoss uses them: pinned by tests/test_private_names.py
+    def _reduce(self, loss: Tensor, tensordict: TensorDictBase) -> Tensor:
+        weights = self._maybe_get_priority_weight(tensordict)
+        return self._reduce_loss(loss, tensordict=tensordict, weights=weights)

@@ -3,44 +3,42 @@
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
-from typing import ClassVar
 
 import torch
 from tensordict import TensorDict, TensorDictBase, TensorDictParams
 from tensordict.nn import ProbabilisticTensorDictSequential, TensorDictModule, dispatch
 from tensordict.utils import NestedKey
 from torch import Tensor
-from torchrl.data import Composite, TensorSpec
+from torchrl.data import TensorSpec
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.objectives import LossModule
 from torchrl.objectives.sac import compute_rsample_log_prob
 from torchrl.objectives.utils import (
-    ValueEstimators,
     _vmap_func,  # private in TorchRL (SACLoss uses it): pinned by tests/test_private_names.py
-    dispatch_value_estimator,
-    distance_loss,
 )
 
 from acsf_torchrl import keys
-from acsf_torchrl.objectives._checks import check_batch, check_keys, check_psi, warn_entropy_scale
+from acsf_torchrl.objectives._checks import (
+    as_task_metric,
+    check_batch,
+    check_keys,
+    check_options,
+    check_psi,
+    warn_entropy_scale,
+)
 from acsf_torchrl.objectives._sac_args import (
-    CRITIC_LOSS_KEYS,
-    SCALAR_OUTPUT_MODES,
+    SACLossProtocol,
     log_alpha_bounds,
     refuse_sac_only_arguments,
     resolve_psi_network,
 )
+from acsf_torchrl.objectives.functional import psi_td_loss, select_twin, successor_q
 
 __all__ = ["SFSACLoss"]
 
-TWIN_RULES = ("feature_mean", "q", "elementwise")
-ENTROPY_PLACEMENTS = ("features", "separate")
-PSI_LOSSES = ("per_feature", "q", "task_metric")
 
-
-class SFSACLoss(LossModule):
+class SFSACLoss(SACLossProtocol, LossModule):
     r"""The ACSF loss: SAC with a twin successor-feature critic ``psi`` and ``Q = psi . w``.
 
     The critic regresses ``psi(s, a, g)`` (a ``D``-vector) on the features
@@ -55,99 +53,55 @@ class SFSACLoss(LossModule):
     loss and gradient equals :class:`torchrl.objectives.SACLoss` with ``loss_function="l2"``.
 
     Which configuration to use: ``psi_loss="task_metric"``, ``twin_rule="q"``,
-    ``entropy_in="separate"`` and a psi with ``layer_norm=True``, the recipe default; the
-    features may also be standardised with :class:`~acsf_torchrl.modules.FeatureStandardizer`.
-    The class defaults are the paper's critic (``psi_loss="per_feature"``,
-    ``twin_rule="feature_mean"``), kept exactly. How each option learns and how accurate its
-    critic is are measured in ``docs/results/learning.md`` (curves, and one change from the
-    default at a time) and ``docs/results/critic_accuracy.md``. With learned features the actor
-    maximises ``phi . w``, not the env's reward: it finds the states where the reward model is
-    too high unless the model fits the reward where the agent goes, which takes more pretraining
-    data than a good held-out R^2 suggests (``docs/results/reward_fit.md``).
+    ``entropy_in="separate"`` and a psi with ``layer_norm=True``, the recipe default. The class
+    defaults are the paper's critic (``psi_loss="per_feature"``, ``twin_rule="feature_mean"``),
+    kept exactly. Why the options differ and what each measured: ``docs/concepts.md``, which
+    links the numbers in ``docs/results/``.
 
-    Twin selection (``twin_rule``), used to build the target from the ``num_qvalue_nets`` targets:
+    Options (``e = psi - y`` is one twin's error; ``Q = psi . w``, plus ``psi_H`` weighted 1
+    with ``entropy_in="separate"``):
 
-    - ``"feature_mean"`` (paper, 3.2.1): the twin whose psi has the lower mean over features.
-      It is pessimistic in Q only when ``w`` weighs the features alike. With the reacher's
-      eq. 8 (``phi = (1, mu, ||mu||^2)``, ``w = (-||g||^2, 2g, -1)``) the mean is dominated
-      by ``psi_1 ~ 1 / (1 - gamma)``, the constant feature's, which is action-independent and
-      weighs little in Q: the rule then chooses by a component Q hardly depends on, so the
-      chosen twin need not have the lower Q and the target is not pessimistic in Q (the
-      measured bias: ``docs/results/critic_accuracy.md``).
-    - ``"q"``: the twin with the lower ``psi . w`` (GPI-PD, controllable_agent): SAC's clipped
-      double Q, in Q.
-    - ``"elementwise"``: the element-wise minimum per feature (mixes twins across features).
-      It is pessimistic in Q only where ``w >= 0``: a feature with a negative weight (eq. 8's
-      ``-||g||^2`` and ``-1``) takes its *optimistic* value, and the mixed target can exceed
-      every twin's Q (measured in ``docs/results/critic_accuracy.md``). It is SAC's minimum
-      only for ``D = 1``, ``w = 1``.
-
-    The actor always uses the lower ``Q_i = psi_i . w`` (Algorithm 1's ``min_i Q``).
-    Entropy placement (``entropy_in``):
-
-    - ``"features"`` (paper, eq. 5): ``-alpha * log pi`` is added to *every* component of the
-      target, so ``Q = psi . w`` carries the entropy bonus scaled by ``sum(w)``. It is the soft Q
-      of the task only when ``sum(w) = 1`` (the paper's convex combinations); otherwise the
-      effective temperature is ``alpha * sum(w)`` (negative when ``sum(w) < 0``), and ``psi``
-      mixes dynamics with the policy's entropy, which a new ``w`` inherits. The first batch
-      with ``sum(w)`` away from 1 gets a ``UserWarning`` saying so (it stays the class default
-      to keep the paper's numerics and the ``D = 1`` reduction to ``SACLoss``).
-    - ``"separate"``: ``psi`` has ``D + 1`` outputs (``SuccessorFeatureNet(...,
-      entropy_component=True)``); the first ``D`` are entropy-free successor features of
-      ``phi``, the last one ``psi_H`` learns the discounted entropy bonus alone, with a fixed
-      weight of 1, so ``Q = psi[:D] . w + psi_H`` is the true soft Q for *any* ``w``.
+    - ``twin_rule``, the target twin: ``"feature_mean"`` (paper, 3.2.1) the one with the lower
+      mean of psi over features (Algorithm 1's sum: the same twin); ``"q"`` the one with the
+      lower ``Q``, SAC's clipped double Q; ``"elementwise"`` the minimum per feature, mixing
+      twins (SAC's minimum only for ``D = 1``, ``w = 1``). The actor always uses the lower
+      ``Q_i``.
+    - ``entropy_in``: ``"features"`` (paper, eq. 5) adds ``-alpha * log pi`` to every component
+      of the target, so ``Q`` carries the bonus times ``sum(w)`` (the first batch with
+      ``sum(w)`` away from 1 warns); ``"separate"`` gives psi ``D + 1`` outputs
+      (``SuccessorFeatureNet(..., entropy_component=True)``), the last one ``psi_H`` learning
+      the bonus alone, so ``Q`` is the soft Q for any ``w``.
+    - ``psi_loss``: ``"per_feature"`` (paper, eq. 12) ``mean_k e_k^2``; ``"q"`` own-task TD
+      in Q space, ``(e . w)^2`` (``loss_function`` applies to ``psi . w - y . w``, as
+      controllable_agent's ``q_loss``); ``"task_metric"`` ``((e . w)^2 + e^T M e) / 2`` with
+      ``M = E_g[w(g) w(g)^T]``: ``task_metric=None`` estimates ``M`` per batch as ``W^T W / B``
+      (unbiased for the replay's task distribution, and it follows that distribution), or pass
+      a ``[D', D']`` tensor for a known goal distribution; ``"l2"`` only (a quadratic form).
+      With ``D = 1``, ``w = 1`` every option is SAC's squared TD error. The loss is summed
+      over twins (as ``SACLoss``; eq. 12's factor 1/2 is dropped, as in SAC).
 
     Task weights come from ``task_weight_network`` (frozen by default: its parameters are
-    buffers; with ``train_task_weights=True`` they are trained by ``loss_task_weights``, the
-    eq. 9 least-squares fit ``(phi . w - r)^2`` on ``("next", "reward")``) or, without a
-    network, from the ``"task_weights"`` entry of the batch. psi and the actor always see
-    ``w`` detached. Features are read from ``("next", "features")`` (attach them with a
-    transform or :class:`~acsf_torchrl.modules.FeatureNet`). The next goal is read from
-    ``("next", "goal")`` and falls back on ``"goal"`` (the task does not change in a step).
+    buffers; ``train_task_weights=True`` trains them by ``loss_task_weights``, eq. 9's fit
+    ``(phi . w - r)^2`` on ``("next", "reward")``) or, without one, from the batch's
+    ``"task_weights"``; psi and the actor see ``w`` detached. Features are read from
+    ``("next", "features")``; the next goal from ``("next", "goal")``, else ``"goal"``.
 
-    The psi loss (``psi_loss``) decides how the error ``e = psi - y`` of each twin is weighed.
-    The actor only ever sees ``Q = psi . w`` (with ``psi_H`` weighted 1 for ``"separate"``),
-    a small difference of large terms: what matters is ``e . w``, not ``e`` per feature.
+    Inputs are checked before anything is written: a missing key raises ``KeyError``; an
+    empty batch, disagreeing ``D`` of psi, phi and w, or a NaN / inf in any floating input
+    ``ValueError`` (under ``torch.compile``: an async assert, a ``RuntimeError`` with the same
+    message, so the forward compiles without graph breaks); a ``terminated`` that is not
+    ``torch.bool`` or a floating dtype other than the networks' ``TypeError``. Only the
+    priority key (``"td_error"``: the largest twin's ``|e|`` for ``"per_feature"``, its
+    ``|e . w|`` otherwise) is written to the input.
 
-    - ``"per_feature"`` (paper, eq. 12): ``mean_k e_k^2``, the identity metric. With eq. 8's
-      features it spends most of the critic on ``psi_1 ~ 1 / (1 - gamma)`` and on the ``mu``
-      components, which ``w`` weighs little (how ACSF then learns:
-      ``docs/results/learning.md``).
-    - ``"q"``: own-task TD in Q space, ``(e . w)^2`` (``loss_function`` applies to
-      ``psi . w - y . w``), as the ``q_loss`` of controllable_agent's SF agent. It trains only
-      the direction of psi that the batch's own task uses.
-    - ``"task_metric"``: ``((e . w)^2 + e^T M e) / 2`` with ``M = E_g[w(g) w(g)^T]``, the
-      error in Q averaged over tasks: the own task, plus every other task weighed by how often
-      it occurs, so psi stays right for the other goals that transfer and GPI evaluate it on.
-      ``task_metric=None`` estimates ``M`` from the batch (``W^T W / B``: unbiased for the
-      replay's task distribution, free, and it follows that distribution when it changes);
-      pass a ``[D', D']`` tensor for a known goal distribution (``D' = D + 1`` with a separate
-      entropy component, whose weight is 1). ``"l2"`` only (a quadratic form).
-
-    With ``D = 1``, ``w = 1`` every option reduces to SAC's squared TD error: ``"q"`` and
-    ``"per_feature"`` exactly (for every ``loss_function``), ``"task_metric"`` too (its two
-    halves coincide). The loss is summed over twins (what ``SACLoss`` and pytorch_sac do for
-    Q; eq. 12's factor 1/2 is dropped, as in SAC). Inputs
-    are checked first: a missing key raises ``KeyError``; an empty batch, a ``D`` of psi, phi
-    and w that disagree, or a NaN / inf in any floating input (observations, actions, goals,
-    features, weights, reward) raises ``ValueError``; a ``terminated`` that is not
-    ``torch.bool`` or a floating input whose dtype is not the networks' raises ``TypeError``;
-    nothing is written to the input before that. Under ``torch.compile`` the NaN check is an async assert
-    inside the graph (a ``RuntimeError`` with the same message), so the forward compiles
-    without graph breaks. Only the priority key (``"td_error"``, the largest twin's L2 norm
-    of ``psi - y`` for ``"per_feature"``, of ``|psi . w - y . w|`` otherwise) is written to the
-    input tensordict.
-
-    A drop-in for :class:`torchrl.objectives.SACLoss`: its constructor arguments are accepted
-    where they mean something here (``qvalue_network=`` is the psi network, ``delay_qvalue``,
-    ``min_alpha`` / ``max_alpha``, ``separate_losses``, ``use_prioritized_weights``,
-    ``skip_done_states``, ``reduction="none"``, ...), the others are refused by name with the
-    reason; the critic is also reachable as ``qvalue_network`` / ``qvalue_network_params`` /
-    ``target_qvalue_network_params``, and ``critic_loss_key="loss_qvalue"`` names the critic's
-    loss as ``SACLoss`` does. Every argument and output is mapped in
-    ``docs/sacloss_migration.md``. One default differs on purpose: ``loss_function="l2"``
-    (``SACLoss``: ``"smooth_l1"``), since eq. 12 regresses psi in squared error and
-    ``psi_loss="task_metric"`` is a quadratic form that needs it.
+    A drop-in for :class:`torchrl.objectives.SACLoss`: its arguments are accepted where they
+    mean something here (``qvalue_network=`` is the psi network, ``delay_qvalue``,
+    ``min_alpha`` / ``max_alpha``, ``separate_losses``, ...) and refused by name otherwise; the
+    critic is also ``qvalue_network`` / ``qvalue_network_params`` /
+    ``target_qvalue_network_params``, and ``critic_loss_key="loss_qvalue"`` names its loss as
+    ``SACLoss`` does (every argument and output: ``docs/sacloss_migration.md``). One default
+    differs on purpose: ``loss_function="l2"`` (``SACLoss``: ``"smooth_l1"``), since eq. 12
+    regresses psi in squared error and ``"task_metric"`` needs it.
 
     Args:
         actor_network: a probabilistic actor (:func:`~acsf_torchrl.modules.make_actor` or
@@ -252,8 +206,6 @@ class SFSACLoss(LossModule):
 
     default_keys = _AcceptedKeys
     tensor_keys: _AcceptedKeys
-    default_value_estimator = ValueEstimators.TD0
-    SUPPORTED_VALUE_ESTIMATORS: ClassVar[tuple[ValueEstimators, ...]] = (ValueEstimators.TD0,)
 
     actor_network: TensorDictModule
     actor_network_params: TensorDictParams
@@ -307,34 +259,16 @@ class SFSACLoss(LossModule):
             priority_key=priority_key,
         )
         del delay_value  # SACLoss's option for its value network, which SF-SAC has not
-        for name, value, allowed in (
-            ("twin_rule", twin_rule, TWIN_RULES),
-            ("entropy_in", entropy_in, ENTROPY_PLACEMENTS),
-            ("psi_loss", psi_loss, PSI_LOSSES),
-            ("reduction", reduction, ("mean", "sum", "none")),
-            ("scalar_output_mode", scalar_output_mode, SCALAR_OUTPUT_MODES),
-            ("critic_loss_key", critic_loss_key, CRITIC_LOSS_KEYS),
-        ):
-            if value not in allowed:
-                raise ValueError(f"{name} must be one of {allowed}, got {value!r}.")
-        if psi_loss == "task_metric" and loss_function != "l2":
-            raise ValueError(
-                f"psi_loss='task_metric' is a quadratic form: it needs loss_function='l2', "
-                f"got {loss_function!r} (psi_loss='q' accepts any distance)."
-            )
-        if task_metric is not None and psi_loss != "task_metric":
-            raise ValueError(
-                f"task_metric is only used by psi_loss='task_metric', not {psi_loss!r}."
-            )
-        if reduction == "none" and scalar_output_mode is None:
-            warnings.warn(  # SACLoss's behaviour: per-sample losses leave no room for scalars
-                "SFSACLoss with reduction='none' leaves the scalar diagnostics (alpha, entropy, "
-                "q_value, psi_td_error) out of its output; pass scalar_output_mode='exclude' to "
-                "silence this or 'non_tensor' to keep them as non-tensor entries.",
-                UserWarning,
-                stacklevel=2,
-            )
-            scalar_output_mode = "exclude"
+        scalar_output_mode = check_options(
+            twin_rule=twin_rule,
+            entropy_in=entropy_in,
+            psi_loss=psi_loss,
+            reduction=reduction,
+            scalar_output_mode=scalar_output_mode,
+            critic_loss_key=critic_loss_key,
+            loss_function=loss_function,
+            task_metric=task_metric,
+        )
         super().__init__()
         self.twin_rule, self.entropy_in, self.reduction = twin_rule, entropy_in, reduction
         self.psi_loss, self.critic_loss_key = psi_loss, critic_loss_key
@@ -342,14 +276,7 @@ class SFSACLoss(LossModule):
         self.use_prioritized_weights = use_prioritized_weights
         self.delay_actor, self.delay_qvalue = False, delay_qvalue
         self._entropy_scale_checked = entropy_in != "features"
-        if task_metric is not None:
-            task_metric = torch.as_tensor(task_metric, dtype=torch.float32)
-            if task_metric.ndim != 2 or task_metric.shape[0] != task_metric.shape[1]:
-                raise ValueError(
-                    f"task_metric must be a square [D', D'] matrix, got shape {tuple(task_metric.shape)}."
-                )
-            if not torch.allclose(task_metric, task_metric.T, atol=1e-6):
-                raise ValueError("task_metric must be symmetric (a second moment E[w w^T]).")
+        task_metric = None if task_metric is None else as_task_metric(task_metric)
         self.register_buffer("task_metric", task_metric)
         self.num_qvalue_nets, self.loss_function = num_qvalue_nets, loss_function
         self.deactivate_vmap, self.train_task_weights = deactivate_vmap, train_task_weights
@@ -397,32 +324,6 @@ class SFSACLoss(LossModule):
         if task_weight_network is not None:
             self.set_keys(task_weights=task_weight_network.out_keys[0])
 
-    # SACLoss's names for the critic, so optimisers and updaters written for it find psi
-    @property
-    def qvalue_network(self) -> TensorDictModule:
-        """The psi network under SACLoss's name."""
-        return self.psi_network
-
-    @property
-    def qvalue_network_params(self) -> TensorDictParams:
-        """The stacked twin psi parameters under SACLoss's name."""
-        return self.psi_network_params
-
-    @property
-    def target_qvalue_network_params(self) -> TensorDictParams:
-        """The target psi parameters under SACLoss's name."""
-        return self.target_psi_network_params
-
-    def _target_entropy(self, target_entropy: str | float, action_spec: TensorSpec | None) -> float:
-        if target_entropy != "auto":
-            return float(target_entropy)
-        spec = action_spec if action_spec is not None else getattr(self.actor_network, "spec", None)
-        if spec is None:
-            raise ValueError("target_entropy='auto' needs an action_spec or an actor with a spec.")
-        if isinstance(spec, Composite):
-            spec = spec[self.tensor_keys.action]
-        return -float(spec.shape[-1:].numel())
-
     def _make_vmap(self) -> None:
         self._vmap_psi = _vmap_func(
             self.psi_network,
@@ -430,18 +331,6 @@ class SFSACLoss(LossModule):
             randomness=self.vmap_randomness,
             pseudo_vmap=self.deactivate_vmap,
         )
-
-    def make_value_estimator(
-        self, value_type: ValueEstimators | None = None, **hyperparams
-    ) -> None:
-        """Set the discount: ``make_value_estimator(gamma=0.99)``; only TD(0) is supported."""
-        value_type, hp = self._prepare_value_estimator_kwargs(value_type, **hyperparams)
-        if value_type is not None:
-            supported = self.SUPPORTED_VALUE_ESTIMATORS
-            dispatch_value_estimator(self, value_type, supported=supported, **hp)
-
-    def _forward_value_estimator_keys(self, **kwargs) -> None:
-        pass  # the estimator only holds gamma; the target is computed in _psi_target
 
     @property
     def in_keys(self) -> list[NestedKey]:
@@ -475,17 +364,6 @@ class SFSACLoss(LossModule):
     def out_keys(self, values: list[str]) -> None:
         self._out_keys = list(values)
 
-    @property
-    def _alpha(self) -> Tensor:
-        if self.min_log_alpha is not None or self.max_log_alpha is not None:
-            self.log_alpha.data.clamp_(self.min_log_alpha, self.max_log_alpha)  # as SACLoss
-        return self.log_alpha.detach().exp()
-
-    # LossModule's protected helpers, as SACLoss uses them: pinned by tests/test_private_names.py
-    def _reduce(self, loss: Tensor, tensordict: TensorDictBase) -> Tensor:
-        weights = self._maybe_get_priority_weight(tensordict)
-        return self._reduce_loss(loss, tensordict=tensordict, weights=weights)
-
     def _task_weights(self, tensordict: TensorDictBase) -> Tensor:
         if self.task_weight_network is None:
             return tensordict.get(self.tensor_keys.task_weights)
@@ -507,21 +385,7 @@ class SFSACLoss(LossModule):
             warn_entropy_scale(w)
         return phi, w
 
-    # ---- the SF math --------------------------------------------------------------------------
-    def _q(self, psi: Tensor, w: Tensor) -> Tensor:
-        """``Q = psi . w`` (eq. 4), plus the entropy component for ``entropy_in="separate"``."""
-        d = w.shape[-1]
-        return (psi[..., :d] * w).sum(-1) + (psi[..., d] if psi.shape[-1] > d else 0.0)
-
-    def _select_twin(self, psi: Tensor, w: Tensor) -> Tensor:
-        """One ``[*B, D']`` psi out of the ``[n, *B, D']`` twins, by ``twin_rule``."""
-        if self.twin_rule == "elementwise":
-            return psi.min(0).values
-        # Section 3.2.1 takes the twin with the lower *mean* over features, Algorithm 1 writes a
-        # *sum* over d: the same twin (mean = sum / D).
-        score = psi.mean(-1) if self.twin_rule == "feature_mean" else self._q(psi, w)
-        return psi.take_along_dim(score.argmin(0)[None, ..., None], dim=0)[0]
-
+    # ---- the SF math (acsf_torchrl.objectives.functional) ----------------------------------
     def _next_value(self, next_td: TensorDictBase, phi: Tensor) -> Tensor:
         """``[n, *B, D']`` psi_target(s', a') plus the entropy bonus, with ``a' ~ pi(.|s')``."""
         k = self.tensor_keys
@@ -565,19 +429,7 @@ class SFSACLoss(LossModule):
         # The paper's eq. 13 writes psi(s, a) inside the target: a typo, it must be
         # psi_target(s', a') with a' ~ pi(.|s', g), as in Algorithm 1 and SAC.
         gamma = self.value_estimator.gamma
-        return target_phi + gamma * not_terminated * self._select_twin(next_value, w)
-
-    def _metric(self, w_q: Tensor) -> Tensor:
-        """``M = E_g[w w^T]``, ``[D', D']``: the given ``task_metric`` or the batch's ``W^T W / B``."""
-        if self.task_metric is not None:
-            if self.task_metric.shape[-1] != w_q.shape[-1]:
-                raise ValueError(
-                    f"SFSACLoss: task_metric has shape {tuple(self.task_metric.shape)} but Q weighs "
-                    f"{w_q.shape[-1]} psi components: it must be [{w_q.shape[-1]}, {w_q.shape[-1]}]."
-                )
-            return self.task_metric
-        flat = w_q.reshape(-1, w_q.shape[-1])
-        return flat.T @ flat / flat.shape[0]
+        return target_phi + gamma * not_terminated * select_twin(next_value, w, self.twin_rule)
 
     def _psi_loss(
         self, tensordict: TensorDictBase, phi: Tensor, w: Tensor
@@ -585,18 +437,14 @@ class SFSACLoss(LossModule):
         target = self._psi_target(tensordict, phi, w)
         td_psi = tensordict.select(*self.psi_network.in_keys)
         psi = self._vmap_psi(td_psi, self.psi_network_params)[self.tensor_keys.successor_features]
-        if self.psi_loss == "per_feature":  # eq. 12
-            loss = distance_loss(psi, target.expand_as(psi), loss_function=self.loss_function)
-            td_error = (psi - target).detach().norm(dim=-1).max(0).values
-            return self._reduce(loss.mean(-1).sum(0), tensordict), td_error
-        # Q space: psi_H (the separate entropy component) has the fixed weight 1
-        w_q = torch.cat([w, torch.ones_like(w[..., :1])], -1) if psi.shape[-1] > w.shape[-1] else w
-        q, q_target = (psi * w_q).sum(-1), (target * w_q).sum(-1)
-        loss = distance_loss(q, q_target.expand_as(q), loss_function=self.loss_function)
-        if self.psi_loss == "task_metric":
-            error = psi - target
-            loss = 0.5 * (loss + torch.einsum("...i,ij,...j->...", error, self._metric(w_q), error))
-        td_error = (q - q_target).detach().abs().max(0).values
+        loss, td_error = psi_td_loss(
+            psi,
+            target,
+            w,
+            psi_loss=self.psi_loss,
+            loss_function=self.loss_function,
+            task_metric=self.task_metric,
+        )
         return self._reduce(loss.sum(0), tensordict), td_error
 
     def _actor_loss(self, tensordict: TensorDictBase, w: Tensor) -> tuple[Tensor, Tensor, Tensor]:
@@ -611,7 +459,7 @@ class SFSACLoss(LossModule):
         # Algorithm 1 evaluates the actor's Q with psi_target; like SAC and pytorch_sac (which
         # the paper extends) we use the online psi, detached, so the actor trains psi not at all.
         psi = self._vmap_psi(td_q, self.psi_network_params.detach())
-        q = self._q(psi.get(self.tensor_keys.successor_features), w).min(0).values
+        q = successor_q(psi.get(self.tensor_keys.successor_features), w).min(0).values
         loss = self._reduce(self._alpha * log_prob - q, tensordict)
         return loss, log_prob.detach(), q.detach()
 

@@ -25,6 +25,7 @@ from torch import Tensor, nn
 
 from acsf_torchrl import keys
 from acsf_torchrl.modules import FeatureStandardizer
+from acsf_torchrl.objectives.functional import successor_q
 
 __all__ = ["GPIPolicy", "TwinSuccessorFeatures"]
 
@@ -276,9 +277,7 @@ class GPIPolicy(TensorDictModuleBase):
                 f"(the entropy component), and this critic has "
                 f"{'an' if critic.entropy_component else 'no'} entropy component."
             )
-        q = (psi[..., :d] * w).sum(-1)  # eq. 4 with the new task's w
-        if critic.entropy_component and self.entropy_weight:
-            q = q + self.entropy_weight * psi[..., d]
+        q = successor_q(psi, w, entropy_weight=self.entropy_weight)  # eq. 4, the new task's w
         return q.min(0).values  # the pessimistic twin, as in the actor's loss
 
     def _library(self, obs: Tensor, w: Tensor) -> list[tuple[Tensor, Tensor]]:

@@ -10,6 +10,7 @@ from torchrl.objectives import SoftUpdate
 
 from acsf_torchrl import keys
 from acsf_torchrl.objectives import SFSACLoss
+from acsf_torchrl.objectives.functional import select_twin, successor_q
 from tests.objectives.sfsac_cases import (
     ACT,
     GOAL,
@@ -197,23 +198,21 @@ class TestSFSACLossTarget:
         [("feature_mean", [1.0, 1.0]), ("q", [0.0, 3.0]), ("elementwise", [0.0, 1.0])],
     )
     def test_twin_rules_select_differently(self, rule: str, expected: list[float]) -> None:
-        loss = make_loss(d=2, twin_rule=rule)
         psi = torch.tensor([[[0.0, 3.0]], [[1.0, 1.0]]])  # [twins=2, B=1, D=2]
         w = torch.tensor([[1.0, -1.0]])  # Q_1 = -3 < Q_2 = 0; mean_1 = 1.5 > mean_2 = 1
-        torch.testing.assert_close(loss._select_twin(psi, w), torch.tensor([expected]))
+        torch.testing.assert_close(select_twin(psi, w, rule), torch.tensor([expected]))
 
     def test_elementwise_is_pessimistic_in_q_only_for_nonnegative_weights(self) -> None:
-        loss = make_loss(d=3, twin_rule="elementwise")
         torch.manual_seed(0)
         psi = torch.randn(2, 64, 3)
         w_pos = torch.rand(64, 3)
-        q_min = loss._q(psi, w_pos).min(0).values
-        assert (loss._q(loss._select_twin(psi, w_pos), w_pos) <= q_min + 1e-6).all()
+        q_min = successor_q(psi, w_pos).min(0).values
+        assert (successor_q(select_twin(psi, w_pos, "elementwise"), w_pos) <= q_min + 1e-6).all()
         # a negative weight flips it: the per-feature minimum is then the optimistic value
         psi = torch.tensor([[[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]]])
         w_neg = torch.tensor([[-1.0, -1.0, 0.0]])
-        q_twins = loss._q(psi, w_neg)  # both -1
-        q_elementwise = loss._q(loss._select_twin(psi, w_neg), w_neg)  # 0
+        q_twins = successor_q(psi, w_neg)  # both -1
+        q_elementwise = successor_q(select_twin(psi, w_neg, "elementwise"), w_neg)  # 0
         assert (q_elementwise > q_twins.max(0).values).all()
 
     def test_bootstrap_only_on_terminated(self) -> None:
@@ -297,13 +296,13 @@ class TestSFSACLossConvergence:
     @pytest.mark.parametrize("entropy_in", PLACEMENTS)
     def test_q_converges_to_closed_form(self, psi_loss: str, entropy_in: str) -> None:
         # Q-space losses train psi only along w (one task here): Q has the closed form
-        loss, learned, entropy = train_one_state(
+        _, learned, entropy = train_one_state(
             twin_rule="q", entropy_in=entropy_in, psi_loss=psi_loss
         )
         # the bonus enters Q with weight sum(w) (every feature) or 1 (separate)
         k = W_1.sum() if entropy_in == "features" else 1.0
         expected = ((PHI_1 * W_1).sum() + GAMMA_1 * ALPHA_1 * entropy * k) / (1 - GAMMA_1)
-        torch.testing.assert_close(loss._q(learned, W_1), expected, atol=0.1, rtol=0.0)
+        torch.testing.assert_close(successor_q(learned, W_1), expected, atol=0.1, rtol=0.0)
 
 
 class TestSFSACLossPsiLoss:
