@@ -87,15 +87,9 @@ def overestimation_note(values: dict[str, dict[str, list[float]]]) -> list[str]:
             if fine
             else "no other method has logs at this budget."
         ),
-        "The cause, as `critic_accuracy.md` measures it: the paper's twin rule",
-        "(`twin_rule=feature_mean`) takes the twin with the lower *mean* of psi over features. With",
-        "eq. 8's features that mean is dominated by `psi_1`, the successor feature of the constant",
-        "feature (about 1 / (1 - gamma) = 100), which does not depend on the action and enters Q",
-        "only with the small weight `-||g||^2`. So the rule picks the twin with the lower `psi_1`,",
-        "close to a coin flip for Q, and loses the pessimism of clipped double Q; its `psi_1` also",
-        "ends below that of the `q` rule's runs. The `q` rule takes the twin with the lower",
-        "`psi . w`; its critic still sits above the returns, by less. What the rules change in",
-        "return and success is in the twin rule table above (`acsf_q_separate`).",
+        "Why, measured in [critic accuracy](critic_accuracy.md): the paper's twin rule",
+        "chooses by a component Q hardly depends on ([concepts: which twin builds the",
+        "target](../concepts.md#the-options-and-why-they-differ)).",
         "",
     ]
 

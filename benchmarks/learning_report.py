@@ -324,34 +324,15 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         for frames in common:
             for split in MW_SPLITS:
                 lines += agreement(results, frames, split, wants="equal", names=pair)
-    lines += ["", *CLAIMS_NOTE]
+    lines += [
+        "",
+        "Why they may differ, claim by claim: [our numbers beside the paper's](../paper.md)."
+        " Caveats: few seeds (see n); one deterministic evaluation episode per goal; a"
+        " difference smaller than the spread over seeds is not evidence either way.",
+    ]
     out = results_dir / "learning.md"
     out.write_text("\n".join(lines) + "\n")
     return out
-
-
-# filled in by hand-free logic above; the interpretation below is the author's, kept short
-CLAIMS_NOTE = [
-    "Why they may differ: (1) the baseline: with ReLU in Q, as in psi and the actors, SAC learns",
-    "much faster here than with the Tanh of TorchRL `MLP`'s default that our SAC had until",
-    "2026-12-15 (`sac_tanh_critic`, same seeds): ACSF's lead then lasted to 20k frames, against",
-    "`sac` it holds at 10k only; (2) with eq. 8's features `w(g)` is exact for every goal,",
-    "held-out goals included, so only `psi` must generalise, and ACSF learns from a dense,",
-    "structured target: it may also learn *faster* early, a difference the paper's curves, at",
-    "its longer budget, need not show; (3) ACSF's critic is much less accurate than SAC's at",
-    "the same budget (`critic_accuracy.md`: Q against Monte Carlo returns of the trained",
-    "policies): with the paper's twin rule its Q sits far above the returns and does not rank",
-    "states by them, because that rule takes a twin at random for Q with eq. 8's features (see",
-    "the critic diagnostics above); the `q` rule narrows the gap but does not close it, and",
-    "neither keeps the early lead: this is where we disagree with Figure 6 at the issue's",
-    "budget; (4) on Meta-World ACSF relies on phi / w fitted",
-    "once on expert / random data, not on the states its own policy visits later; (5) the paper",
-    "uses its Table 1 sizes (hidden 1024, lr 1e-4) and a training length its text does not",
-    "state, we use hidden 256 and the budgets above, so early learning weighs more here.",
-    "",
-    "Caveats: few seeds (see n); one deterministic evaluation episode per goal; a difference",
-    "smaller than the spread over seeds is not evidence either way.",
-]
 
 
 def _status_lines(plan_runs: list[Run]) -> list[str]:
