@@ -48,7 +48,26 @@ FEATURES = {
         "optim.steps=10000",
     ),
 }
-FEATURE_DIM = {"reacher": 4, "reacher_large": 8, "metaworld": 16, "metaworld_large": 16}
+# diagnostics of the Meta-World reward fit (reward_fit.md), not used by a run yet: 40 goals per
+# task instead of 4; the same with noisier, longer episodes (half expert, half random)
+_MW_GOALS = ("env.metaworld_train_seeds=[" + ",".join(map(str, range(40))) + "]",)
+FEATURES["metaworld_goals"] = (
+    "env.name=metaworld",
+    "model.feature_dim=16",
+    *_MW_GOALS,
+    "data.episodes_per_task=10",
+    "optim.steps=10000",
+)
+FEATURES["metaworld_noisy"] = (
+    *FEATURES["metaworld_goals"],
+    "data.expert_noise=0.3",
+    "data.action_noise=0.3",
+    "data.expert_share=0.5",
+    "env.max_episode_steps=150",
+)
+FEATURE_DIM = {"reacher": 4, "reacher_large": 8} | dict.fromkeys(
+    ("metaworld", "metaworld_large", "metaworld_goals", "metaworld_noisy"), 16
+)
 
 
 def features_ckpt(family: str) -> Path:

@@ -8,10 +8,14 @@ feature checkpoint of the learning benchmark on the replay buffers of its 100k-f
 (the transitions each agent collected, with the env's true reward), in windows of frames, and
 close to the goal, where success is decided. The replay is read through the checkpoint
 format's own reader (``acsf_torchrl.checkpoint.load_replay``: verified, never unpickled).
+Checkpoints are not committed: each run's rows are saved beside it as ``reward_fit.json``
+(committed), and the page is built from those files, so a later checkout keeps them.
 """
 
 from __future__ import annotations
 
+import json
+import math
 import os
 from pathlib import Path
 
@@ -28,7 +32,7 @@ from acsf_torchrl.objectives import load_decomposition
 FAMILIES = ("reacher", "reacher_large")
 RUNS = ("acsf_learned_metric_ln_s0", "acsf_learned_large_metric_ln_s0", "acsf_metric_ln_s0")
 # Meta-World: (run, agent) replays scored with both pretrainings, per task
-MW_FAMILIES = ("metaworld", "metaworld_large")
+MW_FAMILIES = ("metaworld", "metaworld_large", "metaworld_goals", "metaworld_noisy")
 MW_RUNS = (("mw_acsf_learned_metric_ln_s0", "acsf"), ("mw_sac_ln_s0", "sac"))
 MW_TASKS = learning_plan.MW_SPLITS  # the goal's first entries are the task one-hot, in this order
 TOP = 0.1  # Meta-World's "where success is decided": the top tenth of each task's rewards
@@ -98,8 +102,29 @@ def fit_metaworld(family: str, replay: TensorDict) -> list[dict]:
                     "task": name,
                     "r2": r2(p, r),
                     "top_corr": corr(p[top], r[top]),
+                    "mean_predicted": float(p.mean()),
+                    "mean_reward": float(r.mean()),
                 }
             )
+    return rows
+
+
+def _num(value: float) -> str:
+    return "–" if math.isnan(value) else f"{value:.2f}"
+
+
+def measure(run: str, agent: str, families: tuple[str, ...], fit_fn) -> list[dict] | None:
+    """Rows of ``fit_fn`` per family on ``run``'s replay, saved as ``reward_fit.json``; the
+    saved rows when the replay is gone; None when neither is there."""
+    saved = learning_plan.RUNS / run / "reward_fit.json"
+    replay = read_replay(learning_plan.RUNS / run / agent / "checkpoint")
+    if replay is None:
+        return json.loads(saved.read_text()) if saved.is_file() else None
+    rows = []
+    for family in families:
+        if features_ckpt(family).is_file():
+            rows += [{"features": family, **row} for row in fit_fn(family, replay)]
+    saved.write_text(json.dumps(rows, indent=1) + "\n")
     return rows
 
 
@@ -108,30 +133,28 @@ def metaworld_lines() -> list[str]:
         "",
         "## Meta-World reach + door-close",
         "",
-        "The same for the Meta-World pretrainings (`metaworld` = 20 episodes per train goal and",
-        "task, 5000 steps; `metaworld_large` = the pretraining recipe's defaults, 50 episodes,",
-        "10000 steps; both D = 16) on the replays of the 100k-frame Meta-World runs, per task",
-        f"(the goal's task one-hot); the correlation is over the top {TOP:.0%} of each task's",
-        "rewards in the window, where success is decided.",
+        "The same for the Meta-World pretrainings (`learning_plan.FEATURES`, all D = 16, 80 %",
+        "expert episodes unless said: `metaworld` = 4 goals per task, 20 episodes each, 5000",
+        "steps; `metaworld_large` = the pretraining recipe's defaults, 4 goals, 50 episodes,",
+        "10000 steps; `metaworld_goals` = 40 goals, 10 episodes each; `metaworld_noisy` = the",
+        "same with 50 % expert episodes, action noise 0.3 on both policies and 150-step",
+        "episodes) on the replays of the 100k-frame Meta-World runs (the ACSF run trained on",
+        "`metaworld_large`), per task (the goal's task one-hot); the correlation is over the",
+        f"top {TOP:.0%} of each task's rewards in the window, where success is decided (–:",
+        "those rewards are all equal).",
         "",
-        "| replay of | features | frames | task | R^2 | corr top rewards |",
-        "|---|---|---|---|---|---|",
+        "| replay of | features | frames | task | R^2 | corr top rewards | mean phi . w | mean r |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     found = False
     for run, agent in MW_RUNS:
-        replay = read_replay(learning_plan.RUNS / run / agent / "checkpoint")
-        if replay is None:
-            print(f"skipped {run}: no replay")
-            continue
-        for family in MW_FAMILIES:
-            if not features_ckpt(family).is_file():
-                continue
-            for row in fit_metaworld(family, replay):
-                found = True
-                lines.append(
-                    f"| `{run}` | `{family}` | {row['frames']} | {row['task']} | "
-                    f"{row['r2']:.3f} | {row['top_corr']:.2f} |"
-                )
+        for row in measure(run, agent, MW_FAMILIES, fit_metaworld) or []:
+            found = True
+            lines.append(
+                f"| `{run}` | `{row['features']}` | {row['frames']} | {row['task']} | "
+                f"{row['r2']:.3f} | {_num(row['top_corr'])} | {row['mean_predicted']:.2f} | "
+                f"{row['mean_reward']:.2f} |"
+            )
     return lines if found else []
 
 
@@ -152,19 +175,11 @@ def main() -> None:
         "|---|---|---|---|---|",
     ]
     for run in RUNS:
-        folder = learning_plan.RUNS / run / "acsf" / "checkpoint"
-        replay = read_replay(folder)
-        if replay is None:
-            print(f"skipped {run}: no replay in {folder}")
-            continue
-        for family in FAMILIES:
-            if not features_ckpt(family).is_file():
-                continue
-            for row in fit(family, replay):
-                lines.append(
-                    f"| `{run}` | `{family}` | {row['frames']} | {row['r2']:.3f} | "
-                    f"{row['near_corr']:.2f} |"
-                )
+        for row in measure(run, "acsf", FAMILIES, fit) or []:
+            lines.append(
+                f"| `{run}` | `{row['features']}` | {row['frames']} | {row['r2']:.3f} | "
+                f"{_num(row['near_corr'])} |"
+            )
     lines += metaworld_lines()
     out = learning_plan.RESULTS / "reward_fit.md"
     out.write_text("\n".join(lines) + "\n")
