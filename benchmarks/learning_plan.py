@@ -262,6 +262,15 @@ MW_ACSF_DEFAULT = metric_acsf(
     family="metaworld_large",
 )
 MW_SAC_LN = Method("mw_sac_ln", METAWORLD_RECIPE, "sac", LAYER_NORM, group="metaworld")
+# the same critic on the pretraining whose reward fits the RL agents' reach transitions better
+# (40 goals per task, noisier and longer episodes: reward_fit.md)
+MW_ACSF_NOISY = metric_acsf(
+    "mw_acsf_noisy_metric_ln",
+    features="learned",
+    scaling="none",
+    group="metaworld",
+    family="metaworld_noisy",
+)
 # every method by name (the SAC runs made before `sac` had ReLU in Q like psi included)
 METHODS = {
     m.name: m
@@ -273,6 +282,7 @@ METHODS = {
         *MW_METHODS,
         MW_ACSF_DEFAULT,
         MW_SAC_LN,
+        MW_ACSF_NOISY,
         SAC_TANH,
         MW_SAC_TANH,
         ACSF_DEFAULT,
@@ -305,6 +315,7 @@ def plan() -> list[Run]:
     # Meta-World (Fig. 7) seed 0, the last two ablations (layer norm, gradient clipping), then
     # Meta-World seed 1
     runs += [Run(m, 0, 100_000) for m in (MW_ACSF_DEFAULT, MW_SAC_LN, *METRIC_ABLATIONS[4:])]
+    runs += [Run(MW_ACSF_NOISY, 0, 100_000)]
     runs += [Run(m, 1, 100_000) for m in (MW_ACSF_DEFAULT, MW_SAC_LN)]
     # stage 1: the paper's comparison at 30k frames, seeds interleaved across methods. The
     # twin rule "q" comes early: with eq. 8's signed w (-1 on ||mu||^2) the paper's

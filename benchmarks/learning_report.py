@@ -23,6 +23,7 @@ from learning_plan import (
     METRIC_ABLATIONS,
     MW_ACSF,
     MW_ACSF_DEFAULT,
+    MW_ACSF_NOISY,
     MW_METHODS,
     MW_SAC,
     MW_SAC_LN,
@@ -133,6 +134,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         *(m.name for m in MW_METHODS),
         MW_SAC_TANH.name,
         MW_ACSF_DEFAULT.name,
+        MW_ACSF_NOISY.name,
         MW_SAC_LN.name,
     ]
     default_names = [
@@ -267,7 +269,9 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         "`mw_acsf_learned` = ACSF on phi / w pretrained on Meta-World expert / random data (D = 16);",
         "`mw_acsf_reward` = ACSF with phi = r, w = 1 (D = 1, a sanity baseline of the ACSF code path);",
         "`mw_sac` = goal-conditioned SAC (ReLU); `mw_sac_tanh_critic` = the same with Tanh in Q;",
-        "`mw_acsf_learned_metric_ln` = the recipe default's critic on the learned features;",
+        "`mw_acsf_learned_metric_ln` = the recipe default's critic on the learned features",
+        "(`metaworld_large`: 4 goals per task); `mw_acsf_noisy_metric_ln` = the same on",
+        "`metaworld_noisy` (40 goals, noisier and longer episodes: `reward_fit.md`);",
         "`mw_sac_ln` = SAC with the same LayerNorm in Q.",
         "",
     ]
@@ -314,6 +318,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         (MW_ACSF.name, MW_SAC.name),
         (MW_ACSF.name, MW_SAC_TANH.name),
         (MW_ACSF_DEFAULT.name, MW_SAC_LN.name),
+        (MW_ACSF_NOISY.name, MW_SAC_LN.name),
     ):
         pair = (acsf, sac)
         common = [f for f in report_frames if len(table(results, list(pair), f, MW_SPLITS)) == 4]
