@@ -45,6 +45,7 @@ from acsf_torchrl.training.config import (
     write_run_record,
 )
 from acsf_torchrl.training.features import feature_scaler
+from acsf_torchrl.training.timing import LoopTimes
 
 __all__ = ["RUN_SETTINGS", "crossed", "run", "train"]
 
@@ -88,13 +89,14 @@ def train(
     *,
     start_if_missing: bool = False,
     record: DictConfig | None = None,
-) -> None:
+) -> LoopTimes:
     """Trains ``agent`` ("acsf" or "sac") on ``setup``; writes eval.csv, logs and checkpoints in ``out``.
 
     ``cfg.resume`` continues ``out``'s checkpoint, records cut back to its frame count; with
     ``start_if_missing`` an agent without a checkpoint starts fresh instead (``agent=both``
     interrupted before its second agent's first checkpoint). Once the checks pass, ``record``
-    (default ``cfg``) is written as the run's config.
+    (default ``cfg``) is written as the run's config. Returns the wall time of each loop
+    phase (:class:`~acsf_torchrl.training.timing.LoopTimes`).
     """
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed)
@@ -224,7 +226,7 @@ def train(
     write_run_record(cfg if record is None else record)
     if frames >= cfg.collector.total_frames:
         print(f"{out}: already trained for {frames} frames")
-        return
+        return LoopTimes()
     config = OmegaConf.to_container(cfg, resolve=True)
     logger = records.make_logger(
         cfg.logger.backend,
@@ -305,45 +307,73 @@ def train(
         auto_register_policy_transforms=False,  # a feed-forward actor needs no InitTracker
     )
     pbar = tqdm.tqdm(total=total, initial=frames, desc=agent, unit="frames")
-    last_eval = evaluate(frames) if frames == 0 else {}
+    times = LoopTimes()
+    if frames == 0:
+        with times.phase("evaluate", learning=False):
+            last_eval = evaluate(frames)
+    else:
+        last_eval = {}
     start, start_frames = time.perf_counter(), frames
-    for data in collector:
-        if frames >= total:
+    batches = iter(collector)
+    while frames < total:
+        # timed as learning when updates follow the batch
+        learning = frames + cfg.collector.frames_per_batch >= cfg.collector.init_random_frames
+        with times.phase("collect", learning=learning):
+            data = next(batches, None)
+        if data is None:
             break
-        # the collector's trajectory ids restart in a resumed run: not part of a transition
-        data = data.exclude("collector")
-        guards.check_transitions(data, frames=frames)
-        replay_buffer.extend(data.reshape(-1))
+        with times.phase("extend", learning=learning):
+            # the collector's trajectory ids restart in a resumed run: not part of a transition
+            data = data.exclude("collector")
+            guards.check_transitions(data, frames=frames)
+            replay_buffer.extend(data.reshape(-1))
         new_frames = data.numel()
         frames += new_frames
-        metrics = {}
+        metrics, losses = {}, []
         if frames >= cfg.collector.init_random_frames:
-            losses = []
             for _ in range(max(1, int(new_frames * cfg.optim.utd_ratio))):
-                losses.append(update(replay_buffer.sample(), updates))
+                with times.phase("sample", learning=True):
+                    batch = replay_buffer.sample()
+                with times.phase("update", learning=True):
+                    losses.append(update(batch, updates))
                 updates += 1
-            metrics.update({f"train/{k}": v.item() for k, v in torch.stack(losses).mean().items()})
-        ended = data["next", keys.DONE].squeeze(-1)
-        if ended.any():
-            metrics["train/episode_return"] = data["next", "episode_reward"][ended].mean().item()
-        records.log_metrics(logger, metrics, frames)
+                times.updates += 1
+        with times.phase("log", learning=learning):
+            if losses:
+                metrics.update(
+                    {f"train/{k}": v.item() for k, v in torch.stack(losses).mean().items()}
+                )
+            ended = data["next", keys.DONE].squeeze(-1)
+            if ended.any():
+                metrics["train/episode_return"] = (
+                    data["next", "episode_reward"][ended].mean().item()
+                )
+            records.log_metrics(logger, metrics, frames)
+        if learning:
+            times.learning_frames += new_frames
+        else:
+            times.random_frames += new_frames
         if crossed(frames, new_frames, cfg.eval.every_frames) or frames >= total:
-            last_eval = evaluate(frames)
+            with times.phase("evaluate", learning=learning):
+                last_eval = evaluate(frames)
         if crossed(frames, new_frames, cfg.checkpoint.every_frames) or frames >= total:
-            checkpoint(frames, updates)
-        pbar.update(new_frames)
-        pbar.set_postfix(
-            fps=f"{(frames - start_frames) / (time.perf_counter() - start):.0f}",
-            **{
-                k.split("/", 1)[1]: f"{v:.2f}"
-                for k, v in last_eval.items()
-                if k.endswith("/return")
-            },
-        )
+            with times.phase("checkpoint", learning=learning):
+                checkpoint(frames, updates)
+        with times.phase("log", learning=learning):
+            pbar.update(new_frames)
+            pbar.set_postfix(
+                fps=f"{(frames - start_frames) / (time.perf_counter() - start):.0f}",
+                **{
+                    k.split("/", 1)[1]: f"{v:.2f}"
+                    for k, v in last_eval.items()
+                    if k.endswith("/return")
+                },
+            )
         if cfg.stop_after_frames is not None and frames >= cfg.stop_after_frames:
             break  # as if interrupted: no final checkpoint
     pbar.close()
     collector.shutdown()
+    return times
 
 
 def run(cfg: DictConfig, make_setup: Callable[[DictConfig, torch.device], TaskSetup]) -> Path:
