@@ -20,10 +20,15 @@ def check_finite(
 ) -> None:
     """Raises :class:`NonFiniteError` naming the first non-finite tensor of ``named``.
 
-    One device sync for all of them: the check costs a reduction per tensor, not a copy.
+    One device sync for all of them. A sum of finite numbers that is finite proves them all
+    finite (a NaN or infinity makes the sum NaN or infinite), so the check costs one ``sum``
+    per tensor; only when a sum is not finite (a non-finite entry, or finite ones whose sum
+    overflows) does the exact ``isfinite`` test run, to name the tensors or to let them pass.
     """
     named = [(n, t) for n, t in named if t is not None and t.is_floating_point()]
     if not named:
+        return
+    if bool(torch.stack([t.sum() for _, t in named]).isfinite().all()):
         return
     finite = torch.stack([t.isfinite().all() for _, t in named])
     if bool(finite.all()):

@@ -161,7 +161,8 @@ def train(
         else loss_module
     )
     target_updater = SoftUpdate(loss_module, tau=cfg.optim.tau)
-    optimizer = torch.optim.Adam(loss_module.parameters(), lr=cfg.optim.lr)
+    # foreach: one kernel per Adam op for all parameters, the same arithmetic as the loop over them
+    optimizer = torch.optim.Adam(loss_module.parameters(), lr=cfg.optim.lr, foreach=True)
     online_phi = setup.online_phi if agent == "acsf" else None
     phi_optimizer = (
         torch.optim.Adam(online_phi.parameters(), lr=cfg.optim.lr) if online_phi else None
@@ -305,6 +306,7 @@ def train(
         init_random_frames=max(cfg.collector.init_random_frames - frames, 0),
         device=device,
         auto_register_policy_transforms=False,  # a feed-forward actor needs no InitTracker
+        track_traj_ids=False,  # no trajectory ids: transitions are sampled one by one
     )
     pbar = tqdm.tqdm(total=total, initial=frames, desc=agent, unit="frames")
     times = LoopTimes()
@@ -323,8 +325,6 @@ def train(
         if data is None:
             break
         with times.phase("extend", learning=learning):
-            # the collector's trajectory ids restart in a resumed run: not part of a transition
-            data = data.exclude("collector")
             guards.check_transitions(data, frames=frames)
             replay_buffer.extend(data.reshape(-1))
         new_frames = data.numel()
