@@ -243,6 +243,15 @@ MW_ACSF_DEFAULT = metric_acsf(
     family="metaworld_large",
 )
 MW_SAC_LN = Method("mw_sac_ln", METAWORLD_RECIPE, "sac", LAYER_NORM, group="metaworld")
+# issue 17: 8 training envs stepped as one batch (env.num_envs=8, the recipe's fast path)
+# against the one-env runs of the same two methods: learning per frame, 3 seeds at 30k
+BATCHED_ENVS = ("env.num_envs=8",)
+ACSF_BATCHED = metric_acsf(
+    "acsf_metric_ln_envs8", scaling="none", group="batched", extra=BATCHED_ENVS
+)
+SAC_LN_BATCHED = Method(
+    "sac_ln_envs8", REACHER_RECIPE, "sac", (*LAYER_NORM, *BATCHED_ENVS), group="batched"
+)
 # every method by name (the SAC runs made before `sac` had ReLU in Q like psi included)
 METHODS = {
     m.name: m
@@ -262,6 +271,8 @@ METHODS = {
         ACSF_LEARNED_SMALL,
         ACSF_RELABEL,
         *METRIC_ABLATIONS,
+        ACSF_BATCHED,
+        SAC_LN_BATCHED,
     )
 }
 MW_SPLITS = ("reach-v3", "door-close-v3")  # the Meta-World recipe's eval.csv "split" column
@@ -314,6 +325,9 @@ def plan() -> list[Run]:
     runs += [Run(m, seed, 100_000) for seed in (0, 1, 2) for m in MW_METHODS]
     # stage 6: the Tanh-critic SAC runs (done here before `sac` had ReLU), rerun last elsewhere
     runs += [Run(SAC_TANH, seed, 100_000) for seed in (0, 1, 2)] + [Run(MW_SAC_TANH, 0, 30_000)]
+    # stage 7 (issue 17, appended so that every run above keeps its place): batched envs'
+    # learning per frame, against acsf_metric_ln / sac_ln's seeds at 30k
+    runs += [Run(m, seed, 30_000) for seed in (0, 1, 2) for m in (ACSF_BATCHED, SAC_LN_BATCHED)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
 
 

@@ -46,6 +46,17 @@ class TestPlan:
             first_seed_one = next(i for i, r in enumerate(order) if r.seed == 1)
             assert {r.method for r in order[:first_seed_one]} == set(main)
 
+    def test_batched_env_runs_come_last(self):
+        # issue 17's runs were appended: the runs planned before them keep their order
+        runs = lp.plan()
+        batched = [r for r in runs if r.method.group == "batched"]
+        assert runs[-len(batched) :] == batched
+        assert {(r.method.name, r.seed, r.frames) for r in batched} == {
+            (m, s, 30_000) for m in ("acsf_metric_ln_envs8", "sac_ln_envs8") for s in (0, 1, 2)
+        }
+        for run in batched:
+            assert "env.num_envs=8" in run.method.overrides
+
 
 class TestDone:
     def test_later_row_wins_and_late_evaluations_snap(self, runs_dir):
