@@ -1,5 +1,6 @@
 """Throughput benchmark: gradient updates/s of SFSACLoss vs TorchRL's SACLoss vs a hand-written SAC,
-matmul peak fraction at hidden 1024, and env / collector steps per second.
+matmul peak fraction at hidden 1024, env / collector steps per second, and the recipe's whole
+training loop vs a plain PyTorch loop in frames per second (issue 17).
 
     python benchmarks/throughput.py                  # everything, writes docs/results/throughput.md
     python benchmarks/throughput.py --quick          # fewer repeats (a smoke test, ~1 min)
@@ -414,6 +415,35 @@ def _vmap_section(args, repeats: int) -> dict:
     return {"vmap": rows}
 
 
+def _loop_section(args, repeats: int) -> dict:
+    """Issue 17: the recipe's training loop vs the plain PyTorch loop, frames/s, interleaved."""
+    import dataclasses
+
+    from throughput_loops import interleaved_runs, plain_loop, recipe_run
+
+    frames, random_frames = (400, 400) if args.quick else (1000, 1000)
+    sizes = {"frames": frames, "random_frames": random_frames}
+    fns = {
+        "plain PyTorch SAC": lambda: plain_loop(
+            total_frames=random_frames + frames, init_random_frames=random_frames
+        ),
+        "recipe SAC": lambda: recipe_run("sac", **sizes),
+        "recipe ACSF": lambda: recipe_run("acsf", **sizes),
+    }
+    for n in LOOP_NUM_ENVS:
+        for agent in ("sac", "acsf"):
+            fns[f"recipe {agent.upper()}, env.num_envs={n}"] = lambda agent=agent, n=n: recipe_run(
+                agent, **sizes, extra=(f"env.num_envs={n}",)
+            )
+    runs = interleaved_runs(fns, rounds=2 if args.quick else 3)
+    return {
+        "loop": {
+            **sizes,
+            "runs": {name: [dataclasses.asdict(t) for t in ts] for name, ts in runs.items()},
+        }
+    }
+
+
 def _compile_section(args, repeats: int) -> dict:
     rows = []
     # hidden 256 only: there Python overhead dominates; at 1024 matmuls do (and each
@@ -426,13 +456,15 @@ def _compile_section(args, repeats: int) -> dict:
     return {"compile": rows}
 
 
-SECTIONS = ("updates", "env", "compile", "threads", "vmap")
+LOOP_NUM_ENVS = (8, 40)  # batched reacher envs of the loop section (200 frames per batch)
+SECTIONS = ("updates", "env", "compile", "threads", "vmap", "loop")
 SECTION_FNS = {
     "updates": _updates_section,
     "env": _env_section,
     "compile": _compile_section,
     "threads": _threads_section,
     "vmap": _vmap_section,
+    "loop": _loop_section,
 }
 
 

@@ -1,5 +1,6 @@
 """``docs/results/throughput.md`` from the raw numbers of ``throughput.py`` (its JSON): the
-tables, the fraction of the matmul peak, and the targets of issue 7 vs what was reached."""
+tables, the fraction of the matmul peak, the training loop against the plain PyTorch loop,
+and the targets of issues 7 and 17 vs what was reached."""
 
 from __future__ import annotations
 
@@ -10,6 +11,8 @@ from pathlib import Path
 
 import torch
 from throughput_updates import BATCHED, ENVS, update_flops
+
+from acsf_torchrl.training.timing import LoopTimes
 
 
 def machine() -> list[str]:
@@ -215,6 +218,8 @@ def write_report(res: dict, out: Path) -> None:
             "|---|---|",
             *(f"| {n} | {fmt_rate(v)} |" for n, v in res["threads"].items()),
         ]
+    if "loop" in res:
+        lines += ["", *loop_lines(res["loop"])]
     lines += ["", "## Targets of issue 7 vs reached", "", *targets(res), ""]
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
@@ -320,5 +325,95 @@ def targets(res: dict) -> list[str]:
             + " slower than raw physics per frame"
             + (f", {raw / full['steps_per_s']:.1f}x with the transforms at N={n}" if full else "")
             + f" ({'met' if raw / best <= 2 else 'not met'} at N={n})."
+        )
+    return lines
+
+
+PLAIN = "plain PyTorch SAC"
+
+
+def loop_lines(loop: dict) -> list[str]:
+    """The training-loop table of issue 17 and its targets."""
+    runs = {
+        name: [LoopTimes(**t) for t in ts] for name, ts in loop["runs"].items()
+    }  # one LoopTimes per round
+
+    def med(name: str, **kw) -> float:
+        return statistics.median(t.frames_per_s(**kw) for t in runs[name])
+
+    def spread(name: str, **kw) -> str:
+        rates = [t.frames_per_s(**kw) for t in runs[name]]
+        return f"{statistics.median(rates):.1f} [{min(rates):.1f}–{max(rates):.1f}]"
+
+    base = med(PLAIN, learning=True)
+    base_collect = med(PLAIN, learning=True, without=("sample", "update"))
+    rounds = len(next(iter(runs.values())))
+    lines = [
+        "## Training loop: the recipe vs a plain PyTorch loop (issue 17)",
+        "",
+        "Goal-conditioned SAC at equal sizes: hidden 256x256 (ReLU), batch 256, UTD 1 (one",
+        "update per frame), no layer norm in the critic (CleanRL has none), 1 torch thread, the",
+        "multi-goal reacher. `recipe ...` = `recipes/multigoal_reacher.py`'s training loop",
+        "(`acsf_torchrl.training.loop.train`, in process, `throughput_loops.EQUAL_SIZES`);",
+        f"`{PLAIN}` = `throughput_loops.plain_loop`, CleanRL's loop (numpy env, tensor",
+        "buffer, three Adams, losses read every 100 updates). Each run: "
+        f"{loop['random_frames']} uniformly random frames, then {loop['frames']} frames with",
+        f"updates; {rounds} rounds, interleaved (round-robin, rotating order). Frames/s from the",
+        "loops' own phase timers (`LoopTimes`), evaluation and checkpoints left out:",
+        "*with updates* = collect + extend + sample + update + log of the frames trained on;",
+        "*without updates* = the same frames' collect + extend + log alone (the policy acting,",
+        "the buffer filled, no sampling or update); *random actions* = the first frames.",
+        "`env.num_envs=N` rows step N reacher envs per step call (not learning-per-frame",
+        "equal to one env: see `benchmarks/learning_plan.py`'s batched runs). Cells: median",
+        "[min–max] over rounds; ratios of medians.",
+        "",
+        "| loop | frames/s with updates | vs plain | frames/s without updates | vs plain |"
+        " frames/s random actions |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name in runs:
+        with_updates = med(name, learning=True)
+        without = med(name, learning=True, without=("sample", "update"))
+        lines.append(
+            f"| {name} | {spread(name, learning=True)} | {with_updates / base:.2f}x | "
+            f"{spread(name, learning=True, without=('sample', 'update'))} | "
+            f"{without / base_collect:.2f}x | {spread(name, learning=False)} |"
+        )
+    ms = {
+        name: {
+            p: 1000 * statistics.median(t.learning[p] / t.learning_frames for t in ts)
+            for p in ("collect", "extend", "sample", "update", "log")
+        }
+        for name, ts in runs.items()
+    }
+    lines += [
+        "",
+        "Where the milliseconds of a frame with updates go (medians, ms per frame):",
+        "",
+        "| loop | collect | extend | sample | update | log |",
+        "|---|---|---|---|---|---|",
+        *(
+            f"| {name} | " + " | ".join(f"{v:.2f}" for v in phases.values()) + " |"
+            for name, phases in ms.items()
+        ),
+        "",
+        "The per-operator split of each phase is in [profile.md](profile.md).",
+        "",
+        "Targets of issue 17 (recipe frames/s at UTD 1, 1 thread, equal sizes, vs the plain loop):",
+        "",
+    ]
+    for agent in ("SAC", "ACSF"):
+        single = med(f"recipe {agent}", learning=True) / base
+        batched = {
+            name.split("=")[-1]: med(name, learning=True) / base
+            for name in runs
+            if name.startswith(f"recipe {agent}, env.num_envs=")
+        }
+        best = max(batched.values(), default=float("nan"))
+        lines.append(
+            f"- {agent}: one env {single:.2f}x ({'met' if single >= 1.0 else 'not met'}: "
+            ">= 1.0x); batched "
+            + ", ".join(f"N={n} {r:.2f}x" for n, r in batched.items())
+            + f" ({'met' if best >= 1.2 else 'not met'}: goal 1.2x)"
         )
     return lines

@@ -1,5 +1,6 @@
 """The three timed SAC updates of ``throughput.py`` (TorchRL's ``SACLoss``, our ``SFSACLoss``, a
-hand-written CleanRL-style update) at equal sizes, their FLOPs, and the benchmark's sizes."""
+hand-written CleanRL-style update, :class:`PlainSAC`, which ``plain_loop.py`` also trains) at
+equal sizes, their FLOPs, and the benchmark's sizes."""
 
 from __future__ import annotations
 
@@ -126,53 +127,79 @@ class CleanActor(nn.Module):
         return y_t, log_prob.sum(-1, keepdim=True)
 
 
+class PlainSAC:
+    """CleanRL's SAC update (``sac_continuous_action.py``) on goal-conditioned inputs, plain PyTorch.
+
+    Twin critics and their targets, three Adams (critic, actor, temperature), the actor and
+    temperature stepped every update, ``lerp_`` target update. ``act`` samples an action.
+    """
+
+    def __init__(self, obs: int, goal: int, act: int, hidden: int) -> None:
+        self.actor = CleanActor(obs + goal, act, hidden)
+        self.qf1, self.qf2 = (_mlp([obs + act + goal, hidden, hidden, 1]) for _ in range(2))
+        self.qf1_t, self.qf2_t = (_mlp([obs + act + goal, hidden, hidden, 1]) for _ in range(2))
+        self.qf1_t.load_state_dict(self.qf1.state_dict())
+        self.qf2_t.load_state_dict(self.qf2.state_dict())
+        self.log_alpha = torch.zeros(1, requires_grad=True)
+        self.target_entropy = -float(act)
+        self.q_opt = torch.optim.Adam([*self.qf1.parameters(), *self.qf2.parameters()], lr=LR)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=LR)
+        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=LR)
+        self.sources = [*self.qf1.parameters(), *self.qf2.parameters()]
+        self.targets = [*self.qf1_t.parameters(), *self.qf2_t.parameters()]
+
+    @torch.no_grad()
+    def act(self, obs: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        return self.actor(torch.cat([obs, goal], -1))[0]
+
+    def update(
+        self,
+        s: torch.Tensor,
+        g: torch.Tensor,
+        a: torch.Tensor,
+        r: torch.Tensor,
+        s2: torch.Tensor,
+        term: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """One update on a batch; returns the (detached) critic and actor losses."""
+        alpha = self.log_alpha.exp().detach()
+        with torch.no_grad():
+            a2, logp2 = self.actor(torch.cat([s2, g], -1))
+            x2 = torch.cat([s2, a2, g], -1)
+            min_q = torch.min(self.qf1_t(x2), self.qf2_t(x2)) - alpha * logp2
+            y = r + (1 - term) * GAMMA * min_q
+        x = torch.cat([s, a, g], -1)
+        qf_loss = nn.functional.mse_loss(self.qf1(x), y) + nn.functional.mse_loss(self.qf2(x), y)
+        self.q_opt.zero_grad(set_to_none=True)
+        qf_loss.backward()
+        self.q_opt.step()
+
+        pi, logp = self.actor(torch.cat([s, g], -1))
+        xp = torch.cat([s, pi, g], -1)
+        actor_loss = (alpha * logp - torch.min(self.qf1(xp), self.qf2(xp))).mean()
+        self.actor_opt.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self.actor_opt.step()
+
+        alpha_loss = (-self.log_alpha.exp() * (logp.detach() + self.target_entropy)).mean()
+        self.alpha_opt.zero_grad(set_to_none=True)
+        alpha_loss.backward()
+        self.alpha_opt.step()
+        with torch.no_grad():
+            for tp, p in zip(self.targets, self.sources, strict=True):
+                tp.lerp_(p, TAU)
+        return qf_loss.detach(), actor_loss.detach()
+
+
 def cleanrl_update(obs: int, goal: int, act: int, hidden: int) -> Callable:
-    """A plain PyTorch SAC update in CleanRL's shape (``sac_continuous_action.py``), actor every step."""
-    actor = CleanActor(obs + goal, act, hidden)
-    qf1, qf2 = (_mlp([obs + act + goal, hidden, hidden, 1]) for _ in range(2))
-    qf1_t, qf2_t = (_mlp([obs + act + goal, hidden, hidden, 1]) for _ in range(2))
-    qf1_t.load_state_dict(qf1.state_dict())
-    qf2_t.load_state_dict(qf2.state_dict())
-    log_alpha = torch.zeros(1, requires_grad=True)
-    target_entropy = -float(act)
-    q_opt = torch.optim.Adam([*qf1.parameters(), *qf2.parameters()], lr=LR)
-    actor_opt = torch.optim.Adam(actor.parameters(), lr=LR)
-    alpha_opt = torch.optim.Adam([log_alpha], lr=LR)
-    sources = [*qf1.parameters(), *qf2.parameters()]
-    targets = [*qf1_t.parameters(), *qf2_t.parameters()]
+    """A plain PyTorch SAC update in CleanRL's shape (:class:`PlainSAC`) on one fixed batch."""
+    sac = PlainSAC(obs, goal, act, hidden)
     b = make_batch(obs, goal, act, 1)
     s, g, a = b["observation"], b["goal"], b["action"]
     s2, r, term = b["next", "observation"], b["next", "reward"], b["next", "terminated"].float()
-    sg, s2g = torch.cat([s, g], -1), torch.cat([s2, g], -1)
 
     def update() -> torch.Tensor:
-        alpha = log_alpha.exp().detach()
-        with torch.no_grad():
-            a2, logp2 = actor(s2g)
-            x2 = torch.cat([s2, a2, g], -1)
-            min_q = torch.min(qf1_t(x2), qf2_t(x2)) - alpha * logp2
-            y = r + (1 - term) * GAMMA * min_q
-        x = torch.cat([s, a, g], -1)
-        qf_loss = nn.functional.mse_loss(qf1(x), y) + nn.functional.mse_loss(qf2(x), y)
-        q_opt.zero_grad(set_to_none=True)
-        qf_loss.backward()
-        q_opt.step()
-
-        pi, logp = actor(sg)
-        xp = torch.cat([s, pi, g], -1)
-        actor_loss = (alpha * logp - torch.min(qf1(xp), qf2(xp))).mean()
-        actor_opt.zero_grad(set_to_none=True)
-        actor_loss.backward()
-        actor_opt.step()
-
-        alpha_loss = (-log_alpha.exp() * (logp.detach() + target_entropy)).mean()
-        alpha_opt.zero_grad(set_to_none=True)
-        alpha_loss.backward()
-        alpha_opt.step()
-        with torch.no_grad():
-            for tp, p in zip(targets, sources, strict=True):
-                tp.lerp_(p, TAU)
-        return qf_loss.detach()
+        return sac.update(s, g, a, r, s2, term)[0]
 
     return update
 

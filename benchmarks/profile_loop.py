@@ -1,0 +1,376 @@
+"""Profile of issue 17: where each millisecond of a recipe iteration goes, against the plain loop.
+
+    python benchmarks/profile_loop.py                 # writes docs/results/profile.md
+    python benchmarks/profile_loop.py --frames 400    # shorter (a smoke test)
+
+Runs ``recipes/multigoal_reacher.py``'s training loop (:func:`acsf_torchrl.training.loop.train`,
+in this process, agents SAC and ACSF) and the hand-written loop at equal sizes (both in
+``throughput_loops.py``: hidden 256x256, batch 256, UTD 1, no layer norm, 1 torch thread). Each run collects ``--random-frames`` uniformly random frames, then ``--frames`` frames
+with an update each; the runs are interleaved (round-robin, rotating order, ``--rounds``
+rounds) so a change of the machine's load hits each alike. The loops time themselves per
+phase (:class:`~acsf_torchrl.training.timing.LoopTimes`: collect, extend, sample, update, log),
+evaluation and checkpoints left out. A second, shorter pass of each under ``torch.profiler``
+splits every phase into the operators it spends its time in.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from collections.abc import Callable
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "disable")
+
+import torch
+from throughput_loops import (
+    EQUAL_SIZES,
+    interleaved_runs,
+    plain_loop,
+    recipe_overrides,
+    recipe_run,
+)
+from throughput_report import machine
+
+from acsf_torchrl.training.timing import LoopTimes
+
+ROOT = Path(__file__).resolve().parents[1]
+
+LOOP_PHASES = ("collect", "extend", "sample", "update", "log")
+LEARNING = "loop/learning/"  # the profiler regions of LoopTimes' learning stage
+
+
+def candidates(frames: int, random_frames: int) -> dict[str, Callable[[], LoopTimes]]:
+    sizes = {"frames": frames, "random_frames": random_frames}
+    return {
+        "plain PyTorch SAC": lambda: plain_loop(
+            total_frames=random_frames + frames, init_random_frames=random_frames
+        ),
+        "recipe SAC": lambda: recipe_run("sac", **sizes),
+        "recipe ACSF": lambda: recipe_run("acsf", **sizes),
+    }
+
+
+# run in a child process with a checkout on PYTHONPATH: the recipe script, with a timestamp
+# at each collector batch's log call (the loop's one per batch, in every version of the loop)
+STAMP_CHILD = """
+import json, runpy, sys, time
+from acsf_torchrl.training import records
+stamps, log_metrics = [], records.log_metrics
+def stamped(logger, metrics, step):
+    log_metrics(logger, metrics, step)
+    if not any(k.startswith("eval/") for k in metrics):
+        stamps.append((step, time.perf_counter()))
+records.log_metrics = stamped
+sys.argv = sys.argv[1:]
+runpy.run_path(sys.argv[0], run_name="__main__")
+print("STAMPS", json.dumps(stamps))
+"""
+
+
+def script_ms_per_frame(checkout: Path, agent: str, *, frames: int, random_frames: int) -> float:
+    """Wall ms per frame with updates of ``recipes/multigoal_reacher.py`` of ``checkout``.
+
+    From the batches' log timestamps: the time from the batch that reached
+    ``random_frames`` (the first with updates) to the last one, over the frames between.
+    """
+    with tempfile.TemporaryDirectory() as tmp:
+        overrides = recipe_overrides(
+            agent, Path(tmp) / "run", frames=frames, random_frames=random_frames
+        )
+        env = {**os.environ, "PYTHONPATH": str(checkout), "RL_WARNINGS": "False"}
+        script = str(checkout / "recipes" / "multigoal_reacher.py")
+        cmd = [sys.executable, "-c", STAMP_CHILD, script, *overrides]
+        proc = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True)
+    line = next(x for x in proc.stdout.splitlines() if x.startswith("STAMPS "))
+    stamps = dict(json.loads(line[len("STAMPS ") :]))
+    end = random_frames + frames
+    return 1000 * (stamps[end] - stamps[random_frames]) / (end - random_frames)
+
+
+def before_after(before: Path, args: argparse.Namespace) -> dict[str, dict[str, list[float]]]:
+    """Ms per frame with updates of the recipe script of ``before`` and of this checkout,
+    timed alike (:func:`script_ms_per_frame`), interleaved."""
+    out: dict[str, dict[str, list[float]]] = {}
+    checkouts = {"before": before, "after": ROOT}
+    sizes = {"frames": args.frames, "random_frames": args.random_frames}
+    for r in range(args.rounds):
+        for agent in ("sac", "acsf"):
+            for name in list(checkouts)[r % 2 :] + list(checkouts)[: r % 2]:
+                ms = script_ms_per_frame(checkouts[name], agent, **sizes)
+                out.setdefault(agent, {}).setdefault(name, []).append(ms)
+                print(f"round {r}: {agent} {name} {ms:.2f} ms per frame", flush=True)
+    return out
+
+
+def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
+    """Each change of the speed work against what it replaced, interleaved in this process
+    (calls/s medians): end-to-end runs are too noisy here to resolve a few percent.
+
+    The recipe's SAC at the benchmark's sizes: the finiteness guard of the update (sum per
+    tensor first vs ``isfinite`` per tensor, on the gradients of one real backward), Adam's
+    step (``foreach=True`` vs the loop over parameters), and collector batches of 200 frames
+    with the actor (``track_traj_ids=False`` vs the default).
+    """
+    from throughput import interleaved, summary
+    from throughput_updates import make_batch
+    from torchrl.collectors import Collector
+    from torchrl.envs import Compose, RewardSum, TransformedEnv
+
+    from acsf_torchrl.envs import make_multigoal_reacher
+    from acsf_torchrl.training import guards
+    from acsf_torchrl.training.agent import make_agent_and_loss
+
+    env = TransformedEnv(make_multigoal_reacher("train", seed=0), Compose(RewardSum()))
+    actor, loss = make_agent_and_loss(
+        "sac",
+        observation_dim=8,
+        goal_dim=2,
+        action_spec=env.action_spec,
+        feature_dim=1,
+        task_weights=None,
+        train_task_weights=False,
+        num_cells=[256, 256],
+        twin_rule="q",
+        entropy_in="separate",
+        alpha_init=0.05,
+        gamma=0.99,
+        device=torch.device("cpu"),
+    )
+    out = loss(make_batch(8, 2, 2, 4))
+    sum(v for k, v in out.items() if k.startswith("loss_")).backward()
+    grads = [(n, p.grad) for n, p in loss.named_parameters()]
+
+    def isfinite_per_tensor() -> None:  # the guard before: one isfinite().all() per tensor
+        named = [(n, t) for n, t in grads if t is not None and t.is_floating_point()]
+        bool(torch.stack([t.isfinite().all() for _, t in named]).all())
+
+    adam = {fe: torch.optim.Adam(loss.parameters(), lr=3e-4, foreach=fe) for fe in (False, True)}
+
+    def collector(track: bool) -> Callable[[], None]:
+        batches = iter(
+            Collector(
+                TransformedEnv(make_multigoal_reacher("train", seed=0), Compose(RewardSum())),
+                actor,
+                frames_per_batch=200,
+                total_frames=-1,
+                auto_register_policy_transforms=False,
+                track_traj_ids=track,
+            )
+        )
+        return lambda: next(batches)
+
+    groups = {
+        "finiteness guard": {
+            "before: isfinite per tensor": isfinite_per_tensor,
+            "after: check_finite (sum first)": lambda: guards.check_finite(
+                grads, what="gradients", where="here"
+            ),
+        },
+        "Adam step": {
+            "before: foreach=False": adam[False].step,
+            "after: foreach=True": adam[True].step,
+        },
+        "collector batch (200 frames)": {
+            "before: track_traj_ids=True": collector(True),
+            "after: track_traj_ids=False": collector(False),
+        },
+    }
+    res = {}
+    for group, fns in groups.items():
+        inner = 2 if group.startswith("collector") else 50
+        rates = interleaved(fns, repeats=repeats, inner=inner, warmup=2)
+        res[group] = {n: summary(r)["median"] for n, r in rates.items()}
+        print(group, res[group], flush=True)
+    return res
+
+
+def ms_per_frame(times: LoopTimes, phase: str) -> float:
+    return 1000 * times.learning[phase] / times.learning_frames
+
+
+def operator_profile(fn: Callable[[], LoopTimes]) -> dict[str, dict[str, float]]:
+    """``{phase: {operator: self CPU ms per learning frame}}`` of one run under torch.profiler.
+
+    Each operator's self time goes to the ``loop/learning/<phase>`` region it ran in; the
+    phase's wall ms per frame of the same (profiled) run is under ``"(wall)"``.
+    """
+    from torch.profiler import ProfilerActivity, profile
+
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        times = fn()
+    per_phase: dict[str, dict[str, float]] = defaultdict(lambda: defaultdict(float))
+    region_of: dict[int, str | None] = {}  # event id -> its learning-stage phase (memo)
+
+    def phase(event) -> str | None:
+        path = []
+        while event is not None and id(event) not in region_of:
+            if event.name.startswith("loop/"):
+                found = event.name.split("/")[2] if event.name.startswith(LEARNING) else None
+                region_of[id(event)] = found
+                break
+            path.append(event)
+            event = event.cpu_parent
+        found = region_of.get(id(event)) if event is not None else None
+        for e in path:
+            region_of[id(e)] = found
+        return found
+
+    for event in prof.events():
+        if not event.name.startswith("loop/") and (name := phase(event)) is not None:
+            per_phase[name][event.name] += event.self_cpu_time_total / 1000
+    frames = times.learning_frames
+    out = {p: {k: v / frames for k, v in ops.items()} for p, ops in per_phase.items()}
+    for p in LOOP_PHASES:
+        out.setdefault(p, {})["(wall)"] = 1000 * times.learning[p] / frames
+    return out
+
+
+def write_page(res: dict, out: Path, args: argparse.Namespace) -> None:
+    runs: dict[str, list[LoopTimes]] = res["runs"]
+    names = list(runs)
+    base = "plain PyTorch SAC"
+
+    def med(name: str, fn: Callable[[LoopTimes], float]) -> float:
+        return statistics.median(fn(t) for t in runs[name])
+
+    lines = [
+        "# Profile of one training iteration (issue 17)",
+        "",
+        "Written by `benchmarks/profile_loop.py` (`python benchmarks/profile_loop.py`).",
+        "",
+        "## Machine and setup",
+        "",
+        *res["machine"],
+        f"- measured {res['at']} in {res['wall_s'] / 60:.1f} min, load average at its start "
+        f"{', '.join(f'{x:.1f}' for x in res['load'])}. {args.note}".rstrip(),
+        "",
+        "Goal-conditioned SAC at equal sizes: actor and twin critics hidden 256x256 (ReLU), batch",
+        "256, UTD 1 (one update per frame), Adam 3e-4, no layer norm in the critic (CleanRL has",
+        "none), the multi-goal reacher (frame_skip 2, 100-step episodes). `recipe SAC` /",
+        "`recipe ACSF` = `recipes/multigoal_reacher.py`'s loop (`acsf_torchrl.training.loop.train`)",
+        f"with `{' '.join(EQUAL_SIZES)}`; `plain PyTorch SAC` = `plain_loop` in `benchmarks/throughput_loops.py`",
+        "(CleanRL's loop: numpy env, tensor buffer, three Adams, losses read every 100 updates).",
+        f"Each run: {args.random_frames} random frames, then {args.frames} frames with updates;",
+        f"{args.rounds} interleaved rounds (cells: median over rounds).",
+        "Per phase: wall milliseconds per frame of the learning stage, from the loops' own",
+        "timers (`LoopTimes`); evaluation and checkpoints left out.",
+        "",
+        "| phase | " + " | ".join(names) + " |",
+        "|---|" + "---|" * len(names),
+    ]
+    for phase in LOOP_PHASES:
+        cells = [f"{med(n, lambda t, p=phase: ms_per_frame(t, p)):.2f}" for n in names]
+        lines.append(f"| {phase} | " + " | ".join(cells) + " |")
+    totals = [med(n, lambda t: 1000 / t.frames_per_s(learning=True)) for n in names]
+    lines.append("| **total** | " + " | ".join(f"**{t:.2f}**" for t in totals) + " |")
+    fps = [med(n, lambda t: t.frames_per_s(learning=True)) for n in names]
+    lines.append("| frames/s | " + " | ".join(f"{f:.1f}" for f in fps) + " |")
+    ref = fps[names.index(base)]
+    lines.append("| vs plain | " + " | ".join(f"{f / ref:.2f}x" for f in fps) + " |")
+    lines += [
+        "",
+        "## Inside each phase (torch.profiler)",
+        "",
+        f"One more run of each ({args.profile_frames} learning frames) under `torch.profiler`",
+        "(which slows every operator down a little, alike for both loops): per phase, its wall",
+        "ms per learning frame in that run, how much of it operators took (self CPU time, all",
+        "operators), the rest (Python between operators: module calls, TensorDict and",
+        "vmap bookkeeping, the env's Python), and the operators that took the most.",
+        "",
+    ]
+    for name, phases in res["operators"].items():
+        lines += [f"### {name}", ""]
+        for phase in LOOP_PHASES:
+            ops = dict(phases.get(phase, {}))
+            wall = ops.pop("(wall)", float("nan"))
+            ranked = sorted(ops.items(), key=lambda kv: -kv[1])
+            total = sum(ops.values())
+            top = ", ".join(f"`{k}` {v:.2f}" for k, v in ranked[:6])
+            lines.append(
+                f"- {phase}: {wall:.2f} ms wall, {total:.2f} in operators, "
+                f"{wall - total:.2f} outside them; {top}"
+            )
+        lines.append("")
+    lines += [
+        "## The changes one by one",
+        "",
+        "Each change of the speed work against what it replaced, interleaved in one process",
+        "(calls per second, medians of 7 repeats; `changes_one_by_one`), on the recipe's SAC at",
+        "the sizes above; the saving is per call, an update or a collector batch:",
+        "",
+        "| what | before, ms per call | after, ms per call | saved per call, ms |",
+        "|---|---|---|---|",
+    ]
+    for group, rates in res["changes"].items():
+        (_, before), (_, after) = rates.items()
+        lines.append(
+            f"| {group}: {' vs '.join(n.split(': ', 1)[1] for n in rates)} | "
+            f"{1000 / before:.3f} | {1000 / after:.3f} | {1000 / before - 1000 / after:.3f} |"
+        )
+    lines.append("")
+    if "before_after" in res:
+        lines += [
+            "## Before and after the speed work",
+            "",
+            f"`--before {args.before_label}`: the recipe script of that commit and of this",
+            "checkout, each run as a user runs it (a subprocess) at the sizes above, timed from",
+            "a timestamp at each collector batch's log call (the one the loop makes per batch,",
+            "in both versions): ms from the first batch with updates to the last, per frame",
+            f"between; interleaved, {args.rounds} rounds (medians).",
+            "",
+            "| agent | before, ms per frame | after, ms per frame | after / before (time) |",
+            "|---|---|---|---|",
+        ]
+        for agent, by in res["before_after"].items():
+            b, a = (statistics.median(by[k]) for k in ("before", "after"))
+            lines.append(f"| {agent} | {b:.2f} | {a:.2f} | {a / b:.2f} |")
+        lines.append("")
+    out.write_text("\n".join(lines).rstrip() + "\n")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--frames", type=int, default=1000, help="frames with updates per run")
+    parser.add_argument("--random-frames", type=int, default=1000, help="random frames first")
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--profile-frames", type=int, default=200)
+    parser.add_argument(
+        "--before",
+        type=Path,
+        default=None,
+        help="a checkout of the code before (e.g. git worktree add /tmp/before <commit>):"
+        " its recipe script timed against this one's",
+    )
+    parser.add_argument("--before-label", default="", help="how the page names --before")
+    parser.add_argument("--note", default="", help="what else ran meanwhile")
+    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "results" / "profile.md")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    load, t0 = os.getloadavg(), time.perf_counter()
+    res: dict = {"machine": machine(), "at": time.strftime("%Y-%m-%d %H:%M"), "load": load}
+    res["runs"] = interleaved_runs(candidates(args.frames, args.random_frames), args.rounds)
+    res["operators"] = {
+        name: operator_profile(fn)
+        for name, fn in candidates(args.profile_frames, args.random_frames).items()
+        if args.profile_frames > 0  # 0: no profiler pass
+    }
+    res["changes"] = changes_one_by_one(repeats=7)
+    if args.before is not None:
+        res["before_after"] = before_after(args.before, args)
+    res["wall_s"] = time.perf_counter() - t0
+    write_page(res, args.out, args)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
