@@ -2,6 +2,9 @@
 
     python benchmarks/profile_loop.py                 # writes docs/results/profile.md
     python benchmarks/profile_loop.py --frames 400    # shorter (a smoke test)
+    python benchmarks/profile_loop.py --before /tmp/before --before-label 4b263ba
+                                                      # also time that checkout's recipe
+    python benchmarks/profile_loop.py --report-only   # the page from benchmarks/runs/profile_loop.json
 
 Runs ``recipes/multigoal_reacher.py``'s training loop (:func:`acsf_torchrl.training.loop.train`,
 in this process, agents SAC and ACSF) and the hand-written loop at equal sizes (both in
@@ -16,6 +19,7 @@ splits every phase into the operators it spends its time in.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import statistics
@@ -44,6 +48,7 @@ from acsf_torchrl.training.timing import LoopTimes
 ROOT = Path(__file__).resolve().parents[1]
 
 LOOP_PHASES = ("collect", "extend", "sample", "update", "log")
+RAW = ROOT / "benchmarks" / "runs" / "profile_loop.json"  # the raw numbers (committed)
 LEARNING = "loop/learning/"  # the profiler regions of LoopTimes' learning stage
 
 
@@ -233,8 +238,9 @@ def operator_profile(fn: Callable[[], LoopTimes]) -> dict[str, dict[str, float]]
     return out
 
 
-def write_page(res: dict, out: Path, args: argparse.Namespace) -> None:
-    runs: dict[str, list[LoopTimes]] = res["runs"]
+def write_page(res: dict, out: Path) -> None:
+    args = argparse.Namespace(**res["args"])
+    runs = {name: [LoopTimes(**t) for t in ts] for name, ts in res["runs"].items()}
     names = list(runs)
     base = "plain PyTorch SAC"
 
@@ -354,11 +360,20 @@ def main() -> None:
     parser.add_argument("--before-label", default="", help="how the page names --before")
     parser.add_argument("--note", default="", help="what else ran meanwhile")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "results" / "profile.md")
+    parser.add_argument(
+        "--report-only", action="store_true", help="rewrite the page from the last run's JSON"
+    )
     args = parser.parse_args()
+    if args.report_only:
+        write_page(json.loads(RAW.read_text()), args.out)
+        print(f"wrote {args.out} from {RAW}")
+        return
     torch.set_num_threads(1)
     load, t0 = os.getloadavg(), time.perf_counter()
     res: dict = {"machine": machine(), "at": time.strftime("%Y-%m-%d %H:%M"), "load": load}
-    res["runs"] = interleaved_runs(candidates(args.frames, args.random_frames), args.rounds)
+    res["args"] = {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()}
+    runs = interleaved_runs(candidates(args.frames, args.random_frames), args.rounds)
+    res["runs"] = {name: [dataclasses.asdict(t) for t in ts] for name, ts in runs.items()}
     res["operators"] = {
         name: operator_profile(fn)
         for name, fn in candidates(args.profile_frames, args.random_frames).items()
@@ -368,7 +383,9 @@ def main() -> None:
     if args.before is not None:
         res["before_after"] = before_after(args.before, args)
     res["wall_s"] = time.perf_counter() - t0
-    write_page(res, args.out, args)
+    RAW.parent.mkdir(parents=True, exist_ok=True)
+    RAW.write_text(json.dumps(res, indent=1))
+    write_page(res, args.out)
     print(f"wrote {args.out}")
 
 
