@@ -11,7 +11,7 @@ in this process, agents SAC and ACSF) and the hand-written loop at equal sizes (
 ``throughput_loops.py``: hidden 256x256, batch 256, UTD 1, no layer norm, 1 torch thread). Each run collects ``--random-frames`` uniformly random frames, then ``--frames`` frames
 with an update each; the runs are interleaved (round-robin, rotating order, ``--rounds``
 rounds) so a change of the machine's load hits each alike. The loops time themselves per
-phase (:class:`~acsf_torchrl.training.timing.LoopTimes`: collect, extend, sample, update, log),
+phase (:class:`~acsf_torchrl.training.loop.LoopTimes`: collect, extend, sample, update, log),
 evaluation and checkpoints left out. A second, shorter pass of each under ``torch.profiler``
 splits every phase into the operators it spends its time in.
 """
@@ -43,7 +43,7 @@ from throughput_loops import (
 )
 from throughput_report import machine
 
-from acsf_torchrl.training.timing import LoopTimes
+from acsf_torchrl.training.loop import LoopTimes
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -238,6 +238,80 @@ def operator_profile(fn: Callable[[], LoopTimes]) -> dict[str, dict[str, float]]
     return out
 
 
+def reading(runs: dict[str, list[LoopTimes]], base: str) -> list[str]:
+    """Where the recipes' extra milliseconds per frame are, phase by phase, from the table."""
+
+    def ms(name: str, phase: str) -> float:
+        return statistics.median(ms_per_frame(t, phase) for t in runs[name])
+
+    lines = [f"Per frame, against `{base}` (ms, medians; + is slower):", ""]
+    for name in runs:
+        if name == base:
+            continue
+        gaps = {p: ms(name, p) - ms(base, p) for p in LOOP_PHASES}
+        total = sum(gaps.values())
+        parts = ", ".join(f"{p} {g:+.2f}" for p, g in gaps.items())
+        lines.append(
+            f"- {name}: {total:+.2f} in all ({parts}); the update phase holds "
+            f"{gaps['update'] / total:.0%} of the difference"
+            if total > 0
+            else f"- {name}: {total:+.2f} in all ({parts})"
+        )
+    return lines
+
+
+# what the speed work changed and why it left the rest (behaviour, no measured numbers)
+SPEED_WORK = [
+    "## What the speed work changed, and what it left",
+    "",
+    "Changed in the loop (`acsf_torchrl/training/loop.py`, `guards.py`), both bitwise",
+    "neutral for learning (`tests/recipes/test_learning_pinned.py` replays the losses and",
+    "evaluations recorded before it):",
+    "",
+    "- the finiteness guards of every update (losses and gradients, before `optimizer.step()`)",
+    "  and of every collected batch test one `sum` per tensor first and run the exact",
+    "  `isfinite` test only when a sum is not finite: the same verdicts, one pass over the",
+    "  gradients instead of an `isfinite` tensor and its reduction per parameter;",
+    "- the collector without trajectory ids (`track_traj_ids=False`): the loop dropped them",
+    "  from every batch anyway (`auto_register_policy_transforms=False` was already set: a",
+    "  feed-forward actor needs no `InitTracker`).",
+    "",
+    "Not changed, on purpose:",
+    "",
+    "- Adam stays the loop over parameters: `foreach=True` gives the same arithmetic (the",
+    "  pinned test passes with it) but no gain at these sizes (its row above); the runs of",
+    "  this page and of throughput.md's loop section were measured with it on, before it was",
+    "  taken out again.",
+    "- Host syncs: the update loop already read the losses once per collector batch",
+    "  (`.item()` on the batch mean of the stacked loss tensordicts, 200 updates at the default",
+    "  batch and UTD 1); the loop's one sync left per update is the guard's verdict, which",
+    "  must come before `optimizer.step()` (the losses may make their own). On this CPU-only",
+    "  machine a sync waits for no device anyway.",
+    "- Replay sampling stays `TensorDictReplayBuffer.sample()` (`RandomSampler`: one",
+    "  `torch.randint` and one gather per stored entry). Its prefetch samples in a thread,",
+    "  drawing from the global RNG while the update draws from it too: the order of the",
+    "  draws, and so what a seed learns, would change from run to run. Sampling a whole UTD",
+    "  batch at once would draw every index before the updates' action noise instead of in",
+    "  between: another sequence of batches for the same seed (neither tried: the pinned",
+    "  test is there to catch both). Left for later, both bitwise neutral: calling the",
+    "  buffer's sampler and storage directly (the same `randint`, without `sample()`'s own",
+    "  Python, the sample rows' time outside operators above), and storing only the keys the",
+    "  losses read instead of all 20 entries (the policy's `loc`, `scale`, `action_log_prob`",
+    "  included), which changes the checkpoint's replay contents (resuming older ones).",
+    "- The update itself: TorchRL's `SACLoss` (and our `SFSACLoss`, built the same way) vmaps",
+    "  the twin critics, so each critic layer is an `aten::bmm` plus a separate bias add",
+    "  instead of one `aten::addmm` per twin, and the loss spends milliseconds per update in",
+    "  Python outside operators (the tensordict and functional-parameter bookkeeping, see",
+    "  the update rows above). `deactivate_vmap=True` (the twins in a loop, see the vmap",
+    "  section of [throughput.md](throughput.md)) computes the same losses but gradients that",
+    "  differ in the last bits, so the learning curves would be a new sample of each seed:",
+    "  not done without a learning-per-frame measurement.",
+    "- Batched envs (`env.num_envs`) were already the recipe's fast path; their frames/s are",
+    "  in [throughput.md](throughput.md), their learning per frame is planned",
+    "  (`benchmarks/learning_plan.py`, the last runs).",
+]
+
+
 def write_page(res: dict, out: Path) -> None:
     args = argparse.Namespace(**res["args"])
     runs = {name: [LoopTimes(**t) for t in ts] for name, ts in res["runs"].items()}
@@ -281,6 +355,7 @@ def write_page(res: dict, out: Path) -> None:
     lines.append("| frames/s | " + " | ".join(f"{f:.1f}" for f in fps) + " |")
     ref = fps[names.index(base)]
     lines.append("| vs plain | " + " | ".join(f"{f / ref:.2f}x" for f in fps) + " |")
+    lines += ["", *reading(runs, base)]
     lines += [
         "",
         "## Inside each phase (torch.profiler)",
@@ -322,6 +397,7 @@ def write_page(res: dict, out: Path) -> None:
             f"{1000 / before:.3f} | {1000 / after:.3f} | {1000 / before - 1000 / after:.3f} |"
         )
     lines.append("")
+    lines += [*SPEED_WORK, ""]
     if "before_after" in res:
         lines += [
             "## Before and after the speed work",
@@ -337,8 +413,19 @@ def write_page(res: dict, out: Path) -> None:
         ]
         for agent, by in res["before_after"].items():
             b, a = (statistics.median(by[k]) for k in ("before", "after"))
-            lines.append(f"| {agent} | {b:.2f} | {a:.2f} | {a / b:.2f} |")
-        lines.append("")
+            cells = [
+                f"{statistics.median(by[k]):.2f} [{min(by[k]):.2f}–{max(by[k]):.2f}]"
+                for k in ("before", "after")
+            ]
+            lines.append(f"| {agent} | {cells[0]} | {cells[1]} | {a / b:.2f} |")
+        lines += [
+            "",
+            "Cells: median [min–max] over rounds. The rounds of one checkout spread wider than",
+            "what the changes above save per frame (the guard's saving per update is a few",
+            "percent of a frame): on this shared machine the end-to-end comparison cannot resolve",
+            "it, the one-by-one table above can.",
+            "",
+        ]
     out.write_text("\n".join(lines).rstrip() + "\n")
 
 

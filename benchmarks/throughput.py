@@ -327,7 +327,8 @@ def main() -> None:
     torch.set_num_threads(1)  # see machine(): more threads are much slower here
     torch.manual_seed(0)
     repeats = 3 if args.quick else 5
-    res["machine"] = machine()
+    if not partial or "machine" not in res:  # the sections kept were measured there
+        res["machine"] = machine()
     res.setdefault("sections", {})
     for name in (n for n in SECTIONS if n in sections):
         t0, load = time.perf_counter(), os.getloadavg()
@@ -337,6 +338,7 @@ def main() -> None:
             "load": [round(x, 1) for x in load],
             "wall_s": round(time.perf_counter() - t0),
             "note": args.note,
+            "cpu": machine()[0],  # this section's machine, where it is not the page's
         }
     raw.parent.mkdir(parents=True, exist_ok=True)
     raw.write_text(json.dumps(res, indent=1))

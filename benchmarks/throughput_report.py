@@ -12,7 +12,7 @@ from pathlib import Path
 import torch
 from throughput_updates import BATCHED, ENVS, update_flops
 
-from acsf_torchrl.training.timing import LoopTimes
+from acsf_torchrl.training.loop import LoopTimes
 
 
 def machine() -> list[str]:
@@ -51,6 +51,11 @@ def write_report(res: dict, out: Path) -> None:
             f"- section `{name}` measured {meta['at']} in {meta['wall_s'] / 60:.1f} min, load average "
             f"at its start {', '.join(map(str, meta['load']))}"
             + (f". {meta['note']}" if meta["note"] else "")
+            + (
+                f" Measured on another machine than the other sections: {meta['cpu'][2:]}."
+                if meta.get("cpu", res["machine"][0]) != res["machine"][0]
+                else ""
+            )
         )
     lines += [
         "",
@@ -416,4 +421,14 @@ def loop_lines(loop: dict) -> list[str]:
             + ", ".join(f"N={n} {r:.2f}x" for n, r in batched.items())
             + f" ({'met' if best >= 1.2 else 'not met'}: goal 1.2x)"
         )
+    plain_frame = sum(ms[PLAIN].values())
+    for agent in ("SAC", "ACSF"):
+        update = ms[f"recipe {agent}"]["update"]
+        if update >= plain_frame:
+            lines.append(
+                f"- recipe {agent}'s update phase alone ({update:.2f} ms per frame) takes longer"
+                f" than the plain loop's whole frame ({plain_frame:.2f} ms): at UTD 1 no"
+                " collection speed-up (batched envs included) reaches 1.0x without a faster"
+                " update (the loss; see profile.md)."
+            )
     return lines
