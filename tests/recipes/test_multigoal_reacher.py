@@ -19,7 +19,12 @@ from acsf_torchrl.envs import REACHER_TRAIN_GOALS, make_multigoal_reacher
 from acsf_torchrl.training.agent import make_replay_buffer
 from acsf_torchrl.training.config import validate_config
 from acsf_torchrl.training.features import pretrain_features
-from acsf_torchrl.training.guards import NonFiniteError, check_transitions, check_update
+from acsf_torchrl.training.guards import (
+    NonFiniteError,
+    check_finite,
+    check_transitions,
+    check_update,
+)
 from benchmarks.robustness_nan_env import NaNRewardAfter  # the robustness case's broken env
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -294,6 +299,19 @@ class TestTrainingGuards:
             check_update({"loss_psi": torch.tensor(1.0)}, net, step=5)
         with pytest.raises(NonFiniteError, match="losses 'loss_q' at update 7"):
             check_update({"loss_q": torch.tensor(float("nan"))}, net, step=7)
+
+    def test_check_finite_lets_finite_tensors_whose_sum_overflows_pass(self):
+        # the fast path (one sum per tensor) is not finite here: the exact test decides
+        huge = torch.full((4,), 3e38)
+        assert not torch.isfinite(huge.sum())
+        check_finite([("huge", huge)], what="parameters", where="here")
+        huge[2], other = float("-inf"), torch.tensor([float("inf"), float("-inf")])
+        with pytest.raises(NonFiniteError, match=r"parameters 'huge', 'other' here"):
+            check_finite(
+                [("huge", huge), ("fine", torch.ones(3)), ("other", other)],
+                what="parameters",
+                where="here",
+            )
 
     def test_nan_transition_never_enters_the_buffer(self, tmp_path):
         import multigoal_reacher as recipe
