@@ -9,13 +9,16 @@ say what their task is, this module how an agent is trained on it.
 
 It reads the run config (the keys of ``recipes/multigoal_reacher.yaml``). The counters
 ``frames`` and ``updates`` belong to the loop: ``update``, ``evaluate`` and ``checkpoint``
-get them as arguments, never through a closure over a name the loop rebinds.
+get them as arguments, never through a closure over a name the loop rebinds. :func:`train`
+returns the wall time of each phase (:class:`LoopTimes`; ``benchmarks/profile_loop.py`` reads it).
 """
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +26,7 @@ import torch
 import tqdm
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
+from torch.profiler import record_function
 from torchrl.collectors import Collector
 from torchrl.envs import Compose, RewardSum, TransformedEnv
 from torchrl.objectives import SoftUpdate
@@ -46,7 +50,7 @@ from acsf_torchrl.training.config import (
 )
 from acsf_torchrl.training.features import feature_scaler
 
-__all__ = ["RUN_SETTINGS", "crossed", "run", "train"]
+__all__ = ["PHASES", "RUN_SETTINGS", "LoopTimes", "crossed", "run", "train"]
 
 
 def crossed(frames: int, new_frames: int, every: int) -> bool:
@@ -57,6 +61,58 @@ def crossed(frames: int, new_frames: int, every: int) -> bool:
         (True, False)
     """
     return frames // every > (frames - new_frames) // every
+
+
+# the phases LoopTimes times; each is also a torch.profiler region, loop/<stage>/<phase>
+PHASES = ("collect", "extend", "sample", "update", "log", "evaluate", "checkpoint")
+
+
+@dataclasses.dataclass
+class LoopTimes:
+    """Seconds per phase and frame counts of one training run, random and learning stages apart.
+
+    Attributes:
+        random: ``{phase: seconds}`` of the collector batches before updates start.
+        learning: ``{phase: seconds}`` of the batches followed by updates.
+        random_frames, learning_frames: frames collected in each stage.
+        updates: gradient updates done.
+
+    Examples:
+        >>> times = LoopTimes()
+        >>> with times.phase("collect", learning=True):
+        ...     pass
+        >>> times.learning_frames = 200
+        >>> times.learning["collect"] >= 0.0, sorted(times.learning) == sorted(PHASES)
+        (True, True)
+        >>> times.frames_per_s(learning=True, without=("sample", "update")) > 0
+        True
+    """
+
+    random: dict[str, float] = dataclasses.field(default_factory=lambda: dict.fromkeys(PHASES, 0.0))
+    learning: dict[str, float] = dataclasses.field(
+        default_factory=lambda: dict.fromkeys(PHASES, 0.0)
+    )
+    random_frames: int = 0
+    learning_frames: int = 0
+    updates: int = 0
+
+    @contextlib.contextmanager
+    def phase(self, name: str, *, learning: bool) -> Iterator[None]:
+        """Adds the wall time of the block to ``name`` (a ``loop/<stage>/<name>`` profiler region)."""
+        start = time.perf_counter()
+        with record_function(f"loop/{'learning' if learning else 'random'}/{name}"):
+            yield
+        (self.learning if learning else self.random)[name] += time.perf_counter() - start
+
+    def frames_per_s(self, *, learning: bool, without: tuple[str, ...] = ()) -> float:
+        """Frames per second of a stage, over its collect..log phases less ``without``.
+
+        Evaluation and checkpoints are left out: they are paid per run, not per frame.
+        """
+        seconds = self.learning if learning else self.random
+        frames = self.learning_frames if learning else self.random_frames
+        spent = sum(s for p, s in seconds.items() if p not in ("evaluate", "checkpoint", *without))
+        return frames / spent if spent > 0 else float("nan")
 
 
 # settings that change what a run does: a resume must not change them (checkpoint "settings")
@@ -88,13 +144,14 @@ def train(
     *,
     start_if_missing: bool = False,
     record: DictConfig | None = None,
-) -> None:
+) -> LoopTimes:
     """Trains ``agent`` ("acsf" or "sac") on ``setup``; writes eval.csv, logs and checkpoints in ``out``.
 
     ``cfg.resume`` continues ``out``'s checkpoint, records cut back to its frame count; with
     ``start_if_missing`` an agent without a checkpoint starts fresh instead (``agent=both``
     interrupted before its second agent's first checkpoint). Once the checks pass, ``record``
-    (default ``cfg``) is written as the run's config.
+    (default ``cfg``) is written as the run's config. Returns the wall time of each loop
+    phase (:class:`LoopTimes`).
     """
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed)
@@ -224,7 +281,7 @@ def train(
     write_run_record(cfg if record is None else record)
     if frames >= cfg.collector.total_frames:
         print(f"{out}: already trained for {frames} frames")
-        return
+        return LoopTimes()
     config = OmegaConf.to_container(cfg, resolve=True)
     logger = records.make_logger(
         cfg.logger.backend,
@@ -303,47 +360,74 @@ def train(
         init_random_frames=max(cfg.collector.init_random_frames - frames, 0),
         device=device,
         auto_register_policy_transforms=False,  # a feed-forward actor needs no InitTracker
+        track_traj_ids=False,  # no trajectory ids: transitions are sampled one by one
     )
     pbar = tqdm.tqdm(total=total, initial=frames, desc=agent, unit="frames")
-    last_eval = evaluate(frames) if frames == 0 else {}
+    times = LoopTimes()
+    if frames == 0:
+        with times.phase("evaluate", learning=False):
+            last_eval = evaluate(frames)
+    else:
+        last_eval = {}
     start, start_frames = time.perf_counter(), frames
-    for data in collector:
-        if frames >= total:
+    batches = iter(collector)
+    while frames < total:
+        # timed as learning when updates follow the batch
+        learning = frames + cfg.collector.frames_per_batch >= cfg.collector.init_random_frames
+        with times.phase("collect", learning=learning):
+            data = next(batches, None)
+        if data is None:
             break
-        # the collector's trajectory ids restart in a resumed run: not part of a transition
-        data = data.exclude("collector")
-        guards.check_transitions(data, frames=frames)
-        replay_buffer.extend(data.reshape(-1))
+        with times.phase("extend", learning=learning):
+            guards.check_transitions(data, frames=frames)
+            replay_buffer.extend(data.reshape(-1))
         new_frames = data.numel()
         frames += new_frames
-        metrics = {}
+        metrics, losses = {}, []
         if frames >= cfg.collector.init_random_frames:
-            losses = []
             for _ in range(max(1, int(new_frames * cfg.optim.utd_ratio))):
-                losses.append(update(replay_buffer.sample(), updates))
+                with times.phase("sample", learning=True):
+                    batch = replay_buffer.sample()
+                with times.phase("update", learning=True):
+                    losses.append(update(batch, updates))
                 updates += 1
-            metrics.update({f"train/{k}": v.item() for k, v in torch.stack(losses).mean().items()})
-        ended = data["next", keys.DONE].squeeze(-1)
-        if ended.any():
-            metrics["train/episode_return"] = data["next", "episode_reward"][ended].mean().item()
-        records.log_metrics(logger, metrics, frames)
+                times.updates += 1
+        with times.phase("log", learning=learning):
+            if losses:
+                metrics.update(
+                    {f"train/{k}": v.item() for k, v in torch.stack(losses).mean().items()}
+                )
+            ended = data["next", keys.DONE].squeeze(-1)
+            if ended.any():
+                metrics["train/episode_return"] = (
+                    data["next", "episode_reward"][ended].mean().item()
+                )
+            records.log_metrics(logger, metrics, frames)
+        if learning:
+            times.learning_frames += new_frames
+        else:
+            times.random_frames += new_frames
         if crossed(frames, new_frames, cfg.eval.every_frames) or frames >= total:
-            last_eval = evaluate(frames)
+            with times.phase("evaluate", learning=learning):
+                last_eval = evaluate(frames)
         if crossed(frames, new_frames, cfg.checkpoint.every_frames) or frames >= total:
-            checkpoint(frames, updates)
-        pbar.update(new_frames)
-        pbar.set_postfix(
-            fps=f"{(frames - start_frames) / (time.perf_counter() - start):.0f}",
-            **{
-                k.split("/", 1)[1]: f"{v:.2f}"
-                for k, v in last_eval.items()
-                if k.endswith("/return")
-            },
-        )
+            with times.phase("checkpoint", learning=learning):
+                checkpoint(frames, updates)
+        with times.phase("log", learning=learning):
+            pbar.update(new_frames)
+            pbar.set_postfix(
+                fps=f"{(frames - start_frames) / (time.perf_counter() - start):.0f}",
+                **{
+                    k.split("/", 1)[1]: f"{v:.2f}"
+                    for k, v in last_eval.items()
+                    if k.endswith("/return")
+                },
+            )
         if cfg.stop_after_frames is not None and frames >= cfg.stop_after_frames:
             break  # as if interrupted: no final checkpoint
     pbar.close()
     collector.shutdown()
+    return times
 
 
 def run(cfg: DictConfig, make_setup: Callable[[DictConfig, torch.device], TaskSetup]) -> Path:
