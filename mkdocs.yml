@@ -91,6 +91,7 @@ nav:
       - Meta-World, replay kept: results/transfer_metaworld_keep_replay.md
       - Robustness: results/robustness.md
       - Throughput: results/throughput.md
+      - "Profile of one iteration": results/profile.md
   - Layout: layout.md
   - API reference:
       - api/index.md
