@@ -323,10 +323,10 @@ def plan() -> list[Run]:
     runs += [Run(METRIC_ABLATIONS[1], 0, 100_000)]
     runs += [Run(ACSF_LEARNED_DEFAULT, seed, 100_000) for seed in (0, 1, 2)]
     runs += [Run(m, 0, 100_000) for m in METRIC_ABLATIONS[2:4]]
-    # Meta-World (Fig. 7) seed 0, the last two ablations (layer norm, gradient clipping), then
-    # Meta-World seed 1
-    runs += [Run(m, 0, 100_000) for m in (MW_ACSF_DEFAULT, MW_SAC_LN, *METRIC_ABLATIONS[4:])]
-    runs += [Run(MW_ACSF_NOISY, 0, 100_000)]
+    # Meta-World (Fig. 7) seed 0, layer norm's ablation, Meta-World on the pretraining that fits
+    # reach better, gradient clipping's ablation, then Meta-World seed 1
+    runs += [Run(m, 0, 100_000) for m in (MW_ACSF_DEFAULT, MW_SAC_LN, METRIC_ABLATIONS[4])]
+    runs += [Run(m, 0, 100_000) for m in (MW_ACSF_NOISY, METRIC_ABLATIONS[5])]
     runs += [Run(m, 1, 100_000) for m in (MW_ACSF_DEFAULT, MW_SAC_LN)]
     # stage 1: the paper's comparison at 30k frames, seeds interleaved across methods. The
     # twin rule "q" comes early: with eq. 8's signed w (-1 on ||mu||^2) the paper's
