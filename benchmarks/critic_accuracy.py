@@ -46,6 +46,7 @@ from acsf_torchrl.envs import (
     make_multigoal_reacher,
 )
 from acsf_torchrl.modules import FeatureStandardizer, ReacherL2Features, ReacherL2TaskWeights
+from acsf_torchrl.objectives.functional import successor_q
 from acsf_torchrl.training.features import load_features
 from acsf_torchrl.training.run_state import find_checkpoint, load_agent, load_state
 
@@ -150,7 +151,7 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
             q_mc.append(soft(reward, bonus_weight=w.sum() if eq5 else 1.0))
             psi = loss._vmap_psi(td, loss.psi_network_params)[loss.tensor_keys.successor_features]
             # psi . w (+ psi_H): what the actor maximises, per twin
-            q_twins = loss._q(psi, w) + offset
+            q_twins = successor_q(psi, w) + offset
             q_hat.append(q_twins.min(0).values)
             # the twin the paper's rule takes (lower mean over psi's outputs) vs the lower-Q twin
             agree.append((psi.mean(-1).argmin(0) == q_twins.argmin(0)).float())

@@ -308,7 +308,7 @@ def train(
         schedule.objective(loss_td, step).backward()
         guards.check_update(loss_td, loss_module, step=step)
         if cfg.optim.max_grad_norm is not None:
-            torch.nn.clip_grad_norm_(loss_module.parameters(), cfg.optim.max_grad_norm)
+            torch.nn.utils.clip_grad_norm_(loss_module.parameters(), cfg.optim.max_grad_norm)
         optimizer.step()
         if schedule.update_target(step):
             target_updater.step()

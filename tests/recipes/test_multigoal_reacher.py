@@ -59,6 +59,20 @@ class TestMultiGoalReacherRecipe:
         assert (logs / "train" / "loss_psi.csv").is_file()
         assert (logs / "eval" / "test" / "success.csv").is_file()
 
+    def test_gradient_norm_clipping(self, tmp_path):
+        short = (*TINY, "collector.total_frames=300", "eval.every_frames=300")
+        logs = Path("acsf") / "logs" / "multigoal_reacher_acsf" / "scalars" / "train"
+        losses = {}
+        for name, extra in (("none", ()), ("loose", ("optim.max_grad_norm=1e9",))):
+            run_recipe(tmp_path / name, *short, *extra)
+        run_recipe(tmp_path / "tight", *short, "optim.max_grad_norm=1e-6")
+        for name in ("none", "loose", "tight"):
+            with (tmp_path / name / logs / "loss_actor.csv").open() as f:
+                losses[name] = [row for row in csv.reader(f) if row]
+        assert len(losses["none"]) >= 2
+        assert losses["loose"] == losses["none"]  # a norm never reached changes nothing
+        assert losses["tight"] != losses["none"]  # a tiny one changes every step
+
     def test_batched_train_env(self, tmp_path):
         # 4 envs per step: the collector's batch of 100 frames is [4, 25], counted as 100
         run_dir = tmp_path / "run"
