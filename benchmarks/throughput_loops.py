@@ -18,7 +18,7 @@ on a uniform sample of a preallocated tensor buffer; the losses are read (``.ite
 
 from __future__ import annotations
 
-import sys
+import importlib.util
 import tempfile
 import time
 from collections.abc import Callable
@@ -84,8 +84,13 @@ def recipe_run(
     agent: str, *, frames: int, random_frames: int, extra: tuple[str, ...] = ()
 ) -> LoopTimes:
     """One fresh recipe training run (in a temporary run_dir); its per-phase wall times."""
-    sys.path.insert(0, str(ROOT / "recipes"))  # the recipe's task setup (recipes are scripts)
-    from multigoal_reacher import reacher_setup
+    # the recipe's task setup, loaded from its file (recipes are scripts, not a package)
+    spec = importlib.util.spec_from_file_location(
+        "multigoal_reacher", ROOT / "recipes" / "multigoal_reacher.py"
+    )
+    recipe = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(recipe)
+    reacher_setup = recipe.reacher_setup
 
     with tempfile.TemporaryDirectory() as tmp:
         run_dir = Path(tmp) / "run"
