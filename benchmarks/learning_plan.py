@@ -271,6 +271,15 @@ MW_ACSF_NOISY = metric_acsf(
     group="metaworld",
     family="metaworld_noisy",
 )
+# the default's pretraining, phi kept regressing on the replay's rewards during RL (w fixed)
+MW_ACSF_ONLINE = metric_acsf(
+    "mw_acsf_online_metric_ln",
+    features="learned",
+    scaling="none",
+    group="metaworld",
+    family="metaworld_large",
+    extra=("features_online=true",),
+)
 # issue 17: 8 training envs stepped as one batch (env.num_envs=8, the recipe's fast path)
 # against the one-env runs of the same two methods: learning per frame, 3 seeds at 30k
 BATCHED_ENVS = ("env.num_envs=8",)
@@ -292,6 +301,7 @@ METHODS = {
         MW_ACSF_DEFAULT,
         MW_SAC_LN,
         MW_ACSF_NOISY,
+        MW_ACSF_ONLINE,
         SAC_TANH,
         MW_SAC_TANH,
         ACSF_DEFAULT,
@@ -324,9 +334,10 @@ def plan() -> list[Run]:
     runs += [Run(ACSF_LEARNED_DEFAULT, seed, 100_000) for seed in (0, 1, 2)]
     runs += [Run(m, 0, 100_000) for m in METRIC_ABLATIONS[2:4]]
     # Meta-World (Fig. 7) seed 0, layer norm's ablation, Meta-World on the pretraining that fits
-    # reach better, gradient clipping's ablation, then Meta-World seed 1
+    # reach better and with phi regressed online, gradient clipping's ablation, then Meta-World
+    # seed 1
     runs += [Run(m, 0, 100_000) for m in (MW_ACSF_DEFAULT, MW_SAC_LN, METRIC_ABLATIONS[4])]
-    runs += [Run(m, 0, 100_000) for m in (MW_ACSF_NOISY, METRIC_ABLATIONS[5])]
+    runs += [Run(m, 0, 100_000) for m in (MW_ACSF_NOISY, MW_ACSF_ONLINE, METRIC_ABLATIONS[5])]
     runs += [Run(m, 1, 100_000) for m in (MW_ACSF_DEFAULT, MW_SAC_LN)]
     # stage 1: the paper's comparison at 30k frames, seeds interleaved across methods. The
     # twin rule "q" comes early: with eq. 8's signed w (-1 on ||mu||^2) the paper's

@@ -24,6 +24,7 @@ from learning_plan import (
     MW_ACSF,
     MW_ACSF_DEFAULT,
     MW_ACSF_NOISY,
+    MW_ACSF_ONLINE,
     MW_METHODS,
     MW_SAC,
     MW_SAC_LN,
@@ -135,6 +136,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         MW_SAC_TANH.name,
         MW_ACSF_DEFAULT.name,
         MW_ACSF_NOISY.name,
+        MW_ACSF_ONLINE.name,
         MW_SAC_LN.name,
     ]
     default_names = [
@@ -272,6 +274,8 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         "`mw_acsf_learned_metric_ln` = the recipe default's critic on the learned features",
         "(`metaworld_large`: 4 goals per task); `mw_acsf_noisy_metric_ln` = the same on",
         "`metaworld_noisy` (40 goals, noisier and longer episodes: `reward_fit.md`);",
+        "`mw_acsf_online_metric_ln` = the default's critic on `metaworld_large` with phi kept",
+        "regressing on the replay's rewards during RL (`features_online=true`, w fixed);",
         "`mw_sac_ln` = SAC with the same LayerNorm in Q.",
         "",
     ]
@@ -319,6 +323,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         (MW_ACSF.name, MW_SAC_TANH.name),
         (MW_ACSF_DEFAULT.name, MW_SAC_LN.name),
         (MW_ACSF_NOISY.name, MW_SAC_LN.name),
+        (MW_ACSF_ONLINE.name, MW_SAC_LN.name),
     ):
         pair = (acsf, sac)
         common = [f for f in report_frames if len(table(results, list(pair), f, MW_SPLITS)) == 4]

@@ -33,7 +33,11 @@ FAMILIES = ("reacher", "reacher_large")
 RUNS = ("acsf_learned_metric_ln_s0", "acsf_learned_large_metric_ln_s0", "acsf_metric_ln_s0")
 # Meta-World: (run, agent) replays scored with both pretrainings, per task
 MW_FAMILIES = ("metaworld", "metaworld_large", "metaworld_goals", "metaworld_noisy")
-MW_RUNS = (("mw_acsf_learned_metric_ln_s0", "acsf"), ("mw_sac_ln_s0", "sac"))
+MW_RUNS = (
+    ("mw_acsf_learned_metric_ln_s0", "acsf"),
+    ("mw_acsf_noisy_metric_ln_s0", "acsf"),
+    ("mw_sac_ln_s0", "sac"),
+)
 MW_TASKS = learning_plan.MW_SPLITS  # the goal's first entries are the task one-hot, in this order
 TOP = 0.1  # Meta-World's "where success is decided": the top tenth of each task's rewards
 WINDOWS = ((0, 20_000), (20_000, 50_000), (50_000, 100_000))

@@ -97,6 +97,11 @@ def validate_config(cfg: Any, rules: Iterable[ConfigRule] = TRAIN_CONFIG_RULES) 
         value = OmegaConf.select(cfg, rule.name, default=_ABSENT)
         if value is not _ABSENT and not rule.ok(value):
             raise ValueError(f"{rule.name}={value!r}: expected {rule.expected}.")
+    if OmegaConf.select(cfg, "features_online") and OmegaConf.select(cfg, "features") != "learned":
+        raise ValueError(
+            f"features_online=true regresses learned features online: it needs features=learned, "
+            f"got features={OmegaConf.select(cfg, 'features')!r}."
+        )
     batch, size = (OmegaConf.select(cfg, n) for n in ("optim.batch_size", "replay_buffer.size"))
     if batch is not None and size is not None and batch > size:
         raise ValueError(
@@ -130,6 +135,8 @@ def check_compatible(
 ) -> None:
     """Raises when a checkpoint was written with other sizes than the current config."""
     for name in names:
+        if name not in saved and not current.get(name):
+            continue  # a setting added after the checkpoint was written, at its off default
         if saved.get(name) != current.get(name):
             raise ValueError(
                 f"checkpoint was written with {name}={saved.get(name)!r} but the config has "

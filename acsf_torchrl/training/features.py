@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import ConfigKeyError
 from tensordict.nn import TensorDictModule
 
@@ -19,7 +19,13 @@ from acsf_torchrl.objectives import load_decomposition
 from acsf_torchrl.training.agent import TaskSetup
 from acsf_torchrl.training.run_state import load_state
 
-__all__ = ["FEATURE_SCALINGS", "feature_scaler", "load_features", "pretrain_features"]
+__all__ = [
+    "FEATURE_SCALINGS",
+    "feature_scaler",
+    "load_features",
+    "online_features",
+    "pretrain_features",
+]
 
 
 def pretrain_features(
@@ -96,6 +102,18 @@ def load_features(
     if w is None:
         raise ValueError(f"{path} has no w(g) network (a stage-wise checkpoint?): ACSF needs one.")
     return phi.requires_grad_(False), w.requires_grad_(False), feature_dim
+
+
+def online_features(
+    cfg: DictConfig, phi: TensorDictModule | None
+) -> tuple[TensorDictModule | None, TensorDictModule | None]:
+    """``(phi, online_phi)`` as :class:`TaskSetup` takes them: with ``features_online`` the
+    learned phi is not attached at collection time but regressed on the replay's rewards at
+    every update (``w`` stays fixed: the loop's Figure 2 regression), from its pretrained
+    weights; otherwise ``(phi, None)``."""
+    if not cfg.get("features_online", False):
+        return phi, None
+    return None, phi.requires_grad_(True)  # validate_config: only for features=learned
 
 
 FEATURE_SCALINGS = ("standardize", "drop_constant", "none")

@@ -119,6 +119,7 @@ class LoopTimes:
 RUN_SETTINGS = (
     "seed",
     "features_checkpoint",
+    "features_online",
     "env.max_episode_steps",
     "env.frame_skip",
     "env.num_envs",

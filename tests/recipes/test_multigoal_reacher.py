@@ -250,6 +250,28 @@ class TestMultiGoalReacherRecipe:
         )
         assert "feature_dim=8 but the config expects feature_dim=6" in bad.stderr
 
+    def test_learned_features_regressed_online(self, tmp_path):
+        pretrain = [
+            "+pretrain.optim.steps=50",
+            "+pretrain.data.episodes_per_task=2",
+            "+pretrain.data.test_episodes_per_task=2",
+            "+pretrain.env.max_episode_steps=20",
+        ]
+        run_dir = tmp_path / "run"
+        short = (*TINY, "features=learned", "collector.total_frames=400", *pretrain)
+        run_recipe(run_dir, *short, "features_online=true")
+        state = load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")
+        pretrained = load_checkpoint(run_dir / "features.pt")["phi"]
+        online = state["phi"]  # phi is trained, and saved with the run, from its pretraining
+        assert online.keys() == pretrained.keys()
+        assert any(not torch.equal(online[k], pretrained[k]) for k in online)
+        assert state["settings"]["features_online"] is True
+        # a resume must not switch it off; hand-crafted features cannot be regressed this way
+        bad = run_recipe(run_dir, *short, "resume=true", fails=True)
+        assert "features_online=True" in bad.stderr
+        refused = run_recipe(tmp_path / "hand", *TINY, "features_online=true", fails=True)
+        assert "features_online=true" in refused.stderr and "features=learned" in refused.stderr
+
     def test_learns_with_handcrafted_features(self, tmp_path):
         """A short ACSF run beats the random policy by a margin a broken loss would not reach."""
         run_dir = tmp_path / "run"
