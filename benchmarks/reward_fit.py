@@ -26,7 +26,7 @@ import torch
 from learning_plan import FEATURE_DIM, features_ckpt
 from tensordict import TensorDict
 
-from acsf_torchrl.checkpoint import find_run_checkpoint, load_replay
+from acsf_torchrl.checkpoint import find_run_checkpoint, load_replay, load_run_checkpoint
 from acsf_torchrl.objectives import load_decomposition
 
 FAMILIES = ("reacher", "reacher_large")
@@ -36,6 +36,7 @@ MW_FAMILIES = ("metaworld", "metaworld_large", "metaworld_goals", "metaworld_noi
 MW_RUNS = (
     ("mw_acsf_learned_metric_ln_s0", "acsf"),
     ("mw_acsf_noisy_metric_ln_s0", "acsf"),
+    ("mw_acsf_online_metric_ln_s0", "acsf"),
     ("mw_sac_ln_s0", "sac"),
 )
 MW_TASKS = learning_plan.MW_SPLITS  # the goal's first entries are the task one-hot, in this order
@@ -54,10 +55,16 @@ def read_replay(ckpt_dir: Path) -> TensorDict | None:
     return replay.select(*KEYS) if len(replay) else None
 
 
+ONLINE = "online phi, final"  # a features_online run's own phi, as its checkpoint saved it
+
+
 @torch.no_grad()
-def predict(family: str, replay: TensorDict) -> tuple[torch.Tensor, torch.Tensor]:
-    """``phi . w(g)`` of ``family``'s checkpoint on every transition, and the true reward."""
+def predict(family: str, replay: TensorDict, phi_state=None) -> tuple[torch.Tensor, torch.Tensor]:
+    """``phi . w(g)`` of ``family``'s checkpoint on every transition (with ``phi_state``: that
+    phi's weights instead, e.g. a ``features_online`` run's), and the true reward."""
     phi, w, _ = load_decomposition(features_ckpt(family), feature_dim=FEATURE_DIM[family])
+    if phi_state is not None:
+        phi.load_state_dict(phi_state)
     td = w(phi(replay.clone()))
     predicted = (td["next", "features"] * td["task_weights"]).sum(-1)
     return predicted, replay["next", "reward"].squeeze(-1)
@@ -88,9 +95,9 @@ def fit(family: str, replay: TensorDict) -> list[dict]:
     return rows
 
 
-def fit_metaworld(family: str, replay: TensorDict) -> list[dict]:
+def fit_metaworld(family: str, replay: TensorDict, phi_state=None) -> list[dict]:
     """Per window and task: R^2, and the correlation over the task's top ``TOP`` rewards."""
-    predicted, reward = predict(family, replay)
+    predicted, reward = predict(family, replay, phi_state)
     task = replay["goal"][:, : len(MW_TASKS)].argmax(-1)
     rows = []
     for lo, hi in WINDOWS:
@@ -128,6 +135,15 @@ def measure(run: str, agent: str, families: tuple[str, ...], fit_fn) -> list[dic
     for family in families:
         if features_ckpt(family).is_file():
             rows += [{"features": family, **row} for row in fit_fn(family, replay)]
+    state = load_run_checkpoint(
+        find_run_checkpoint(learning_plan.RUNS / run / agent / "checkpoint"), allow_unverified=True
+    )
+    method = learning_plan.METHODS[run.rsplit("_s", 1)[0]]
+    if "phi" in state and method.learned is not None:  # features_online: phi trained in the run
+        rows += [
+            {"features": ONLINE, **row}
+            for row in fit_fn(method.learned, replay, phi_state=state["phi"])
+        ]
     saved.write_text(json.dumps(rows, indent=1) + "\n")
     return rows
 
@@ -142,8 +158,9 @@ def metaworld_lines() -> list[str]:
         "steps; `metaworld_large` = the pretraining recipe's defaults, 4 goals, 50 episodes,",
         "10000 steps; `metaworld_goals` = 40 goals, 10 episodes each; `metaworld_noisy` = the",
         "same with 50 % expert episodes, action noise 0.3 on both policies and 150-step",
-        "episodes) on the replays of the 100k-frame Meta-World runs (the ACSF run trained on",
-        "`metaworld_large`), per task (the goal's task one-hot); the correlation is over the",
+        "episodes) on the replays of the 100k-frame Meta-World runs, and, for the",
+        f"`features_online` run, its own phi as trained (`{ONLINE}`), per task (the goal's",
+        "task one-hot); the correlation is over the",
         f"top {TOP:.0%} of each task's rewards in the window, where success is decided (–:",
         "those rewards are all equal).",
         "",
