@@ -338,7 +338,9 @@ def plan() -> list[Run]:
     # seed 1
     runs += [Run(m, 0, 100_000) for m in (MW_ACSF_DEFAULT, MW_SAC_LN, METRIC_ABLATIONS[4])]
     runs += [Run(m, 0, 100_000) for m in (MW_ACSF_NOISY, MW_ACSF_ONLINE, METRIC_ABLATIONS[5])]
-    runs += [Run(m, 1, 100_000) for m in (MW_ACSF_DEFAULT, MW_SAC_LN)]
+    # Meta-World seed 1: first the configuration that solved reach on seed 0 (phi regressed
+    # online), with SAC's seed 1 beside it
+    runs += [Run(m, 1, 100_000) for m in (MW_ACSF_ONLINE, MW_SAC_LN, MW_ACSF_DEFAULT)]
     # stage 1: the paper's comparison at 30k frames, seeds interleaved across methods. The
     # twin rule "q" comes early: with eq. 8's signed w (-1 on ||mu||^2) the paper's
     # feature-mean rule need not pick the pessimistic twin (seed 0's value estimate was far
