@@ -63,10 +63,13 @@ class TestMultiGoalReacherRecipe:
         short = (*TINY, "collector.total_frames=300", "eval.every_frames=300")
         logs = Path("acsf") / "logs" / "multigoal_reacher_acsf" / "scalars" / "train"
         losses = {}
-        for name, extra in (("none", ()), ("loose", ("optim.max_grad_norm=1e9",))):
+        runs = {
+            "none": (),
+            "loose": ("optim.max_grad_norm=1e9",),
+            "tight": ("optim.max_grad_norm=1e-6",),
+        }
+        for name, extra in runs.items():
             run_recipe(tmp_path / name, *short, *extra)
-        run_recipe(tmp_path / "tight", *short, "optim.max_grad_norm=1e-6")
-        for name in ("none", "loose", "tight"):
             with (tmp_path / name / logs / "loss_actor.csv").open() as f:
                 losses[name] = [row for row in csv.reader(f) if row]
         assert len(losses["none"]) >= 2
