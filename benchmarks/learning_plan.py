@@ -280,6 +280,14 @@ MW_ACSF_ONLINE = metric_acsf(
     family="metaworld_large",
     extra=("features_online=true",),
 )
+# the reacher's learned-feature default with phi regressed online as on Meta-World (w fixed)
+ACSF_LEARNED_ONLINE = metric_acsf(
+    "acsf_learned_large_online_metric_ln",
+    features="learned",
+    scaling="none",
+    family="reacher_large",
+    extra=("features_online=true",),
+)
 # issue 17: 8 training envs stepped as one batch (env.num_envs=8, the recipe's fast path)
 # against the one-env runs of the same two methods: learning per frame, 3 seeds at 30k
 BATCHED_ENVS = ("env.num_envs=8",)
@@ -308,6 +316,7 @@ METHODS = {
         SAC_LN,
         ACSF_LEARNED_DEFAULT,
         ACSF_LEARNED_SMALL,
+        ACSF_LEARNED_ONLINE,
         ACSF_RELABEL,
         *METRIC_ABLATIONS,
         ACSF_BATCHED,
@@ -340,7 +349,10 @@ def plan() -> list[Run]:
     runs += [Run(m, 0, 100_000) for m in (MW_ACSF_NOISY, MW_ACSF_ONLINE, METRIC_ABLATIONS[5])]
     # Meta-World seed 1: first the configuration that solved reach on seed 0 (phi regressed
     # online), with SAC's seed 1 beside it
-    runs += [Run(m, 1, 100_000) for m in (MW_ACSF_ONLINE, MW_SAC_LN, MW_ACSF_DEFAULT)]
+    runs += [Run(m, 1, 100_000) for m in (MW_ACSF_ONLINE, MW_SAC_LN)]
+    # phi regressed online on the reacher's learned features, then Meta-World's frozen phi s1
+    runs += [Run(ACSF_LEARNED_ONLINE, seed, 100_000) for seed in (0, 1, 2)]
+    runs += [Run(MW_ACSF_DEFAULT, 1, 100_000)]
     # stage 1: the paper's comparison at 30k frames, seeds interleaved across methods. The
     # twin rule "q" comes early: with eq. 8's signed w (-1 on ||mu||^2) the paper's
     # feature-mean rule need not pick the pessimistic twin (seed 0's value estimate was far
