@@ -11,6 +11,18 @@ door-close (forgetting) as it goes. reach-wall takes the one-hot slot of ``new_t
 pretrained checkpoint (``finetune.keep_replay`` keeps or drops its replay buffer; the random
 warm-up is skipped, the policy acts from the first step) and is evaluated once before training:
 the zero-shot point of its curve. Config: ``transfer_metaworld.yaml`` beside this file.
+
+Agents pretrained in separate folders with different settings (the learning benchmark's) take
+``pretrained.<agent>=`` and ``per_agent.<agent>`` (merged into that agent's arms); the page
+``docs/results/transfer_metaworld.md`` comes from the default critic on learned features with
+phi regressed online, against SAC with the same layer norm, 100k frames each::
+
+    python recipes/transfer_metaworld.py run_dir=benchmarks/runs/transfer_metaworld_s0 \
+        pretrained.acsf=benchmarks/runs/mw_acsf_online_metric_ln_s0/acsf \
+        pretrained.sac=benchmarks/runs/mw_sac_ln_s0/sac \
+        features=learned features_online=true feature_dim=16 \
+        features_checkpoint=benchmarks/runs/features/metaworld_large_joint_s0.pt \
+        +per_agent.sac.features=reward +per_agent.sac.feature_dim=8  # after benchmarks/learning.py
 """
 
 from __future__ import annotations
@@ -72,21 +84,39 @@ def curve(path: Path, task: str, offset: int) -> list[tuple[int, float]]:
     return [(int(r["frames"]) - offset, float(r["success"])) for r in rows]
 
 
+def agent_config(cfg: DictConfig, agent: str) -> DictConfig:
+    """``cfg`` with ``per_agent[agent]`` merged in: the settings that agent's pretraining ran with."""
+    if agent not in cfg.pretrained:
+        raise ValueError(f"agent {agent!r}: expected one of {sorted(cfg.pretrained)}.")
+    merged = OmegaConf.merge(cfg, cfg.per_agent.get(agent) or {})
+    validate_config(merged)
+    return merged
+
+
 @hydra.main(version_base="1.3", config_path=".", config_name="transfer_metaworld")
 def main(cfg: DictConfig) -> None:
     validate_config(cfg)
     torch.set_num_threads(cfg.threads)
     device = get_device(cfg.device)
-    setup, tasks = new_task_setup(cfg, device)
-    run_dir, pretrained = Path(cfg.run_dir), Path(cfg.pretrained_dir)
+    run_dir = Path(cfg.run_dir)
+    arms = [arm.split("_") for arm in cfg.arms]
+    if bad := [
+        arm
+        for arm, parts in zip(cfg.arms, arms, strict=True)
+        if len(parts) != 2 or parts[1] not in ("finetune", "scratch")
+    ]:
+        raise ValueError(f"arms {bad}: expected <acsf|sac>_<finetune|scratch>.")
+    configs = {agent: agent_config(cfg, agent) for agent, _ in arms}  # all refused before any run
     curves: dict[str, dict[str, list]] = {}
-    for arm in cfg.arms:
-        agent, mode = arm.split("_")
+    tasks = ()
+    for arm, (agent, mode) in zip(cfg.arms, arms, strict=True):
+        agent_cfg = configs[agent]
+        setup, tasks = new_task_setup(agent_cfg, device)
         out = run_dir / arm
-        offset, arm_cfg = 0, OmegaConf.merge(cfg, {"resume": False})
+        offset, arm_cfg = 0, OmegaConf.merge(agent_cfg, {"resume": False})
         if mode == "finetune":
             offset = start_from_pretrained(
-                pretrained / agent / "checkpoint",
+                Path(agent_cfg.pretrained[agent]) / "checkpoint",
                 out / "checkpoint",
                 keep_replay=cfg.finetune.keep_replay,
             )
@@ -98,16 +128,16 @@ def main(cfg: DictConfig) -> None:
             )
             for split, result in setup.evaluate(actor).items():  # the zero-shot point
                 append_csv(out / "eval.csv", {"frames": offset, "split": split, **result})
-            arm_cfg = OmegaConf.merge(cfg, {"resume": True})
-        elif mode != "scratch":
-            raise ValueError(f"arm {arm!r}: expected <acsf|sac>_<finetune|scratch>.")
+            arm_cfg = OmegaConf.merge(agent_cfg, {"resume": True})
         arm_cfg.collector.total_frames = offset + cfg.finetune.frames
-        train(arm_cfg, agent, out, setup, record=cfg)
+        train(arm_cfg, agent, out, setup, record=agent_cfg)
         curves[arm] = {task: curve(out / "eval.csv", task, offset) for task in tasks}
-    write_results(cfg, curves, tasks, run_dir)
+    write_results(cfg, configs, curves, tasks, run_dir)
 
 
-def write_results(cfg: DictConfig, curves: dict, tasks: tuple, run_dir: Path) -> None:
+def write_results(
+    cfg: DictConfig, configs: dict[str, DictConfig], curves: dict, tasks: tuple, run_dir: Path
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -130,10 +160,17 @@ def write_results(cfg: DictConfig, curves: dict, tasks: tuple, run_dir: Path) ->
     lines = [
         "# Few-shot transfer to Meta-World reach-wall-v3",
         "",
-        f"Written by `recipes/transfer_metaworld.py`. Pretrained on {list(cfg.env.tasks)} "
-        f"(`{cfg.pretrained_dir}`, features={cfg.features}); {cfg.finetune.frames} frames on "
-        f"{cfg.new_task} (in slot {cfg.new_task_slot}); keep_replay={cfg.finetune.keep_replay}; "
-        f"seed {cfg.seed}; {cfg.eval.episodes_per_task} evaluation episodes per task and point.",
+        f"Written by `recipes/transfer_metaworld.py`. Pretrained on {list(cfg.env.tasks)}: "
+        + "; ".join(
+            f"{agent} `{c.pretrained[agent]}` (features={c.features}"
+            + (f", features_online={c.features_online}" if agent == "acsf" else "")
+            + (f", psi_loss={c.loss.psi_loss}" if agent == "acsf" else "")
+            + f", layer_norm={c.network.layer_norm})"
+            for agent, c in configs.items()
+        )
+        + f". {cfg.finetune.frames} frames on {cfg.new_task} (in slot {cfg.new_task_slot}); "
+        f"keep_replay={cfg.finetune.keep_replay}; seed {cfg.seed}; "
+        f"{cfg.eval.episodes_per_task} evaluation episodes per task and point.",
         "",
         f"![curves]({plot.name})",
         "",

@@ -41,3 +41,47 @@ class TestMetaWorldRecipe:
             load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")["sizes"]["goal_dim"]
             == 1 + 3
         )
+
+
+class TestTransferMetaWorld:
+    def test_each_agent_from_its_own_pretraining(self, tmp_path):
+        # ACSF and SAC pretrained in different folders with different settings, as the
+        # learning benchmark leaves them; per_agent gives each arm its own pretraining's
+        acsf, sac = tmp_path / "acsf_run", tmp_path / "sac_run"
+        run_recipe(acsf, "agent=acsf", *TINY, script="metaworld_multitask.py")
+        run_recipe(
+            sac, "agent=sac", "network.layer_norm=false", *TINY, script="metaworld_multitask.py"
+        )
+        common = [
+            *TINY,
+            f"pretrained.acsf={acsf / 'acsf'}",
+            f"pretrained.sac={sac / 'sac'}",
+            "arms=[acsf_finetune,sac_finetune]",
+            "finetune.frames=150",
+            f"results={tmp_path / 'page' / 'transfer.md'}",
+        ]
+        refused = run_recipe(
+            tmp_path / "xfer_bad", *common, script="transfer_metaworld.py", fails=True
+        )
+        assert "layer_norm" in refused.stderr
+        run_dir = tmp_path / "xfer"
+        run_recipe(
+            run_dir,
+            *common,
+            "+per_agent.sac.network.layer_norm=false",
+            script="transfer_metaworld.py",
+        )
+        for arm in ("acsf_finetune", "sac_finetune"):
+            rows = read_rows(run_dir / arm / "eval.csv")
+            assert {r["frames"] for r in rows} == {"300", "450"}  # zero-shot point, then 150 more
+            assert {r["split"] for r in rows} == {"reach-wall-v3", "door-close-v3"}
+        page = (tmp_path / "page" / "transfer.md").read_text()
+        assert f"sac `{sac / 'sac'}` (features=reward, layer_norm=False)" in page
+        assert "| sac_finetune | reach-wall-v3 | 0: " in page
+
+    def test_a_bad_arm_is_refused_before_any_run(self, tmp_path):
+        bad = run_recipe(
+            tmp_path / "xfer", "arms=[acsf_retrain]", script="transfer_metaworld.py", fails=True
+        )
+        assert "arms ['acsf_retrain']: expected <acsf|sac>_<finetune|scratch>" in bad.stderr
+        assert not list(tmp_path.rglob("eval.csv"))  # no arm started
