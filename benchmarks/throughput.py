@@ -432,11 +432,16 @@ def _loop_section(args, repeats: int) -> dict:
         "recipe SAC": lambda: recipe_run("sac", **sizes),
         "recipe ACSF": lambda: recipe_run("acsf", **sizes),
     }
-    for n in LOOP_NUM_ENVS:
-        for agent in ("sac", "acsf"):
-            fns[f"recipe {agent.upper()}, env.num_envs={n}"] = lambda agent=agent, n=n: recipe_run(
-                agent, **sizes, extra=(f"env.num_envs={n}",)
-            )
+    # every combination of batched envs and the twins in a loop (loss.deactivate_vmap)
+    for extra in ((), *((f"env.num_envs={n}",) for n in LOOP_NUM_ENVS)):
+        for twins in ((), ("loss.deactivate_vmap=true",)):
+            if not extra and not twins:
+                continue  # the plain recipe rows above
+            for agent in ("sac", "acsf"):
+                name = f"recipe {agent.upper()}, " + " ".join((*extra, *twins))
+                fns[name] = lambda agent=agent, o=(*extra, *twins): recipe_run(
+                    agent, **sizes, extra=o
+                )
     runs = interleaved_runs(fns, rounds=2 if args.quick else 3)
     return {
         "loop": {
@@ -458,7 +463,7 @@ def _compile_section(args, repeats: int) -> dict:
     return {"compile": rows}
 
 
-LOOP_NUM_ENVS = (8, 40)  # batched reacher envs of the loop section (200 frames per batch)
+LOOP_NUM_ENVS = (40,)  # batched reacher envs of the loop section (200 frames per batch)
 SECTIONS = ("updates", "env", "compile", "threads", "vmap", "loop")
 SECTION_FNS = {
     "updates": _updates_section,

@@ -408,17 +408,19 @@ def loop_lines(loop: dict) -> list[str]:
         "",
     ]
     for agent in ("SAC", "ACSF"):
-        single = med(f"recipe {agent}", learning=True) / base
-        batched = {
-            name.split("=")[-1]: med(name, learning=True) / base
-            for name in runs
-            if name.startswith(f"recipe {agent}, env.num_envs=")
+        mine = [n for n in runs if n == f"recipe {agent}" or n.startswith(f"recipe {agent},")]
+        ratio = {
+            name.removeprefix(f"recipe {agent}"): med(name, learning=True) / base for name in mine
         }
+        single = {n: r for n, r in ratio.items() if "num_envs" not in n}
+        batched = {n: r for n, r in ratio.items() if "num_envs" in n}
+        best_single = max(single.values(), default=float("nan"))
         best = max(batched.values(), default=float("nan"))
         lines.append(
-            f"- {agent}: one env {single:.2f}x ({'met' if single >= 1.0 else 'not met'}: "
-            ">= 1.0x); batched "
-            + ", ".join(f"N={n} {r:.2f}x" for n, r in batched.items())
+            f"- {agent}: one env "
+            + ", ".join(f"{(n.lstrip(', ') or 'default')} {r:.2f}x" for n, r in single.items())
+            + f" ({'met' if best_single >= 1.0 else 'not met'}: >= 1.0x); batched "
+            + ", ".join(f"{n.lstrip(', ')} {r:.2f}x" for n, r in batched.items())
             + f" ({'met' if best >= 1.2 else 'not met'}: goal 1.2x)"
         )
     plain_frame = sum(ms[PLAIN].values())

@@ -97,12 +97,15 @@ def make_agent_and_loss(
     critic_activation: str | None = None,
     psi_loss: str = "per_feature",
     layer_norm: bool = False,
+    deactivate_vmap: bool = False,
 ) -> tuple[TensorDictModule, LossModule]:
     """Actor and loss for ``agent``: SF-SAC on the features, or SAC on the true reward.
 
     Both use the same actor and critic sizes, activations (``critic_activation``, default
     ``activation``, is the critic's: psi or Q) and ``layer_norm`` (the critic's hidden layers,
-    psi or Q), so ACSF and SAC compare on equal terms.
+    psi or Q), so ACSF and SAC compare on equal terms. ``deactivate_vmap`` (TorchRL's loss
+    argument, for both losses) runs the twin critics in a Python loop instead of ``vmap``: the
+    same networks and arithmetic up to float rounding, a choice of speed only.
     Returns the actor and the loss module.
     """
     if agent not in AGENTS:
@@ -133,6 +136,7 @@ def make_agent_and_loss(
             entropy_in=entropy_in,
             psi_loss=psi_loss,
             alpha_init=alpha_init,
+            deactivate_vmap=deactivate_vmap,
         )
     else:
         # psi's own MLP with one output: the same activation (MLP's default Tanh is not psi's)
@@ -151,7 +155,14 @@ def make_agent_and_loss(
             in_keys=[keys.OBSERVATION, keys.ACTION, keys.GOAL],
             out_keys=["state_action_value"],
         )
-        loss = SACLoss(actor, qvalue, num_qvalue_nets=2, loss_function="l2", alpha_init=alpha_init)
+        loss = SACLoss(
+            actor,
+            qvalue,
+            num_qvalue_nets=2,
+            loss_function="l2",
+            alpha_init=alpha_init,
+            deactivate_vmap=deactivate_vmap,
+        )
     loss.make_value_estimator(gamma=gamma)
     return actor.to(device), loss.to(device)
 

@@ -208,6 +208,7 @@ def train(
         action_spec=train_env.action_spec,
         task_weights=task_weights,
         device=device,
+        deactivate_vmap=cfg.loss.get("deactivate_vmap", False),  # speed only: not in `sizes`
         **agent_kwargs,
     )
     # the compiled wrapper shares loss_module's parameters; checkpoints keep using loss_module

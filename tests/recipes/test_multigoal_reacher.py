@@ -401,6 +401,7 @@ class TestConfigChecks:
             ("optim.tau=2", r"optim.tau=2: expected a soft-update rate in \(0, 1\]"),
             ("optim.tau=0", r"optim.tau=0: expected a soft-update rate in \(0, 1\]"),
             ("loss.alpha_init=0", "loss.alpha_init=0: expected a number > 0"),
+            ("loss.deactivate_vmap=1", "loss.deactivate_vmap=1: expected true or false"),
             ("optim.lr=nan", "optim.lr=nan: expected a finite number > 0"),
             ("env.max_episode_steps=2.5", "max_episode_steps=2.5: expected an integer >= 1"),
             ("logger.exp_name=../..", r"logger.exp_name='../..': expected a plain name"),

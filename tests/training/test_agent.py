@@ -45,6 +45,15 @@ class TestAgentArchitecture:
             assert [n.normalized_shape for n in norms] == [(16,), (16,)], agent
             assert not any(isinstance(m, torch.nn.LayerNorm) for m in actor.modules())
 
+    def test_deactivate_vmap_reaches_both_losses(self, agent_sizes):
+        spec = make_multigoal_reacher(goals=REACHER_TRAIN_GOALS).action_spec
+        for agent in ("acsf", "sac"):
+            for flag in (False, True):
+                _, loss = make_agent_and_loss(
+                    agent, action_spec=spec, **agent_sizes, deactivate_vmap=flag
+                )
+                assert loss.deactivate_vmap is flag, (agent, flag)
+
 
 class TestGetDevice:
     def test_auto_and_names(self):
