@@ -33,7 +33,8 @@ from torchrl.objectives import SoftUpdate
 
 from acsf_torchrl import keys
 from acsf_torchrl.envs.transforms import FeatureTransform, GoalRelabel
-from acsf_torchrl.objectives import UpdateSchedule
+from acsf_torchrl.modules import LinearReward
+from acsf_torchrl.objectives import DecompositionLoss, UpdateSchedule
 from acsf_torchrl.training import guards, records, run_state
 from acsf_torchrl.training.agent import (
     AGENTS,
@@ -220,9 +221,10 @@ def train(
     target_updater = SoftUpdate(loss_module, tau=cfg.optim.tau)
     optimizer = torch.optim.Adam(loss_module.parameters(), lr=cfg.optim.lr)
     online_phi = setup.online_phi if agent == "acsf" else None
-    phi_optimizer = (
-        torch.optim.Adam(online_phi.parameters(), lr=cfg.optim.lr) if online_phi else None
-    )
+    phi_optimizer, phi_loss = None, None
+    if online_phi is not None:  # Figure 2's regression (eq. 11, w fixed), run beside RL
+        phi_optimizer = torch.optim.Adam(online_phi.parameters(), lr=cfg.optim.lr)
+        phi_loss = DecompositionLoss(LinearReward(online_phi, setup.task_weights), p=2.0)
     schedule = UpdateSchedule(
         actor_every=cfg.optim.actor_every, target_every=cfg.optim.target_every
     )
@@ -294,14 +296,12 @@ def train(
     )
 
     def update(batch: TensorDictBase, step: int) -> TensorDictBase:
-        if online_phi is not None:  # Figure 2: w fixed, phi regressed on the reward, then used
+        phi_fit = None
+        if phi_loss is not None:  # phi regressed on this batch's rewards, then its features used
             phi_optimizer.zero_grad(set_to_none=True)
-            features = online_phi(batch.copy())[keys.FEATURES]
-            weights = setup.task_weights(batch.copy())[keys.TASK_WEIGHTS]
-            predicted = (features * weights).sum(-1, keepdim=True)
-            phi_loss = ((predicted - batch[keys.NEXT_REWARD]) ** 2).mean()
-            phi_loss.backward()
-            guards.check_update({"loss_phi": phi_loss}, online_phi, step=step)
+            phi_fit = phi_loss(batch)
+            phi_fit["loss_reward"].backward()
+            guards.check_update({"loss_phi": phi_fit["loss_reward"]}, online_phi, step=step)
             phi_optimizer.step()
             with torch.no_grad():
                 online_phi(batch)
@@ -314,7 +314,10 @@ def train(
         optimizer.step()
         if schedule.update_target(step):
             target_updater.step()
-        return loss_td.detach()
+        loss_td = loss_td.detach()
+        if phi_fit is not None:  # logged as train/phi_loss, train/phi_r2 (before the phi step)
+            loss_td.update({"phi_loss": phi_fit["loss_reward"].detach(), "phi_r2": phi_fit["r2"]})
+        return loss_td
 
     def evaluate(frames: int) -> dict[str, float]:
         metrics = {}

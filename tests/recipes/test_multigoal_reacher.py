@@ -269,6 +269,11 @@ class TestMultiGoalReacherRecipe:
         assert online.keys() == pretrained.keys()
         assert any(not torch.equal(online[k], pretrained[k]) for k in online)
         assert state["settings"]["features_online"] is True
+        # the regression's fit is logged beside the RL losses, one row per collector batch
+        logs = run_dir / "acsf" / "logs" / "multigoal_reacher_acsf" / "scalars" / "train"
+        r2 = [float(v) for _, v in csv.reader((logs / "phi_r2.csv").open())]
+        assert r2 and all(v <= 1.0 for v in r2)
+        assert (logs / "phi_loss.csv").is_file()
         # a resume must not switch it off; hand-crafted features cannot be regressed this way
         bad = run_recipe(run_dir, *short, "resume=true", fails=True)
         assert "features_online=True" in bad.stderr
