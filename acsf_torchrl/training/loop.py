@@ -258,7 +258,7 @@ def train(
     setting_changes = []  # what resumes changed, with resume_allow: part of the run's record
     base_env = train_env.base_env  # its goal / pose RNG is saved when it offers one
 
-    frames, updates = 0, 0
+    frames, updates, saved_logger = 0, 0, None
     if found is not None:
         saved = run_state.load_state(found)
         check_compatible(run_state.checkpoint_sizes(saved), sizes, sizes)
@@ -280,6 +280,7 @@ def train(
         if "env_rng" in state and hasattr(base_env, "set_rng_state"):
             base_env.set_rng_state(state["env_rng"])
         frames, updates = state["frames"], state["updates"]
+        saved_logger = state.get("logger")  # absent from checkpoints of runs without wandb
     # records past the checkpoint (or of a run that never wrote one) would repeat
     records.cut_records(out, frames if found is not None else None)
     write_run_record(cfg if record is None else record)
@@ -293,6 +294,7 @@ def train(
         exp_name=f"{cfg.logger.exp_name}_{agent}",
         config=config,
         wandb=cfg.logger,
+        state=saved_logger,  # a resume continues its wandb run
     )
 
     def update(batch: TensorDictBase, step: int) -> TensorDictBase:
@@ -353,6 +355,8 @@ def train(
             state["feature_scaler"] = scaler.state_dict()
         if hasattr(base_env, "get_rng_state"):
             state["env_rng"] = base_env.get_rng_state()
+        if (logged := records.logger_state(logger)) is not None:
+            state["logger"] = logged
         run_state.save_run(ckpt_dir, state=state, replay_buffer=replay_buffer)
 
     # --- the loop: collect -> extend -> sample -> update -> log

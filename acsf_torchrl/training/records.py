@@ -14,11 +14,13 @@ from pathlib import Path
 from typing import Any
 
 from torchrl.record.loggers import Logger, get_logger
+from torchrl.record.loggers.wandb import WandbLogger
 
 __all__ = [
     "append_csv",
     "cut_records",
     "log_metrics",
+    "logger_state",
     "make_logger",
     "plot_learning_curves",
     "read_csv",
@@ -32,10 +34,14 @@ def make_logger(
     exp_name: str,
     config: Mapping[str, Any],
     wandb: Mapping[str, Any],
+    state: Mapping[str, Any] | None = None,
 ) -> Logger | None:
     """TorchRL's logger for ``backend``; wandb runs offline unless ``WANDB_MODE`` says otherwise.
 
     A ``wandb`` backend without wandb installed falls back on the CSV logger, with a warning.
+    ``state`` (:func:`logger_state` of the run being resumed) continues that run's wandb run
+    (TorchRL's ``get_logger(state_dict=...)``: the same run id, ``resume="must"``) instead
+    of starting another; the logs stay in ``run_dir`` even if the run was moved.
     """
     if backend == "wandb" and importlib.util.find_spec("wandb") is None:
         warnings.warn("wandb is not installed: logging to CSV instead.", stacklevel=2)
@@ -50,14 +56,28 @@ def make_logger(
         "config": dict(config),
         "dir": str(run_dir),
     }
+    if state is not None and state.get("backend") != backend:
+        state = None  # another backend (or none) before: nothing of it to continue
     logger = get_logger(
         backend,
         logger_name=str(run_dir / "logs"),
         experiment_name=exp_name,
+        state_dict=None if state is None else {**state["logger"], "log_dir": str(run_dir / "logs")},
         wandb_kwargs=wandb_kwargs,
     )
     logger.log_hparams(dict(config))
     return logger
+
+
+def logger_state(logger: Logger | None) -> dict[str, Any] | None:
+    """What a checkpoint keeps of a wandb logger to continue its run (None for the others).
+
+    CSV records are cut back to the checkpoint by :func:`cut_records` instead; TorchRL's CSV
+    logger state would hold every scalar logged so far.
+    """
+    if not isinstance(logger, WandbLogger):
+        return None
+    return {"backend": "wandb", "logger": logger.state_dict()}
 
 
 def log_metrics(logger: Logger | None, metrics: Mapping[str, float], step: int) -> None:
@@ -114,7 +134,11 @@ def cut_records(out: Path, frames: int | None) -> None:
     """Drops the rows of ``out/eval.csv`` and of the CSV logger past ``frames`` (None: all).
 
     A resumed run repeats what came after its checkpoint: without the cut, those frames
-    would have two rows. wandb and tensorboard records cannot be cut this way.
+    would have two rows. wandb and tensorboard records cannot be cut this way: a resumed wandb
+    run continues its run id (:func:`make_logger`'s ``state``), where wandb keeps the first
+    value logged at a step (online) and an exact resume logs the same values again; an
+    offline run's segments are separate folders of that id (``wandb sync`` merges them);
+    tensorboard's event files keep both (untested here: no tensorboard installed).
     """
     last_frame = -1 if frames is None else frames
     if (out / "eval.csv").is_file():

@@ -150,6 +150,19 @@ class TestMultiGoalReacherRecipe:
         bad = run_recipe(run_dir, *TINY, "resume=true", fails=True)
         assert "relabel_goals=0.5" in bad.stderr
 
+    def test_resume_continues_the_wandb_run(self, tmp_path):
+        pytest.importorskip("wandb")
+        run_dir = tmp_path / "run"
+        wandb = [*TINY, "agent=acsf", "logger.backend=wandb"]
+        run_recipe(
+            run_dir, *wandb, "stop_after_frames=300"
+        )  # interrupted after 200 frames' checkpoint
+        run_recipe(run_dir, *wandb, "resume=true")
+        # wandb's offline folders end in the run id: the resume logged to the same run
+        runs = sorted((run_dir / "acsf" / "wandb").glob("offline-run-*"))
+        assert len(runs) == 2
+        assert len({r.name.rsplit("-", 1)[-1] for r in runs}) == 1, runs
+
     def test_resume_rejects_other_sizes(self, tmp_path):
         run_dir = tmp_path / "run"
         run_recipe(run_dir, *TINY, "stop_after_frames=300")
