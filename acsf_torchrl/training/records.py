@@ -137,7 +137,7 @@ def cut_records(out: Path, frames: int | None) -> None:
     would have two rows. wandb and tensorboard records cannot be cut this way: a resumed wandb
     run continues its run id (:func:`make_logger`'s ``state``), where wandb keeps the first
     value logged at a step (online) and an exact resume logs the same values again; an
-    offline run's segments are separate folders of that id (``wandb sync`` merges them);
+    offline run writes one folder per segment, all of that id;
     tensorboard's event files keep both (untested here: no tensorboard installed).
     """
     last_frame = -1 if frames is None else frames
