@@ -17,6 +17,7 @@ from learning_plan import (
     ACSF_DEFAULT,
     ACSF_LEARNED,
     ACSF_LEARNED_DEFAULT,
+    ACSF_LEARNED_ONLINE,
     ACSF_LEARNED_SMALL,
     ACSF_RELABEL,
     FEATURE_DIM,
@@ -68,7 +69,7 @@ def _features_note() -> list[str]:
     return lines
 
 
-def targets(results, acsf: str, sac: str, learned: str) -> list[str]:
+def targets(results, acsf: str, sac: str, learned: tuple[str, ...]) -> list[str]:
     """The default's targets (mean success over seeds), each met or missed, with its numbers."""
 
     def at(name, frames, split):
@@ -114,15 +115,38 @@ def targets(results, acsf: str, sac: str, learned: str) -> list[str]:
             ok,
             detail,
         )
-    (a, na), (b, nb) = at(learned, 100_000, "test"), at(sac, 100_000, "test")
-    ok = None if a is None or b is None else a >= b
-    detail = "" if ok is None else f"{a:.2f} (n={na}) vs {b:.2f} (n={nb})"
-    check(f"learned features (`{learned}`): held-out success at 100k >= `{sac}`'s", ok, detail)
+    for name in learned:
+        (a, na), (b, nb) = at(name, 100_000, "test"), at(sac, 100_000, "test")
+        ok = None if a is None or b is None else a >= b
+        detail = "" if ok is None else f"{a:.2f} (n={na}) vs {b:.2f} (n={nb})"
+        check(f"learned features (`{name}`): held-out success at 100k >= `{sac}`'s", ok, detail)
     ea, eb = critic_error(acsf), critic_error(sac)
     ok = None if ea is None or eb is None else ea <= 2 * eb
     detail = "" if ok is None else f"mean abs(Q - MC) {ea:.2f} vs {eb:.2f}, `critic_accuracy.md`"
     check(f"critic error at most 2x `{sac}`'s", ok, detail)
     return lines
+
+
+def mw_targets(results) -> list[str]:
+    """Fig. 7's target: learned-feature ACSF >= SAC (same layer norm) on both tasks, 2 seeds, 100k."""
+    lines = [f"Targets against `{MW_SAC_LN.name}` (2 seeds at 100k, success per task):", ""]
+    for acsf in (MW_ACSF_DEFAULT.name, MW_ACSF_ONLINE.name):
+        cells, verdicts = [], []
+        for task in MW_SPLITS:
+            (a, na), (b, nb) = (mean_at(results, n, 100_000, task) for n in (acsf, MW_SAC_LN.name))
+            if a is None or b is None or min(na, nb) < 2:
+                verdicts.append(None)
+                cells.append(f"{task} n={na} vs n={nb}")
+                continue
+            verdicts.append(a >= b)
+            cells.append(f"{task} {a:.2f} (n={na}) vs {b:.2f} (n={nb})")
+        verdict = (
+            "not measured yet" if None in verdicts else "met" if all(verdicts) else "**missed**"
+        )
+        lines.append(
+            f"- `{acsf}` >= `{MW_SAC_LN.name}` on both tasks: {verdict} ({'; '.join(cells)})."
+        )
+    return [*lines, ""]
 
 
 def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
@@ -144,6 +168,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         SAC_LN.name,
         SAC.name,
         ACSF_LEARNED_DEFAULT.name,
+        ACSF_LEARNED_ONLINE.name,
         ACSF_LEARNED_SMALL.name,
         ACSF_RELABEL.name,
         ACSF.name,
@@ -225,7 +250,9 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         "`twin_rule=q`, LayerNorm in psi's hidden layers, eq. 8's raw features;",
         "`sac_ln` = SAC with the same LayerNorm in Q (the fair baseline for it); `sac` = SAC",
         "without; `acsf_learned_large_metric_ln` = the default on learned features (phi / w",
-        "pretrained on 50 episodes per train goal, 10000 steps, D = 8); `acsf_learned_metric_ln`",
+        "pretrained on 50 episodes per train goal, 10000 steps, D = 8);",
+        "`acsf_learned_large_online_metric_ln` = the same with phi kept regressing on the",
+        "replay's rewards during RL (`features_online=true`, w fixed); `acsf_learned_metric_ln`",
         "= the same on the small pretraining the paper-critic runs used (20 episodes, 5000 steps,",
         "D = 4), whose `phi . w` the actor exploits (see the note on learned features below);",
         "`acsf_metric_ln_relabel` = the default with half of each batch relabelled with another",
@@ -238,7 +265,8 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         lines += ["![default learning curves](learning_reacher_default.png)", ""]
     for sac in (SAC_LN.name, SAC.name):
         lines += [f"Targets against `{sac}`:", ""]
-        lines += [*targets(results, ACSF_DEFAULT.name, sac, ACSF_LEARNED_DEFAULT.name), ""]
+        learned = (ACSF_LEARNED_DEFAULT.name, ACSF_LEARNED_ONLINE.name)
+        lines += [*targets(results, ACSF_DEFAULT.name, sac, learned), ""]
     lines += tables(results, default_names, report_frames)
     lines += [
         "### What each part contributes (hand-crafted features, one change from the default each)",
@@ -285,6 +313,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         "Not run yet (see Status).",
         "",
     ]
+    lines += mw_targets(results)
     # at the first budget and at the issue's (30k, 100k), where logs of the runs exist
     for diag_frames in [f for f in report_frames if f in (30_000, 100_000)]:
         values = critic_values([*main_names, *ablation_names[1:]], diag_frames)
