@@ -30,14 +30,21 @@ from acsf_torchrl.checkpoint import find_run_checkpoint, load_replay, load_run_c
 from acsf_torchrl.objectives import load_decomposition
 
 FAMILIES = ("reacher", "reacher_large")
-RUNS = ("acsf_learned_metric_ln_s0", "acsf_learned_large_metric_ln_s0", "acsf_metric_ln_s0")
+RUNS = (
+    "acsf_learned_metric_ln_s0",
+    "acsf_learned_large_metric_ln_s0",
+    "acsf_learned_large_online_metric_ln_s0",
+    "acsf_metric_ln_s0",
+)
 # Meta-World: (run, agent) replays scored with both pretrainings, per task
 MW_FAMILIES = ("metaworld", "metaworld_large", "metaworld_goals", "metaworld_noisy")
 MW_RUNS = (
     ("mw_acsf_learned_metric_ln_s0", "acsf"),
     ("mw_acsf_noisy_metric_ln_s0", "acsf"),
     ("mw_acsf_online_metric_ln_s0", "acsf"),
+    ("mw_acsf_online_metric_ln_s1", "acsf"),
     ("mw_sac_ln_s0", "sac"),
+    ("mw_sac_ln_s1", "sac"),
 )
 MW_TASKS = learning_plan.MW_SPLITS  # the goal's first entries are the task one-hot, in this order
 TOP = 0.1  # Meta-World's "where success is decided": the top tenth of each task's rewards
