@@ -280,6 +280,16 @@ MW_ACSF_ONLINE = metric_acsf(
     family="metaworld_large",
     extra=("features_online=true",),
 )
+# the default's pretraining frozen, with the reward's residual r - phi . w(g) as one more feature
+# (weight 1): phi . w is the reward exactly where the agent goes, nothing left to exploit
+MW_ACSF_RESIDUAL = metric_acsf(
+    "mw_acsf_residual_metric_ln",
+    features="learned",
+    scaling="none",
+    group="metaworld",
+    family="metaworld_large",
+    extra=("features_residual=true",),
+)
 # the reacher's learned-feature default with phi regressed online as on Meta-World (w fixed)
 ACSF_LEARNED_ONLINE = metric_acsf(
     "acsf_learned_large_online_metric_ln",
@@ -310,6 +320,7 @@ METHODS = {
         MW_SAC_LN,
         MW_ACSF_NOISY,
         MW_ACSF_ONLINE,
+        MW_ACSF_RESIDUAL,
         SAC_TANH,
         MW_SAC_TANH,
         ACSF_DEFAULT,
@@ -350,6 +361,8 @@ def plan() -> list[Run]:
     # Meta-World seed 1: first the configuration that solved reach on seed 0 (phi regressed
     # online), with SAC's seed 1 beside it
     runs += [Run(m, 1, 100_000) for m in (MW_ACSF_ONLINE, MW_SAC_LN)]
+    # the residual feature on Meta-World (reach was missed with phi frozen and online), 2 seeds
+    runs += [Run(MW_ACSF_RESIDUAL, seed, 100_000) for seed in (0, 1)]
     # phi regressed online on the reacher's learned features, then Meta-World's frozen phi s1
     runs += [Run(ACSF_LEARNED_ONLINE, seed, 100_000) for seed in (0, 1, 2)]
     runs += [Run(MW_ACSF_DEFAULT, 1, 100_000)]

@@ -26,6 +26,7 @@ from learning_plan import (
     MW_ACSF_DEFAULT,
     MW_ACSF_NOISY,
     MW_ACSF_ONLINE,
+    MW_ACSF_RESIDUAL,
     MW_METHODS,
     MW_SAC,
     MW_SAC_LN,
@@ -130,7 +131,7 @@ def targets(results, acsf: str, sac: str, learned: tuple[str, ...]) -> list[str]
 def mw_targets(results) -> list[str]:
     """Fig. 7's target: learned-feature ACSF >= SAC (same layer norm) on both tasks, 2 seeds, 100k."""
     lines = [f"Targets against `{MW_SAC_LN.name}` (2 seeds at 100k, success per task):", ""]
-    for acsf in (MW_ACSF_DEFAULT.name, MW_ACSF_ONLINE.name):
+    for acsf in (MW_ACSF_DEFAULT.name, MW_ACSF_ONLINE.name, MW_ACSF_RESIDUAL.name):
         cells, verdicts = [], []
         for task in MW_SPLITS:
             (a, na), (b, nb) = (mean_at(results, n, 100_000, task) for n in (acsf, MW_SAC_LN.name))
@@ -161,6 +162,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         MW_ACSF_DEFAULT.name,
         MW_ACSF_NOISY.name,
         MW_ACSF_ONLINE.name,
+        MW_ACSF_RESIDUAL.name,
         MW_SAC_LN.name,
     ]
     default_names = [
@@ -304,6 +306,8 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         "`metaworld_noisy` (40 goals, noisier and longer episodes: `reward_fit.md`);",
         "`mw_acsf_online_metric_ln` = the default's critic on `metaworld_large` with phi kept",
         "regressing on the replay's rewards during RL (`features_online=true`, w fixed);",
+        "`mw_acsf_residual_metric_ln` = the same pretraining frozen, with the reward's residual",
+        "`r - phi . w(g)` as one more feature of weight 1 (`features_residual=true`);",
         "`mw_sac_ln` = SAC with the same LayerNorm in Q.",
         "",
     ]
@@ -353,6 +357,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         (MW_ACSF_DEFAULT.name, MW_SAC_LN.name),
         (MW_ACSF_NOISY.name, MW_SAC_LN.name),
         (MW_ACSF_ONLINE.name, MW_SAC_LN.name),
+        (MW_ACSF_RESIDUAL.name, MW_SAC_LN.name),
     ):
         pair = (acsf, sac)
         common = [f for f in report_frames if len(table(results, list(pair), f, MW_SPLITS)) == 4]

@@ -36,7 +36,12 @@ from acsf_torchrl.modules import (
     TaskWeightNet,
 )
 from acsf_torchrl.training.agent import TaskSetup
-from acsf_torchrl.training.features import load_features, online_features, pretrain_features
+from acsf_torchrl.training.features import (
+    load_features,
+    online_features,
+    pretrain_features,
+    residual_features,
+)
 from acsf_torchrl.training.loop import run
 
 FEATURES = ("handcrafted", "learned", "phi_fixed_w_regressed", "w_fixed_phi_regressed")
@@ -68,6 +73,7 @@ def reacher_setup(cfg: DictConfig, device: torch.device) -> TaskSetup:
             overrides=cfg.pretrain,
         )
         phi, w, dim = load_features(path, cfg.feature_dim, device)
+        phi, w, dim = residual_features(cfg, phi, w, dim)
         phi, online_phi = online_features(cfg, phi)
 
     def make_env(split: str, seed: int | None, num_envs: int | None = None):

@@ -12,6 +12,7 @@ features: handcrafted       # handcrafted (eq. 8) | learned (phi, w from feature
 features_checkpoint: null   # phi / w checkpoint written by recipes/pretrain_features.py (features=learned); null: pretrain them first, in this run
 pretrain: {}                # overrides of pretrain_features.yaml for that in-run pretraining, e.g. +pretrain.optim.steps=2000
 feature_dim: 8              # D of the learned features; must match features_checkpoint (hand-crafted: 4, eq. 8)
+features_residual: false    # features=learned: append r - phi . w(g) as a feature with weight 1, so phi . w = r exactly where the agent goes (ResidualFeatures)
 features_online: false      # features=learned: keep regressing phi on the replay's rewards during RL (w fixed), so phi . w fits where the agent goes (docs/results/reward_fit.md)
 feature_scaling:            # ACSF only (FeatureStandardizer): phi' = (phi - mean) / std, w' = std * w,
   method: none              # standardize (constant features dropped: their psi is closed-form) |

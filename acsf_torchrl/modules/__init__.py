@@ -11,6 +11,7 @@ from acsf_torchrl.modules.reacher_features import (
     ReacherL2Features,
     ReacherL2TaskWeights,
 )
+from acsf_torchrl.modules.residual import ResidualFeatures, ResidualTaskWeights
 from acsf_torchrl.modules.reward_models import JointRewardMLP, LinearReward, MultiHeadReward
 
 __all__ = [
@@ -24,6 +25,8 @@ __all__ = [
     "MultiHeadReward",
     "ReacherL2Features",
     "ReacherL2TaskWeights",
+    "ResidualFeatures",
+    "ResidualTaskWeights",
     "SuccessorFeatureNet",
     "TaskWeightNet",
     "make_actor",

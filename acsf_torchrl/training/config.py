@@ -103,6 +103,16 @@ def validate_config(cfg: Any, rules: Iterable[ConfigRule] = TRAIN_CONFIG_RULES) 
             f"features_online=true regresses learned features online: it needs features=learned, "
             f"got features={OmegaConf.select(cfg, 'features')!r}."
         )
+    if OmegaConf.select(cfg, "features_residual"):
+        features = OmegaConf.select(cfg, "features")
+        relabel = OmegaConf.select(cfg, "replay_buffer.relabel_goals") or 0
+        if features != "learned" or OmegaConf.select(cfg, "features_online") or relabel:
+            raise ValueError(
+                "features_residual=true appends r - phi . w(g) for the goal and the phi a "
+                "transition was collected with: it needs features=learned, features_online=false "
+                f"and replay_buffer.relabel_goals=0, got features={features!r}, features_online="
+                f"{OmegaConf.select(cfg, 'features_online')}, relabel_goals={relabel}."
+            )
     batch, size = (OmegaConf.select(cfg, n) for n in ("optim.batch_size", "replay_buffer.size"))
     if batch is not None and size is not None and batch > size:
         raise ValueError(

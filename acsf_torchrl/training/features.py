@@ -14,7 +14,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import ConfigKeyError
 from tensordict.nn import TensorDictModule
 
-from acsf_torchrl.modules import FeatureStandardizer
+from acsf_torchrl.modules import FeatureStandardizer, ResidualFeatures, ResidualTaskWeights
 from acsf_torchrl.objectives import load_decomposition
 from acsf_torchrl.training.agent import TaskSetup
 from acsf_torchrl.training.run_state import load_state
@@ -25,6 +25,7 @@ __all__ = [
     "load_features",
     "online_features",
     "pretrain_features",
+    "residual_features",
 ]
 
 
@@ -102,6 +103,17 @@ def load_features(
     if w is None:
         raise ValueError(f"{path} has no w(g) network (a stage-wise checkpoint?): ACSF needs one.")
     return phi.requires_grad_(False), w.requires_grad_(False), feature_dim
+
+
+def residual_features(
+    cfg: DictConfig, phi: TensorDictModule, w: TensorDictModule, dim: int
+) -> tuple[TensorDictModule, TensorDictModule, int]:
+    """``(phi, w, D)`` as the run uses them: with ``features_residual`` the reward's residual
+    ``r - phi . w(g)`` is appended as feature ``D + 1`` with weight 1
+    (:class:`~acsf_torchrl.modules.ResidualFeatures`), so ``phi . w`` is the reward exactly."""
+    if not cfg.get("features_residual", False):
+        return phi, w, dim
+    return ResidualFeatures(phi, w), ResidualTaskWeights(w), dim + 1
 
 
 def online_features(

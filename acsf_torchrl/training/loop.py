@@ -121,6 +121,7 @@ RUN_SETTINGS = (
     "seed",
     "features_checkpoint",
     "features_online",
+    "features_residual",
     "env.max_episode_steps",
     "env.frame_skip",
     "env.num_envs",

@@ -21,7 +21,12 @@ from acsf_torchrl.envs import METAWORLD_GOAL_DIM, make_metaworld
 from acsf_torchrl.evaluation import evaluate_episodes
 from acsf_torchrl.modules import FixedTaskWeights
 from acsf_torchrl.training.agent import TaskSetup
-from acsf_torchrl.training.features import load_features, online_features, pretrain_features
+from acsf_torchrl.training.features import (
+    load_features,
+    online_features,
+    pretrain_features,
+    residual_features,
+)
 
 __all__ = ["FEATURES", "metaworld_setup"]
 
@@ -60,6 +65,7 @@ def metaworld_setup(cfg: DictConfig, device: torch.device, *, recipes: Path) -> 
             overrides={"env": {"metaworld_tasks": list(tasks)}, **cfg.pretrain},
         )
         phi, w, dim = load_features(path, cfg.feature_dim, device)
+        phi, w, dim = residual_features(cfg, phi, w, dim)
     phi, online_phi = online_features(cfg, phi)
 
     def make_env(seed: int | None, task: str | None = None):

@@ -14,11 +14,12 @@ from recipe_runner import read_rows, run_recipe
 from tensordict import TensorDict
 from torchrl.envs import TransformedEnv
 
-from acsf_torchrl.checkpoint import load_checkpoint, load_run_checkpoint
+from acsf_torchrl.checkpoint import load_checkpoint, load_replay, load_run_checkpoint
 from acsf_torchrl.envs import REACHER_TRAIN_GOALS, make_multigoal_reacher
+from acsf_torchrl.modules import ResidualTaskWeights
 from acsf_torchrl.training.agent import make_replay_buffer
 from acsf_torchrl.training.config import validate_config
-from acsf_torchrl.training.features import pretrain_features
+from acsf_torchrl.training.features import load_features, pretrain_features
 from acsf_torchrl.training.guards import (
     NonFiniteError,
     check_finite,
@@ -265,6 +266,35 @@ class TestMultiGoalReacherRecipe:
             fails=True,
         )
         assert "feature_dim=8 but the config expects feature_dim=6" in bad.stderr
+
+    def test_learned_features_with_the_residual(self, tmp_path):
+        pretrain = [
+            "+pretrain.optim.steps=50",
+            "+pretrain.data.episodes_per_task=2",
+            "+pretrain.data.test_episodes_per_task=2",
+            "+pretrain.env.max_episode_steps=20",
+        ]
+        run_dir = tmp_path / "run"
+        short = (*TINY, "agent=acsf", "features=learned", "collector.total_frames=400", *pretrain)
+        run_recipe(run_dir, *short, "features_residual=true")
+        found = run_dir / "acsf" / "checkpoint"
+        assert load_checkpoint(found / "state.pt")["sizes"]["feature_dim"] == 8 + 1
+        # on every collected transition phi' . w' is the reward: the residual closes the gap
+        replay = load_replay(found)
+        _, w8, _ = load_features(run_dir / "features.pt", 8, torch.device("cpu"))
+        weights = ResidualTaskWeights(w8)(replay.copy())["task_weights"]
+        features = replay["next", "features"]
+        assert features.shape[-1] == 9 and torch.equal(weights[:, -1], torch.ones(len(replay)))
+        predicted = (features * weights).sum(-1, keepdim=True)
+        torch.testing.assert_close(predicted, replay["next", "reward"], atol=1e-5, rtol=1e-5)
+        learned = (features[:, :8] * weights[:, :8]).sum(-1, keepdim=True)
+        assert not torch.allclose(
+            learned, replay["next", "reward"], atol=1e-3
+        )  # phi . w alone is off
+        bad = run_recipe(
+            tmp_path / "bad", *short, "features_residual=true", "features_online=true", fails=True
+        )
+        assert "features_residual=true appends r - phi . w(g)" in bad.stderr
 
     def test_learned_features_regressed_online(self, tmp_path):
         pretrain = [
