@@ -298,6 +298,14 @@ ACSF_LEARNED_ONLINE = metric_acsf(
     family="reacher_large",
     extra=("features_online=true",),
 )
+# the reacher's learned-feature default with the reward's residual as one more feature
+ACSF_LEARNED_RESIDUAL = metric_acsf(
+    "acsf_learned_large_residual_metric_ln",
+    features="learned",
+    scaling="none",
+    family="reacher_large",
+    extra=("features_residual=true",),
+)
 # issue 17: 8 training envs stepped as one batch (env.num_envs=8, the recipe's fast path)
 # against the one-env runs of the same two methods: learning per frame, 3 seeds at 30k
 BATCHED_ENVS = ("env.num_envs=8",)
@@ -328,6 +336,7 @@ METHODS = {
         ACSF_LEARNED_DEFAULT,
         ACSF_LEARNED_SMALL,
         ACSF_LEARNED_ONLINE,
+        ACSF_LEARNED_RESIDUAL,
         ACSF_RELABEL,
         *METRIC_ABLATIONS,
         ACSF_BATCHED,
@@ -363,8 +372,11 @@ def plan() -> list[Run]:
     runs += [Run(m, 1, 100_000) for m in (MW_ACSF_ONLINE, MW_SAC_LN)]
     # the residual feature on Meta-World (reach was missed with phi frozen and online), 2 seeds
     runs += [Run(MW_ACSF_RESIDUAL, seed, 100_000) for seed in (0, 1)]
-    # phi regressed online on the reacher's learned features, then Meta-World's frozen phi s1
-    runs += [Run(ACSF_LEARNED_ONLINE, seed, 100_000) for seed in (0, 1, 2)]
+    # the reacher's learned features with the residual, and with phi regressed online; then
+    # Meta-World's frozen phi s1
+    runs += [Run(m, 0, 100_000) for m in (ACSF_LEARNED_RESIDUAL, ACSF_LEARNED_ONLINE)]
+    runs += [Run(ACSF_LEARNED_RESIDUAL, seed, 100_000) for seed in (1, 2)]
+    runs += [Run(ACSF_LEARNED_ONLINE, seed, 100_000) for seed in (1, 2)]
     runs += [Run(MW_ACSF_DEFAULT, 1, 100_000)]
     # stage 1: the paper's comparison at 30k frames, seeds interleaved across methods. The
     # twin rule "q" comes early: with eq. 8's signed w (-1 on ||mu||^2) the paper's

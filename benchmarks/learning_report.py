@@ -18,6 +18,7 @@ from learning_plan import (
     ACSF_LEARNED,
     ACSF_LEARNED_DEFAULT,
     ACSF_LEARNED_ONLINE,
+    ACSF_LEARNED_RESIDUAL,
     ACSF_LEARNED_SMALL,
     ACSF_RELABEL,
     FEATURE_DIM,
@@ -171,6 +172,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         SAC.name,
         ACSF_LEARNED_DEFAULT.name,
         ACSF_LEARNED_ONLINE.name,
+        ACSF_LEARNED_RESIDUAL.name,
         ACSF_LEARNED_SMALL.name,
         ACSF_RELABEL.name,
         ACSF.name,
@@ -254,7 +256,10 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         "without; `acsf_learned_large_metric_ln` = the default on learned features (phi / w",
         "pretrained on 50 episodes per train goal, 10000 steps, D = 8);",
         "`acsf_learned_large_online_metric_ln` = the same with phi kept regressing on the",
-        "replay's rewards during RL (`features_online=true`, w fixed); `acsf_learned_metric_ln`",
+        "replay's rewards during RL (`features_online=true`, w fixed);",
+        "`acsf_learned_large_residual_metric_ln` = the same frozen, with the reward's residual",
+        "`r - phi . w(g)` as one more feature of weight 1 (`features_residual=true`);",
+        "`acsf_learned_metric_ln`",
         "= the same on the small pretraining the paper-critic runs used (20 episodes, 5000 steps,",
         "D = 4), whose `phi . w` the actor exploits (see the note on learned features below);",
         "`acsf_metric_ln_relabel` = the default with half of each batch relabelled with another",
@@ -267,7 +272,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         lines += ["![default learning curves](learning_reacher_default.png)", ""]
     for sac in (SAC_LN.name, SAC.name):
         lines += [f"Targets against `{sac}`:", ""]
-        learned = (ACSF_LEARNED_DEFAULT.name, ACSF_LEARNED_ONLINE.name)
+        learned = (ACSF_LEARNED_DEFAULT.name, ACSF_LEARNED_ONLINE.name, ACSF_LEARNED_RESIDUAL.name)
         lines += [*targets(results, ACSF_DEFAULT.name, sac, learned), ""]
     lines += tables(results, default_names, report_frames)
     lines += [

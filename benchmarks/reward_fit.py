@@ -34,6 +34,7 @@ RUNS = (
     "acsf_learned_metric_ln_s0",
     "acsf_learned_large_metric_ln_s0",
     "acsf_learned_large_online_metric_ln_s0",
+    "acsf_learned_large_residual_metric_ln_s0",
     "acsf_metric_ln_s0",
 )
 # Meta-World: (run, agent) replays scored with both pretrainings, per task
@@ -43,6 +44,8 @@ MW_RUNS = (
     ("mw_acsf_noisy_metric_ln_s0", "acsf"),
     ("mw_acsf_online_metric_ln_s0", "acsf"),
     ("mw_acsf_online_metric_ln_s1", "acsf"),
+    ("mw_acsf_residual_metric_ln_s0", "acsf"),
+    ("mw_acsf_residual_metric_ln_s1", "acsf"),
     ("mw_sac_ln_s0", "sac"),
     ("mw_sac_ln_s1", "sac"),
 )
