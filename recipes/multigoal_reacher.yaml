@@ -38,6 +38,9 @@ collector:
   total_frames: 30000       # env steps in the whole run
   frames_per_batch: 200     # env steps per collector batch
   init_random_frames: 2000  # uniform random actions before the policy acts
+  num_workers: 1            # 1: the env steps in this process (TorchRL Collector) | N > 1: N envs in N processes
+                            # (MultiSyncCollector; each env seeded from seed, frames_per_batch split evenly);
+                            # such a run cannot be resumed (the workers' RNG states are not checkpointed)
 
 replay_buffer:
   size: 100000              # transitions kept (LazyTensorStorage)

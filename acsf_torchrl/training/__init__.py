@@ -10,6 +10,8 @@ Modules:
 
 - :mod:`~acsf_torchrl.training.loop`: ``train`` (collect -> extend -> sample -> update ->
   log, evaluate, checkpoint, resume) and ``run`` (the configured agents, learning curves);
+- :mod:`~acsf_torchrl.training.collection`: the loop's collector, in this process or over
+  ``collector.num_workers`` worker processes (``MultiSyncCollector``), and its devices;
 - :mod:`~acsf_torchrl.training.agent`: ``TaskSetup`` (what an env family gives the loop),
   ``make_agent_and_loss`` (SF-SAC or SAC), the replay buffer, ``get_device``;
 - :mod:`~acsf_torchrl.training.features`: phi / w pretrained, loaded and scaled for a run;

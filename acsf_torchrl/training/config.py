@@ -61,6 +61,7 @@ TRAIN_CONFIG_RULES = (
     ConfigRule("collector.total_frames", "an integer >= 1", _integer(1)),
     ConfigRule("collector.frames_per_batch", "an integer >= 1", _integer(1)),
     ConfigRule("collector.init_random_frames", "an integer >= 0", _integer(0)),
+    ConfigRule("collector.num_workers", "an integer >= 1", _integer(1)),
     ConfigRule("eval.every_frames", "an integer >= 1", _integer(1)),
     ConfigRule("checkpoint.every_frames", "an integer >= 1", _integer(1)),
     ConfigRule("replay_buffer.size", "an integer >= 1", _integer(1)),
@@ -102,6 +103,14 @@ def validate_config(cfg: Any, rules: Iterable[ConfigRule] = TRAIN_CONFIG_RULES) 
             f"features_online=true regresses learned features online: it needs features=learned, "
             f"got features={OmegaConf.select(cfg, 'features')!r}."
         )
+    workers, frames = (
+        OmegaConf.select(cfg, n) for n in ("collector.num_workers", "collector.frames_per_batch")
+    )
+    if workers is not None and frames is not None and frames % workers:
+        raise ValueError(
+            f"collector.frames_per_batch={frames} is not a multiple of collector.num_workers="
+            f"{workers}: expected a batch that the workers share equally."
+        )
     batch, size = (OmegaConf.select(cfg, n) for n in ("optim.batch_size", "replay_buffer.size"))
     if batch is not None and size is not None and batch > size:
         raise ValueError(
@@ -131,14 +140,33 @@ def write_run_record(cfg: Any) -> Path:
 
 
 def check_compatible(
-    saved: Mapping[str, Any], current: Mapping[str, Any], names: Iterable[str]
+    saved: Mapping[str, Any],
+    current: Mapping[str, Any],
+    names: Iterable[str],
+    *,
+    defaults: Mapping[str, Any] | None = None,
 ) -> None:
-    """Raises when a checkpoint was written with other sizes than the current config."""
+    """Raises when a checkpoint was written with other sizes than the current config.
+
+    A setting added after the checkpoint was written is taken at ``defaults[name]`` (what
+    runs did before it existed), or passes when the config has it off (a falsy value).
+
+    Examples:
+        >>> check_compatible({"seed": 0}, {"seed": 0, "workers": 1}, ["seed", "workers"],
+        ...                  defaults={"workers": 1})
+        >>> check_compatible({"seed": 0}, {"seed": 0, "workers": 2}, ["workers"],
+        ...                  defaults={"workers": 1})
+        Traceback (most recent call last):
+        ...
+        ValueError: checkpoint was written with workers=1 but the config has workers=2: resume with the same settings or use another run_dir.
+    """
+    defaults = defaults or {}
     for name in names:
-        if name not in saved and not current.get(name):
+        if name not in saved and name not in defaults and not current.get(name):
             continue  # a setting added after the checkpoint was written, at its off default
-        if saved.get(name) != current.get(name):
+        value = saved.get(name, defaults.get(name))
+        if value != current.get(name):
             raise ValueError(
-                f"checkpoint was written with {name}={saved.get(name)!r} but the config has "
+                f"checkpoint was written with {name}={value!r} but the config has "
                 f"{name}={current.get(name)!r}: resume with the same settings or use another run_dir."
             )

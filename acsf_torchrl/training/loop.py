@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -27,12 +28,11 @@ import tqdm
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from torch.profiler import record_function
-from torchrl.collectors import Collector
-from torchrl.envs import Compose, RewardSum, TransformedEnv
+from torchrl.envs import TransformedEnv
 from torchrl.objectives import SoftUpdate
 
 from acsf_torchrl import keys
-from acsf_torchrl.envs.transforms import FeatureTransform, GoalRelabel
+from acsf_torchrl.envs.transforms import GoalRelabel
 from acsf_torchrl.objectives import UpdateSchedule
 from acsf_torchrl.training import guards, records, run_state
 from acsf_torchrl.training.agent import (
@@ -42,6 +42,7 @@ from acsf_torchrl.training.agent import (
     make_agent_and_loss,
     make_replay_buffer,
 )
+from acsf_torchrl.training.collection import make_collector, train_transform
 from acsf_torchrl.training.config import (
     check_compatible,
     config_value,
@@ -50,7 +51,7 @@ from acsf_torchrl.training.config import (
 )
 from acsf_torchrl.training.features import feature_scaler
 
-__all__ = ["PHASES", "RUN_SETTINGS", "LoopTimes", "crossed", "run", "train"]
+__all__ = ["PHASES", "RUN_SETTINGS", "SETTING_DEFAULTS", "LoopTimes", "crossed", "run", "train"]
 
 
 def crossed(frames: int, new_frames: int, every: int) -> bool:
@@ -126,6 +127,7 @@ RUN_SETTINGS = (
     "env.tasks",
     "collector.frames_per_batch",
     "collector.init_random_frames",
+    "collector.num_workers",
     "replay_buffer.size",
     "optim.batch_size",
     "optim.lr",
@@ -135,6 +137,8 @@ RUN_SETTINGS = (
     "optim.target_every",
     "optim.max_grad_norm",
 )
+# what a setting added after a checkpoint was written had been in that run (else: off)
+SETTING_DEFAULTS = {"collector.num_workers": 1}
 
 
 def train(
@@ -165,6 +169,13 @@ def train(
         )
     if cfg.resume and found is None and not start_if_missing:
         raise FileNotFoundError(f"resume=true but {ckpt_dir} holds no checkpoint.")
+    if found is not None and cfg.collector.num_workers > 1:
+        raise ValueError(
+            f"resume=true with collector.num_workers={cfg.collector.num_workers}: a checkpoint "
+            "keeps the RNG state of one env, not those of the workers' envs and processes, so "
+            "a resume would not continue the interrupted run. Only collector.num_workers=1 "
+            "runs resume: start this one again in another run_dir."
+        )
     out.mkdir(parents=True, exist_ok=True)
 
     # --- features (standardised for ACSF unless feature_scaling.method=none)
@@ -184,10 +195,8 @@ def train(
 
     # --- env (phi attached at every step for ACSF), agent, loss, optimiser, buffer, logger
     env = setup.make_train_env()
-    transforms = [RewardSum()]
-    if agent == "acsf" and phi is not None:
-        transforms.append(FeatureTransform(phi))
-    train_env = TransformedEnv(env, Compose(*transforms))
+    make_transform = functools.partial(train_transform, phi if agent == "acsf" else None)
+    train_env = TransformedEnv(env, make_transform())
     agent_kwargs = {
         "observation_dim": setup.observation_dim,
         "goal_dim": setup.goal_dim,
@@ -261,7 +270,7 @@ def train(
         check_compatible(run_state.checkpoint_sizes(saved), sizes, sizes)
         if "settings" in saved:  # absent from checkpoints written before they were saved
             fixed = [name for name in settings if name not in allowed]
-            check_compatible(saved["settings"], settings, fixed)
+            check_compatible(saved["settings"], settings, fixed, defaults=SETTING_DEFAULTS)
             setting_changes = list(saved.get("setting_changes", []))
             changed = {n: [saved["settings"].get(n), settings[n]] for n in allowed}
             changed = {n: v for n, v in changed.items() if v[0] != v[1]}
@@ -353,81 +362,85 @@ def train(
 
     # --- the loop: collect -> extend -> sample -> update -> log
     total = cfg.collector.total_frames
-    collector = Collector(
+    collector = make_collector(
         train_env,
         actor,
+        make_env=setup.make_train_env,
+        make_transform=make_transform,
+        num_workers=cfg.collector.num_workers,
+        seed=cfg.seed,
         frames_per_batch=cfg.collector.frames_per_batch,
         total_frames=max(total - frames, 1),
         init_random_frames=max(cfg.collector.init_random_frames - frames, 0),
         device=device,
-        auto_register_policy_transforms=False,  # a feed-forward actor needs no InitTracker
-        track_traj_ids=False,  # no trajectory ids: transitions are sampled one by one
     )
-    pbar = tqdm.tqdm(total=total, initial=frames, desc=agent, unit="frames")
-    times = LoopTimes()
-    if frames == 0:
-        with times.phase("evaluate", learning=False):
-            last_eval = evaluate(frames)
-    else:
-        last_eval = {}
-    start, start_frames = time.perf_counter(), frames
-    batches = iter(collector)
-    while frames < total:
-        # timed as learning when updates follow the batch
-        learning = frames + cfg.collector.frames_per_batch >= cfg.collector.init_random_frames
-        with times.phase("collect", learning=learning):
-            data = next(batches, None)
-        if data is None:
-            break
-        with times.phase("extend", learning=learning):
-            guards.check_transitions(data, frames=frames)
-            replay_buffer.extend(data.reshape(-1))
-        new_frames = data.numel()
-        frames += new_frames
-        metrics, losses = {}, []
-        if frames >= cfg.collector.init_random_frames:
-            for _ in range(max(1, int(new_frames * cfg.optim.utd_ratio))):
-                with times.phase("sample", learning=True):
-                    batch = replay_buffer.sample()
-                with times.phase("update", learning=True):
-                    losses.append(update(batch, updates))
-                updates += 1
-                times.updates += 1
-        with times.phase("log", learning=learning):
-            if losses:
-                metrics.update(
-                    {f"train/{k}": v.item() for k, v in torch.stack(losses).mean().items()}
-                )
-            ended = data["next", keys.DONE].squeeze(-1)
-            if ended.any():
-                metrics["train/episode_return"] = (
-                    data["next", "episode_reward"][ended].mean().item()
-                )
-            records.log_metrics(logger, metrics, frames)
-        if learning:
-            times.learning_frames += new_frames
-        else:
-            times.random_frames += new_frames
-        if crossed(frames, new_frames, cfg.eval.every_frames) or frames >= total:
-            with times.phase("evaluate", learning=learning):
+    try:  # the workers' processes end with the run, however it ends
+        pbar = tqdm.tqdm(total=total, initial=frames, desc=agent, unit="frames")
+        times = LoopTimes()
+        if frames == 0:
+            with times.phase("evaluate", learning=False):
                 last_eval = evaluate(frames)
-        if crossed(frames, new_frames, cfg.checkpoint.every_frames) or frames >= total:
-            with times.phase("checkpoint", learning=learning):
-                checkpoint(frames, updates)
-        with times.phase("log", learning=learning):
-            pbar.update(new_frames)
-            pbar.set_postfix(
-                fps=f"{(frames - start_frames) / (time.perf_counter() - start):.0f}",
-                **{
-                    k.split("/", 1)[1]: f"{v:.2f}"
-                    for k, v in last_eval.items()
-                    if k.endswith("/return")
-                },
-            )
-        if cfg.stop_after_frames is not None and frames >= cfg.stop_after_frames:
-            break  # as if interrupted: no final checkpoint
-    pbar.close()
-    collector.shutdown()
+        else:
+            last_eval = {}
+        start, start_frames = time.perf_counter(), frames
+        batches = iter(collector)
+        while frames < total:
+            # timed as learning when updates follow the batch
+            learning = frames + cfg.collector.frames_per_batch >= cfg.collector.init_random_frames
+            with times.phase("collect", learning=learning):
+                data = next(batches, None)
+            if data is None:
+                break
+            with times.phase("extend", learning=learning):
+                guards.check_transitions(data, frames=frames)
+                replay_buffer.extend(data.reshape(-1))
+            new_frames = data.numel()
+            frames += new_frames
+            metrics, losses = {}, []
+            if frames >= cfg.collector.init_random_frames:
+                for _ in range(max(1, int(new_frames * cfg.optim.utd_ratio))):
+                    with times.phase("sample", learning=True):
+                        batch = replay_buffer.sample()
+                    with times.phase("update", learning=True):
+                        losses.append(update(batch, updates))
+                    updates += 1
+                    times.updates += 1
+            with times.phase("log", learning=learning):
+                if losses:
+                    metrics.update(
+                        {f"train/{k}": v.item() for k, v in torch.stack(losses).mean().items()}
+                    )
+                ended = data["next", keys.DONE].squeeze(-1)
+                if ended.any():
+                    metrics["train/episode_return"] = (
+                        data["next", "episode_reward"][ended].mean().item()
+                    )
+                records.log_metrics(logger, metrics, frames)
+            if learning:
+                times.learning_frames += new_frames
+            else:
+                times.random_frames += new_frames
+            if crossed(frames, new_frames, cfg.eval.every_frames) or frames >= total:
+                with times.phase("evaluate", learning=learning):
+                    last_eval = evaluate(frames)
+            if crossed(frames, new_frames, cfg.checkpoint.every_frames) or frames >= total:
+                with times.phase("checkpoint", learning=learning):
+                    checkpoint(frames, updates)
+            with times.phase("log", learning=learning):
+                pbar.update(new_frames)
+                pbar.set_postfix(
+                    fps=f"{(frames - start_frames) / (time.perf_counter() - start):.0f}",
+                    **{
+                        k.split("/", 1)[1]: f"{v:.2f}"
+                        for k, v in last_eval.items()
+                        if k.endswith("/return")
+                    },
+                )
+            if cfg.stop_after_frames is not None and frames >= cfg.stop_after_frames:
+                break  # as if interrupted: no final checkpoint
+        pbar.close()
+    finally:
+        collector.shutdown()
     return times
 
 

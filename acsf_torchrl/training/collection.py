@@ -1,0 +1,153 @@
+"""How the training loop collects: TorchRL's ``Collector`` here, or a ``MultiSyncCollector``.
+
+``collector.num_workers=1`` steps the training env in the training process (TorchRL's
+:class:`~torchrl.collectors.Collector`); ``N > 1`` steps ``N`` copies of it in ``N`` worker
+processes (:class:`~torchrl.collectors.MultiSyncCollector`), each built by a
+:class:`WorkerEnv` and seeded with its own :func:`worker_seeds` entry. Both yield batches of
+``frames_per_batch`` frames, random for the first ``init_random_frames``; the sync collector
+waits for every worker, and gives the workers the actor's current weights before each
+batch, so a batch is collected by the policy the updates left.
+
+Devices (:func:`collector_devices`): the env runs where it was built (the recipes build the
+training env on CPU), the actor and the collected batch live on the run's ``device``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torchrl.collectors import BaseCollector, Collector, MultiSyncCollector
+from torchrl.envs import Compose, EnvBase, RewardSum, Transform, TransformedEnv
+from torchrl.weight_update import SharedMemWeightSyncScheme
+
+from acsf_torchrl.envs.transforms import FeatureTransform
+
+__all__ = ["WorkerEnv", "collector_devices", "make_collector", "train_transform", "worker_seeds"]
+
+
+def train_transform(phi: TensorDictModuleBase | None) -> Compose:
+    """The training env's transforms: episode returns (``RewardSum``) and, when ``phi`` is
+    given, the features at every step (:class:`~acsf_torchrl.envs.transforms.FeatureTransform`).
+
+    Examples:
+        >>> [type(t).__name__ for t in train_transform(None)]
+        ['RewardSum']
+    """
+    return Compose(RewardSum(), *([] if phi is None else [FeatureTransform(phi)]))
+
+
+def worker_seeds(seed: int, num_workers: int) -> list[int]:
+    """The seeds of ``num_workers`` workers: distinct, and a function of ``seed`` alone.
+
+    Drawn from NumPy's ``SeedSequence(seed).spawn``, so no two workers (of any run seed)
+    share a stream by accident.
+
+    Examples:
+        >>> seeds = worker_seeds(0, 3)
+        >>> len(set(seeds)), seeds == worker_seeds(0, 3), seeds[:2] == worker_seeds(0, 2)
+        (3, True, True)
+    """
+    children = np.random.SeedSequence(seed).spawn(num_workers)
+    return [int(child.generate_state(1)[0]) for child in children]
+
+
+@dataclasses.dataclass
+class WorkerEnv:
+    """Builds one worker's training env, in the worker's process.
+
+    ``make_env()`` (a :class:`~acsf_torchrl.training.agent.TaskSetup`'s ``make_train_env``)
+    gets ``env.set_seed(seed)`` (its goals and poses), the process's torch RNG (random
+    actions, the actor's samples) is seeded with ``seed`` too, and the env is wrapped in
+    ``make_transform()``. Picklable (with picklable makers), as ``MultiSyncCollector`` needs.
+
+    Examples:
+        >>> from functools import partial
+        >>> from acsf_torchrl.envs import make_multigoal_reacher
+        >>> make = partial(train_transform, None)
+        >>> a, b = (WorkerEnv(make_multigoal_reacher, make, seed=s) for s in worker_seeds(0, 2))
+        >>> torch.equal(a().reset()["observation"], a().reset()["observation"])
+        True
+        >>> torch.equal(a().reset()["observation"], b().reset()["observation"])
+        False
+    """
+
+    make_env: Callable[[], EnvBase]
+    make_transform: Callable[[], Transform]
+    seed: int
+
+    def __call__(self) -> TransformedEnv:
+        torch.manual_seed(self.seed)
+        env = self.make_env()
+        env.set_seed(self.seed)
+        return TransformedEnv(env, self.make_transform())
+
+
+def collector_devices(env_device: torch.device, device: torch.device) -> dict[str, torch.device]:
+    """The collector's device arguments: the env stays on ``env_device``, the actor and the
+    batches it yields are on ``device`` (where the replay buffer and the updates are).
+
+    Examples:
+        >>> collector_devices(torch.device("cpu"), torch.device("cuda"))
+        {'env_device': device(type='cpu'), 'policy_device': device(type='cuda'), 'storing_device': device(type='cuda')}
+    """
+    return {"env_device": env_device, "policy_device": device, "storing_device": device}
+
+
+def _without_trajectory_ids(batch: TensorDictBase) -> TensorDictBase:
+    return batch.exclude("collector")
+
+
+def make_collector(
+    env: TransformedEnv,
+    actor: TensorDictModuleBase,
+    *,
+    make_env: Callable[[], EnvBase],
+    make_transform: Callable[[], Transform],
+    num_workers: int,
+    seed: int,
+    frames_per_batch: int,
+    total_frames: int,
+    init_random_frames: int,
+    device: torch.device,
+) -> BaseCollector:
+    """The training loop's collector: ``Collector(env)`` for one worker, else a ``MultiSyncCollector``.
+
+    One worker steps ``env`` (the loop's training env) in this process. ``num_workers > 1``
+    leaves ``env`` alone (its specs built the actor) and steps ``num_workers`` envs
+    ``make_env()`` under ``make_transform()`` in their processes (:class:`WorkerEnv`,
+    seeded by :func:`worker_seeds`, on ``env``'s device); ``frames_per_batch`` is their
+    total (``validate_config`` asks for a multiple of ``num_workers``). The actor is
+    feed-forward: no ``InitTracker``.
+    """
+    devices = collector_devices(env.device, device)
+    if num_workers == 1:
+        return Collector(
+            env,
+            actor,
+            frames_per_batch=frames_per_batch,
+            total_frames=total_frames,
+            init_random_frames=init_random_frames,
+            **devices,
+            auto_register_policy_transforms=False,  # a feed-forward actor needs no InitTracker
+            track_traj_ids=False,  # no trajectory ids: transitions are sampled one by one
+        )
+    return MultiSyncCollector(
+        [WorkerEnv(make_env, make_transform, seed=s) for s in worker_seeds(seed, num_workers)],
+        actor,
+        frames_per_batch=frames_per_batch,
+        total_frames=total_frames,
+        init_random_frames=init_random_frames,
+        **devices,
+        auto_register_policy_transforms=False,
+        cat_results="stack",
+        postproc=_without_trajectory_ids,  # as the one-worker Collector's batches
+        # the workers copy the actor's weights before every batch, never in the middle of one
+        weight_sync_schemes={"policy": SharedMemWeightSyncScheme(atomic=True)},
+        update_at_each_batch=True,
+        num_threads=torch.get_num_threads(),  # the training process keeps its thread count
+    )

@@ -1,0 +1,60 @@
+"""recipes/multigoal_reacher.py past one process: collector workers, a memmap replay storage."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from recipe_runner import read_rows, run_recipe
+
+from acsf_torchrl.checkpoint import load_checkpoint, load_replay
+
+# as test_multigoal_reacher.py's TINY: checkpoints at 200 and 400 fall between episodes (50 steps)
+TINY = [
+    "collector.total_frames=600",
+    "collector.init_random_frames=200",
+    "collector.frames_per_batch=100",
+    "eval.every_frames=300",
+    "checkpoint.every_frames=200",
+    "network.num_cells=[32,32]",
+    "optim.batch_size=32",
+    "env.max_episode_steps=50",
+    "logger.backend=csv",
+]
+
+
+def _same_replay(a: Path, b: Path) -> None:
+    first, second = load_replay(a / "acsf" / "checkpoint"), load_replay(b / "acsf" / "checkpoint")
+    assert first.batch_size == second.batch_size and len(first) > 0
+    assert sorted(map(str, first.keys(True, True))) == sorted(map(str, second.keys(True, True)))
+    for key, value in first.items(True, True):
+        assert torch.equal(second[key], value), key
+
+
+class TestCollectorWorkers:
+    def test_two_workers_train_deterministically_and_refuse_to_resume(self, tmp_path):
+        runs = [tmp_path / "a", tmp_path / "b"]
+        for run_dir in runs:
+            run_recipe(run_dir, *TINY, "collector.num_workers=2")
+        rows = read_rows(runs[0] / "acsf" / "eval.csv")
+        assert [(r["frames"], r["split"]) for r in rows] == [
+            (f, s) for f in ("0", "300", "600") for s in ("train", "test")
+        ]
+        state = load_checkpoint(runs[0] / "acsf" / "checkpoint" / "state.pt")
+        # 6 batches of 100 frames (50 from each worker); the last 5 are followed by 50 updates
+        assert state["frames"] == 600 and state["replay"]["size"] == 600
+        assert state["updates"] == 5 * 50
+        assert state["settings"]["collector.num_workers"] == 2
+        replay = load_replay(runs[0] / "acsf" / "checkpoint")
+        # a batch stacks the workers' 50 steps: worker 1's episode starts elsewhere than worker 0's
+        assert not torch.equal(replay["observation"][0], replay["observation"][50])
+        _same_replay(runs[0], runs[1])  # seeded from `seed`: the same run twice
+        assert rows == read_rows(runs[1] / "acsf" / "eval.csv")
+        # the workers' RNG states are not checkpointed: no resume, and the reason is named
+        again = run_recipe(runs[0], *TINY, "collector.num_workers=2", "resume=true", fails=True)
+        assert "resume=true with collector.num_workers=2" in again.stderr
+        single = run_recipe(runs[0], *TINY, "resume=true", fails=True)
+        assert (
+            "checkpoint was written with collector.num_workers=2 but the config has "
+            "collector.num_workers=1" in single.stderr
+        )
