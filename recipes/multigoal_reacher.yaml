@@ -43,7 +43,10 @@ collector:
                             # such a run cannot be resumed (the workers' RNG states are not checkpointed)
 
 replay_buffer:
-  size: 100000              # transitions kept (LazyTensorStorage)
+  size: 100000              # transitions kept
+  storage: memory           # memory (LazyTensorStorage on device) | memmap (LazyMemmapStorage: files in
+                            # run_dir/<agent>/replay_memmap, for buffers larger than RAM; started afresh by
+                            # every process of the run, a resume refills them from the checkpoint)
   relabel_goals: 0.0        # ACSF only: fraction of each batch given another train goal (GoalRelabel;
                             # exact for successor features, whose phi does not depend on the goal)
 

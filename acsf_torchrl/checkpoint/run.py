@@ -136,7 +136,9 @@ def save_run_checkpoint(
             ``state["replay"]`` is set here: the buffer's size and writer state.
 
     Keyword Args:
-        replay_buffer: a TorchRL replay buffer on a tensor storage (or None: no items).
+        replay_buffer: a TorchRL replay buffer on a tensor storage (or None: no items):
+            ``LazyTensorStorage`` or ``LazyMemmapStorage``, whose items are saved as plain
+            tensors, so either storage can be restored from either.
 
     Examples:
         >>> import tempfile, pathlib

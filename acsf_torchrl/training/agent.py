@@ -8,12 +8,15 @@ sizes a checkpoint saved, so a reloaded agent is the one that was trained.
 from __future__ import annotations
 
 import dataclasses
+import functools
+import os
 from collections.abc import Callable
 from typing import Any
 
 import torch
+from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule
-from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import EnvBase
 from torchrl.objectives import LossModule, SACLoss
 
@@ -24,6 +27,7 @@ from acsf_torchrl.objectives import SFSACLoss
 __all__ = [
     "ACTIVATIONS",
     "AGENTS",
+    "STORAGES",
     "TaskSetup",
     "activation_class",
     "get_device",
@@ -32,6 +36,8 @@ __all__ = [
 ]
 
 AGENTS = ("acsf", "sac")
+# where make_replay_buffer keeps the transitions: on the device, or in memory-mapped files
+STORAGES = ("memory", "memmap")
 # names `network.activation` accepts (TorchRL's SAC recipe: relu)
 ACTIVATIONS = {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh, "elu": torch.nn.ELU}
 
@@ -164,9 +170,51 @@ def activation_class(name: str) -> type[torch.nn.Module]:
 
 
 def make_replay_buffer(
-    size: int, batch_size: int, device: torch.device, *, transform: Any = None
+    size: int,
+    batch_size: int,
+    device: torch.device,
+    *,
+    transform: Any = None,
+    storage: str = "memory",
+    scratch_dir: str | os.PathLike | None = None,
 ) -> TensorDictReplayBuffer:
-    """TorchRL's replay buffer on a ``LazyTensorStorage``; ``transform`` applies to samples."""
-    return TensorDictReplayBuffer(
-        storage=LazyTensorStorage(size, device=device), batch_size=batch_size, transform=transform
+    """TorchRL's replay buffer of ``size`` transitions; ``transform`` applies to samples.
+
+    ``storage`` (:data:`STORAGES`): ``"memory"`` keeps the transitions on ``device``
+    (``LazyTensorStorage``); ``"memmap"`` in files under ``scratch_dir``
+    (``LazyMemmapStorage``, on CPU: a buffer larger than RAM), its samples moved to
+    ``device`` after ``transform``. The memmap files are created at the first ``extend``;
+    TorchRL refuses to write over files already in ``scratch_dir``.
+
+    Examples:
+        >>> import tempfile
+        >>> from tensordict import TensorDict
+        >>> rb = make_replay_buffer(
+        ...     100, 4, torch.device("cpu"), storage="memmap", scratch_dir=tempfile.mkdtemp()
+        ... )
+        >>> _ = rb.extend(TensorDict({"x": torch.arange(10.0)}, [10]))
+        >>> type(rb.storage).__name__, rb.sample().batch_size
+        ('LazyMemmapStorage', torch.Size([4]))
+    """
+    if storage == "memory":
+        return TensorDictReplayBuffer(
+            storage=LazyTensorStorage(size, device=device),
+            batch_size=batch_size,
+            transform=transform,
+        )
+    if storage != "memmap":
+        raise ValueError(f"unknown replay storage {storage!r}: expected one of {STORAGES}.")
+    if scratch_dir is None:
+        raise ValueError("storage='memmap' needs a scratch_dir for its files.")
+    buffer = TensorDictReplayBuffer(
+        storage=LazyMemmapStorage(size, scratch_dir=scratch_dir, device="cpu"),
+        batch_size=batch_size,
+        transform=transform,
     )
+    if device.type != "cpu":  # as TorchRL's SAC recipe: samples go to the device
+        buffer.append_transform(functools.partial(_to_device, device=device))
+    return buffer
+
+
+def _to_device(batch: TensorDictBase, *, device: torch.device) -> TensorDictBase:
+    return batch.to(device)

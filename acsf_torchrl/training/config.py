@@ -15,6 +15,8 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
+from acsf_torchrl.training.agent import STORAGES
+
 __all__ = [
     "TRAIN_CONFIG_RULES",
     "ConfigRule",
@@ -66,6 +68,7 @@ TRAIN_CONFIG_RULES = (
     ConfigRule("checkpoint.every_frames", "an integer >= 1", _integer(1)),
     ConfigRule("replay_buffer.size", "an integer >= 1", _integer(1)),
     ConfigRule("replay_buffer.relabel_goals", "a fraction in [0, 1]", _number(0, 1)),
+    ConfigRule("replay_buffer.storage", f"one of {STORAGES}", lambda v: v in STORAGES),
     ConfigRule("optim.batch_size", "an integer >= 1", _integer(1)),
     ConfigRule("optim.lr", "a finite number > 0", _number(0, math.inf, low_open=True)),
     ConfigRule("optim.gamma", "a discount in [0, 1)", _number(0, 1, high_open=True)),

@@ -18,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import functools
+import shutil
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -241,11 +242,17 @@ def train(
             f"replay_buffer.relabel_goals={relabel} but this env family gives no train goals to "
             "relabel with: set replay_buffer.relabel_goals=0."
         )
+    scratch_dir = out / "replay_memmap"
+    if cfg.replay_buffer.storage == "memmap":
+        # files of an earlier process of this run: a resume refills the buffer from its checkpoint
+        shutil.rmtree(scratch_dir, ignore_errors=True)
     replay_buffer = make_replay_buffer(
         cfg.replay_buffer.size,
         cfg.optim.batch_size,
         device,
         transform=GoalRelabel(setup.train_goals, fraction=relabel) if relabel else None,
+        storage=cfg.replay_buffer.storage,
+        scratch_dir=scratch_dir,
     )
     # what a checkpoint must agree on to be resumed, and what rebuilds the agent from it
     scaling = cfg.feature_scaling.method if agent == "acsf" else "none"

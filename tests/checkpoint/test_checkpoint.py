@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 from tensordict import NonTensorData, TensorDict
-from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
 
 from acsf_torchrl.checkpoint import (
     CheckpointError,
@@ -177,6 +177,34 @@ class TestRunCheckpointVerifiesItself:
                 "_write_count": 13,
             }
         )
+
+    @pytest.mark.parametrize("n", [3, 10, 13])  # part-filled, full, wrapped around
+    def test_round_trip_between_memmap_and_memory_storages(self, tmp_path, n):
+        memmap = TensorDictReplayBuffer(
+            storage=LazyMemmapStorage(10, scratch_dir=tmp_path / "a"), batch_size=2
+        )
+        memmap.extend(TensorDict({"x": torch.arange(float(n)).unsqueeze(-1)}, batch_size=[n]))
+        save_run_checkpoint(tmp_path / "c", {"frames": n}, replay_buffer=memmap)
+        assert load_tensordict(tmp_path / "c" / "replay.pt")["x"].flatten().tolist() == (
+            memmap.storage[: len(memmap)]["x"].flatten().tolist()  # plain tensors, no memmap class
+        )
+        restored = [
+            TensorDictReplayBuffer(
+                storage=LazyMemmapStorage(10, scratch_dir=tmp_path / "b"), batch_size=2
+            ),
+            _buffer(),
+        ]
+        for rb in restored:
+            load_run_checkpoint(tmp_path / "c", replay_buffer=rb)
+            assert torch.equal(rb.storage[: len(rb)]["x"], memmap.storage[: len(memmap)]["x"])
+            assert rb.writer.state_dict() == memmap.writer.state_dict()
+        # and back: a memory buffer's checkpoint fills a memmap one
+        save_run_checkpoint(tmp_path / "d", {"frames": n}, replay_buffer=restored[1])
+        again = TensorDictReplayBuffer(
+            storage=LazyMemmapStorage(10, scratch_dir=tmp_path / "e"), batch_size=2
+        )
+        load_run_checkpoint(tmp_path / "d", replay_buffer=again)
+        assert torch.equal(again.storage[: len(again)]["x"], memmap.storage[: len(memmap)]["x"])
 
     @pytest.mark.parametrize("damage", list(DAMAGES))
     def test_damaged_newest_is_refused_by_name_and_the_previous_used(self, tmp_path, damage):

@@ -399,6 +399,10 @@ class TestConfigChecks:
             ("collector.num_workers=1.5", "collector.num_workers=1.5: expected an integer >= 1"),
             ("collector.num_workers=3", "frames_per_batch=100 is not a multiple of collector.num"),
             ("replay_buffer.size=0", "replay_buffer.size=0: expected an integer >= 1"),
+            (
+                "replay_buffer.storage=disk",
+                r"storage='disk': expected one of \('memory', 'memmap'\)",
+            ),
             ("optim.batch_size=200000", "batch_size=200000 is larger than replay_buffer.size"),
             ("optim.gamma=1.5", r"optim.gamma=1.5: expected a discount in \[0, 1\)"),
             ("optim.tau=2", r"optim.tau=2: expected a soft-update rate in \(0, 1\]"),

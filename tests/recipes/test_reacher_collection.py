@@ -58,3 +58,22 @@ class TestCollectorWorkers:
             "checkpoint was written with collector.num_workers=2 but the config has "
             "collector.num_workers=1" in single.stderr
         )
+
+
+class TestMemmapReplayStorage:
+    def test_a_resumed_memmap_run_replays_the_in_memory_one(self, tmp_path):
+        memory, memmap = tmp_path / "memory", tmp_path / "memmap"
+        run_recipe(memory, *TINY)
+        # interrupted after 300 frames: the checkpoint at 200 is resumed into a fresh memmap
+        run_recipe(memmap, *TINY, "replay_buffer.storage=memmap", "stop_after_frames=300")
+        files = memmap / "acsf" / "replay_memmap"
+        assert (files / "observation.memmap").stat().st_size == 100000 * 8 * 4  # replay_buffer.size
+        run_recipe(memmap, *TINY, "replay_buffer.storage=memmap", "resume=true")
+        _same_replay(memory, memmap)
+        a, b = (
+            load_checkpoint(run / "acsf" / "checkpoint" / "state.pt") for run in (memory, memmap)
+        )
+        assert (a["frames"], a["updates"]) == (b["frames"], b["updates"]) == (600, 250)
+        for name, value in a["loss"].items():  # the same samples, so the same updates
+            assert torch.equal(b["loss"][name], value), name
+        assert read_rows(memory / "acsf" / "eval.csv") == read_rows(memmap / "acsf" / "eval.csv")

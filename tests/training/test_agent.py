@@ -1,12 +1,15 @@
-"""training/agent.py: SF-SAC and SAC built from the same sizes, activations and layer norm."""
+"""training/agent.py: SF-SAC and SAC built from the same sizes, activations and layer norm; the buffer."""
 
 from __future__ import annotations
 
 import pytest
 import torch
+from tensordict import TensorDict
+from torchrl.data import LazyMemmapStorage
 
 from acsf_torchrl.envs import REACHER_TRAIN_GOALS, make_multigoal_reacher
-from acsf_torchrl.training.agent import get_device, make_agent_and_loss
+from acsf_torchrl.envs.transforms import GoalRelabel
+from acsf_torchrl.training.agent import get_device, make_agent_and_loss, make_replay_buffer
 
 
 class TestAgentArchitecture:
@@ -57,3 +60,41 @@ class TestGetDevice:
             pytest.skip("CUDA is available here")
         with pytest.raises(ValueError, match="CUDA is not available"):
             get_device("cuda")
+
+
+class TestReplayBuffer:
+    @staticmethod
+    def samples(rb) -> list[torch.Tensor]:
+        rb.extend(TensorDict({"x": torch.arange(50.0), "next": {"y": -torch.arange(50.0)}}, [50]))
+        torch.manual_seed(0)
+        return [rb.sample()["next", "y"] for _ in range(3)]
+
+    def test_memmap_storage_samples_what_memory_storage_does(self, tmp_path):
+        cpu = torch.device("cpu")
+        memory = make_replay_buffer(100, 8, cpu)
+        memmap = make_replay_buffer(100, 8, cpu, storage="memmap", scratch_dir=tmp_path / "mm")
+        assert isinstance(memmap.storage, LazyMemmapStorage)
+        for a, b in zip(self.samples(memory), self.samples(memmap), strict=True):
+            assert torch.equal(a, b)
+        assert (tmp_path / "mm" / "next" / "y.memmap").is_file()
+        with pytest.raises(RuntimeError, match="already exists"):  # never over earlier files
+            self.samples(
+                make_replay_buffer(100, 8, cpu, storage="memmap", scratch_dir=tmp_path / "mm")
+            )
+
+    def test_memmap_samples_go_to_the_device_after_the_relabelling(self, tmp_path):
+        # a CUDA device object needs no GPU: the transforms are inspected, not run
+        relabel = GoalRelabel(REACHER_TRAIN_GOALS, fraction=0.5)
+        cuda = torch.device("cuda")
+        rb = make_replay_buffer(
+            10, 2, cuda, transform=relabel, storage="memmap", scratch_dir=tmp_path
+        )
+        first, cast = list(rb.transform)
+        assert first is relabel and cast.func.keywords == {"device": cuda}
+        assert rb.storage.device == torch.device("cpu")
+
+    def test_storage_options_are_checked(self, tmp_path):
+        with pytest.raises(ValueError, match=r"unknown replay storage 'disk'"):
+            make_replay_buffer(10, 2, torch.device("cpu"), storage="disk")
+        with pytest.raises(ValueError, match="needs a scratch_dir"):
+            make_replay_buffer(10, 2, torch.device("cpu"), storage="memmap")
