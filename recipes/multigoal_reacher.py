@@ -70,12 +70,12 @@ def reacher_setup(cfg: DictConfig, device: torch.device) -> TaskSetup:
         phi, w, dim = load_features(path, cfg.feature_dim, device)
         phi, online_phi = online_features(cfg, phi)
 
-    def make_env(split: str, seed: int | None, num_envs: int | None = None):
+    def make_env(split: str, seed: int | None, num_envs: int | None = None, on=device):
         return make_multigoal_reacher(
             split,
             seed=seed,
             num_envs=num_envs,
-            device=device,
+            device=on,
             max_episode_steps=cfg.env.max_episode_steps,
             frame_skip=cfg.env.frame_skip,
         )
@@ -101,7 +101,8 @@ def reacher_setup(cfg: DictConfig, device: torch.device) -> TaskSetup:
         observation_dim=OBS_DIM,
         goal_dim=GOAL_DIM,
         feature_dim=dim,
-        make_train_env=lambda: make_env("train", cfg.seed, cfg.env.num_envs),
+        # on CPU: the collector moves its data to the actor's device
+        make_train_env=lambda: make_env("train", cfg.seed, cfg.env.num_envs, on="cpu"),
         evaluate=evaluate,
         phi=phi,
         task_weights=w,

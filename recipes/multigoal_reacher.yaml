@@ -18,7 +18,8 @@ feature_scaling:            # ACSF only (FeatureStandardizer): phi' = (phi - mea
                             # drop_constant (only that, the rest raw) | none (the paper)
   frames: 2000              # uniformly random transitions the statistics are calibrated on
 seed: 0                     # seeds torch, numpy, the envs and the evaluation poses
-device: cpu                 # cpu | cuda | auto (cuda when available)
+device: cpu                 # cpu | cuda | auto (cuda when available): networks, updates, the memory replay;
+                            # the training envs step on CPU, the collector moves their data (no GPU here: untested)
 threads: 1                  # torch CPU threads; more than 1 is slower for these small nets on a busy 2-core machine
 run_dir: runs/reacher_${agent}_${features}_s${seed}  # eval CSV, plot, checkpoints, logs go here
 resume: false               # continue from run_dir's last good checkpoint (it must exist; a damaged newest one is

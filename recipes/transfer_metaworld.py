@@ -45,7 +45,7 @@ def new_task_setup(cfg: DictConfig, device: torch.device) -> tuple[TaskSetup, tu
             tuple(tasks),
             task=cfg.new_task,
             seed=cfg.seed,
-            device=device,
+            device="cpu",  # as metaworld_setup's: the collector moves its data to the device
             max_episode_steps=cfg.env.max_episode_steps,
         )
 

@@ -48,7 +48,8 @@ class TaskSetup:
 
     Attributes:
         observation_dim, goal_dim, feature_dim: input sizes and ``D``.
-        make_train_env: builds the training env (without feature transform: the loop adds it).
+        make_train_env: builds the training env (without feature transform: the loop adds it),
+            on CPU in the recipes: the collector moves its data to the run's device.
         evaluate: ``actor -> {split: {metric: value}}``, deterministic.
         phi: features attached at every step (None: ``online_phi`` computes them at update time).
         task_weights: ``w`` for the loss (None: read ``"task_weights"`` from the batch).
@@ -115,6 +116,8 @@ def make_agent_and_loss(
         raise ValueError(f"unknown agent {agent!r}: expected one of {AGENTS}.")
     act_cls = activation_class(activation)
     critic_cls = activation_class(critic_activation or activation)
+    # the actor's TanhNormal bounds are the spec's tensors: on the device (a CPU env's spec too)
+    action_spec = action_spec.to(device)
     action_dim = action_spec.shape[-1]
     actor = make_actor(
         observation_dim, goal_dim, action_spec=action_spec, num_cells=num_cells, activation=act_cls

@@ -14,6 +14,7 @@ training env on CPU), the actor and the collected batch live on the run's ``devi
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from collections.abc import Callable
 
@@ -27,7 +28,14 @@ from torchrl.weight_update import SharedMemWeightSyncScheme
 
 from acsf_torchrl.envs.transforms import FeatureTransform
 
-__all__ = ["WorkerEnv", "collector_devices", "make_collector", "train_transform", "worker_seeds"]
+__all__ = [
+    "WorkerEnv",
+    "collector_devices",
+    "make_collector",
+    "on_device",
+    "train_transform",
+    "worker_seeds",
+]
 
 
 def train_transform(phi: TensorDictModuleBase | None) -> Compose:
@@ -87,15 +95,48 @@ class WorkerEnv:
         return TransformedEnv(env, self.make_transform())
 
 
-def collector_devices(env_device: torch.device, device: torch.device) -> dict[str, torch.device]:
-    """The collector's device arguments: the env stays on ``env_device``, the actor and the
-    batches it yields are on ``device`` (where the replay buffer and the updates are).
+def collector_devices(
+    env_device: torch.device, device: torch.device, storing_device: torch.device | None = None
+) -> dict[str, torch.device]:
+    """The collector's device arguments: the env stays on ``env_device``, the actor runs on
+    ``device`` (where the updates are), the batches it yields are on ``storing_device``
+    (where the replay buffer keeps them; default ``device``).
 
     Examples:
-        >>> collector_devices(torch.device("cpu"), torch.device("cuda"))
-        {'env_device': device(type='cpu'), 'policy_device': device(type='cuda'), 'storing_device': device(type='cuda')}
+        >>> cpu, cuda = torch.device("cpu"), torch.device("cuda")
+        >>> collector_devices(cpu, cuda) == {
+        ...     "env_device": cpu, "policy_device": cuda, "storing_device": cuda}
+        True
+        >>> collector_devices(cpu, cuda, cpu)["storing_device"]  # a memmap replay buffer's
+        device(type='cpu')
     """
-    return {"env_device": env_device, "policy_device": device, "storing_device": device}
+    storing_device = device if storing_device is None else storing_device
+    return {"env_device": env_device, "policy_device": device, "storing_device": storing_device}
+
+
+def on_device(
+    module: TensorDictModuleBase | None, device: torch.device | None
+) -> TensorDictModuleBase | None:
+    """``module``, or a copy of it on ``device`` when some of its tensors are elsewhere.
+
+    The env's transforms (phi) run with the env, on its device; the original stays where
+    the loss uses it.
+
+    Examples:
+        >>> from tensordict.nn import TensorDictModule
+        >>> phi = TensorDictModule(torch.nn.Linear(2, 2), in_keys=["x"], out_keys=["y"])
+        >>> on_device(phi, torch.device("cpu")) is phi, on_device(None, torch.device("cpu"))
+        (True, None)
+        >>> moved = on_device(phi, torch.device("meta"))  # "meta": a device without data
+        >>> moved.module.weight.device, phi.module.weight.device
+        (device(type='meta'), device(type='cpu'))
+    """
+    if module is None or device is None:
+        return module
+    tensors = [*module.parameters(), *module.buffers()]
+    if all(t.device == device for t in tensors):
+        return module
+    return copy.deepcopy(module).to(device)
 
 
 def _without_trajectory_ids(batch: TensorDictBase) -> TensorDictBase:
@@ -114,6 +155,7 @@ def make_collector(
     total_frames: int,
     init_random_frames: int,
     device: torch.device,
+    storing_device: torch.device | None = None,
 ) -> BaseCollector:
     """The training loop's collector: ``Collector(env)`` for one worker, else a ``MultiSyncCollector``.
 
@@ -124,7 +166,7 @@ def make_collector(
     total (``validate_config`` asks for a multiple of ``num_workers``). The actor is
     feed-forward: no ``InitTracker``.
     """
-    devices = collector_devices(env.device, device)
+    devices = collector_devices(env.device, device, storing_device)
     if num_workers == 1:
         return Collector(
             env,

@@ -17,6 +17,7 @@ from tensordict.nn import TensorDictModule
 from acsf_torchrl.modules import FeatureStandardizer
 from acsf_torchrl.objectives import load_decomposition
 from acsf_torchrl.training.agent import TaskSetup
+from acsf_torchrl.training.collection import on_device
 from acsf_torchrl.training.run_state import load_state
 
 __all__ = [
@@ -154,6 +155,7 @@ def feature_scaler(
                 f"{checkpoint} was written without feature scaling: resume with feature_scaling.method=none."
             )
         return FeatureStandardizer.from_state_dict(saved)
+    env = setup.make_train_env()  # phi runs on its transitions, on its device (CPU)
     return FeatureStandardizer.calibrate(
-        setup.make_train_env(), setup.phi, frames=frames, seed=seed
+        env, on_device(setup.phi, env.device), frames=frames, seed=seed
     )

@@ -43,7 +43,7 @@ from acsf_torchrl.training.agent import (
     make_agent_and_loss,
     make_replay_buffer,
 )
-from acsf_torchrl.training.collection import make_collector, train_transform
+from acsf_torchrl.training.collection import make_collector, on_device, train_transform
 from acsf_torchrl.training.config import (
     check_compatible,
     config_value,
@@ -196,7 +196,9 @@ def train(
 
     # --- env (phi attached at every step for ACSF), agent, loss, optimiser, buffer, logger
     env = setup.make_train_env()
-    make_transform = functools.partial(train_transform, phi if agent == "acsf" else None)
+    make_transform = functools.partial(
+        train_transform, on_device(phi, env.device) if agent == "acsf" else None
+    )
     train_env = TransformedEnv(env, make_transform())
     agent_kwargs = {
         "observation_dim": setup.observation_dim,
@@ -380,6 +382,7 @@ def train(
         total_frames=max(total - frames, 1),
         init_random_frames=max(cfg.collector.init_random_frames - frames, 0),
         device=device,
+        storing_device=replay_buffer.storage.device,  # memmap: CPU, whatever the device
     )
     try:  # the workers' processes end with the run, however it ends
         pbar = tqdm.tqdm(total=total, initial=frames, desc=agent, unit="frames")

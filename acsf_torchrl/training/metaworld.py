@@ -62,9 +62,9 @@ def metaworld_setup(cfg: DictConfig, device: torch.device, *, recipes: Path) -> 
         phi, w, dim = load_features(path, cfg.feature_dim, device)
     phi, online_phi = online_features(cfg, phi)
 
-    def make_env(seed: int | None, task: str | None = None):
+    def make_env(seed: int | None, on: torch.device | str = device):
         return make_metaworld(
-            tasks, task=task, seed=seed, device=device, max_episode_steps=cfg.env.max_episode_steps
+            tasks, seed=seed, device=on, max_episode_steps=cfg.env.max_episode_steps
         )
 
     eval_env = make_env(None)
@@ -91,7 +91,7 @@ def metaworld_setup(cfg: DictConfig, device: torch.device, *, recipes: Path) -> 
         observation_dim=eval_env.observation_spec[keys.OBSERVATION].shape[-1],
         goal_dim=goal_dim,
         feature_dim=dim,
-        make_train_env=lambda: make_env(cfg.seed),
+        make_train_env=lambda: make_env(cfg.seed, on="cpu"),  # the collector moves its data
         evaluate=evaluate,
         phi=phi,
         task_weights=w,

@@ -1,13 +1,16 @@
-"""recipes/multigoal_reacher.py past one process: collector workers, a memmap replay storage."""
+"""recipes/multigoal_reacher.py past one process: collector workers, memmap replay, devices."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
 import torch
-from recipe_runner import read_rows, run_recipe
+from hydra import compose, initialize_config_dir
+from recipe_runner import ROOT, read_rows, run_recipe
 
 from acsf_torchrl.checkpoint import load_checkpoint, load_replay
+from acsf_torchrl.training import loop
 
 # as test_multigoal_reacher.py's TINY: checkpoints at 200 and 400 fall between episodes (50 steps)
 TINY = [
@@ -77,3 +80,41 @@ class TestMemmapReplayStorage:
         for name, value in a["loss"].items():  # the same samples, so the same updates
             assert torch.equal(b["loss"][name], value), name
         assert read_rows(memory / "acsf" / "eval.csv") == read_rows(memmap / "acsf" / "eval.csv")
+
+
+class Built(Exception):
+    """Raised by the spy once the collector's arguments are recorded."""
+
+
+class TestDevices:
+    @pytest.mark.parametrize("storage", ["memory", "memmap"])
+    def test_env_on_cpu_actor_on_the_run_device_batches_where_the_buffer_is(
+        self, tmp_path, monkeypatch, storage
+    ):
+        import multigoal_reacher as recipe
+
+        # device=cuda without a GPU: get_device answers CPU, the wiring is what is checked
+        run_device = torch.device("cpu")
+        monkeypatch.setattr(loop, "get_device", lambda name: run_device)
+        seen = {}
+
+        def spy(env, actor, **kwargs):
+            seen.update(kwargs, env=env, actor=actor)
+            raise Built
+
+        monkeypatch.setattr(loop, "make_collector", spy)
+        with initialize_config_dir(str(ROOT / "recipes"), version_base="1.3"):
+            cfg = compose(
+                "multigoal_reacher",
+                [f"run_dir={tmp_path}", *TINY, "device=cuda", f"replay_buffer.storage={storage}"],
+            )
+        setup = recipe.reacher_setup(cfg, run_device)
+        with pytest.raises(Built):
+            loop.train(cfg, "acsf", tmp_path / "acsf", setup)
+        assert seen["device"] is run_device  # get_device's answer, not the config's string
+        assert (
+            seen["env"].device == torch.device("cpu") and seen["env"].base_env.device.type == "cpu"
+        )
+        assert seen["storing_device"] == torch.device("cpu")  # both storages' here
+        assert seen["make_env"] is setup.make_train_env
+        assert {p.device for p in seen["actor"].parameters()} == {run_device}
