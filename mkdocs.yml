@@ -75,6 +75,7 @@ nav:
       - Transfer on the reacher: recipes/transfer_reacher.md
       - Transfer on Meta-World: recipes/transfer_metaworld.md
       - HalfCheetah, one agent over w: recipes/halfcheetah_sfsac.md
+      - "Past one process: workers, Ray, memmap": recipes/cluster.md
   - Results:
       - Our numbers beside the paper's: paper.md
       - Learning: results/learning.md

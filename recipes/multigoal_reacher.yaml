@@ -42,6 +42,8 @@ collector:
   num_workers: 1            # 1: the env steps in this process (TorchRL Collector) | N > 1: N envs in N processes
                             # (MultiSyncCollector; each env seeded from seed, frames_per_batch split evenly);
                             # such a run cannot be resumed (the workers' RNG states are not checkpointed)
+  backend: local            # local (this machine's processes) | ray (num_workers Ray actors: RayCollector, the
+                            # `ray` extra; the cluster RAY_ADDRESS names, else a local Ray; see docs/recipes/cluster.md)
 
 replay_buffer:
   size: 100000              # transitions kept

@@ -3,7 +3,8 @@
 ``collector.num_workers=1`` steps the training env in the training process (TorchRL's
 :class:`~torchrl.collectors.Collector`); ``N > 1`` steps ``N`` copies of it in ``N`` worker
 processes (:class:`~torchrl.collectors.MultiSyncCollector`), each built by a
-:class:`WorkerEnv` and seeded with its own :func:`worker_seeds` entry. Both yield batches of
+:class:`WorkerEnv` and seeded with its own :func:`worker_seeds` entry;
+``collector.backend=ray`` runs them as Ray actors (TorchRL's ``RayCollector``). Both yield batches of
 ``frames_per_batch`` frames, random for the first ``init_random_frames``; the sync collector
 waits for every worker, and gives the workers the actor's current weights before each
 batch, so a batch is collected by the policy the updates left.
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import importlib.util
 from collections.abc import Callable
 
 import numpy as np
@@ -28,7 +30,11 @@ from torchrl.weight_update import SharedMemWeightSyncScheme
 
 from acsf_torchrl.envs.transforms import FeatureTransform
 
+# where the collectors run: in this machine's processes, or as Ray actors (the `ray` extra)
+BACKENDS = ("local", "ray")
+
 __all__ = [
+    "BACKENDS",
     "WorkerEnv",
     "collector_devices",
     "make_collector",
@@ -156,6 +162,7 @@ def make_collector(
     init_random_frames: int,
     device: torch.device,
     storing_device: torch.device | None = None,
+    backend: str = "local",
 ) -> BaseCollector:
     """The training loop's collector: ``Collector(env)`` for one worker, else a ``MultiSyncCollector``.
 
@@ -165,7 +172,24 @@ def make_collector(
     seeded by :func:`worker_seeds`, on ``env``'s device); ``frames_per_batch`` is their
     total (``validate_config`` asks for a multiple of ``num_workers``). The actor is
     feed-forward: no ``InitTracker``.
+
+    ``backend="ray"`` (:data:`BACKENDS`) runs the ``num_workers`` (one or more) collectors
+    as Ray actors instead (TorchRL's ``RayCollector``, synchronous, the same
+    :class:`WorkerEnv` makers; on the Ray cluster ``RAY_ADDRESS`` names, else a local Ray
+    instance). Its actors run the actor on CPU and send their batches back on CPU.
     """
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown collector backend {backend!r}: expected one of {BACKENDS}.")
+    makers = [WorkerEnv(make_env, make_transform, seed=s) for s in worker_seeds(seed, num_workers)]
+    if backend == "ray":
+        return _ray_collector(
+            makers,
+            actor,
+            frames_per_batch=frames_per_batch,
+            total_frames=total_frames,
+            init_random_frames=init_random_frames,
+            env_device=env.device,
+        )
     devices = collector_devices(env.device, device, storing_device)
     if num_workers == 1:
         return Collector(
@@ -179,7 +203,7 @@ def make_collector(
             track_traj_ids=False,  # no trajectory ids: transitions are sampled one by one
         )
     return MultiSyncCollector(
-        [WorkerEnv(make_env, make_transform, seed=s) for s in worker_seeds(seed, num_workers)],
+        makers,
         actor,
         frames_per_batch=frames_per_batch,
         total_frames=total_frames,
@@ -193,3 +217,36 @@ def make_collector(
         update_at_each_batch=True,
         num_threads=torch.get_num_threads(),  # the training process keeps its thread count
     )
+
+
+def _ray_collector(
+    makers: list[WorkerEnv],
+    actor: TensorDictModuleBase,
+    *,
+    frames_per_batch: int,
+    total_frames: int,
+    init_random_frames: int,
+    env_device: torch.device,
+) -> BaseCollector:
+    if importlib.util.find_spec("ray") is None:
+        raise ImportError(
+            "collector.backend=ray needs Ray: pip install 'acsf_torchrl[ray]' (or ray)."
+        )
+    from torchrl.collectors.distributed import RayCollector
+
+    cpu = torch.device("cpu")
+    collector = RayCollector(
+        makers,
+        actor,
+        collector_class=Collector,
+        collector_kwargs={"auto_register_policy_transforms": False, "track_traj_ids": False},
+        frames_per_batch=frames_per_batch,
+        total_frames=total_frames,
+        init_random_frames=init_random_frames,  # each actor its share
+        **collector_devices(env_device, cpu, cpu),
+        sync=True,  # every batch holds frames_per_batch / num_workers frames of each actor
+        update_after_each_batch=True,
+        remote_configs={"num_cpus": 1},  # TorchRL's default also reserves 2 GiB per actor
+    )
+    collector.update_policy_weights_()  # the actors start from the actor's weights
+    return collector

@@ -16,6 +16,7 @@ from typing import Any
 from omegaconf import OmegaConf
 
 from acsf_torchrl.training.agent import STORAGES
+from acsf_torchrl.training.collection import BACKENDS
 
 __all__ = [
     "TRAIN_CONFIG_RULES",
@@ -64,6 +65,7 @@ TRAIN_CONFIG_RULES = (
     ConfigRule("collector.frames_per_batch", "an integer >= 1", _integer(1)),
     ConfigRule("collector.init_random_frames", "an integer >= 0", _integer(0)),
     ConfigRule("collector.num_workers", "an integer >= 1", _integer(1)),
+    ConfigRule("collector.backend", f"one of {BACKENDS}", lambda v: v in BACKENDS),
     ConfigRule("eval.every_frames", "an integer >= 1", _integer(1)),
     ConfigRule("checkpoint.every_frames", "an integer >= 1", _integer(1)),
     ConfigRule("replay_buffer.size", "an integer >= 1", _integer(1)),

@@ -129,6 +129,7 @@ RUN_SETTINGS = (
     "collector.frames_per_batch",
     "collector.init_random_frames",
     "collector.num_workers",
+    "collector.backend",
     "replay_buffer.size",
     "optim.batch_size",
     "optim.lr",
@@ -139,7 +140,7 @@ RUN_SETTINGS = (
     "optim.max_grad_norm",
 )
 # what a setting added after a checkpoint was written had been in that run (else: off)
-SETTING_DEFAULTS = {"collector.num_workers": 1}
+SETTING_DEFAULTS = {"collector.num_workers": 1, "collector.backend": "local"}
 
 
 def train(
@@ -170,12 +171,14 @@ def train(
         )
     if cfg.resume and found is None and not start_if_missing:
         raise FileNotFoundError(f"resume=true but {ckpt_dir} holds no checkpoint.")
-    if found is not None and cfg.collector.num_workers > 1:
+    workers, backend = cfg.collector.num_workers, cfg.collector.backend
+    if found is not None and (workers > 1 or backend != "local"):
         raise ValueError(
-            f"resume=true with collector.num_workers={cfg.collector.num_workers}: a checkpoint "
-            "keeps the RNG state of one env, not those of the workers' envs and processes, so "
-            "a resume would not continue the interrupted run. Only collector.num_workers=1 "
-            "runs resume: start this one again in another run_dir."
+            f"resume=true with collector.num_workers={workers}, collector.backend={backend}: a "
+            "checkpoint keeps the RNG state of the env stepped in this process, not those of "
+            "worker envs and processes, so a resume would not continue the interrupted run. "
+            "Only runs with collector.num_workers=1 and collector.backend=local resume: start "
+            "this one again in another run_dir."
         )
     out.mkdir(parents=True, exist_ok=True)
 
@@ -383,6 +386,7 @@ def train(
         init_random_frames=max(cfg.collector.init_random_frames - frames, 0),
         device=device,
         storing_device=replay_buffer.storage.device,  # memmap: CPU, whatever the device
+        backend=cfg.collector.backend,
     )
     try:  # the workers' processes end with the run, however it ends
         pbar = tqdm.tqdm(total=total, initial=frames, desc=agent, unit="frames")

@@ -398,6 +398,10 @@ class TestConfigChecks:
             ("collector.num_workers=0", "collector.num_workers=0: expected an integer >= 1"),
             ("collector.num_workers=1.5", "collector.num_workers=1.5: expected an integer >= 1"),
             ("collector.num_workers=3", "frames_per_batch=100 is not a multiple of collector.num"),
+            (
+                "collector.backend=dask",
+                r"collector.backend='dask': expected one of \('local', 'ray'\)",
+            ),
             ("replay_buffer.size=0", "replay_buffer.size=0: expected an integer >= 1"),
             (
                 "replay_buffer.storage=disk",

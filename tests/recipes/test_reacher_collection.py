@@ -34,33 +34,55 @@ def _same_replay(a: Path, b: Path) -> None:
         assert torch.equal(second[key], value), key
 
 
+@pytest.fixture(scope="module")
+def two_workers(tmp_path_factory) -> Path:
+    """A finished run of TINY collected by two worker processes."""
+    run_dir = tmp_path_factory.mktemp("workers") / "run"
+    run_recipe(run_dir, *TINY, "collector.num_workers=2")
+    return run_dir
+
+
 class TestCollectorWorkers:
-    def test_two_workers_train_deterministically_and_refuse_to_resume(self, tmp_path):
-        runs = [tmp_path / "a", tmp_path / "b"]
-        for run_dir in runs:
-            run_recipe(run_dir, *TINY, "collector.num_workers=2")
-        rows = read_rows(runs[0] / "acsf" / "eval.csv")
+    def test_two_workers_train_deterministically_and_refuse_to_resume(self, tmp_path, two_workers):
+        rows = read_rows(two_workers / "acsf" / "eval.csv")
         assert [(r["frames"], r["split"]) for r in rows] == [
             (f, s) for f in ("0", "300", "600") for s in ("train", "test")
         ]
-        state = load_checkpoint(runs[0] / "acsf" / "checkpoint" / "state.pt")
+        state = load_checkpoint(two_workers / "acsf" / "checkpoint" / "state.pt")
         # 6 batches of 100 frames (50 from each worker); the last 5 are followed by 50 updates
         assert state["frames"] == 600 and state["replay"]["size"] == 600
         assert state["updates"] == 5 * 50
         assert state["settings"]["collector.num_workers"] == 2
-        replay = load_replay(runs[0] / "acsf" / "checkpoint")
+        replay = load_replay(two_workers / "acsf" / "checkpoint")
         # a batch stacks the workers' 50 steps: worker 1's episode starts elsewhere than worker 0's
         assert not torch.equal(replay["observation"][0], replay["observation"][50])
-        _same_replay(runs[0], runs[1])  # seeded from `seed`: the same run twice
-        assert rows == read_rows(runs[1] / "acsf" / "eval.csv")
+        again = tmp_path / "again"
+        run_recipe(again, *TINY, "collector.num_workers=2")
+        _same_replay(two_workers, again)  # seeded from `seed`: the same run twice
+        assert rows == read_rows(again / "acsf" / "eval.csv")
         # the workers' RNG states are not checkpointed: no resume, and the reason is named
-        again = run_recipe(runs[0], *TINY, "collector.num_workers=2", "resume=true", fails=True)
-        assert "resume=true with collector.num_workers=2" in again.stderr
-        single = run_recipe(runs[0], *TINY, "resume=true", fails=True)
+        refused = run_recipe(again, *TINY, "collector.num_workers=2", "resume=true", fails=True)
+        assert "resume=true with collector.num_workers=2" in refused.stderr
+        single = run_recipe(again, *TINY, "resume=true", fails=True)
         assert (
             "checkpoint was written with collector.num_workers=2 but the config has "
             "collector.num_workers=1" in single.stderr
         )
+
+    def test_ray_actors_collect_what_the_worker_processes_do(self, tmp_path, two_workers):
+        pytest.importorskip("ray")
+        run_dir = tmp_path / "ray"
+        # RayCollector starts a local Ray instance in the recipe's process (no RAY_ADDRESS set)
+        ray_run = (*TINY, "collector.num_workers=2", "collector.backend=ray")
+        run_recipe(run_dir, *ray_run)
+        _same_replay(two_workers, run_dir)  # the same seeded worker envs, the same weights
+        assert read_rows(run_dir / "acsf" / "eval.csv") == read_rows(
+            two_workers / "acsf" / "eval.csv"
+        )
+        state = load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")
+        assert state["settings"]["collector.backend"] == "ray" and state["frames"] == 600
+        refused = run_recipe(run_dir, *ray_run, "resume=true", fails=True)
+        assert "collector.backend=ray: a checkpoint keeps the RNG state" in refused.stderr
 
 
 class TestMemmapReplayStorage:

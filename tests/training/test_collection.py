@@ -64,7 +64,7 @@ class TestMakeCollector:
         env = WorkerEnv(make, transform, seed=0)()
         actor = make_actor(8, 2, action_spec=env.action_spec, num_cells=[8])
 
-        def build(num_workers: int, device: str) -> FakeCollector:
+        def build(num_workers: int, device: str, backend: str = "local") -> FakeCollector:
             return make_collector(
                 env,
                 actor,
@@ -76,6 +76,7 @@ class TestMakeCollector:
                 total_frames=400,
                 init_random_frames=200,
                 device=torch.device(device),
+                backend=backend,
             )
 
         return env, build
@@ -107,3 +108,11 @@ class TestMakeCollector:
             "policy_device": cuda,
             "storing_device": cuda,
         }
+
+    def test_backends_are_checked_and_ray_needs_ray(self, built, monkeypatch):
+        _, build = built
+        with pytest.raises(ValueError, match=r"unknown collector backend 'dask'"):
+            build(2, "cpu", backend="dask")
+        monkeypatch.setattr(collection.importlib.util, "find_spec", lambda name: None)
+        with pytest.raises(ImportError, match=r"pip install 'acsf_torchrl\[ray\]'"):
+            build(2, "cpu", backend="ray")
