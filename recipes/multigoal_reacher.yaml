@@ -19,7 +19,8 @@ feature_scaling:            # ACSF only (FeatureStandardizer): phi' = (phi - mea
                             # drop_constant (only that, the rest raw) | none (the paper)
   frames: 2000              # uniformly random transitions the statistics are calibrated on
 seed: 0                     # seeds torch, numpy, the envs and the evaluation poses
-device: cpu                 # cpu | cuda | auto (cuda when available)
+device: cpu                 # cpu | cuda | auto (cuda when available): networks, updates, the memory replay;
+                            # the training envs step on CPU, the collector moves their data (no GPU here: untested)
 threads: 1                  # torch CPU threads; more than 1 is slower for these small nets on a busy 2-core machine
 run_dir: runs/reacher_${agent}_${features}_s${seed}  # eval CSV, plot, checkpoints, logs go here
 resume: false               # continue from run_dir's last good checkpoint (it must exist; a damaged newest one is
@@ -39,9 +40,17 @@ collector:
   total_frames: 30000       # env steps in the whole run
   frames_per_batch: 200     # env steps per collector batch
   init_random_frames: 2000  # uniform random actions before the policy acts
+  num_workers: 1            # 1: the env steps in this process (TorchRL Collector) | N > 1: N envs in N processes
+                            # (MultiSyncCollector; each env seeded from seed, frames_per_batch split evenly);
+                            # such a run cannot be resumed (the workers' RNG states are not checkpointed)
+  backend: local            # local (this machine's processes) | ray (num_workers Ray actors: RayCollector, the
+                            # `ray` extra; the cluster RAY_ADDRESS names, else a local Ray; see docs/recipes/cluster.md)
 
 replay_buffer:
-  size: 100000              # transitions kept (LazyTensorStorage)
+  size: 100000              # transitions kept
+  storage: memory           # memory (LazyTensorStorage on device) | memmap (LazyMemmapStorage: files in
+                            # run_dir/<agent>/replay_memmap, for buffers larger than RAM; started afresh by
+                            # every process of the run, a resume refills them from the checkpoint)
   relabel_goals: 0.0        # ACSF only: fraction of each batch given another train goal (GoalRelabel;
                             # exact for successor features, whose phi does not depend on the goal)
 

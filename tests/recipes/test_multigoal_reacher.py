@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import re
 import shutil
 from pathlib import Path
 
@@ -162,7 +163,9 @@ class TestMultiGoalReacherRecipe:
         # wandb's offline folders end in the run id: the resume logged to the same run
         runs = sorted((run_dir / "acsf" / "wandb").glob("offline-run-*"))
         assert len(runs) == 2
-        assert len({r.name.rsplit("-", 1)[-1] for r in runs}) == 1, runs
+        # (offline-run-<date>_<time>-<id>, "-1" appended when both start in the same second)
+        ids = {re.fullmatch(r"offline-run-\d+_\d+-([a-z0-9]+)(-\d+)?", r.name)[1] for r in runs}
+        assert len(ids) == 1, runs
 
     def test_resume_rejects_other_sizes(self, tmp_path):
         run_dir = tmp_path / "run"
@@ -443,7 +446,18 @@ class TestConfigChecks:
             ("collector.frames_per_batch=0", "frames_per_batch=0: expected an integer >= 1"),
             ("collector.total_frames=0", "total_frames=0: expected an integer >= 1"),
             ("collector.total_frames=-5", "total_frames=-5: expected an integer >= 1"),
+            ("collector.num_workers=0", "collector.num_workers=0: expected an integer >= 1"),
+            ("collector.num_workers=1.5", "collector.num_workers=1.5: expected an integer >= 1"),
+            ("collector.num_workers=3", "frames_per_batch=100 is not a multiple of collector.num"),
+            (
+                "collector.backend=dask",
+                r"collector.backend='dask': expected one of \('local', 'ray'\)",
+            ),
             ("replay_buffer.size=0", "replay_buffer.size=0: expected an integer >= 1"),
+            (
+                "replay_buffer.storage=disk",
+                r"storage='disk': expected one of \('memory', 'memmap'\)",
+            ),
             ("optim.batch_size=200000", "batch_size=200000 is larger than replay_buffer.size"),
             ("optim.gamma=1.5", r"optim.gamma=1.5: expected a discount in \[0, 1\)"),
             ("optim.tau=2", r"optim.tau=2: expected a soft-update rate in \(0, 1\]"),
