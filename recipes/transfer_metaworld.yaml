@@ -9,11 +9,11 @@ defaults:
 agent: both                 # unused here: `arms` says what runs
 pretrained_dir: runs/metaworld_both_${features}_s${seed}  # holds acsf/checkpoint and sac/checkpoint from metaworld_multitask.py
 pretrained:                 # each agent's pretrained folder (holding checkpoint/); default: agent=both's layout
-  acsf: ${pretrained_dir}/acsf
-  sac: ${pretrained_dir}/sac
+  acsf: ${pretrained_dir}/acsf  # ACSF's, for the acsf_finetune arm
+  sac: ${pretrained_dir}/sac    # SAC's, for the sac_finetune arm
 per_agent:                  # merged into that agent's arms: its pretraining's settings where they differ
-  acsf: {}                  # e.g. +per_agent.sac.features=reward +per_agent.sac.feature_dim=8
-  sac: {}
+  acsf: {}                  # e.g. +per_agent.acsf.features_online=true
+  sac: {}                   # e.g. +per_agent.sac.features=reward +per_agent.sac.feature_dim=8
 run_dir: runs/transfer_metaworld_${features}_s${seed}     # one folder per arm: eval.csv, checkpoints
 results: docs/results/transfer_metaworld.md               # table and curve this script writes
 arms: [acsf_finetune, acsf_scratch, sac_finetune, sac_scratch]  # <agent>_<finetune|scratch>
