@@ -167,6 +167,7 @@ def write_results(
         + "; ".join(
             f"{agent} `{c.pretrained[agent]}` (features={c.features}"
             + (f", features_online={c.features_online}" if agent == "acsf" else "")
+            + (f", features_residual={c.features_residual}" if agent == "acsf" else "")
             + (f", psi_loss={c.loss.psi_loss}" if agent == "acsf" else "")
             + f", layer_norm={c.network.layer_norm})"
             for agent, c in configs.items()
