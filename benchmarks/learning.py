@@ -95,6 +95,13 @@ def _env() -> dict[str, str]:
 
 
 def command(run: Run, *, resume: bool) -> list[str]:
+    # every recorded run vmapped the twin critics: kept so that rows compare (the recipe's default
+    # loops over them, the same arithmetic up to float rounding; acsf_metric_ln_loop measures it)
+    vmap = (
+        []
+        if any("deactivate_vmap" in o for o in run.method.overrides)
+        else ["loss.deactivate_vmap=false"]
+    )
     return [
         PYTHON,
         str(run.method.recipe),
@@ -113,6 +120,7 @@ def command(run: Run, *, resume: bool) -> list[str]:
             if run.method.learned
             else []
         ),
+        *vmap,
         *EXTRA_OVERRIDES,
     ]
 

@@ -315,6 +315,13 @@ ACSF_BATCHED = metric_acsf(
 SAC_LN_BATCHED = Method(
     "sac_ln_envs8", REACHER_RECIPE, "sac", (*LAYER_NORM, *BATCHED_ENVS), group="batched"
 )
+# issue 17: the recipe's default loop over the twin critics (loss.deactivate_vmap=true) against
+# the vmapped runs every other row used: learning per frame, 3 seeds at 30k
+TWINS_LOOP = ("loss.deactivate_vmap=true",)
+ACSF_LOOP = metric_acsf("acsf_metric_ln_loop", scaling="none", group="batched", extra=TWINS_LOOP)
+SAC_LN_LOOP = Method(
+    "sac_ln_loop", REACHER_RECIPE, "sac", (*LAYER_NORM, *TWINS_LOOP), group="batched"
+)
 # every method by name (the SAC runs made before `sac` had ReLU in Q like psi included)
 METHODS = {
     m.name: m
@@ -341,6 +348,8 @@ METHODS = {
         *METRIC_ABLATIONS,
         ACSF_BATCHED,
         SAC_LN_BATCHED,
+        ACSF_LOOP,
+        SAC_LN_LOOP,
     )
 }
 MW_SPLITS = ("reach-v3", "door-close-v3")  # the Meta-World recipe's eval.csv "split" column
@@ -409,6 +418,7 @@ def plan() -> list[Run]:
     # stage 7 (issue 17, appended so that every run above keeps its place): batched envs'
     # learning per frame, against acsf_metric_ln / sac_ln's seeds at 30k
     runs += [Run(m, seed, 30_000) for seed in (0, 1, 2) for m in (ACSF_BATCHED, SAC_LN_BATCHED)]
+    runs += [Run(m, seed, 30_000) for seed in (0, 1, 2) for m in (ACSF_LOOP, SAC_LN_LOOP)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
 
 

@@ -432,9 +432,10 @@ def _loop_section(args, repeats: int) -> dict:
         "recipe SAC": lambda: recipe_run("sac", **sizes),
         "recipe ACSF": lambda: recipe_run("acsf", **sizes),
     }
-    # every combination of batched envs and the twins in a loop (loss.deactivate_vmap)
+    # every combination of batched envs and the twins vmapped (loss.deactivate_vmap=false; the
+    # recipe's default loops over them)
     for extra in ((), *((f"env.num_envs={n}",) for n in LOOP_NUM_ENVS)):
-        for twins in ((), ("loss.deactivate_vmap=true",)):
+        for twins in ((), ("loss.deactivate_vmap=false",)):
             if not extra and not twins:
                 continue  # the plain recipe rows above
             for agent in ("sac", "acsf"):

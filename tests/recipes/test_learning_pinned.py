@@ -22,7 +22,11 @@ PINNED = json.loads(Path(__file__).with_name("pinned_learning.json").read_text()
 
 # the twin critics in a Python loop (loss.deactivate_vmap) must learn what vmap learns: the
 # same arithmetic, float rounding aside
-@pytest.fixture(scope="module", params=[[], ["loss.deactivate_vmap=true"]], ids=["vmap", "loop"])
+@pytest.fixture(
+    scope="module",
+    params=[["loss.deactivate_vmap=false"], ["loss.deactivate_vmap=true"]],
+    ids=["vmap", "loop"],
+)
 def run_dir(request, tmp_path_factory) -> Path:
     run_dir = tmp_path_factory.mktemp("pinned") / "run"
     run_recipe(run_dir, *PINNED["overrides"], *request.param)
