@@ -418,7 +418,7 @@ def loop_lines(loop: dict) -> list[str]:
         best = max(batched.values(), default=float("nan"))
         lines.append(
             f"- {agent}: one env "
-            + ", ".join(f"{(n.lstrip(', ') or 'default')} {r:.2f}x" for n, r in single.items())
+            + ", ".join(f"{(n.lstrip(', ') or 'the default')} {r:.2f}x" for n, r in single.items())
             + f" ({'met' if best_single >= 1.0 else 'not met'}: >= 1.0x); batched "
             + ", ".join(f"{n.lstrip(', ')} {r:.2f}x" for n, r in batched.items())
             + f" ({'met' if best >= 1.2 else 'not met'}: goal 1.2x)"
