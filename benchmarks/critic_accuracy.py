@@ -45,7 +45,12 @@ from acsf_torchrl.envs import (
     REACHER_TRAIN_GOALS,
     make_multigoal_reacher,
 )
-from acsf_torchrl.modules import FeatureStandardizer, ReacherL2Features, ReacherL2TaskWeights
+from acsf_torchrl.modules import (
+    FeatureStandardizer,
+    ReacherL2Features,
+    ReacherL2TaskWeights,
+    ResidualTaskWeights,
+)
 from acsf_torchrl.objectives.functional import successor_q
 from acsf_torchrl.training.features import load_features
 from acsf_torchrl.training.run_state import find_checkpoint, load_agent, load_state
@@ -113,7 +118,11 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
     elif features == "learned":  # the frozen w(g) the run trained with; its psi has no exact sums
         # the run names its phi / w file; benchmark files live in RUNS/features, wherever it ran
         name = Path(saved.get("features_checkpoint") or lp.features_ckpt("reacher")).name
-        _, w_net, _ = load_features(lp.RUNS / "features" / name, sizes["feature_dim"], "cpu")
+        residual = saved.get("settings", {}).get("features_residual", False)
+        dim = sizes["feature_dim"] - int(residual)  # the residual is one feature past phi's
+        _, w_net, _ = load_features(lp.RUNS / "features" / name, dim, "cpu")
+        if residual:  # w' = (w, 1): Q = psi . w' counts the residual's successor too
+            w_net = ResidualTaskWeights(w_net)
     actor, loss, state = load_agent(ckpt, action_spec=env.action_spec, task_weights=w_net)
     gamma = float(state["sizes"]["gamma"])
     # standardised features: Q = psi' . w' + the constant part's closed-form value (no
