@@ -88,8 +88,8 @@ def corr(predicted: torch.Tensor, reward: torch.Tensor) -> float:
     return float(torch.corrcoef(torch.stack([predicted, reward]))[0, 1])
 
 
-def fit(family: str, replay: TensorDict) -> list[dict]:
-    predicted, reward = predict(family, replay)
+def fit(family: str, replay: TensorDict, phi_state=None) -> list[dict]:
+    predicted, reward = predict(family, replay, phi_state)
     distance = (-reward).clamp(min=0).sqrt()  # the reacher's reward is -||finger - goal||^2
     rows = []
     for lo, hi in WINDOWS:
