@@ -9,6 +9,25 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
+# the reacher recipe on tiny sizes: checkpoints at 200 and 400 fall between episodes (50 steps)
+TINY = [
+    "collector.total_frames=600",
+    "collector.init_random_frames=200",
+    "collector.frames_per_batch=100",
+    "eval.every_frames=300",
+    "checkpoint.every_frames=200",
+    "network.num_cells=[32,32]",
+    "optim.batch_size=32",
+    "env.max_episode_steps=50",
+    "logger.backend=csv",
+]
+# an in-run pretraining of learned phi / w small enough for a test
+TINY_PRETRAIN = [
+    "+pretrain.optim.steps=50",
+    "+pretrain.data.episodes_per_task=2",
+    "+pretrain.data.test_episodes_per_task=2",
+    "+pretrain.env.max_episode_steps=20",
+]
 
 
 def run_recipe(

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
-from recipe_runner import read_rows, run_recipe
+from recipe_runner import TINY, TINY_PRETRAIN, read_rows, run_recipe
 from tensordict import TensorDict
 from torchrl.envs import TransformedEnv
 
@@ -30,17 +30,6 @@ from acsf_torchrl.training.guards import (
 from benchmarks.robustness_nan_env import NaNRewardAfter  # the robustness case's broken env
 
 ROOT = Path(__file__).resolve().parents[2]
-TINY = [
-    "collector.total_frames=600",
-    "collector.init_random_frames=200",
-    "collector.frames_per_batch=100",
-    "eval.every_frames=300",
-    "checkpoint.every_frames=200",
-    "network.num_cells=[32,32]",
-    "optim.batch_size=32",
-    "env.max_episode_steps=50",
-    "logger.backend=csv",
-]
 
 
 class TestMultiGoalReacherRecipe:
@@ -248,12 +237,7 @@ class TestMultiGoalReacherRecipe:
 
     def test_learned_features_pretrained_in_run_then_reused(self, tmp_path):
         run_dir = tmp_path / "run"
-        pretrain = [
-            "+pretrain.optim.steps=50",
-            "+pretrain.data.episodes_per_task=2",
-            "+pretrain.data.test_episodes_per_task=2",
-            "+pretrain.env.max_episode_steps=20",
-        ]
+        pretrain = TINY_PRETRAIN
         run_recipe(run_dir, *TINY, "features=learned", "collector.total_frames=200", *pretrain)
         features = run_dir / "features.pt"
         assert load_checkpoint(features)["feature_dim"] == 8  # the recipe's feature_dim
@@ -271,12 +255,7 @@ class TestMultiGoalReacherRecipe:
         assert "feature_dim=8 but the config expects feature_dim=6" in bad.stderr
 
     def test_learned_features_with_the_residual(self, tmp_path):
-        pretrain = [
-            "+pretrain.optim.steps=50",
-            "+pretrain.data.episodes_per_task=2",
-            "+pretrain.data.test_episodes_per_task=2",
-            "+pretrain.env.max_episode_steps=20",
-        ]
+        pretrain = TINY_PRETRAIN
         run_dir = tmp_path / "run"
         short = (*TINY, "agent=acsf", "features=learned", "collector.total_frames=400", *pretrain)
         run_recipe(run_dir, *short, "features_residual=true")
@@ -300,12 +279,7 @@ class TestMultiGoalReacherRecipe:
         assert "features_residual=true appends r - phi . w(g)" in bad.stderr
 
     def test_learned_features_regressed_online(self, tmp_path):
-        pretrain = [
-            "+pretrain.optim.steps=50",
-            "+pretrain.data.episodes_per_task=2",
-            "+pretrain.data.test_episodes_per_task=2",
-            "+pretrain.env.max_episode_steps=20",
-        ]
+        pretrain = TINY_PRETRAIN
         run_dir = tmp_path / "run"
         short = (*TINY, "features=learned", "collector.total_frames=400", *pretrain)
         run_recipe(run_dir, *short, "features_online=true")

@@ -7,23 +7,10 @@ from pathlib import Path
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
-from recipe_runner import ROOT, read_rows, run_recipe
+from recipe_runner import ROOT, TINY, read_rows, run_recipe
 
 from acsf_torchrl.checkpoint import load_checkpoint, load_replay
 from acsf_torchrl.training import loop
-
-# as test_multigoal_reacher.py's TINY: checkpoints at 200 and 400 fall between episodes (50 steps)
-TINY = [
-    "collector.total_frames=600",
-    "collector.init_random_frames=200",
-    "collector.frames_per_batch=100",
-    "eval.every_frames=300",
-    "checkpoint.every_frames=200",
-    "network.num_cells=[32,32]",
-    "optim.batch_size=32",
-    "env.max_episode_steps=50",
-    "logger.backend=csv",
-]
 
 
 def _same_replay(a: Path, b: Path) -> None:
