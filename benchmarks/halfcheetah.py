@@ -59,8 +59,8 @@ def plan(frames: int, root: Path) -> list[Run]:
     forward, backward = ("agent=sac", "task=[1.0,1.0]"), ("agent=sac", "task=[-1.0,1.0]")
     return [
         Run("sfsac", 0, frames, sfsac, root),
+        Run("sac_backward", 0, frames, backward, root),  # the goal's reference: run it first
         Run("sac_forward", 0, frames, forward, root),
-        Run("sac_backward", 0, frames, backward, root),
         Run("sfsac", 1, frames, sfsac, root),
         Run("sfsac", 2, frames, sfsac, root),
     ]

@@ -19,14 +19,14 @@ class TestHalfCheetahBenchmark:
         runs = hc.plan(1000, tmp_path)
         assert [(r.name, r.seed) for r in runs[:3]] == [
             ("sfsac", 0),
-            ("sac_forward", 0),
             ("sac_backward", 0),
+            ("sac_forward", 0),
         ]
         write_eval(runs[0], [(500, "conditioned", 1.0, 3.0)])
         assert hc.frames_done(runs[0]) == 500 < runs[0].frames
 
     def test_report_uses_final_rows_of_finished_runs_only(self, tmp_path):
-        sf0, fwd, back, sf1, sf2 = hc.plan(1000, tmp_path)
+        sf0, back, fwd, sf1, sf2 = hc.plan(1000, tmp_path)
         write_eval(sf0, [(500, "conditioned", -1.0, 1.0), (1000, "conditioned", -1.0, 80.0)])
         write_eval(sf1, [(1000, "conditioned", -1.0, 100.0), (1000, "gpi", -1.0, 90.0)])
         write_eval(sf2, [(500, "conditioned", -1.0, 5.0)])  # unfinished: left out
