@@ -46,7 +46,7 @@ from learning_plan import (
     unavailable,
 )
 from learning_plots import plot
-from learning_tables import agreement, mean_at, table, tables
+from learning_tables import agreement, mean_at, table, tables, window_mean
 
 
 def _features_note() -> list[str]:
@@ -148,6 +148,19 @@ def mw_targets(results) -> list[str]:
         lines.append(
             f"- `{acsf}` >= `{MW_SAC_LN.name}` on both tasks: {verdict} ({'; '.join(cells)})."
         )
+    # not a target: 5 episodes per task move a seed's success at 100k in steps of 0.2
+    lines += [
+        "",
+        "Success averaged over the evaluations from 60k to 100k frames (25 episodes per",
+        "task and seed; a less noisy reading beside the targets, not one of them):",
+        "",
+    ]
+    for name in (MW_ACSF_DEFAULT.name, MW_ACSF_ONLINE.name, MW_ACSF_RESIDUAL.name, MW_SAC_LN.name):
+        cells = []
+        for task in MW_SPLITS:
+            mean, n = window_mean(results, name, 60_000, 100_000, task)
+            cells.append(f"{task} –" if mean is None else f"{task} {mean:.2f} (n={n})")
+        lines.append(f"- `{name}`: {'; '.join(cells)}.")
     return [*lines, ""]
 
 

@@ -16,6 +16,16 @@ def mean_at(results, name: str, frames: int, split: str, metric: str = "success"
     return (sum(vals) / len(vals), len(vals)) if vals else (None, 0)
 
 
+def window_mean(results, name: str, first: int, last: int, split: str, metric: str = "success"):
+    """Mean of ``name``'s ``metric`` on ``split`` over every evaluation from ``first`` to ``last``
+    frames and over the seeds that reached ``last``, and that number of seeds."""
+    seeds = [r for r in results.get(name, {}).values() if (last, split) in r]
+    vals = [
+        row[metric] for r in seeds for (f, s), row in r.items() if s == split and first <= f <= last
+    ]
+    return (sum(vals) / len(vals), len(seeds)) if vals else (None, 0)
+
+
 def stats(values: list[float]) -> tuple[float, float]:
     mean = sum(values) / len(values)
     var = sum((v - mean) ** 2 for v in values) / (len(values) - 1) if len(values) > 1 else 0.0
