@@ -37,8 +37,10 @@ FRAMES = 100_000
 # the recipe's eval_weights: train set members and held-out ones
 EVAL_W = [(1.0, 1.0), (-1.0, 1.0), (0.75, 1.0), (-0.75, 1.0)]
 HELD_OUT = {(0.75, 1.0), (-0.75, 1.0)}
-# overrides every run gets (the benchmark's budget, not the recipe's smoke default)
-COMMON = ["threads=1", "eval.every_frames=20000", "eval.episodes=3"]
+# overrides every run gets (the benchmark's budget, not the recipe's smoke default); half an
+# update per frame, as in the reacher and Meta-World recipes, so that the first SF-SAC seed and
+# the backward specialist fit one session of this 2-core machine
+COMMON = ["threads=1", "eval.every_frames=20000", "eval.episodes=3", "optim.utd_ratio=0.5"]
 
 
 @dataclass(frozen=True)
@@ -144,8 +146,8 @@ def write_report(runs: list[Run], out: Path) -> str:
         "trains one actor `pi(a | s, w)` and critic `psi(s, a, w)` with `w` drawn per episode from "
         "`(1, 1), (-1, 1), (0.5, 1), (-0.5, 1)`; it is evaluated zero-shot with the actor given `w` "
         "(*conditioned*) and with GPI over the trained `w` and `w` itself (*GPI*). Each SAC "
-        f"specialist is trained on its `w` alone. All runs: {frames} frames, the recipe's "
-        "defaults otherwise; returns are of 1000-step episodes (3 per seed, deterministic "
+        f"specialist is trained on its `w` alone. All runs: {frames} frames, overrides "
+        f"`{' '.join(COMMON)}`, the recipe's defaults otherwise; returns are of 1000-step episodes (3 per seed, deterministic "
         "policy), mean ± std over seeds. Held-out `w` are marked *.",
         "",
         "| w | SF-SAC conditioned | SF-SAC GPI | SAC specialist | conditioned / specialist |",
