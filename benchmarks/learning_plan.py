@@ -166,15 +166,28 @@ def metric_acsf(
     return Method(name, recipe, "acsf", overrides, group=group, learned=learned)
 
 
+def learned_metric_acsf(
+    name: str, family: str, *, group: str = "metric", extra: tuple[str, ...] = ()
+) -> Method:
+    """:func:`metric_acsf` on the pretrained phi / w of ``family``, features not rescaled."""
+    return metric_acsf(
+        name, features="learned", scaling="none", group=group, family=family, extra=extra
+    )
+
+
+# what a learned-feature run may add: phi kept regressing on the replay's rewards during RL
+# (w fixed), or the reward's residual r - phi . w(g) as one more feature (weight 1)
+ONLINE_PHI = ("features_online=true",)
+RESIDUAL_FEATURE = ("features_residual=true",)
+
+
 # the recipe default: raw features. Standardising them (``acsf_metric_ln_std``) learned
 # slower on the held-out goals on seed 0, see learning.md
 ACSF_DEFAULT = metric_acsf("acsf_metric_ln", scaling="none")
 SAC_LN = Method("sac_ln", REACHER_RECIPE, "sac", LAYER_NORM, group="metric")
-ACSF_LEARNED_DEFAULT = metric_acsf(
-    "acsf_learned_large_metric_ln", features="learned", scaling="none", family="reacher_large"
-)
+ACSF_LEARNED_DEFAULT = learned_metric_acsf("acsf_learned_large_metric_ln", "reacher_large")
 # the same critic on the small pretraining: the actor exploits where phi . w fits badly
-ACSF_LEARNED_SMALL = metric_acsf("acsf_learned_metric_ln", features="learned", scaling="none")
+ACSF_LEARNED_SMALL = learned_metric_acsf("acsf_learned_metric_ln", "reacher")
 # beyond the paper: half of each batch relabelled with another train goal (GoalRelabel), exact
 # for successor features (phi does not depend on the goal)
 ACSF_RELABEL = metric_acsf(
@@ -254,57 +267,29 @@ MW_ACSF_REWARD = Method(
 )
 MW_METHODS = (MW_ACSF, MW_SAC, MW_ACSF_REWARD)
 # Fig. 7 with the recipe default's critic, against SAC with the same layer norm
-MW_ACSF_DEFAULT = metric_acsf(
-    "mw_acsf_learned_metric_ln",
-    features="learned",
-    scaling="none",
-    group="metaworld",
-    family="metaworld_large",
+MW_ACSF_DEFAULT = learned_metric_acsf(
+    "mw_acsf_learned_metric_ln", "metaworld_large", group="metaworld"
 )
 MW_SAC_LN = Method("mw_sac_ln", METAWORLD_RECIPE, "sac", LAYER_NORM, group="metaworld")
 # the same critic on the pretraining whose reward fits the RL agents' reach transitions better
 # (40 goals per task, noisier and longer episodes: reward_fit.md)
-MW_ACSF_NOISY = metric_acsf(
-    "mw_acsf_noisy_metric_ln",
-    features="learned",
-    scaling="none",
-    group="metaworld",
-    family="metaworld_noisy",
-)
+MW_ACSF_NOISY = learned_metric_acsf("mw_acsf_noisy_metric_ln", "metaworld_noisy", group="metaworld")
 # the default's pretraining, phi kept regressing on the replay's rewards during RL (w fixed)
-MW_ACSF_ONLINE = metric_acsf(
-    "mw_acsf_online_metric_ln",
-    features="learned",
-    scaling="none",
-    group="metaworld",
-    family="metaworld_large",
-    extra=("features_online=true",),
+MW_ACSF_ONLINE = learned_metric_acsf(
+    "mw_acsf_online_metric_ln", "metaworld_large", group="metaworld", extra=ONLINE_PHI
 )
 # the default's pretraining frozen, with the reward's residual r - phi . w(g) as one more feature
 # (weight 1): phi . w is the reward exactly where the agent goes, nothing left to exploit
-MW_ACSF_RESIDUAL = metric_acsf(
-    "mw_acsf_residual_metric_ln",
-    features="learned",
-    scaling="none",
-    group="metaworld",
-    family="metaworld_large",
-    extra=("features_residual=true",),
+MW_ACSF_RESIDUAL = learned_metric_acsf(
+    "mw_acsf_residual_metric_ln", "metaworld_large", group="metaworld", extra=RESIDUAL_FEATURE
 )
 # the reacher's learned-feature default with phi regressed online as on Meta-World (w fixed)
-ACSF_LEARNED_ONLINE = metric_acsf(
-    "acsf_learned_large_online_metric_ln",
-    features="learned",
-    scaling="none",
-    family="reacher_large",
-    extra=("features_online=true",),
+ACSF_LEARNED_ONLINE = learned_metric_acsf(
+    "acsf_learned_large_online_metric_ln", "reacher_large", extra=ONLINE_PHI
 )
 # the reacher's learned-feature default with the reward's residual as one more feature
-ACSF_LEARNED_RESIDUAL = metric_acsf(
-    "acsf_learned_large_residual_metric_ln",
-    features="learned",
-    scaling="none",
-    family="reacher_large",
-    extra=("features_residual=true",),
+ACSF_LEARNED_RESIDUAL = learned_metric_acsf(
+    "acsf_learned_large_residual_metric_ln", "reacher_large", extra=RESIDUAL_FEATURE
 )
 # issue 17: 8 training envs stepped as one batch (env.num_envs=8, the recipe's fast path)
 # against the one-env runs of the same two methods: learning per frame, 3 seeds at 30k
