@@ -125,16 +125,17 @@ def make_agent_and_loss(
     actor = make_actor(
         observation_dim, goal_dim, action_spec=action_spec, num_cells=num_cells, activation=act_cls
     )
+    # one critic shape and one set of loss options for both agents: equal terms
+    critic_options = {"num_cells": num_cells, "activation": critic_cls, "layer_norm": layer_norm}
+    loss_options = {"alpha_init": alpha_init, "deactivate_vmap": deactivate_vmap}
     if agent == "acsf":
         psi = SuccessorFeatureNet(
             observation_dim,
             action_dim,
             goal_dim,
             feature_dim,
-            num_cells=num_cells,
-            activation=critic_cls,
             entropy_component=entropy_in == "separate",
-            layer_norm=layer_norm,
+            **critic_options,
         )
         loss = SFSACLoss(
             actor,
@@ -144,34 +145,18 @@ def make_agent_and_loss(
             twin_rule=twin_rule,
             entropy_in=entropy_in,
             psi_loss=psi_loss,
-            alpha_init=alpha_init,
-            deactivate_vmap=deactivate_vmap,
+            **loss_options,
         )
     else:
         # psi's own MLP with one output: the same activation (MLP's default Tanh is not psi's)
         # and the same layer norm
-        critic = SuccessorFeatureNet(
-            observation_dim,
-            action_dim,
-            goal_dim,
-            1,
-            num_cells=num_cells,
-            activation=critic_cls,
-            layer_norm=layer_norm,
-        )
+        critic = SuccessorFeatureNet(observation_dim, action_dim, goal_dim, 1, **critic_options)
         qvalue = TensorDictModule(
             critic.module,
             in_keys=[keys.OBSERVATION, keys.ACTION, keys.GOAL],
             out_keys=["state_action_value"],
         )
-        loss = SACLoss(
-            actor,
-            qvalue,
-            num_qvalue_nets=2,
-            loss_function="l2",
-            alpha_init=alpha_init,
-            deactivate_vmap=deactivate_vmap,
-        )
+        loss = SACLoss(actor, qvalue, num_qvalue_nets=2, loss_function="l2", **loss_options)
     loss.make_value_estimator(gamma=gamma)
     return actor.to(device), loss.to(device)
 
