@@ -19,7 +19,6 @@ std over seeds), and the zero-shot SF-SAC return as a fraction of the specialist
 
 from __future__ import annotations
 
-import argparse
 import csv
 import os
 import shutil
@@ -29,6 +28,9 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+
+# the command line shared with learning.py, beside this script (benchmarks/ is sys.path[0])
+from plan_cli import plan_parser
 
 ROOT = Path(__file__).resolve().parents[1]
 RECIPE = ROOT / "recipes" / "halfcheetah_sfsac.py"
@@ -171,19 +173,11 @@ def write_report(runs: list[Run], out: Path) -> str:
 
 # ------------------------------------------------------------------------------ main
 def main() -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    parser = plan_parser(
+        __doc__,
+        dry_run="every run for FRAMES frames with tiny networks, under benchmarks/runs_dry/ (a smoke test)",
     )
-    parser.add_argument("--report-only", action="store_true", help="only rewrite the report")
-    parser.add_argument("--list", action="store_true", help="print the plan and progress")
     parser.add_argument("--frames", type=int, default=FRAMES, help="frames per run")
-    parser.add_argument(
-        "--dry-run",
-        type=int,
-        default=None,
-        metavar="FRAMES",
-        help="every run for FRAMES frames with tiny networks, under benchmarks/runs_dry/ (a smoke test)",
-    )
     args = parser.parse_args()
     root, report, extra = ROOT / "benchmarks" / "runs" / "halfcheetah", None, []
     frames = args.frames

@@ -22,7 +22,6 @@ ones. ``--list`` prints the order.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import os
 import shutil
@@ -50,6 +49,7 @@ from learning_plan import (
     unavailable,
 )
 from learning_report import write_report
+from plan_cli import plan_parser
 
 PYTHON = sys.executable
 # extra Hydra overrides given to every recipe run (the smoke test shrinks the schedule with them)
@@ -158,19 +158,11 @@ def _append_timing(run: Run, *, resume: bool, wall: float, rc: int, done: bool) 
 
 # ------------------------------------------------------------------------------ main
 def main() -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    parser = plan_parser(
+        __doc__,
+        dry_run="run each method once for FRAMES frames under benchmarks/runs_dry/ (a smoke test)",
     )
-    parser.add_argument("--report-only", action="store_true", help="only rewrite the report")
-    parser.add_argument("--list", action="store_true", help="print the plan and progress")
     parser.add_argument("--max-frames", type=int, default=None, help="skip runs longer than this")
-    parser.add_argument(
-        "--dry-run",
-        type=int,
-        default=None,
-        metavar="FRAMES",
-        help="run each method once for FRAMES frames under benchmarks/runs_dry/ (a smoke test)",
-    )
     parser.add_argument(
         "--only", default=None, help="run only methods whose name starts with this (e.g. mw_)"
     )
