@@ -47,12 +47,11 @@ CATEGORIES = (
     *BAD,
 )
 
-# a tiny acsf run: checkpoints at 200 and 400 frames (the first kept as checkpoint.old)
-TINY = (
-    "collector.total_frames=400",
+# the sizes of a tiny acsf run whose checkpoints, every 200 frames, fall between episodes (50
+# steps); tests/recipes/test_crash_resume.py runs them for longer
+TINY_SIZES = (
     "collector.init_random_frames=100",
     "collector.frames_per_batch=100",
-    "eval.every_frames=400",
     "checkpoint.every_frames=200",
     "network.num_cells=[16,16]",
     "optim.batch_size=16",
@@ -60,6 +59,8 @@ TINY = (
     "env.max_episode_steps=50",
     "logger.backend=csv",
 )
+# a tiny acsf run: checkpoints at 200 and 400 frames (the first kept as checkpoint.old)
+TINY = ("collector.total_frames=400", "eval.every_frames=400", *TINY_SIZES)
 
 
 @dataclass(frozen=True)

@@ -15,21 +15,11 @@ from recipe_runner import read_rows, run_recipe
 
 from acsf_torchrl.training.agent import make_replay_buffer
 from acsf_torchrl.training.run_state import load_run
+from benchmarks.robustness_actions import TINY_SIZES  # the robustness catalogue's tiny run
 
 CRASH = str(Path(__file__).with_name("crash_runner.py"))
 # checkpoints every 200 frames fall between episodes (50 steps): resumes replay exactly
-SMALL = [
-    "collector.total_frames=600",
-    "collector.init_random_frames=100",
-    "collector.frames_per_batch=100",
-    "eval.every_frames=200",
-    "checkpoint.every_frames=200",
-    "network.num_cells=[16,16]",
-    "optim.batch_size=16",
-    "optim.utd_ratio=0.1",
-    "env.max_episode_steps=50",
-    "logger.backend=csv",
-]
+SMALL = ["collector.total_frames=600", "eval.every_frames=200", *TINY_SIZES]
 
 
 def _final(run_dir: Path) -> tuple[dict, dict]:
