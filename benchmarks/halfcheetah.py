@@ -9,8 +9,9 @@ Every run is ``recipes/halfcheetah_sfsac.py`` in its own subprocess, one at a ti
 folder under ``benchmarks/runs/halfcheetah/``: SF-SAC with ``w`` drawn per episode from the
 recipe's ``train_weights`` (3 seeds), and SAC trained on ``w = (1, 1)`` (forwards, the env's own
 reward) and on ``w = (-1, 1)`` (backwards) alone, one seed each, all with the same frames.
-A run whose ``eval.csv`` has its final row is skipped; the recipe keeps no checkpoint, so a run
-killed before its end starts again from scratch (at most one run is lost). The order puts the
+A run whose ``eval.csv`` has its final row is skipped; a run killed before its end continues
+from its last checkpoint (``resume=true``, every 20k frames), or starts again when it wrote
+none. The order puts the
 first SF-SAC seed and both specialists before the other seeds, so an interrupted benchmark
 still compares something. After every run the report is regenerated from all ``eval.csv``
 files: the return of each policy on each evaluated ``w`` at the final frame count (mean and
@@ -31,6 +32,8 @@ from pathlib import Path
 
 # the command line shared with learning.py, beside this script (benchmarks/ is sys.path[0])
 from plan_cli import plan_parser
+
+from acsf_torchrl.training.run_state import find_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 RECIPE = ROOT / "recipes" / "halfcheetah_sfsac.py"
@@ -83,9 +86,10 @@ def frames_done(run: Run) -> int:
 
 
 def execute(run: Run, extra: list[str], log) -> bool:
-    """Runs ``run`` from scratch; True when its final evaluation row exists afterwards."""
-    if run.run_dir.exists():
-        shutil.rmtree(run.run_dir)  # killed before its end: the recipe cannot resume it
+    """Runs ``run``, or continues its checkpoint; True when its final evaluation row exists afterwards."""
+    resume = find_checkpoint(run.run_dir / "checkpoint") is not None
+    if run.run_dir.exists() and not resume:
+        shutil.rmtree(run.run_dir)  # killed before its first checkpoint: nothing to continue
     cmd = [
         PYTHON,
         str(RECIPE),
@@ -95,6 +99,7 @@ def execute(run: Run, extra: list[str], log) -> bool:
         *COMMON,
         *run.overrides,
         *extra,
+        *(["resume=true"] if resume else []),
     ]
     env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable", "WANDB_MODE": "offline"}
     print(f"[halfcheetah] {time.strftime('%H:%M:%S')} {' '.join(cmd)}", file=log, flush=True)

@@ -12,7 +12,10 @@ draws ``w`` per episode from ``train_weights`` (``TaskWeightsTransform``), the r
 ``phi . w``, and the actor and psi read ``w``: a new ``w'`` is served zero-shot by the actor
 conditioned on ``w'``, and by GPI over ``train_weights`` and ``w'``. ``agent=sac`` is TorchRL's
 ``SACLoss`` trained on ``task`` alone, the specialist baseline. Each evaluation appends rows
-``(frames, agent, policy, w, return)`` to ``run_dir/eval.csv``. Config: ``halfcheetah_sfsac.yaml``.
+``(frames, agent, policy, w, return)`` to ``run_dir/eval.csv``. A checkpoint every
+``checkpoint.every_frames`` (``run_dir/checkpoint``: networks, optimiser, replay buffer, RNG
+states, those of the episode draws included) lets ``resume=true`` continue a killed run as the
+run it continues. Config: ``halfcheetah_sfsac.yaml``.
 """
 
 from __future__ import annotations
@@ -20,18 +23,20 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import gymnasium
 import hydra
 import torch
 import tqdm
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from torchrl.collectors import Collector
-from torchrl.envs import Compose, DoubleToFloat, EnvBase, GymEnv, RewardSum, TransformedEnv
+from torchrl.envs import Compose, DoubleToFloat, EnvBase, GymWrapper, RewardSum, TransformedEnv
 from torchrl.envs.gym_like import default_info_dict_reader
 from torchrl.objectives import LossModule, SACLoss, SoftUpdate
 
 from acsf_torchrl import keys
 from acsf_torchrl.envs import (
+    EpisodeRNGTransform,
     FeatureRewardTransform,
     GoalRelabel,
     RewardTermsTransform,
@@ -40,23 +45,53 @@ from acsf_torchrl.envs import (
 from acsf_torchrl.modules import SuccessorFeatureNet, make_actor
 from acsf_torchrl.objectives import SFSACLoss
 from acsf_torchrl.training.agent import get_device, make_replay_buffer
+from acsf_torchrl.training.config import check_compatible, config_value
 from acsf_torchrl.training.loop import crossed
-from acsf_torchrl.training.records import append_csv, log_metrics, make_logger
+from acsf_torchrl.training.records import (
+    append_csv,
+    cut_records,
+    log_metrics,
+    logger_state,
+    make_logger,
+)
+from acsf_torchrl.training.run_state import find_checkpoint, load_run, save_run
 from acsf_torchrl.transfer import GPIPolicy, TwinSuccessorFeatures, evaluate_episodes
+
+# what a resume must not change (the rest: evaluation, logging, total_frames, threads)
+RUN_SETTINGS = (
+    "agent",
+    "train_weights",
+    "task",
+    "seed",
+    "env",
+    "collector.frames_per_batch",
+    "collector.init_random_frames",
+    "replay_buffer",
+    "optim",
+    "network",
+    "loss",
+)
 
 
 def make_env(cfg: DictConfig, weights: list, seed: int) -> TransformedEnv:
-    """The gym env with ``phi`` from its reward terms, ``w`` drawn from ``weights``, ``r = phi . w``."""
-    base = GymEnv(cfg.env.name, max_episode_steps=cfg.env.max_episode_steps)
+    """The gym env with ``phi`` from its reward terms, ``w`` drawn from ``weights``, ``r = phi . w``.
+
+    Its last transform, an :class:`EpisodeRNGTransform`, holds the RNG states of the episode
+    draws (gymnasium's initial state, ``w``) for a checkpoint.
+    """
+    gym_env = gymnasium.make(cfg.env.name, max_episode_steps=cfg.env.max_episode_steps)
+    base = GymWrapper(gym_env)
     base.set_info_dict_reader(default_info_dict_reader(list(cfg.env.terms)))
+    draws = torch.Generator().manual_seed(seed)
     env = TransformedEnv(
         base,
         Compose(
             DoubleToFloat(),  # MuJoCo's float64 observations
             RewardTermsTransform(list(cfg.env.terms)),
-            TaskWeightsTransform(weights, generator=torch.Generator().manual_seed(seed)),
+            TaskWeightsTransform(weights, generator=draws),
             FeatureRewardTransform(),
             RewardSum(),
+            EpisodeRNGTransform({"env": lambda: gym_env.unwrapped.np_random, "w": draws}),
         ),
     )
     env.set_seed(seed)
@@ -133,12 +168,27 @@ def eval_policies(cfg: DictConfig, actor, loss: LossModule, w: torch.Tensor) -> 
     return {"conditioned": actor, "gpi": gpi}
 
 
+def open_run(cfg: DictConfig) -> Path | None:
+    """``run_dir``'s checkpoint to continue (``resume=true``), or None for a fresh run."""
+    out = Path(cfg.run_dir)
+    found = find_checkpoint(out / "checkpoint")
+    if cfg.resume and found is None:
+        raise FileNotFoundError(f"resume=true but {out / 'checkpoint'} holds no checkpoint.")
+    if not cfg.resume and (out / "eval.csv").exists():
+        raise FileExistsError(
+            f"{out / 'eval.csv'} exists: pass resume=true to continue its checkpoint, or another "
+            "run_dir."
+        )
+    if not cfg.resume and found is not None:
+        raise FileExistsError(f"{out} holds a checkpoint: pass resume=true, or another run_dir.")
+    return found
+
+
 def train(cfg: DictConfig) -> Path:
     torch.manual_seed(cfg.seed)
     device = get_device(cfg.device)
     out = Path(cfg.run_dir)
-    if (out / "eval.csv").exists():
-        raise FileExistsError(f"{out / 'eval.csv'} exists: pass another run_dir.")
+    found = open_run(cfg)
     out.mkdir(parents=True, exist_ok=True)
     weights = list(cfg.train_weights) if cfg.agent == "sfsac" else [list(cfg.task)]
     env = make_env(cfg, weights, cfg.seed)
@@ -155,6 +205,16 @@ def train(cfg: DictConfig) -> Path:
         device,
         transform=relabel if cfg.agent == "sfsac" and cfg.replay_buffer.relabel else None,
     )
+    settings = {name: config_value(cfg, name) for name in RUN_SETTINGS}
+    frames, updates, saved_logger = 0, 0, None
+    if found is not None:  # after everything that draws random numbers: load_run restores them
+        state = load_run(found, buffer)
+        check_compatible(state["settings"], settings, RUN_SETTINGS)
+        loss.load_state_dict(state["loss"])
+        optimizer.load_state_dict(state["optimizer"])
+        env.transform[-1].set_rng_state(state["env_rng"])  # the next reset redraws its episode
+        frames, updates, saved_logger = state["frames"], state["updates"], state.get("logger")
+    cut_records(out, frames if found is not None else None)  # rows past the checkpoint repeat
     config = OmegaConf.to_container(cfg, resolve=True)
     logger = make_logger(
         cfg.logger.backend,
@@ -162,6 +222,7 @@ def train(cfg: DictConfig) -> Path:
         exp_name=f"{cfg.logger.exp_name}_{cfg.agent}",
         config=config,
         wandb=cfg.logger,
+        state=saved_logger,  # a resume continues its wandb run
     )
     eval_weights = [list(cfg.task)] if cfg.agent == "sac" else list(cfg.eval_weights)
     eval_envs = [make_env(cfg, [w], cfg.eval.seed) for w in eval_weights]
@@ -194,26 +255,40 @@ def train(cfg: DictConfig) -> Path:
         log_metrics(logger, metrics, frames)
         return metrics
 
-    # --- the loop: collect -> extend -> sample -> update -> log (-> evaluate)
+    def checkpoint(frames: int, updates: int) -> None:
+        state = {
+            "frames": frames,
+            "updates": updates,
+            "settings": settings,
+            "loss": loss.state_dict(),
+            "optimizer": optimizer.state_dict(),
+            "env_rng": env.transform[-1].get_rng_state(),
+        }
+        if (logged := logger_state(logger)) is not None:
+            state["logger"] = logged
+        save_run(out / "checkpoint", state=state, replay_buffer=buffer)
+
+    # --- the loop: collect -> extend -> sample -> update -> log (-> evaluate, checkpoint)
+    total = cfg.collector.total_frames
     collector = Collector(
         env,
         actor,
         frames_per_batch=cfg.collector.frames_per_batch,
-        total_frames=cfg.collector.total_frames,
-        init_random_frames=cfg.collector.init_random_frames,
+        total_frames=max(total - frames, 1),
+        init_random_frames=max(cfg.collector.init_random_frames - frames, 0),
         device=device,
         auto_register_policy_transforms=False,
     )
-    frames, total = 0, cfg.collector.total_frames
-    pbar = tqdm.tqdm(total=total, desc=cfg.agent, unit="frames")
-    start = time.perf_counter()
-    for data in collector:
+    pbar = tqdm.tqdm(total=total, initial=frames, desc=cfg.agent, unit="frames")
+    start, start_frames = time.perf_counter(), frames
+    for data in collector if frames < total else ():
         buffer.extend(data.reshape(-1))
         new_frames = data.numel()
         frames += new_frames
         metrics = {}
         if frames >= cfg.collector.init_random_frames:
             losses = [update(buffer.sample()) for _ in range(int(new_frames * cfg.optim.utd_ratio))]
+            updates += len(losses)
             if losses:
                 mean = torch.stack(losses).mean()
                 metrics.update({f"train/{k}": v.item() for k, v in mean.items()})
@@ -223,11 +298,17 @@ def train(cfg: DictConfig) -> Path:
         log_metrics(logger, metrics, frames)
         if crossed(frames, new_frames, cfg.eval.every_frames) or frames >= total:
             evaluate(frames)
+        if crossed(frames, new_frames, cfg.checkpoint.every_frames) or frames >= total:
+            checkpoint(frames, updates)
         pbar.update(new_frames)
-        pbar.set_postfix(fps=f"{frames / (time.perf_counter() - start):.0f}")
+        pbar.set_postfix(fps=f"{(frames - start_frames) / (time.perf_counter() - start):.0f}")
+        if frames >= total or (
+            cfg.stop_after_frames is not None and frames >= cfg.stop_after_frames
+        ):
+            break  # stop_after_frames: as if interrupted, no final checkpoint
     pbar.close()
     collector.shutdown()
-    print(f"eval.csv and logs in {out}")
+    print(f"eval.csv, logs and checkpoint in {out}")
     return out
 
 

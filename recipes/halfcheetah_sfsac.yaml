@@ -19,7 +19,10 @@ eval_weights:               # evaluated after training and every eval.every_fram
 seed: 0                     # seeds torch, the env, the w draws and the evaluation episodes
 device: cpu                 # cpu | cuda | auto (cuda when available)
 threads: 1                  # torch CPU threads
-run_dir: runs/halfcheetah_${agent}_s${seed}  # eval.csv and logs go here (an existing eval.csv is refused)
+run_dir: runs/halfcheetah_${agent}_s${seed}  # eval.csv, logs and checkpoint go here (an existing run is refused)
+resume: false               # continue run_dir's checkpoint: records cut back to it, RNG states restored; a
+                            # changed setting that alters the run (seed, env, optim, ...) is refused by name
+stop_after_frames: null     # stop as if interrupted after this many frames (time-boxed jobs, tests)
 
 env:
   name: HalfCheetah-v5      # a gymnasium MuJoCo env whose info dict holds the reward terms
@@ -60,6 +63,11 @@ eval:
   episodes: 1               # episodes per w
   max_steps: 1000           # steps per evaluation episode
   seed: 1000                # seed of the first evaluation episode
+
+checkpoint:
+  every_frames: 20000       # write run_dir/checkpoint every this many frames (and at the end); a multiple of
+                            # env.max_episode_steps (and of frames_per_batch) falls between episodes, where a
+                            # resume replays the uninterrupted run exactly
 
 logger:
   backend: csv              # csv | wandb | tensorboard | "" (none)

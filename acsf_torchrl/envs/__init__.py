@@ -22,6 +22,7 @@ from typing import Any
 # Headless by default: nothing here renders, and CI has no display.
 os.environ.setdefault("MUJOCO_GL", "disable")
 
+from acsf_torchrl.envs.episode_rng import EpisodeRNGTransform
 from acsf_torchrl.envs.goal_transform import GoalTransform
 from acsf_torchrl.envs.reward_terms import RewardTermsTransform
 from acsf_torchrl.envs.task_weights import TaskWeightsTransform
@@ -79,6 +80,7 @@ __all__ = [
     "REACHER_SUCCESS_RADIUS",
     "REACHER_TEST_GOALS",
     "REACHER_TRAIN_GOALS",
+    "EpisodeRNGTransform",
     "FeatureRewardTransform",
     "FeatureTransform",
     "GoalRelabel",

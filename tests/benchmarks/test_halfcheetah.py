@@ -38,3 +38,24 @@ class TestHalfCheetahBenchmark:
         assert "| (-1, 1) | 90 ± 14 (n=2) | 90 (n=1) | 200 (n=1) | 0.45 |" in text
         assert "| (1, 1) | - | - | -50 (n=1) | - |" in text
         assert "Runs not finished yet: sfsac s2." in text
+
+    def test_a_killed_run_continues_its_checkpoint_and_one_without_starts_again(
+        self, tmp_path, monkeypatch
+    ):
+        from acsf_torchrl.checkpoint import save_run_checkpoint
+
+        commands = []
+
+        def fake_run(cmd, **kwargs):
+            commands.append(cmd)
+            return type("Done", (), {"returncode": 0})()
+
+        monkeypatch.setattr(hc.subprocess, "run", fake_run)
+        with_ckpt, without = hc.plan(1000, tmp_path)[:2]
+        save_run_checkpoint(with_ckpt.run_dir / "checkpoint", {"frames": 500})
+        (without.run_dir / "logs").mkdir(parents=True)  # killed before its first checkpoint
+        with (tmp_path / "log.txt").open("w") as log:
+            hc.execute(with_ckpt, [], log)
+            hc.execute(without, [], log)
+        assert commands[0][-1] == "resume=true" and with_ckpt.run_dir.is_dir()
+        assert "resume=true" not in commands[1] and not without.run_dir.exists()
