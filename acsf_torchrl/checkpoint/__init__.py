@@ -5,10 +5,14 @@ Nothing here unpickles code: every file is read with ``torch.load(weights_only=T
 
 - one state file (:func:`save_checkpoint`): a dict of tensors and plain values;
 - a tensordict file (:func:`save_tensordict`): the tensor leaves of a tensordict, by key;
+- a chunked tensordict file (:func:`save_tensordict_chunked`): an index and one raw file per
+  leaf, written and read (:class:`TensorDictChunks`) a chunk of rows at a time, so that data
+  larger than RAM (a memmap replay buffer) is never in memory whole;
 - a run checkpoint folder (:func:`save_run_checkpoint`)::
 
         <folder>/state.pt        the run's state (save_checkpoint)
-        <folder>/replay.pt       the replay buffer's items (save_tensordict), when it holds any
+        <folder>/replay.pt       the index of the replay buffer's items, when it holds any,
+        <folder>/replay.<i>.raw  and their entries' raw bytes (save_tensordict_chunked)
         <folder>/manifest.json   {"format", "version", "files": {name: {"bytes", "sha256"}}}
 
   written beside the previous one and swapped in by renames; the previous one stays as
@@ -17,6 +21,7 @@ Nothing here unpickles code: every file is read with ``torch.load(weights_only=T
   previous one.
 
 Modules: :mod:`~acsf_torchrl.checkpoint.files` (the state and tensordict files),
+:mod:`~acsf_torchrl.checkpoint.chunked` (the chunked tensordict files),
 :mod:`~acsf_torchrl.checkpoint.run` (run checkpoint folders),
 :mod:`~acsf_torchrl.checkpoint.rng` (RNG state). The phi / w checkpoint format, built on
 :func:`save_checkpoint`, is :mod:`acsf_torchrl.objectives.feature_checkpoint`.
@@ -24,6 +29,11 @@ Modules: :mod:`~acsf_torchrl.checkpoint.files` (the state and tensordict files),
 
 from __future__ import annotations
 
+from acsf_torchrl.checkpoint.chunked import (
+    CHUNK_BYTES,
+    TensorDictChunks,
+    save_tensordict_chunked,
+)
 from acsf_torchrl.checkpoint.files import (
     CheckpointError,
     load_checkpoint,
@@ -43,7 +53,9 @@ from acsf_torchrl.checkpoint.run import (
 )
 
 __all__ = [
+    "CHUNK_BYTES",
     "CheckpointError",
+    "TensorDictChunks",
     "check_feature_dim",
     "find_run_checkpoint",
     "get_rng_state",
@@ -55,6 +67,7 @@ __all__ = [
     "save_checkpoint",
     "save_run_checkpoint",
     "save_tensordict",
+    "save_tensordict_chunked",
     "set_rng_state",
     "verify_run_checkpoint",
 ]

@@ -1,8 +1,10 @@
 """Single-file formats: a state dict (:func:`save_checkpoint`) and a tensordict file.
 
 Nothing here unpickles code: every file is read with ``torch.load(weights_only=True)``
-(tensors, numbers, strings, lists, dicts) or ``json``. The run checkpoint folder built on
-these two formats is :mod:`acsf_torchrl.checkpoint.run`.
+(tensors, numbers, strings, lists, dicts) or ``json``. A tensordict file holds its tensors
+in memory when written and read; the chunked format for data larger than RAM (a replay
+buffer) is :mod:`acsf_torchrl.checkpoint.chunked`. The run checkpoint folder built on these
+formats is :mod:`acsf_torchrl.checkpoint.run`.
 """
 
 from __future__ import annotations
@@ -155,11 +157,25 @@ def load_tensordict(
 ) -> TensorDict:
     """Reads what :func:`save_tensordict` wrote (see its example), never unpickling code.
 
+    A file of the chunked format (:func:`~acsf_torchrl.checkpoint.save_tensordict_chunked`)
+    is read too, whole, chunk by chunk into its tensors.
+
     Raises:
         FileNotFoundError: no file at ``path``.
         CheckpointError: the file is not in this format, or its entries disagree.
     """
     payload = load_checkpoint(path, map_location=map_location)
+    if (
+        isinstance(payload, dict)
+        and payload.get("version", TENSORDICT_VERSION) != TENSORDICT_VERSION
+    ):
+        from acsf_torchrl.checkpoint.chunked import TensorDictChunks  # built on this module
+
+        return TensorDictChunks(path, map_location=map_location).load()
+    return _tensordict_from_payload(Path(path), payload)
+
+
+def _tensordict_from_payload(path: Path, payload: Any) -> TensorDict:
     if not isinstance(payload, dict) or payload.get("format") != TENSORDICT_FORMAT:
         raise CheckpointError(
             f"{path} is not a tensordict file written by save_tensordict "
