@@ -3,13 +3,19 @@
 The folder::
 
       <folder>/state.pt        the run's state (save_checkpoint)
-      <folder>/replay.pt       the replay buffer's items (save_tensordict), when it holds any
+      <folder>/replay.pt       the index of the replay buffer's items, when it holds any,
+      <folder>/replay.<i>.raw  and their entries' raw bytes (save_tensordict_chunked)
       <folder>/manifest.json   {"format", "version", "files": {name: {"bytes", "sha256"}}}
 
 is written beside the previous one and swapped in by renames; the previous one stays as
 ``<folder>.old``. The manifest is written last and checked on load, so a damaged or
 incomplete folder is refused by name and :func:`find_run_checkpoint` falls back on the
 previous one.
+
+The replay is written and read a chunk of rows at a time (:mod:`~acsf_torchrl.checkpoint.chunked`),
+so a memmap buffer larger than RAM is saved from its files and restored into them without
+ever being in memory whole. Folders of version 1, whose ``replay.pt`` holds the items
+(``save_tensordict``), are still read.
 """
 
 from __future__ import annotations
@@ -26,13 +32,12 @@ from typing import Any
 import torch
 from tensordict import TensorDict
 
+from acsf_torchrl.checkpoint.chunked import TensorDictChunks, save_tensordict_chunked
 from acsf_torchrl.checkpoint.files import (
     CheckpointError,
     load_checkpoint,
-    load_tensordict,
     read_memmap_tensors,
     save_checkpoint,
-    save_tensordict,
 )
 
 __all__ = [
@@ -44,7 +49,9 @@ __all__ = [
     "verify_run_checkpoint",
 ]
 
-RUN_FORMAT, RUN_VERSION = "acsf_torchrl.run_checkpoint", 1
+RUN_FORMAT, RUN_VERSION = "acsf_torchrl.run_checkpoint", 2
+# version 1: replay.pt holds the items (save_tensordict); 2: chunked (save_tensordict_chunked)
+READ_VERSIONS = (1, 2)
 STATE_FILE, REPLAY_FILE, MANIFEST_FILE = "state.pt", "replay.pt", "manifest.json"
 
 
@@ -97,10 +104,10 @@ def verify_run_checkpoint(folder: str | os.PathLike) -> dict[str, Any]:
         files = dict(manifest["files"])
     except (ValueError, KeyError, TypeError) as err:
         raise CheckpointError(f"{manifest_path} is damaged: {err}") from err
-    if manifest.get("format") != RUN_FORMAT or manifest.get("version") != RUN_VERSION:
+    if manifest.get("format") != RUN_FORMAT or manifest.get("version") not in READ_VERSIONS:
         raise CheckpointError(
             f"{folder} is format {manifest.get('format')!r} version {manifest.get('version')!r}, "
-            f"expected {RUN_FORMAT!r} version {RUN_VERSION}."
+            f"expected {RUN_FORMAT!r} version {' or '.join(map(str, READ_VERSIONS))}."
         )
     if STATE_FILE not in files:
         raise CheckpointError(f"{manifest_path} lists no {STATE_FILE}.")
@@ -138,7 +145,9 @@ def save_run_checkpoint(
     Keyword Args:
         replay_buffer: a TorchRL replay buffer on a tensor storage (or None: no items):
             ``LazyTensorStorage`` or ``LazyMemmapStorage``, whose items are saved as plain
-            tensors, so either storage can be restored from either.
+            tensors, so either storage can be restored from either. They are written a
+            chunk at a time from the storage (:func:`save_tensordict_chunked`): a memmap
+            buffer is never copied into memory whole.
 
     Examples:
         >>> import tempfile, pathlib
@@ -163,9 +172,10 @@ def save_run_checkpoint(
     if replay_buffer is not None:
         replay["writer"] = replay_buffer.writer.state_dict()
     save_checkpoint({**state, "replay": replay}, tmp / STATE_FILE)
-    if size:
-        save_tensordict(replay_buffer.storage[:size], tmp / REPLAY_FILE)
-    names = [STATE_FILE] + ([REPLAY_FILE] if size else [])
+    names = [STATE_FILE]
+    if size:  # the storage's first rows, as views: nothing copied here
+        written = save_tensordict_chunked(replay_buffer.storage[:size], tmp / REPLAY_FILE)
+        names += [path.name for path in written]
     manifest = {
         "format": RUN_FORMAT,
         "version": RUN_VERSION,
@@ -260,7 +270,8 @@ def _open_run_checkpoint(
 
 def _read_replay(
     folder: Path, state: dict[str, Any], legacy: bool, map_location: Any
-) -> TensorDict:
+) -> TensorDict | TensorDictChunks:
+    """The replay items, opened (checked, not read yet) unless the folder is legacy."""
     size = int(state["replay"]["size"])
     if not size:
         return TensorDict(batch_size=[0])
@@ -268,7 +279,7 @@ def _read_replay(
     if legacy:
         items = read_memmap_tensors(replay_path)
     else:
-        items = load_tensordict(replay_path, map_location=map_location)
+        items = TensorDictChunks(replay_path, map_location=map_location)
     if items.batch_size != torch.Size([size]):
         raise CheckpointError(
             f"{replay_path} holds {list(items.batch_size)} items, but {STATE_FILE} says {size}."
@@ -286,7 +297,9 @@ def load_run_checkpoint(
     """Verifies and reads a folder written by :func:`save_run_checkpoint`; returns its state.
 
     With ``replay_buffer`` (empty, of the same capacity or more), its items and writer
-    state are restored: the next write lands where the saved buffer's would.
+    state are restored: the next write lands where the saved buffer's would. The items are
+    read a chunk at a time, each extending the buffer (a memmap storage is filled straight
+    into its files), so the buffer is never in memory whole besides its storage.
 
     Keyword Args:
         replay_buffer: the buffer to restore into (None: the replay is not read).
@@ -311,8 +324,9 @@ def load_run_checkpoint(
             raise CheckpointError(
                 f"{folder} holds {len(items)} replay items but the buffer takes {capacity}."
             )
-        # extending an empty buffer puts the items back at the same storage indices
-        replay_buffer.extend(items)
+        # extending an empty buffer, in order, puts the items back at the same storage indices
+        for chunk in items if isinstance(items, TensorDictChunks) else [items]:
+            replay_buffer.extend(chunk)
     if "writer" in state["replay"]:  # absent when written without a buffer
         replay_buffer.writer.load_state_dict(state["replay"]["writer"])
     elif "cursor" in state["replay"]:  # written before the writer's state_dict was saved
@@ -328,7 +342,9 @@ def load_replay(
 ) -> TensorDict:
     """The replay items of a run checkpoint folder (in storage order), verified, without a buffer.
 
-    ``allow_unverified`` as in :func:`load_run_checkpoint`; no items: a batch of 0.
+    ``allow_unverified`` as in :func:`load_run_checkpoint`; no items: a batch of 0. The
+    items are read into memory whole: a buffer larger than RAM is restored with
+    :func:`load_run_checkpoint`, which streams them into the buffer's storage.
 
     Examples:
         >>> import tempfile, pathlib
@@ -341,7 +357,8 @@ def load_replay(
     """
     folder = Path(folder)
     state, legacy = _open_run_checkpoint(folder, allow_unverified, map_location)
-    return _read_replay(folder, state, legacy, map_location)
+    items = _read_replay(folder, state, legacy, map_location)
+    return items.load() if isinstance(items, TensorDictChunks) else items
 
 
 def check_feature_dim(

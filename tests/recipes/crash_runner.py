@@ -32,10 +32,10 @@ def main() -> None:
     frames = int(frames)
     overrides = [a for a in sys.argv[1:] if a != kill_at]
     sys.argv = [str(ROOT / "recipes" / "multigoal_reacher.py"), *overrides]
-    append_csv, save_run, save_tensordict = (
+    append_csv, save_run, save_replay = (
         records.append_csv,
         run_state.save_run,
-        checkpoint_format.save_tensordict,
+        checkpoint_format.save_tensordict_chunked,
     )
     saving = {}
 
@@ -50,15 +50,15 @@ def main() -> None:
         saving["frames"] = state["frames"]
         save_run(ckpt_dir, state=state, replay_buffer=replay_buffer)
 
-    def save_tensordict_dying(data, path):
+    def save_replay_dying(data, path):
         if moment == "checkpoint" and saving.get("frames") == frames:
             die()
-        return save_tensordict(data, path)
+        return save_replay(data, path)
 
     # the training loop calls them as records.append_csv and run_state.save_run
     records.append_csv = append_then_die
     run_state.save_run = save_run_noting
-    checkpoint_format.save_tensordict = save_tensordict_dying
+    checkpoint_format.save_tensordict_chunked = save_replay_dying
     # run as a script, as a user would; the loop it runs calls the functions wrapped here
     runpy.run_path(sys.argv[0], run_name="__main__")
 
