@@ -3,7 +3,7 @@
 A replay buffer on ``LazyMemmapStorage`` exists to be larger than RAM, so its checkpoint
 must not need it in memory: :func:`~acsf_torchrl.checkpoint.save_tensordict` copies each
 leaf into one ``torch.save`` file, and ``torch.load`` reads a file back whole. This format
-holds at most a chunk (:data:`CHUNK_BYTES`, about) in memory besides the storage itself,
+holds about a chunk (:data:`CHUNK_BYTES`) in memory at a time besides the storage itself,
 whatever the size of the buffer:
 
       <name>.pt        the index (save_checkpoint): format, version 2, batch size, byte
@@ -43,8 +43,10 @@ from acsf_torchrl.checkpoint.files import (
 __all__ = ["CHUNK_BYTES", "TensorDictChunks", "save_tensordict_chunked"]
 
 CHUNKED_VERSION = 2
-# what saving or loading holds in memory at once (one chunk), read when each call starts
 CHUNK_BYTES = 64 << 20
+"""The default size of a chunk: about what saving or loading holds in memory at once.
+
+Read when each call starts (set it to change the default of every later call)."""
 _DTYPES = {
     **_MEMMAP_DTYPES,
     "torch.complex64": torch.complex64,
@@ -225,6 +227,8 @@ class TensorDictChunks:
         except (KeyError, TypeError, ValueError) as err:
             raise CheckpointError(f"{self.path}: entry {index} is damaged: {err!r}") from err
         name = ".".join(map(str, key))
+        if not key or not all(isinstance(part, str) for part in key):
+            raise CheckpointError(f"{self.path}: entry {index} has the key {key!r}.")
         if (
             shape[: len(self.batch_size)] != self.batch_size
             or nbytes != shape.numel() * dtype.itemsize
