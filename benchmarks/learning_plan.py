@@ -366,11 +366,12 @@ def plan() -> list[Run]:
     runs += [Run(m, 1, 100_000) for m in (MW_ACSF_ONLINE, MW_SAC_LN)]
     # the residual feature on Meta-World (reach was missed with phi frozen and online), 2 seeds
     runs += [Run(MW_ACSF_RESIDUAL, seed, 100_000) for seed in (0, 1)]
-    # the reacher's learned features with the residual, and with phi regressed online; then
-    # Meta-World's frozen phi s1
+    # the reacher's learned features with the residual, and with phi regressed online (seeds 1
+    # and 2 first for the one whose seed 0 met the learned-feature target); then Meta-World's
+    # frozen phi s1
     runs += [Run(m, 0, 100_000) for m in (ACSF_LEARNED_RESIDUAL, ACSF_LEARNED_ONLINE)]
-    runs += [Run(ACSF_LEARNED_RESIDUAL, seed, 100_000) for seed in (1, 2)]
     runs += [Run(ACSF_LEARNED_ONLINE, seed, 100_000) for seed in (1, 2)]
+    runs += [Run(ACSF_LEARNED_RESIDUAL, seed, 100_000) for seed in (1, 2)]
     runs += [Run(MW_ACSF_DEFAULT, 1, 100_000)]
     # stage 1: the paper's comparison at 30k frames, seeds interleaved across methods. The
     # twin rule "q" comes early: with eq. 8's signed w (-1 on ||mu||^2) the paper's

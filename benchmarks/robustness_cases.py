@@ -47,6 +47,7 @@ from benchmarks.robustness_files import (
     pickle_in_replay,
     resume_changed,
     truncate_replay,
+    truncate_replay_data,
 )
 
 
@@ -296,6 +297,13 @@ CASES: list[Case] = [
         "the newest `replay.pt` cut short by 100 bytes",
         REFUSED_FALLBACK,
         damaged(truncate_replay, r"replay.pt is damaged"),
+    ),
+    Case(
+        "checkpoint_truncated_replay_data",
+        "checkpoint",
+        "the newest replay's data file `replay.0.raw` (one entry's rows) cut short by 100 bytes",
+        REFUSED_FALLBACK,
+        damaged(truncate_replay_data, r"replay\.\d+\.raw is damaged"),
     ),
     Case(
         "checkpoint_deleted_replay",

@@ -64,6 +64,11 @@ def truncate_replay(ckpt: Path, marker: Path) -> None:
     path.write_bytes(path.read_bytes()[:-100])
 
 
+def truncate_replay_data(ckpt: Path, marker: Path) -> None:
+    path = min(ckpt.glob("replay.*.raw"))  # the rows of one replay entry, beside its index
+    path.write_bytes(path.read_bytes()[:-100])
+
+
 def delete_replay(ckpt: Path, marker: Path) -> None:
     (ckpt / "replay.pt").unlink()
 
