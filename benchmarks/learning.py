@@ -95,13 +95,14 @@ def _env() -> dict[str, str]:
 
 
 def command(run: Run, *, resume: bool) -> list[str]:
-    # every recorded run vmapped the twin critics: kept so that rows compare (the recipe's default
-    # loops over them, the same arithmetic up to float rounding; acsf_metric_ln_loop measures it)
-    vmap = (
-        []
-        if any("deactivate_vmap" in o for o in run.method.overrides)
-        else ["loss.deactivate_vmap=false"]
-    )
+    # every recorded run vmapped the twin critics and stepped Adam parameter by parameter: kept
+    # so that rows compare (the recipe's defaults loop over the twins and fuse Adam, the same
+    # arithmetic up to float rounding; acsf_metric_ln_loop measures it)
+    recorded = [
+        f"{name}={value}"
+        for name, value in (("loss.deactivate_vmap", "false"), ("optim.fused", "false"))
+        if not any(o.startswith(f"{name}=") for o in run.method.overrides)
+    ]
     return [
         PYTHON,
         str(run.method.recipe),
@@ -120,7 +121,7 @@ def command(run: Run, *, resume: bool) -> list[str]:
             if run.method.learned
             else []
         ),
-        *vmap,
+        *recorded,
         *EXTRA_OVERRIDES,
     ]
 

@@ -300,9 +300,9 @@ ACSF_BATCHED = metric_acsf(
 SAC_LN_BATCHED = Method(
     "sac_ln_envs8", REACHER_RECIPE, "sac", (*LAYER_NORM, *BATCHED_ENVS), group="batched"
 )
-# issue 17: the recipe's default loop over the twin critics (loss.deactivate_vmap=true) against
-# the vmapped runs every other row used: learning per frame, 3 seeds at 30k
-TWINS_LOOP = ("loss.deactivate_vmap=true",)
+# issue 17: the recipe's speed defaults (the twin critics in a loop, fused Adam) against the
+# vmapped, per-parameter-Adam runs every other row used: learning per frame, 3 seeds at 30k
+TWINS_LOOP = ("loss.deactivate_vmap=true", "optim.fused=true")
 ACSF_LOOP = metric_acsf("acsf_metric_ln_loop", scaling="none", group="batched", extra=TWINS_LOOP)
 SAC_LN_LOOP = Method(
     "sac_ln_loop", REACHER_RECIPE, "sac", (*LAYER_NORM, *TWINS_LOOP), group="batched"

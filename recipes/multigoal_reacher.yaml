@@ -63,6 +63,8 @@ optim:
   actor_every: 1            # actor and alpha step every this many critic updates (Table 1: 1)
   target_every: 1           # critic target moves every this many critic updates (Table 1: 4)
   max_grad_norm: null       # clip the gradient norm of every update to this (null: no clipping)
+  fused: true               # torch's fused Adam (one kernel for all parameters, on CPU too; the same update up
+                            # to float rounding); false: the loop over parameters, as runs recorded before it
 
 network:
   num_cells: [256, 256]     # hidden sizes of actor and critic (psi or Q), the same for both agents

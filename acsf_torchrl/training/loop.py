@@ -140,9 +140,10 @@ RUN_SETTINGS = (
     "optim.actor_every",
     "optim.target_every",
     "optim.max_grad_norm",
+    "optim.fused",
 )
 # what a setting added after a checkpoint was written had been in that run (else: off)
-SETTING_DEFAULTS = {"collector.num_workers": 1, "collector.backend": "local"}
+SETTING_DEFAULTS = {"collector.num_workers": 1, "collector.backend": "local", "optim.fused": False}
 
 
 def train(
@@ -235,11 +236,13 @@ def train(
         else loss_module
     )
     target_updater = SoftUpdate(loss_module, tau=cfg.optim.tau)
-    optimizer = torch.optim.Adam(loss_module.parameters(), lr=cfg.optim.lr)
+    # fused: one kernel over every parameter instead of a loop of small ops per tensor
+    fused = bool(cfg.optim.get("fused", False))
+    optimizer = torch.optim.Adam(loss_module.parameters(), lr=cfg.optim.lr, fused=fused)
     online_phi = setup.online_phi if agent == "acsf" else None
     phi_optimizer, phi_loss = None, None
     if online_phi is not None:  # Figure 2's regression (eq. 11, w fixed), run beside RL
-        phi_optimizer = torch.optim.Adam(online_phi.parameters(), lr=cfg.optim.lr)
+        phi_optimizer = torch.optim.Adam(online_phi.parameters(), lr=cfg.optim.lr, fused=fused)
         phi_loss = DecompositionLoss(LinearReward(online_phi, setup.task_weights), p=2.0)
     schedule = UpdateSchedule(
         actor_every=cfg.optim.actor_every, target_every=cfg.optim.target_every

@@ -64,13 +64,14 @@ class TestPlan:
             )
             assert envs != loop, run.method.name
 
-    def test_every_other_run_vmaps_the_twins_as_recorded(self):
+    def test_every_other_run_vmaps_the_twins_and_loops_adam_as_recorded(self):
         import learning
 
         for run in lp.plan():
             cmd = learning.command(run, resume=False)
-            want = "true" if run.method.name.endswith("_loop") else "false"
-            assert [c for c in cmd if "deactivate_vmap" in c] == [f"loss.deactivate_vmap={want}"]
+            speed = "true" if run.method.name.endswith("_loop") else "false"
+            assert [c for c in cmd if "deactivate_vmap" in c] == [f"loss.deactivate_vmap={speed}"]
+            assert [c for c in cmd if "optim.fused" in c] == [f"optim.fused={speed}"]
 
 
 class TestDone:
