@@ -33,7 +33,7 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 import torch
 
 # the update builders and the report live beside this script (benchmarks/ is sys.path[0])
-from throughput_report import machine, write_report
+from throughput_report import PLAIN, PLAIN_FUSED, machine, write_report
 from throughput_updates import BATCH, BATCHED, ENVS, make_updates, torchrl_update
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -426,23 +426,21 @@ def _loop_section(args, repeats: int) -> dict:
     frames, random_frames = (400, 400) if args.quick else (1000, 1000)
     sizes = {"frames": frames, "random_frames": random_frames}
     fns = {
-        "plain PyTorch SAC": lambda: plain_loop(
+        PLAIN: lambda: plain_loop(
             total_frames=random_frames + frames, init_random_frames=random_frames
+        ),
+        PLAIN_FUSED: lambda: plain_loop(
+            total_frames=random_frames + frames, init_random_frames=random_frames, fused=True
         ),
         "recipe SAC": lambda: recipe_run("sac", **sizes),
         "recipe ACSF": lambda: recipe_run("acsf", **sizes),
     }
-    # every combination of batched envs and the twins vmapped (loss.deactivate_vmap=false; the
-    # recipe's default loops over them)
-    for extra in ((), *((f"env.num_envs={n}",) for n in LOOP_NUM_ENVS)):
-        for twins in ((), ("loss.deactivate_vmap=false",)):
-            if not extra and not twins:
-                continue  # the plain recipe rows above
-            for agent in ("sac", "acsf"):
-                name = f"recipe {agent.upper()}, " + " ".join((*extra, *twins))
-                fns[name] = lambda agent=agent, o=(*extra, *twins): recipe_run(
-                    agent, **sizes, extra=o
-                )
+    # the recipe's defaults (twins in a loop, fused Adam) less fused Adam, then with batched
+    # envs (the vmapped twins' rows: git history of throughput.md)
+    for extra in (("optim.fused=false",), *((f"env.num_envs={n}",) for n in LOOP_NUM_ENVS)):
+        for agent in ("sac", "acsf"):
+            name = f"recipe {agent.upper()}, " + " ".join(extra)
+            fns[name] = lambda agent=agent, o=extra: recipe_run(agent, **sizes, extra=o)
     runs = interleaved_runs(fns, rounds=2 if args.quick else 3)
     return {
         "loop": {

@@ -146,10 +146,14 @@ def plain_loop(
     utd_ratio: float = 1.0,
     seed: int = 0,
     log_every: int = 100,
+    fused: bool = False,
 ) -> LoopTimes:
-    """Trains plain SAC for ``total_frames`` frames; the wall time of each phase, as the recipe's."""
+    """Trains plain SAC for ``total_frames`` frames; the wall time of each phase, as the recipe's.
+
+    ``fused``: the Adams with torch's fused kernel (the recipe's ``optim.fused``).
+    """
     torch.manual_seed(seed)
-    env, sac = PlainReacher(seed), PlainSAC(OBS, GOAL, ACT, hidden)
+    env, sac = PlainReacher(seed), PlainSAC(OBS, GOAL, ACT, hidden, fused=fused)
     buf = {
         "s": torch.zeros(total_frames, OBS),
         "g": torch.zeros(total_frames, GOAL),

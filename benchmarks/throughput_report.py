@@ -335,6 +335,7 @@ def targets(res: dict) -> list[str]:
 
 
 PLAIN = "plain PyTorch SAC"
+PLAIN_FUSED = "plain PyTorch SAC, fused Adam"  # the recipe's optim.fused in the plain loop
 
 
 def loop_lines(loop: dict) -> list[str]:
@@ -359,9 +360,12 @@ def loop_lines(loop: dict) -> list[str]:
         "Goal-conditioned SAC at equal sizes: hidden 256x256 (ReLU), batch 256, UTD 1 (one",
         "update per frame), no layer norm in the critic (CleanRL has none), 1 torch thread, the",
         "multi-goal reacher. `recipe ...` = `recipes/multigoal_reacher.py`'s training loop",
-        "(`acsf_torchrl.training.loop.train`, in process, `throughput_loops.EQUAL_SIZES`);",
+        "(`acsf_torchrl.training.loop.train`, in process, `throughput_loops.EQUAL_SIZES`), its",
+        "defaults unless a row names an override (the twin critics in a Python loop,",
+        "`loss.deactivate_vmap=true`; torch's fused Adam, `optim.fused=true`);",
         f"`{PLAIN}` = `throughput_loops.plain_loop`, CleanRL's loop (numpy env, tensor",
-        "buffer, three Adams, losses read every 100 updates). Each run: "
+        "buffer, three Adams, losses read every 100 updates; `fused Adam`: the same with",
+        "`torch.optim.Adam(fused=True)`). Each run: "
         f"{loop['random_frames']} uniformly random frames, then {loop['frames']} frames with",
         f"updates; {rounds} rounds, interleaved (round-robin, rotating order). Frames/s from the",
         "loops' own phase timers (`LoopTimes`), evaluation and checkpoints left out:",
@@ -422,6 +426,16 @@ def loop_lines(loop: dict) -> list[str]:
             + f" ({'met' if best_single >= 1.0 else 'not met'}: >= 1.0x); batched "
             + ", ".join(f"{n.lstrip(', ')} {r:.2f}x" for n, r in batched.items())
             + f" ({'met' if best >= 1.2 else 'not met'}: goal 1.2x)"
+        )
+    if PLAIN_FUSED in runs:  # the plain loop given the recipe's fused Adam too
+        fused_base = med(PLAIN_FUSED, learning=True)
+        lines.append(
+            f"- against `{PLAIN_FUSED}` ({fused_base / base:.2f}x the plain loop): "
+            + ", ".join(
+                f"recipe {agent} {med(f'recipe {agent}', learning=True) / fused_base:.2f}x"
+                for agent in ("SAC", "ACSF")
+            )
+            + " (not a target: the plain loop as CleanRL writes it is the reference)."
         )
     plain_frame = sum(ms[PLAIN].values())
     for agent in ("SAC", "ACSF"):

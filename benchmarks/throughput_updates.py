@@ -132,9 +132,10 @@ class PlainSAC:
 
     Twin critics and their targets, three Adams (critic, actor, temperature), the actor and
     temperature stepped every update, ``lerp_`` target update. ``act`` samples an action.
+    ``fused`` gives the Adams torch's fused kernel (CleanRL: the default, a loop per tensor).
     """
 
-    def __init__(self, obs: int, goal: int, act: int, hidden: int) -> None:
+    def __init__(self, obs: int, goal: int, act: int, hidden: int, *, fused: bool = False) -> None:
         self.actor = CleanActor(obs + goal, act, hidden)
         self.qf1, self.qf2 = (_mlp([obs + act + goal, hidden, hidden, 1]) for _ in range(2))
         self.qf1_t, self.qf2_t = (_mlp([obs + act + goal, hidden, hidden, 1]) for _ in range(2))
@@ -142,9 +143,10 @@ class PlainSAC:
         self.qf2_t.load_state_dict(self.qf2.state_dict())
         self.log_alpha = torch.zeros(1, requires_grad=True)
         self.target_entropy = -float(act)
-        self.q_opt = torch.optim.Adam([*self.qf1.parameters(), *self.qf2.parameters()], lr=LR)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=LR)
-        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=LR)
+        q_params = [*self.qf1.parameters(), *self.qf2.parameters()]
+        self.q_opt = torch.optim.Adam(q_params, lr=LR, fused=fused)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=LR, fused=fused)
+        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=LR, fused=fused)
         self.sources = [*self.qf1.parameters(), *self.qf2.parameters()]
         self.targets = [*self.qf1_t.parameters(), *self.qf2_t.parameters()]
 
