@@ -44,8 +44,15 @@ EVAL_W = [(1.0, 1.0), (-1.0, 1.0), (0.75, 1.0), (-0.75, 1.0)]
 HELD_OUT = {(0.75, 1.0), (-0.75, 1.0)}
 # overrides every run gets (the benchmark's budget, not the recipe's smoke default); half an
 # update per frame, as in the reacher and Meta-World recipes, so that the first SF-SAC seed and
-# the backward specialist fit one session of this 2-core machine
-COMMON = ["threads=1", "eval.every_frames=20000", "eval.episodes=3", "optim.utd_ratio=0.5"]
+# the backward specialist fit one session of this 2-core machine; Adam per parameter, as the
+# first runs were recorded (optim.fused came after them)
+COMMON = [
+    "threads=1",
+    "eval.every_frames=20000",
+    "eval.episodes=3",
+    "optim.utd_ratio=0.5",
+    "optim.fused=false",
+]
 
 
 @dataclass(frozen=True)

@@ -195,7 +195,7 @@ def train(cfg: DictConfig) -> Path:
     actor, loss = make_agent(cfg, env)
     actor, loss = actor.to(device), loss.to(device)
     updater = SoftUpdate(loss, tau=cfg.optim.tau)
-    optimizer = torch.optim.Adam(loss.parameters(), lr=cfg.optim.lr)
+    optimizer = torch.optim.Adam(loss.parameters(), lr=cfg.optim.lr, fused=cfg.optim.fused)
     relabel = GoalRelabel(
         torch.tensor(weights), fraction=cfg.replay_buffer.relabel, goal_key=keys.TASK_WEIGHTS
     )

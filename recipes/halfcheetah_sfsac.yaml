@@ -45,6 +45,8 @@ optim:
   gamma: 0.99               # discount
   tau: 0.005                # SoftUpdate rate of the critic target
   utd_ratio: 1.0            # gradient updates per collected frame (TorchRL's SAC recipe: 1)
+  fused: true               # torch's fused Adam (one kernel for all parameters, on CPU too; the same update up
+                            # to float rounding); false: the loop over parameters
 
 network:
   num_cells: [256, 256]     # hidden sizes of actor and critic
