@@ -27,7 +27,7 @@ import gymnasium
 import hydra
 import torch
 import tqdm
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from torchrl.collectors import Collector
 from torchrl.envs import Compose, DoubleToFloat, EnvBase, GymWrapper, RewardSum, TransformedEnv
@@ -52,7 +52,7 @@ from acsf_torchrl.training.records import (
     cut_records,
     log_metrics,
     logger_state,
-    make_logger,
+    run_logger,
 )
 from acsf_torchrl.training.run_state import find_checkpoint, load_run, save_run
 from acsf_torchrl.transfer import GPIPolicy, TwinSuccessorFeatures, evaluate_episodes
@@ -215,15 +215,7 @@ def train(cfg: DictConfig) -> Path:
         env.transform[-1].set_rng_state(state["env_rng"])  # the next reset redraws its episode
         frames, updates, saved_logger = state["frames"], state["updates"], state.get("logger")
     cut_records(out, frames if found is not None else None)  # rows past the checkpoint repeat
-    config = OmegaConf.to_container(cfg, resolve=True)
-    logger = make_logger(
-        cfg.logger.backend,
-        out,
-        exp_name=f"{cfg.logger.exp_name}_{cfg.agent}",
-        config=config,
-        wandb=cfg.logger,
-        state=saved_logger,  # a resume continues its wandb run
-    )
+    logger = run_logger(cfg, out, cfg.agent, state=saved_logger)  # a resume continues its run
     eval_weights = [list(cfg.task)] if cfg.agent == "sac" else list(cfg.eval_weights)
     eval_envs = [make_env(cfg, [w], cfg.eval.seed) for w in eval_weights]
 

@@ -22,7 +22,6 @@ from __future__ import annotations
 import hashlib
 import os
 import sys
-import tempfile
 from collections.abc import Iterator
 from contextlib import ExitStack
 from pathlib import Path
@@ -36,6 +35,7 @@ from acsf_torchrl.checkpoint.files import (
     TENSORDICT_FORMAT,
     CheckpointError,
     _tensordict_from_payload,
+    atomic_file,
     load_checkpoint,
     save_checkpoint,
 )
@@ -141,21 +141,12 @@ def save_tensordict_chunked(
 def _write_raw(value: torch.Tensor, raw: Path, chunk_bytes: int) -> dict[str, Any]:
     rows = _rows_per_chunk(value[:1].nbytes, chunk_bytes)
     digest = hashlib.sha256()
-    fd, tmp = tempfile.mkstemp(dir=raw.parent, prefix=f".{raw.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            for start in range(0, value.shape[0], rows):
-                # a view of the storage's rows; copied only from another device or layout
-                chunk = _as_bytes(value[start : start + rows].cpu().contiguous())
-                digest.update(chunk)
-                f.write(chunk)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, raw)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+    with atomic_file(raw) as f:
+        for start in range(0, value.shape[0], rows):
+            # a view of the storage's rows; copied only from another device or layout
+            chunk = _as_bytes(value[start : start + rows].cpu().contiguous())
+            digest.update(chunk)
+            f.write(chunk)
     return {"bytes": value.nbytes, "sha256": digest.hexdigest()}
 
 

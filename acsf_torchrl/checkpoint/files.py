@@ -9,12 +9,14 @@ formats is :mod:`acsf_torchrl.checkpoint.run`.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import pickle
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import torch
 from tensordict import TensorDict, TensorDictBase, is_leaf_nontensor
@@ -60,11 +62,23 @@ def save_checkpoint(obj: dict[str, Any], path: str | os.PathLike) -> Path:
         ['ckpt.pt']
     """
     path = Path(path)
+    with atomic_file(path) as f:
+        torch.save(obj, f)
+    return path
+
+
+@contextlib.contextmanager
+def atomic_file(path: Path) -> Iterator[BinaryIO]:
+    """A binary file that replaces ``path`` in one ``os.replace`` when the block ends.
+
+    The bytes go to a temporary file in the same folder, flushed and fsynced before the
+    rename; an error in the block removes it and leaves ``path`` as it was.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
-            torch.save(obj, f)
+            yield f
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -72,7 +86,6 @@ def save_checkpoint(obj: dict[str, Any], path: str | os.PathLike) -> Path:
         if os.path.exists(tmp):
             os.remove(tmp)
         raise
-    return path
 
 
 def load_checkpoint(

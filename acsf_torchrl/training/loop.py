@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import torch
 import tqdm
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from torch.profiler import record_function
 from torchrl.envs import TransformedEnv
@@ -312,15 +312,7 @@ def train(
     if frames >= cfg.collector.total_frames:
         print(f"{out}: already trained for {frames} frames")
         return LoopTimes()
-    config = OmegaConf.to_container(cfg, resolve=True)
-    logger = records.make_logger(
-        cfg.logger.backend,
-        out,
-        exp_name=f"{cfg.logger.exp_name}_{agent}",
-        config=config,
-        wandb=cfg.logger,
-        state=saved_logger,  # a resume continues its wandb run
-    )
+    logger = records.run_logger(cfg, out, agent, state=saved_logger)  # a resume continues it
 
     def update(batch: TensorDictBase, step: int) -> TensorDictBase:
         phi_fit = None

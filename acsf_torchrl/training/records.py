@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from omegaconf import DictConfig, OmegaConf
 from torchrl.record.loggers import Logger, get_logger
 from torchrl.record.loggers.wandb import WandbLogger
 
@@ -67,6 +68,21 @@ def make_logger(
     )
     logger.log_hparams(dict(config))
     return logger
+
+
+def run_logger(
+    cfg: DictConfig, run_dir: Path, agent: str, *, state: Mapping[str, Any] | None = None
+) -> Logger | None:
+    """:func:`make_logger` from a recipe config's ``logger`` group: the run
+    ``<logger.exp_name>_<agent>``, with the whole resolved config as its hyperparameters."""
+    return make_logger(
+        cfg.logger.backend,
+        run_dir,
+        exp_name=f"{cfg.logger.exp_name}_{agent}",
+        config=OmegaConf.to_container(cfg, resolve=True),
+        wandb=cfg.logger,
+        state=state,
+    )
 
 
 def logger_state(logger: Logger | None) -> dict[str, Any] | None:
