@@ -90,6 +90,7 @@ nav:
       - Transfer with goal relabelling: results/transfer_relabel.md
       - Transfer on Meta-World: results/transfer_metaworld.md
       - Meta-World, replay kept: results/transfer_metaworld_keep_replay.md
+      - "HalfCheetah: one agent over w": results/halfcheetah.md
       - Robustness: results/robustness.md
       - Throughput: results/throughput.md
       - "Profile of one iteration": results/profile.md
