@@ -11,9 +11,8 @@ recipe's ``train_weights`` (3 seeds), and SAC trained on ``w = (1, 1)`` (forward
 reward) and on ``w = (-1, 1)`` (backwards) alone, one seed each, all with the same frames.
 A run whose ``eval.csv`` has its final row is skipped; a run killed before its end continues
 from its last checkpoint (``resume=true``, every 20k frames), or starts again when it wrote
-none. The order puts the
-first SF-SAC seed and both specialists before the other seeds, so an interrupted benchmark
-still compares something. After every run the report is regenerated from all ``eval.csv``
+none. The order puts the first SF-SAC seed and both specialists before the other seeds, so an
+interrupted benchmark still compares something. After every run the report is regenerated from all ``eval.csv``
 files: the return of each policy on each evaluated ``w`` at the final frame count (mean and
 std over seeds), and the zero-shot SF-SAC return as a fraction of the specialist's.
 """

@@ -215,6 +215,10 @@ def train(cfg: DictConfig) -> Path:
         env.transform[-1].set_rng_state(state["env_rng"])  # the next reset redraws its episode
         frames, updates, saved_logger = state["frames"], state["updates"], state.get("logger")
     cut_records(out, frames if found is not None else None)  # rows past the checkpoint repeat
+    total = cfg.collector.total_frames
+    if frames >= total:
+        print(f"{out}: already trained for {frames} frames")
+        return out
     logger = run_logger(cfg, out, cfg.agent, state=saved_logger)  # a resume continues its run
     eval_weights = [list(cfg.task)] if cfg.agent == "sac" else list(cfg.eval_weights)
     eval_envs = [make_env(cfg, [w], cfg.eval.seed) for w in eval_weights]
@@ -261,19 +265,18 @@ def train(cfg: DictConfig) -> Path:
         save_run(out / "checkpoint", state=state, replay_buffer=buffer)
 
     # --- the loop: collect -> extend -> sample -> update -> log (-> evaluate, checkpoint)
-    total = cfg.collector.total_frames
     collector = Collector(
         env,
         actor,
         frames_per_batch=cfg.collector.frames_per_batch,
-        total_frames=max(total - frames, 1),
+        total_frames=total - frames,
         init_random_frames=max(cfg.collector.init_random_frames - frames, 0),
         device=device,
         auto_register_policy_transforms=False,
     )
     pbar = tqdm.tqdm(total=total, initial=frames, desc=cfg.agent, unit="frames")
     start, start_frames = time.perf_counter(), frames
-    for data in collector if frames < total else ():
+    for data in collector:
         buffer.extend(data.reshape(-1))
         new_frames = data.numel()
         frames += new_frames
@@ -294,10 +297,8 @@ def train(cfg: DictConfig) -> Path:
             checkpoint(frames, updates)
         pbar.update(new_frames)
         pbar.set_postfix(fps=f"{(frames - start_frames) / (time.perf_counter() - start):.0f}")
-        if frames >= total or (
-            cfg.stop_after_frames is not None and frames >= cfg.stop_after_frames
-        ):
-            break  # stop_after_frames: as if interrupted, no final checkpoint
+        if cfg.stop_after_frames is not None and frames >= cfg.stop_after_frames:
+            break  # as if interrupted: no final checkpoint
     pbar.close()
     collector.shutdown()
     print(f"eval.csv, logs and checkpoint in {out}")
