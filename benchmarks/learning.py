@@ -95,9 +95,9 @@ def _env() -> dict[str, str]:
 
 
 def command(run: Run, *, resume: bool) -> list[str]:
-    # every recorded run vmapped the twin critics and stepped Adam parameter by parameter: kept
-    # so that rows compare (the recipe's defaults loop over the twins and fuse Adam, the same
-    # arithmetic up to float rounding; acsf_metric_ln_loop measures it)
+    # every recorded run vectorised the twin critics (vmap, or since the batched pass: the same
+    # numbers, tests/recipes/test_learning_pinned.py) and stepped Adam parameter by parameter:
+    # kept so that rows compare (the recipe's default fused Adam: acsf_metric_ln_fused measures it)
     recorded = [
         f"{name}={value}"
         for name, value in (("loss.deactivate_vmap", "false"), ("optim.fused", "false"))

@@ -300,12 +300,12 @@ ACSF_BATCHED = metric_acsf(
 SAC_LN_BATCHED = Method(
     "sac_ln_envs8", REACHER_RECIPE, "sac", (*LAYER_NORM, *BATCHED_ENVS), group="batched"
 )
-# issue 17: the recipe's speed defaults (the twin critics in a loop, fused Adam) against the
-# vmapped, per-parameter-Adam runs every other row used: learning per frame, 3 seeds at 30k
-TWINS_LOOP = ("loss.deactivate_vmap=true", "optim.fused=true")
-ACSF_LOOP = metric_acsf("acsf_metric_ln_loop", scaling="none", group="batched", extra=TWINS_LOOP)
-SAC_LN_LOOP = Method(
-    "sac_ln_loop", REACHER_RECIPE, "sac", (*LAYER_NORM, *TWINS_LOOP), group="batched"
+# issue 17: the recipe's speed default fused Adam against the per-parameter Adam every other
+# row used: learning per frame, 3 seeds at 30k (every row vectorises the twin critics)
+FUSED_ADAM = ("optim.fused=true",)
+ACSF_FUSED = metric_acsf("acsf_metric_ln_fused", scaling="none", group="batched", extra=FUSED_ADAM)
+SAC_LN_FUSED = Method(
+    "sac_ln_fused", REACHER_RECIPE, "sac", (*LAYER_NORM, *FUSED_ADAM), group="batched"
 )
 # every method by name (the SAC runs made before `sac` had ReLU in Q like psi included)
 METHODS = {
@@ -333,8 +333,8 @@ METHODS = {
         *METRIC_ABLATIONS,
         ACSF_BATCHED,
         SAC_LN_BATCHED,
-        ACSF_LOOP,
-        SAC_LN_LOOP,
+        ACSF_FUSED,
+        SAC_LN_FUSED,
     )
 }
 MW_SPLITS = ("reach-v3", "door-close-v3")  # the Meta-World recipe's eval.csv "split" column
@@ -404,7 +404,7 @@ def plan() -> list[Run]:
     # stage 7 (issue 17, appended so that every run above keeps its place): batched envs'
     # learning per frame, against acsf_metric_ln / sac_ln's seeds at 30k
     runs += [Run(m, seed, 30_000) for seed in (0, 1, 2) for m in (ACSF_BATCHED, SAC_LN_BATCHED)]
-    runs += [Run(m, seed, 30_000) for seed in (0, 1, 2) for m in (ACSF_LOOP, SAC_LN_LOOP)]
+    runs += [Run(m, seed, 30_000) for seed in (0, 1, 2) for m in (ACSF_FUSED, SAC_LN_FUSED)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
 
 

@@ -78,8 +78,9 @@ loss:                       # see SFSACLoss; loss=paper restores the paper's cri
   twin_rule: q              # q (lower psi . w) | feature_mean (paper) | elementwise
   entropy_in: separate      # separate (psi_H with weight 1) | features (paper eq. 5)
   alpha_init: 0.05          # initial SAC temperature (tuned automatically after that)
-  deactivate_vmap: true     # both agents: the twin critics in a Python loop instead of vmap (TorchRL's
-                            # argument; the same learning up to float rounding, faster here: throughput.md)
+  deactivate_vmap: false    # both agents: false runs the twin critics as one batched matmul per layer (the
+                            # numbers of vmap, without its per-call cost); true in a Python loop (TorchRL's
+                            # argument; the same learning up to float rounding, speed: throughput.md)
 
 compile:                    # as TorchRL's SAC recipe: torch.compile the loss (forward and backward)
   compile: false            # meant for GPUs, where kernel launches dominate (unmeasured: no GPU here); on

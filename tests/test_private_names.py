@@ -104,6 +104,37 @@ class TestTorchRLSubclassHooks:
         assert "self._call(" in inspect.getsource(Transform._step)
 
 
+class TestSACLossTwinHook:
+    def test_sacloss_runs_every_critic_call_through_vmap_qnetworkN0(self):
+        """``BatchedSACLoss`` (``objectives/batched_sac.py``) overrides ``_make_vmap`` and
+        replaces ``_vmap_qnetworkN0``: SACLoss must build it there and call it for the target,
+        the Q loss and the actor loss."""
+        calls = []
+
+        class Spy(SACLoss):
+            def _make_vmap(self):
+                super()._make_vmap()
+                inner = self._vmap_qnetworkN0
+                self._vmap_qnetworkN0 = lambda *args: calls.append(1) or inner(*args)
+
+        actor = make_actor(3, 0, action_dim=1, num_cells=(8,))
+        psi = SuccessorFeatureNet(3, 1, 0, 1, num_cells=(8,))
+        qvalue = TensorDictModule(psi.module, in_keys=psi.in_keys, out_keys=["state_action_value"])
+        td = TensorDict(
+            {
+                "observation": torch.randn(4, 3),
+                "action": torch.zeros(4, 1),
+                ("next", "observation"): torch.randn(4, 3),
+                ("next", "reward"): torch.randn(4, 1),
+                ("next", "done"): torch.zeros(4, 1, dtype=torch.bool),
+                ("next", "terminated"): torch.zeros(4, 1, dtype=torch.bool),
+            },
+            [4],
+        )
+        Spy(actor, qvalue_network=qvalue)(td)
+        assert len(calls) == 3
+
+
 class TestTorch:
     def test_assert_async_raises_on_false(self):
         """``objectives/_checks.py`` uses it for the NaN check inside a compiled graph."""

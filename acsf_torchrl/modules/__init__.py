@@ -13,6 +13,7 @@ from acsf_torchrl.modules.reacher_features import (
 )
 from acsf_torchrl.modules.residual import ResidualFeatures, ResidualTaskWeights
 from acsf_torchrl.modules.reward_models import JointRewardMLP, LinearReward, MultiHeadReward
+from acsf_torchrl.modules.twins import stacked_forward
 
 __all__ = [
     "REACHER_L2_DIM",
@@ -30,4 +31,5 @@ __all__ = [
     "SuccessorFeatureNet",
     "TaskWeightNet",
     "make_actor",
+    "stacked_forward",
 ]

@@ -1,4 +1,4 @@
-"""Losses: the SF-SAC loss, its update schedule, the reward-decomposition loss (eq. 11).
+"""Losses: SF-SAC, SAC with batched twin critics, the update schedule, eq. 11's decomposition.
 
 Also re-exported here, where they were first published: the reward models (now in
 :mod:`acsf_torchrl.modules`), the eq. 9 functions (in :mod:`acsf_torchrl.task_inference`)
@@ -8,6 +8,7 @@ and the phi / w checkpoint functions.
 from __future__ import annotations
 
 from acsf_torchrl.modules.reward_models import JointRewardMLP, LinearReward, MultiHeadReward
+from acsf_torchrl.objectives.batched_sac import BatchedSACLoss
 from acsf_torchrl.objectives.decomposition import (
     DecompositionLoss,
     fit_task_weights,
@@ -19,6 +20,7 @@ from acsf_torchrl.objectives.schedule import UpdateSchedule
 from acsf_torchrl.objectives.sfsac import SFSACLoss
 
 __all__ = [
+    "BatchedSACLoss",
     "DecompositionLoss",
     "JointRewardMLP",
     "LinearReward",

@@ -19,6 +19,7 @@ from torchrl.objectives.utils import (
 )
 
 from acsf_torchrl import keys
+from acsf_torchrl.modules.twins import stacked_forward
 from acsf_torchrl.objectives._checks import (
     as_task_metric,
     check_batch,
@@ -147,7 +148,11 @@ class SFSACLoss(SACLossProtocol, LossModule):
         scalar_output_mode: with ``reduction="none"``: ``"exclude"`` the scalar diagnostics
             or keep them as ``"non_tensor"`` entries (``None`` warns and excludes, as ``SACLoss``).
         critic_loss_key: the output name of the psi loss, ``"loss_psi"`` or ``"loss_qvalue"``.
-        deactivate_vmap: loop over the twins instead of vmap.
+        deactivate_vmap: loop over the twins instead of vectorising them. Vectorised
+            (``False``), a psi that is an MLP of ``Linear``, ``LayerNorm`` and elementwise
+            activations runs its twins as one batched matmul per layer
+            (:func:`~acsf_torchrl.modules.twins.stacked_forward`: vmap's numbers without its
+            per-call cost); any other psi runs under TorchRL's ``vmap``.
         gamma: refused, as in ``SACLoss``: set it with ``make_value_estimator(gamma=...)``.
         priority_key: refused, as in ``SACLoss``: use ``set_keys(priority=...)``.
 
@@ -325,7 +330,8 @@ class SFSACLoss(SACLossProtocol, LossModule):
             self.set_keys(task_weights=task_weight_network.out_keys[0])
 
     def _make_vmap(self) -> None:
-        self._vmap_psi = _vmap_func(
+        batched = None if self.deactivate_vmap else stacked_forward(self.psi_network)
+        self._vmap_psi = batched or _vmap_func(
             self.psi_network,
             (None, 0),
             randomness=self.vmap_randomness,

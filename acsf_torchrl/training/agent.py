@@ -18,11 +18,11 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import EnvBase
-from torchrl.objectives import LossModule, SACLoss
+from torchrl.objectives import LossModule
 
 from acsf_torchrl import keys
 from acsf_torchrl.modules import SuccessorFeatureNet, make_actor
-from acsf_torchrl.objectives import SFSACLoss
+from acsf_torchrl.objectives import BatchedSACLoss, SFSACLoss
 
 __all__ = [
     "ACTIVATIONS",
@@ -110,9 +110,11 @@ def make_agent_and_loss(
 
     Both use the same actor and critic sizes, activations (``critic_activation``, default
     ``activation``, is the critic's: psi or Q) and ``layer_norm`` (the critic's hidden layers,
-    psi or Q), so ACSF and SAC compare on equal terms. ``deactivate_vmap`` (TorchRL's loss
-    argument, for both losses) runs the twin critics in a Python loop instead of ``vmap``: the
-    same networks and arithmetic up to float rounding, a choice of speed only.
+    psi or Q), so ACSF and SAC compare on equal terms; SAC is TorchRL's ``SACLoss`` as
+    :class:`~acsf_torchrl.objectives.BatchedSACLoss`. ``deactivate_vmap`` (TorchRL's loss
+    argument, for both losses) runs the twin critics in a Python loop; ``False`` runs them in
+    one batched pass (:func:`~acsf_torchrl.modules.twins.stacked_forward`): the same networks
+    and arithmetic up to float rounding, a choice of speed only.
     Returns the actor and the loss module.
     """
     if agent not in AGENTS:
@@ -156,7 +158,7 @@ def make_agent_and_loss(
             in_keys=[keys.OBSERVATION, keys.ACTION, keys.GOAL],
             out_keys=["state_action_value"],
         )
-        loss = SACLoss(actor, qvalue, num_qvalue_nets=2, loss_function="l2", **loss_options)
+        loss = BatchedSACLoss(actor, qvalue, num_qvalue_nets=2, loss_function="l2", **loss_options)
     loss.make_value_estimator(gamma=gamma)
     return actor.to(device), loss.to(device)
 

@@ -51,27 +51,25 @@ class TestPlan:
         runs = lp.plan()
         batched = [r for r in runs if r.method.group == "batched"]
         assert runs[-len(batched) :] == batched
-        names = ("acsf_metric_ln_envs8", "sac_ln_envs8", "acsf_metric_ln_loop", "sac_ln_loop")
+        names = ("acsf_metric_ln_envs8", "sac_ln_envs8", "acsf_metric_ln_fused", "sac_ln_fused")
         assert {(r.method.name, r.seed, r.frames) for r in batched} == {
             (m, s, 30_000) for m in names for s in (0, 1, 2)
         }
-        for (
-            run
-        ) in batched:  # one change each from the default's rows: batched envs or the twin loop
-            envs, loop = (
+        for run in batched:  # one change each from the default's rows: batched envs or fused Adam
+            envs, fused = (
                 "env.num_envs=8" in run.method.overrides,
-                "loss.deactivate_vmap=true" in run.method.overrides,
+                "optim.fused=true" in run.method.overrides,
             )
-            assert envs != loop, run.method.name
+            assert envs != fused, run.method.name
 
-    def test_every_other_run_vmaps_the_twins_and_loops_adam_as_recorded(self):
+    def test_every_run_vectorises_the_twins_and_all_but_fused_loop_adam_as_recorded(self):
         import learning
 
         for run in lp.plan():
             cmd = learning.command(run, resume=False)
-            speed = "true" if run.method.name.endswith("_loop") else "false"
-            assert [c for c in cmd if "deactivate_vmap" in c] == [f"loss.deactivate_vmap={speed}"]
-            assert [c for c in cmd if "optim.fused" in c] == [f"optim.fused={speed}"]
+            fused = "true" if run.method.name.endswith("_fused") else "false"
+            assert [c for c in cmd if "deactivate_vmap" in c] == ["loss.deactivate_vmap=false"]
+            assert [c for c in cmd if "optim.fused" in c] == [f"optim.fused={fused}"]
 
 
 class TestDone:

@@ -20,14 +20,14 @@ from recipe_runner import read_rows, run_recipe
 PINNED = json.loads(Path(__file__).with_name("pinned_learning.json").read_text())
 
 
-# the recipe's speed defaults, the twin critics in a Python loop (loss.deactivate_vmap) and
-# fused Adam (optim.fused), must learn what the recorded path learns: the same arithmetic,
-# float rounding aside
+# the recipe's speed defaults, the twin critics in one batched pass (loss.deactivate_vmap=false,
+# `stacked_forward`, where the recording ran vmap) and fused Adam (optim.fused), must learn what
+# the recorded path learns: the same arithmetic, float rounding aside
 @pytest.fixture(
     scope="module",
     params=[
         ["loss.deactivate_vmap=false", "optim.fused=false"],
-        ["loss.deactivate_vmap=true", "optim.fused=true"],
+        [],
     ],
     ids=["recorded", "defaults"],
 )
