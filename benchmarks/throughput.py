@@ -435,9 +435,14 @@ def _loop_section(args, repeats: int) -> dict:
         "recipe SAC": lambda: recipe_run("sac", **sizes),
         "recipe ACSF": lambda: recipe_run("acsf", **sizes),
     }
-    # the recipe's defaults (twins in a loop, fused Adam) less fused Adam, then with batched
-    # envs (the vmapped twins' rows: git history of throughput.md)
-    for extra in (("optim.fused=false",), *((f"env.num_envs={n}",) for n in LOOP_NUM_ENVS)):
+    # the recipe's defaults (twins in one batched pass, fused Adam) with the twins in a loop
+    # instead, less fused Adam, then with batched envs (vmapped twins: git history of the page)
+    extras = (
+        ("loss.deactivate_vmap=true",),
+        ("optim.fused=false",),
+        *((f"env.num_envs={n}",) for n in LOOP_NUM_ENVS),
+    )
+    for extra in extras:
         for agent in ("sac", "acsf"):
             name = f"recipe {agent.upper()}, " + " ".join(extra)
             fns[name] = lambda agent=agent, o=extra: recipe_run(agent, **sizes, extra=o)

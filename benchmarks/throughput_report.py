@@ -361,8 +361,9 @@ def loop_lines(loop: dict) -> list[str]:
         "update per frame), no layer norm in the critic (CleanRL has none), 1 torch thread, the",
         "multi-goal reacher. `recipe ...` = `recipes/multigoal_reacher.py`'s training loop",
         "(`acsf_torchrl.training.loop.train`, in process, `throughput_loops.EQUAL_SIZES`), its",
-        "defaults unless a row names an override (the twin critics in a Python loop,",
-        "`loss.deactivate_vmap=true`; torch's fused Adam, `optim.fused=true`);",
+        "defaults unless a row names an override (the twin critics in one batched matmul per",
+        "layer, `loss.deactivate_vmap=false`, `acsf_torchrl.modules.twins.stacked_forward`;",
+        "`loss.deactivate_vmap=true` loops over them; torch's fused Adam, `optim.fused=true`);",
         f"`{PLAIN}` = `throughput_loops.plain_loop`, CleanRL's loop (numpy env, tensor",
         "buffer, three Adams, losses read every 100 updates; `fused Adam`: the same with",
         "`torch.optim.Adam(fused=True)`). Each run: "
