@@ -304,6 +304,9 @@ def main() -> None:
     parser.add_argument(
         "--note", default="", help="what else ran meanwhile (shown with the sections measured)"
     )
+    parser.add_argument(
+        "--loop-rounds", type=int, default=3, help="interleaved rounds of the loop section"
+    )
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "results" / "throughput.md")
     parser.add_argument("--compile-child", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -446,7 +449,7 @@ def _loop_section(args, repeats: int) -> dict:
         for agent in ("sac", "acsf"):
             name = f"recipe {agent.upper()}, " + " ".join(extra)
             fns[name] = lambda agent=agent, o=extra: recipe_run(agent, **sizes, extra=o)
-    runs = interleaved_runs(fns, rounds=2 if args.quick else 3)
+    runs = interleaved_runs(fns, rounds=2 if args.quick else args.loop_rounds)
     return {
         "loop": {
             **sizes,
