@@ -96,15 +96,27 @@ def stacked_forward(network: TensorDictModuleBase) -> StackedForward | None:
     if len(network.in_keys) > 1 and not isinstance(module, MLP):
         return None  # only TorchRL's MLP concatenates several inputs
     in_keys, out_key = list(network.in_keys), network.out_keys[0]
-    layers = [(("module", name), layer) for name, layer in module.named_children()]
+    # each layer's kind decided once here, not per call (this runs in every update)
+    layers = [
+        (
+            "linear"
+            if isinstance(layer, nn.Linear)
+            else "layer_norm"
+            if isinstance(layer, nn.LayerNorm)
+            else "elementwise",
+            ("module", name),
+            layer,
+        )
+        for name, layer in module.named_children()
+    ]
 
     def forward(tensordict: TensorDictBase, params: TensorDictBase) -> TensorDictBase:
         inputs = [tensordict.get(key) for key in in_keys]
         x = torch.cat(inputs, -1) if len(inputs) > 1 else inputs[0]
         n, batch = params.batch_size[0], x.shape[:-1]
         h = x.reshape(1, -1, x.shape[-1]).expand(n, -1, -1)  # [n, N, in], no copy
-        for prefix, layer in layers:
-            if isinstance(layer, nn.Linear):
+        for kind, prefix, layer in layers:
+            if kind == "linear":
                 weight = params.get((*prefix, "weight")).transpose(-1, -2)
                 bias = params.get((*prefix, "bias"), None)
                 h = (
@@ -112,7 +124,7 @@ def stacked_forward(network: TensorDictModuleBase) -> StackedForward | None:
                     if bias is None
                     else torch.baddbmm(bias.unsqueeze(1), h, weight)
                 )
-            elif isinstance(layer, nn.LayerNorm):
+            elif kind == "layer_norm":
                 h = F.layer_norm(h, layer.normalized_shape, eps=layer.eps)
                 if layer.weight is not None:  # the per-critic affine part
                     weight, bias = params.get((*prefix, "weight")), params.get((*prefix, "bias"))
