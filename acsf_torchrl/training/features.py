@@ -169,5 +169,9 @@ def feature_scaler(
         return FeatureStandardizer.from_state_dict(saved)
     env = setup.make_train_env()  # phi runs on its transitions, on its device (CPU)
     return FeatureStandardizer.calibrate(
-        env, on_device(setup.phi, env.device), frames=frames, seed=seed
+        env,
+        on_device(setup.phi, env.device),
+        frames=frames,
+        seed=seed,
+        standardize=method == "standardize",
     )
