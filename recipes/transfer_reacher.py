@@ -393,6 +393,8 @@ def write_results(
         row["success / ACSF true goal"] = (
             row["success"] / oracle["success"] if oracle["success"] else float("nan")
         )
+    d = torch.cdist(REACHER_TEST_GOALS, REACHER_TRAIN_GOALS).min(-1).values
+    near_train = f"min {d.min():.3f}, mean {d.mean():.3f}, max {d.max():.3f}"
     near = "no cover goals"
     if len(cover):
         d = torch.cdist(REACHER_TEST_GOALS, cover).min(-1).values
@@ -418,7 +420,9 @@ features from eq. 8's `phi = (1, mu, ||mu||^2)`; the policy never sees the goal.
 highest `Q_i`; with one and no samples GPI acts with that policy's mean, judged by its own psi
 only; the "samples + mean of the top k" row scores more actions under every kept policy's psi) (entropy weight {cfg.gpi.entropy_weight}; with standardised
 features `w` is mapped to psi's features by the run's `FeatureStandardizer`, the constant part dropped). Libraries: the 8 train goals'
-policies `pi(.|s, g_i)`, and those plus {len(cover)} goals drawn uniformly in the reachable annulus
+policies `pi(.|s, g_i)` (distance from each held-out goal to its nearest train goal: {near_train}; success
+needs 0.05, so a library policy that rests at its own goal fails every held-out goal, and GPI over
+the train goals succeeds only where switching policies rests the finger elsewhere), and those plus {len(cover)} goals drawn uniformly in the reachable annulus
 (seed {cfg.seed + 1}, independent of the held-out set; distance from each held-out goal to its nearest
 cover goal: {near}).
 "inferred goal" is eq. 9 over goals (`infer_goal`): of the goals on a grid of spacing
