@@ -88,6 +88,7 @@ nav:
       - Transfer, the paper's critic: results/transfer_paper_critic.md
       - Transfer without the task metric: results/transfer_qloss.md
       - Transfer with goal relabelling: results/transfer_relabel.md
+      - Transfer, constant feature in closed form: results/transfer_dropc.md
       - Transfer on Meta-World: results/transfer_metaworld.md
       - Meta-World, replay kept: results/transfer_metaworld_keep_replay.md
       - "HalfCheetah: one agent over w": results/halfcheetah.md

@@ -215,10 +215,18 @@ METRIC_ABLATIONS = (
     ),
     # a faster critic target: psi's components are ~1 / (1 - gamma) times a feature, and
     # Polyak-averaged bootstrapping closes a fraction tau (1 - gamma) of their gap per update
-    # (psi_1 reached 89 of 100 after 49k updates at tau 0.005, critic_accuracy.md)
+    # (psi_1 against its exact value: critic_accuracy.md)
     metric_acsf(
         "acsf_metric_ln_tau",
         scaling="none",
+        group="metric_ablation",
+        extra=("optim.tau=0.02",),
+    ),
+    # both: no constant feature to lag (its successor in closed form) and a faster target for
+    # the rest
+    metric_acsf(
+        "acsf_metric_ln_dropc_tau",
+        scaling="drop_constant",
         group="metric_ablation",
         extra=("optim.tau=0.02",),
     ),
@@ -383,7 +391,7 @@ def plan() -> list[Run]:
     runs += [Run(ACSF_LEARNED_RESIDUAL, seed, 100_000) for seed in (1, 2)]
     runs += [Run(MW_ACSF_DEFAULT, 1, 100_000)]
     # psi's lag behind its bootstrapped target: the default with a faster target
-    runs += [Run(METRIC_ABLATIONS[6], 0, 100_000)]
+    runs += [Run(m, 0, 100_000) for m in METRIC_ABLATIONS[6:8]]
     # stage 1: the paper's comparison at 30k frames, seeds interleaved across methods. The
     # twin rule "q" comes early: with eq. 8's signed w (-1 on ||mu||^2) the paper's
     # feature-mean rule need not pick the pessimistic twin (seed 0's value estimate was far

@@ -20,7 +20,9 @@ Config: ``transfer_reacher.yaml`` beside this file.
 The pages in ``docs/results/``: ``transfer.md`` from the learning benchmark's 100k-frame
 agents with the recipe default's critic, ``transfer_relabel.md`` from the default trained with
 goal relabelling (``replay_buffer.relabel_goals=0.5``), ``transfer_qloss.md`` from the default
-without the task-metric term (``loss.psi_loss=q``), ``transfer_paper_critic.md`` from those with the
+without the task-metric term (``loss.psi_loss=q``), ``transfer_dropc.md`` from the default with eq.
+8's constant feature in closed form (``feature_scaling.method=drop_constant``; no SAC checkpoint
+was left beside it), ``transfer_paper_critic.md`` from those with the
 paper's critic (``loss=paper``), ``transfer_10k.md`` from paper-critic agents at 10k frames,
 where that critic is at its best (``docs/results/learning.md``)::
 
@@ -31,6 +33,8 @@ where that critic is at its best (``docs/results/learning.md``)::
     python recipes/transfer_reacher.py run_dir=benchmarks/runs/acsf_qloss_ln_s0 \
         sac_run_dir=benchmarks/runs/sac_ln_s0 results=docs/results/transfer_qloss.md \
         'inference.num_transitions=[100]'
+    python recipes/transfer_reacher.py run_dir=benchmarks/runs/acsf_metric_ln_dropc_s0 \
+        results=docs/results/transfer_dropc.md
     python recipes/transfer_reacher.py run_dir=benchmarks/runs/acsf_handcrafted_s2 \
         sac_run_dir=benchmarks/runs/sac_s2 results=docs/results/transfer_paper_critic.md
     python recipes/multigoal_reacher.py agent=both loss=paper collector.total_frames=10000 \
