@@ -77,6 +77,7 @@ loss:                       # see SFSACLoss; loss=paper restores the paper's cri
   psi_loss: task_metric     # task_metric (Q error on the own task and on E_g[w w^T]) | q | per_feature (paper eq. 12)
   twin_rule: q              # q (lower psi . w) | feature_mean (paper) | elementwise
   entropy_in: separate      # separate (psi_H with weight 1) | features (paper eq. 5)
+  entropy_loss: in_q        # separate psi_H: in_q (its error counted in Q's) | own (regressed on its own)
   alpha_init: 0.05          # initial SAC temperature (tuned automatically after that)
   deactivate_vmap: false    # both agents: false runs the twin critics as one batched matmul per layer (the
                             # numbers of vmap, without its per-call cost); true in a Python loop (TorchRL's

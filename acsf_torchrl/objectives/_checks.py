@@ -136,6 +136,7 @@ def warn_entropy_scale(w: Tensor, *, atol: float = 1e-3) -> None:
 TWIN_RULES = ("feature_mean", "q", "elementwise")
 ENTROPY_PLACEMENTS = ("features", "separate")
 PSI_LOSSES = ("per_feature", "q", "task_metric")
+ENTROPY_LOSSES = ("in_q", "own")
 
 
 def check_options(
@@ -148,12 +149,14 @@ def check_options(
     critic_loss_key: str,
     loss_function: str,
     task_metric: Tensor | None,
+    entropy_loss: str = "in_q",
 ) -> str | None:
     """Refuse SFSACLoss options by name; returns ``scalar_output_mode`` as the loss uses it."""
     for name, value, allowed in (
         ("twin_rule", twin_rule, TWIN_RULES),
         ("entropy_in", entropy_in, ENTROPY_PLACEMENTS),
         ("psi_loss", psi_loss, PSI_LOSSES),
+        ("entropy_loss", entropy_loss, ENTROPY_LOSSES),
         ("reduction", reduction, ("mean", "sum", "none")),
         ("scalar_output_mode", scalar_output_mode, SCALAR_OUTPUT_MODES),
         ("critic_loss_key", critic_loss_key, CRITIC_LOSS_KEYS),
@@ -164,6 +167,11 @@ def check_options(
         raise ValueError(
             f"psi_loss='task_metric' is a quadratic form: it needs loss_function='l2', "
             f"got {loss_function!r} (psi_loss='q' accepts any distance)."
+        )
+    if entropy_loss == "own" and entropy_in != "separate":
+        raise ValueError(
+            "entropy_loss='own' regresses the separate entropy component psi_H on its own: it "
+            f"needs entropy_in='separate', got {entropy_in!r}."
         )
     if task_metric is not None and psi_loss != "task_metric":
         raise ValueError(f"task_metric is only used by psi_loss='task_metric', not {psi_loss!r}.")

@@ -74,6 +74,7 @@ def psi_td_loss(
     psi_loss: str,
     loss_function: str = "l2",
     task_metric: Tensor | None = None,
+    entropy_loss: str = "in_q",
 ) -> tuple[Tensor, Tensor]:
     """Per-twin, per-sample loss ``[n, *B]`` of ``psi`` against its TD target ``[*B, D']``, and
     the priority ``[*B]`` (the largest twin's error).
@@ -81,9 +82,35 @@ def psi_td_loss(
     ``e = psi - target``; ``psi_loss="per_feature"`` (eq. 12): ``mean_k e_k^2`` (``loss_function``
     per component); ``"q"``: the own task's error in Q, ``loss_function(psi . w, target . w)``;
     ``"task_metric"``: ``((e . w)^2 + e^T M e) / 2`` with ``M = task_metric``, or the batch's
-    :func:`task_second_moment` when ``None`` (``"l2"`` only). A separate entropy component has
-    the weight 1. The priority is ``|e|`` for ``"per_feature"``, ``|e . w|`` otherwise.
+    :func:`task_second_moment` when ``None`` (``"l2"`` only). A separate entropy component
+    ``psi_H`` has the weight 1: with ``entropy_loss="in_q"`` its error is part of ``e`` (``Q``'s
+    error is ``e[:D] . w + e_H``); with ``"own"`` it is regressed in a term of its own,
+    ``loss(e[:D]) + loss_function(e_H)``, with ``M`` over ``w`` alone. Under ``"in_q"`` only
+    ``psi_H + psi[:D] . w`` is trained, so wherever a weight is the same for every task (eq. 8's
+    ``-1`` on ``||mu||^2``) ``psi_H`` and that feature's ``psi`` can drift by opposite amounts
+    without changing any loss; ``"own"`` pins each. The priority is ``|e|`` for
+    ``"per_feature"``, ``|e . w|`` otherwise (the features' part under ``"own"``).
+
+    Examples:
+        >>> w = torch.tensor([[-1.0], [-1.0]])  # the same weight for both tasks
+        >>> target = torch.zeros(2, 2)  # [B, D + 1]: one feature and psi_H
+        >>> drift = torch.ones(1, 2, 2)  # one twin, psi_1 and psi_H both 1 too high: Q is right
+        >>> psi_td_loss(drift, target, w, psi_loss="task_metric")[0]
+        tensor([[0., 0.]])
+        >>> psi_td_loss(drift, target, w, psi_loss="task_metric", entropy_loss="own")[0]
+        tensor([[2., 2.]])
     """
+    if entropy_loss == "own" and psi.shape[-1] > w.shape[-1]:  # psi_H in a term of its own
+        loss, priority = psi_td_loss(
+            psi[..., :-1],
+            target[..., :-1],
+            w,
+            psi_loss=psi_loss,
+            loss_function=loss_function,
+            task_metric=task_metric,
+        )
+        h, h_target = psi[..., -1], target[..., -1]
+        return loss + distance_loss(h, h_target.expand_as(h), loss_function=loss_function), priority
     if psi_loss == "per_feature":  # eq. 12
         loss = distance_loss(psi, target.expand_as(psi), loss_function=loss_function).mean(-1)
         return loss, (psi - target).detach().norm(dim=-1).max(0).values

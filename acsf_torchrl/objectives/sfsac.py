@@ -80,6 +80,11 @@ class SFSACLoss(SACLossProtocol, LossModule):
       a ``[D', D']`` tensor for a known goal distribution; ``"l2"`` only (a quadratic form).
       With ``D = 1``, ``w = 1`` every option is SAC's squared TD error. The loss is summed
       over twins (as ``SACLoss``; eq. 12's factor 1/2 is dropped, as in SAC).
+    - ``entropy_loss`` (``entropy_in="separate"``, Q-space losses): ``"in_q"`` counts ``psi_H``'s
+      error in ``Q``'s, so a weight that every task shares (eq. 8's ``-1`` on ``||mu||^2``)
+      leaves that feature's ``psi`` and ``psi_H`` free to drift together: ``Q`` stays right,
+      the feature's successor (what GPI without entropy and other rewards read) does not;
+      ``"own"`` regresses ``psi_H`` on its own, ``loss(e[:D]) + (e_H)^2``, with ``M`` over ``w``.
 
     Task weights come from ``task_weight_network`` (frozen by default: its parameters are
     buffers; ``train_task_weights=True`` trains them by ``loss_task_weights``, eq. 9's fit
@@ -122,6 +127,8 @@ class SFSACLoss(SACLossProtocol, LossModule):
         entropy_in: ``"features"`` or ``"separate"``, see above.
         psi_loss: ``"per_feature"``, ``"q"`` or ``"task_metric"``, see above.
         task_metric: ``M`` for ``psi_loss="task_metric"``; ``None`` estimates it per batch.
+        entropy_loss: with ``entropy_in="separate"``, ``"in_q"`` weighs ``psi_H``'s error inside
+            ``Q``'s, ``"own"`` regresses ``psi_H`` in a term of its own, see above.
         loss_function: distance for the psi regression: ``"l2"``, ``"l1"`` or ``"smooth_l1"``.
         alpha_init: initial temperature.
         min_alpha: lower bound of alpha (``None`` or ``0``: none), clamped as in ``SACLoss``.
@@ -236,6 +243,7 @@ class SFSACLoss(SACLossProtocol, LossModule):
         entropy_in: str = "features",
         psi_loss: str = "per_feature",
         task_metric: Tensor | None = None,
+        entropy_loss: str = "in_q",
         loss_function: str = "l2",
         alpha_init: float = 1.0,
         min_alpha: float | None = None,
@@ -273,10 +281,12 @@ class SFSACLoss(SACLossProtocol, LossModule):
             critic_loss_key=critic_loss_key,
             loss_function=loss_function,
             task_metric=task_metric,
+            entropy_loss=entropy_loss,
         )
         super().__init__()
         self.twin_rule, self.entropy_in, self.reduction = twin_rule, entropy_in, reduction
         self.psi_loss, self.critic_loss_key = psi_loss, critic_loss_key
+        self.entropy_loss = entropy_loss
         self.scalar_output_mode, self.skip_done_states = scalar_output_mode, skip_done_states
         self.use_prioritized_weights = use_prioritized_weights
         self.delay_actor, self.delay_qvalue = False, delay_qvalue
@@ -450,6 +460,7 @@ class SFSACLoss(SACLossProtocol, LossModule):
             psi_loss=self.psi_loss,
             loss_function=self.loss_function,
             task_metric=self.task_metric,
+            entropy_loss=self.entropy_loss,
         )
         return self._reduce(loss.sum(0), tensordict), td_error
 

@@ -103,6 +103,7 @@ def make_agent_and_loss(
     activation: str = "relu",
     critic_activation: str | None = None,
     psi_loss: str = "per_feature",
+    entropy_loss: str = "in_q",
     layer_norm: bool = False,
     deactivate_vmap: bool = False,
 ) -> tuple[TensorDictModule, LossModule]:
@@ -147,6 +148,7 @@ def make_agent_and_loss(
             twin_rule=twin_rule,
             entropy_in=entropy_in,
             psi_loss=psi_loss,
+            entropy_loss=entropy_loss,
             **loss_options,
         )
     else:

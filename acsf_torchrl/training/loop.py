@@ -217,6 +217,7 @@ def train(
         "twin_rule": cfg.loss.twin_rule,
         "entropy_in": cfg.loss.entropy_in,
         "psi_loss": cfg.loss.psi_loss,
+        "entropy_loss": cfg.loss.entropy_loss,
         "layer_norm": cfg.network.layer_norm,
         "alpha_init": cfg.loss.alpha_init,
         "gamma": cfg.optim.gamma,

@@ -72,12 +72,14 @@ def checkpoint_sizes(state: Mapping[str, Any]) -> dict[str, Any]:
 
     Checkpoints written before ``network.activation`` existed carry no activations: their
     networks were ReLU but SAC's Q, which had TorchRL ``MLP``'s default Tanh. Those written
-    before ``loss.psi_loss`` and ``network.layer_norm`` used eq. 12's loss, no layer norm.
+    before ``loss.psi_loss`` and ``network.layer_norm`` used eq. 12's loss, no layer norm;
+    before ``loss.entropy_loss``, ``"in_q"``.
     """
     sizes = dict(state["sizes"])
     sizes.setdefault("activation", "relu")
     sizes.setdefault("critic_activation", "tanh" if sizes["agent"] == "sac" else "relu")
     sizes.setdefault("psi_loss", "per_feature")
+    sizes.setdefault("entropy_loss", "in_q")
     sizes.setdefault("layer_norm", False)
     sizes.setdefault("feature_scaling", "none")
     sizes.setdefault("relabel_goals", 0.0)

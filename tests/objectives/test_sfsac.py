@@ -340,6 +340,25 @@ class TestSFSACLossPsiLoss:
             torch.testing.assert_close(losses[psi_loss], expected.sum(0).mean())
         assert len({round(v.item(), 6) for v in losses.values()}) == 3
 
+    @pytest.mark.parametrize("psi_loss", ["q", "task_metric"])
+    def test_own_entropy_loss_regresses_psi_h_apart(self, psi_loss: str) -> None:
+        batch = make_batch(batch=32)
+        w = batch.get(keys.TASK_WEIGHTS)
+        loss = make_loss(
+            twin_rule="q", entropy_in="separate", psi_loss=psi_loss, entropy_loss="own"
+        )
+        psi, target = self.psi_and_target(loss, batch)
+        e, e_h = (psi - target)[..., :D], (psi - target)[..., D]
+        own = (e * w).sum(-1).pow(2)
+        others = torch.einsum("nbi,ci->nbc", e, w).pow(2).mean(-1)  # M over w alone
+        features = own if psi_loss == "q" else 0.5 * (own + others)
+        torch.manual_seed(0)
+        got = loss(batch.clone())["loss_psi"]
+        torch.testing.assert_close(got, (features + e_h.pow(2)).sum(0).mean())
+        in_q = make_loss(twin_rule="q", entropy_in="separate", psi_loss=psi_loss)
+        torch.manual_seed(0)
+        assert not torch.allclose(in_q(batch.clone())["loss_psi"], got)
+
     def test_given_metric_equals_the_batch_estimate_on_that_batch(self) -> None:
         batch = make_batch(batch=32)
         w = batch.get(keys.TASK_WEIGHTS)

@@ -108,6 +108,8 @@ class TestSFSACLossBadInputs:
             ({"psi_loss": "q", "task_metric": torch.eye(D)}, "only used by"),
             ({"psi_loss": "task_metric", "task_metric": torch.ones(D, D + 1)}, r"square.*\(4, 5\)"),
             ({"psi_loss": "task_metric", "task_metric": torch.triu(torch.ones(D, D))}, "symmetric"),
+            ({"entropy_loss": "apart"}, "entropy_loss"),
+            ({"entropy_loss": "own", "entropy_in": "features"}, "needs entropy_in='separate'"),
         ],
     )
     def test_bad_options(self, kwargs: dict[str, object], match: str) -> None:

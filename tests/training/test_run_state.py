@@ -77,7 +77,8 @@ class TestCheckpointSizes:
             filled["layer_norm"],
             filled["feature_scaling"],
             filled["relabel_goals"],
-        ) == ("per_feature", False, "none", 0.0)
+            filled["entropy_loss"],
+        ) == ("per_feature", False, "none", 0.0, "in_q")
         new = {
             **old,
             "activation": "relu",
@@ -86,5 +87,6 @@ class TestCheckpointSizes:
             "layer_norm": True,
             "feature_scaling": "standardize",
             "relabel_goals": 0.5,
+            "entropy_loss": "own",
         }
         assert checkpoint_sizes({"sizes": new}) == new
