@@ -135,10 +135,12 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
     phi_net = ReacherL2Features()
     out = {"agent": agent, "frames": state["frames"], "updates": state["updates"], "splits": {}}
     out["twin_rule"] = state["sizes"].get("twin_rule") if agent == "acsf" else "min (SAC)"
-    out["features"] = (features or "true reward") + (", standardised" if scaler else "")
+    scaling = sizes.get("feature_scaling", "standardize")  # older runs: only standardize existed
+    out["features"] = (features or "true reward") + (f", {scaling}" if scaler else "")
     out["entropy_in"] = entropy_in or "reward (SAC)"
     for split, goals in GOALS.items():
         q_hat, q_mc, psi_err, psi_1, agree = [], [], [], [], []
+        slope_num, slope_den = [], []
         for i, goal in enumerate(goals):
             env.set_seed(1000 + i)
             start = env.reset(TensorDict(goal=goal), set_state=True)
@@ -164,12 +166,21 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
             q_hat.append(q_twins.min(0).values)
             # the twin the paper's rule takes (lower mean over psi's outputs) vs the lower-Q twin
             agree.append((psi.mean(-1).argmin(0) == q_twins.argmin(0)).float())
-            if features != "handcrafted" or scaler is not None:
+            if features != "handcrafted":
                 continue
             phi = phi_net(ro.clone())["next", keys.FEATURES_LEAF]
+            kept = torch.ones(phi.shape[-1], dtype=torch.bool)
+            if scaler is not None:  # psi learns the kept, rescaled features only
+                phi, kept = scaler.standardize_features(phi), scaler.kept
             mc = soft(phi, bonus_weight=1.0 if eq5 else 0.0)
-            psi_err.append((psi[..., :4].mean(0) - mc).abs().mean(0))
-            psi_1.append(psi[..., 0].mean())
+            psi_d = psi[..., : phi.shape[-1]].mean(0)
+            psi_err.append((psi_d - mc).abs().mean(0))
+            # the c of psi_d ~ c E[MC_d] (MC on psi, so the returns' noise does not bias it):
+            # below 1 when psi lags its bootstrapped target
+            slope_num.append(psi_d.pow(2).sum(0))
+            slope_den.append((psi_d * mc).sum(0))
+            if kept[0]:
+                psi_1.append(psi[..., 0].mean())
         q_hat, q_mc = torch.cat(q_hat), torch.cat(q_mc)
         row = {
             "q_hat": q_hat.mean().item(),
@@ -179,11 +190,17 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
         }
         if agree:
             row["twin_agreement"] = torch.cat(agree).mean().item()
-        if psi_err:
-            row["psi_abs_err"] = torch.stack(psi_err).mean(0).tolist()
-            row["psi_1"] = torch.stack(psi_1).mean().item()
+        if psi_err:  # per eq. 8 feature, None where psi has no component for it
+            slots = iter(range(len(psi_err[0])))
+            kept_slots = [next(slots) if k else None for k in kept.tolist()]
+            err = torch.stack(psi_err).mean(0).tolist()
+            slope = (torch.stack(slope_num).sum(0) / torch.stack(slope_den).sum(0)).tolist()
+            row["psi_abs_err"] = [None if i is None else err[i] for i in kept_slots]
+            row["psi_scale"] = [None if i is None else slope[i] for i in kept_slots]
+            row["psi_1"] = torch.stack(psi_1).mean().item() if psi_1 else None
         out["splits"][split] = row
     out["gamma"] = gamma
+    out["tau"] = float(state.get("settings", {}).get("optim.tau", 0.005))
     return out
 
 
@@ -214,27 +231,39 @@ def write_report(results: dict[str, dict], out: Path) -> None:
                 f"{s['q_hat']:.2f} | {s['q_mc']:.2f} | {s['abs_err']:.2f} | {s['corr']:.2f} | "
                 + (f"{s['twin_agreement']:.2f} |" if "twin_agreement" in s else "– |")
             )
-    acsf = {n: r for n, r in results.items() if r["features"] == "handcrafted"}
+    acsf = {n: r for n, r in results.items() if "psi_abs_err" in next(iter(r["splits"].values()))}
     if acsf:
         lines += [
             "",
             "## psi per feature (hand-crafted features, eq. 8)",
             "",
-            "Mean abs(psi_d - MC_d) per feature; `psi_1` is the constant feature's successor",
-            "feature (exact: 1 / (1 - gamma)), next to what Polyak-averaged bootstrapping from 0",
-            "reaches after the run's updates (tau 0.005).",
+            "Mean abs(psi_d - MC_d) per feature (of the features psi learns: standardised ones",
+            "where the run standardised them); `scale` is `sum psi_d^2 / sum psi_d MC_d` over all",
+            "states, the `c` of `psi_d = c E[MC_d]` (fitted as MC on psi, so the noise of single",
+            "returns does not bias it; 1: the right scale; below 1: psi lags its bootstrapped target).",
+            "`psi_1` is the constant feature's successor feature (exact: 1 / (1 - gamma); \"closed",
+            'form" where the run dropped the constant), next to what Polyak-averaged bootstrapping',
+            "from 0 reaches after the run's updates at its tau.",
             "",
-            "| run | split | " + " | ".join(f"err {f}" for f in FEATURE_NAMES) + " | psi_1 | "
-            "exact | Polyak after U updates |",
-            "|---|---|" + "---|" * len(FEATURE_NAMES) + "---|---|---|",
+            "| run | split | "
+            + " | ".join(f"err {f}" for f in FEATURE_NAMES)
+            + " | "
+            + " | ".join(f"scale {f}" for f in FEATURE_NAMES[1:])
+            + " | psi_1 | exact | Polyak after U updates |",
+            "|---|---|" + "---|" * (2 * len(FEATURE_NAMES) - 1) + "---|---|---|",
         ]
+        cell = lambda v, fmt: "–" if v is None else format(v, fmt)  # noqa: E731
         for name, r in acsf.items():
             for split, s in r["splits"].items():
-                errs = " | ".join(f"{e:.2f}" for e in s["psi_abs_err"])
+                errs = " | ".join(cell(e, ".2f") for e in s["psi_abs_err"])
+                slopes = s.get("psi_scale", [None] * len(FEATURE_NAMES))[1:]
+                psi_1 = "closed form" if s["psi_1"] is None else f"{s['psi_1']:.1f}"
                 lines.append(
-                    f"| {name}{' *' if 'source' in r else ''} | {split} | {errs} | {s['psi_1']:.1f} | "
-                    f"{1 / (1 - r['gamma']):.1f} | {polyak_reach(r['updates'], r['gamma']):.1f} "
-                    f"(U = {r['updates']}) |"
+                    f"| {name}{' *' if 'source' in r else ''} | {split} | {errs} | "
+                    f"{' | '.join(cell(v, '.2f') for v in slopes)} | {psi_1} | "
+                    f"{1 / (1 - r['gamma']):.1f} | "
+                    f"{polyak_reach(r['updates'], r['gamma'], r.get('tau', 0.005)):.1f} "
+                    f"(U = {r['updates']}, tau {r.get('tau', 0.005):g}) |"
                 )
     sources = sorted({r["source"] for r in results.values() if "source" in r})
     if sources:

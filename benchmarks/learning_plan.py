@@ -230,6 +230,14 @@ METRIC_ABLATIONS = (
         group="metric_ablation",
         extra=("optim.tau=0.02",),
     ),
+    # psi_H regressed on its own (loss.entropy_loss=own): with its error inside Q's, only
+    # psi_H - psi_||mu||^2 is trained for eq. 8's shared weight -1 on ||mu||^2
+    metric_acsf(
+        "acsf_metric_ln_hown",
+        scaling="none",
+        group="metric_ablation",
+        extra=("loss.entropy_loss=own",),
+    ),
 )
 # SAC as run before 2026-12-15: its Q had TorchRL MLP's default Tanh, psi and the actors ReLU
 SAC_TANH = Method(
@@ -391,7 +399,7 @@ def plan() -> list[Run]:
     runs += [Run(ACSF_LEARNED_RESIDUAL, seed, 100_000) for seed in (1, 2)]
     runs += [Run(MW_ACSF_DEFAULT, 1, 100_000)]
     # psi's lag behind its bootstrapped target: the default with a faster target
-    runs += [Run(m, 0, 100_000) for m in METRIC_ABLATIONS[6:8]]
+    runs += [Run(m, 0, 100_000) for m in METRIC_ABLATIONS[6:9]]
     # stage 1: the paper's comparison at 30k frames, seeds interleaved across methods. The
     # twin rule "q" comes early: with eq. 8's signed w (-1 on ||mu||^2) the paper's
     # feature-mean rule need not pick the pessimistic twin (seed 0's value estimate was far

@@ -298,7 +298,8 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         "per-feature loss; `acsf_metric` = no layer norm; `acsf_metric_ln_clip` = the default",
         "with the gradient norm clipped to 1 (`optim.max_grad_norm=1.0`); `acsf_metric_ln_tau` =",
         "the default with a 4x faster critic target (`optim.tau=0.02`); `acsf_metric_ln_dropc_tau`",
-        "= both of the last two; `acsf_q_separate` =",
+        "= both of the last two; `acsf_metric_ln_hown` = the default with psi_H regressed on its",
+        "own (`loss.entropy_loss=own`); `acsf_q_separate` =",
         "none of the three (eq. 12, raw features, no layer norm; same twin rule).",
         "",
     ]
