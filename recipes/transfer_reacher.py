@@ -422,7 +422,10 @@ features from eq. 8's `phi = (1, mu, ||mu||^2)`; the policy never sees the goal.
 {cfg.gpi.num_samples} samples + the mean of each of the top {cfg.gpi.top_k} library policies per state by
 `max_i min_twins psi(s, a, g_i)[:D] . w` (the top policies: those whose own mean action has the
 highest `Q_i`; with one and no samples GPI acts with that policy's mean, judged by its own psi
-only; the "samples + mean of the top k" row scores more actions under every kept policy's psi) (entropy weight {cfg.gpi.entropy_weight}; with standardised
+only; the "samples + mean of the top k" row scores more actions under every kept policy's psi) (entropy weight {cfg.gpi.entropy_weight}: 1 scores
+the soft Q the critic was trained on; 0 reads `psi[:D] . w` alone, whose `||mu||^2` part a critic
+trained with `entropy_loss=in_q` leaves free to drift against `psi_H`, since every goal weighs
+`||mu||^2` by -1; this critic: `entropy_loss={sizes.get("entropy_loss", "in_q")}`); with standardised
 features `w` is mapped to psi's features by the run's `FeatureStandardizer`, the constant part dropped). Libraries: the 8 train goals'
 policies `pi(.|s, g_i)` (distance from each held-out goal to its nearest train goal: {near_train}; success
 needs 0.05, so a library policy that rests at its own goal fails every held-out goal, and GPI over
@@ -447,7 +450,9 @@ task's true `w` (no inference): `Q - return` is the mean of `Q_i(s0, a_i)` (the 
 the 8 train-goal policies) minus the return each then earns on that task, deterministic, its
 last reward continued as the tail; `argmax agrees` the share of tasks where the policy with
 the highest `Q_i` is the one with the highest return; `regret` the return lost by picking by
-`Q_i` at `s0`. On train goals the task's own policy is in the library.
+`Q_i` at `s0`. On train goals the task's own policy is in the library. `Q_i` is GPI's (with
+the entropy weight above), the return counts rewards only: with weight 1 `Q - return` holds the
+entropy bonus too, and the ranking columns are what GPI's choice depends on.
 
 {markdown(ranking, ["tasks", "Q - return", "argmax agrees", "regret"])}
 
