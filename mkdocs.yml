@@ -89,6 +89,7 @@ nav:
       - Transfer without the task metric: results/transfer_qloss.md
       - Transfer with goal relabelling: results/transfer_relabel.md
       - Transfer, constant feature in closed form: results/transfer_dropc.md
+      - Transfer, the same, GPI without psi_H: results/transfer_dropc_entropy0.md
       - Transfer on Meta-World: results/transfer_metaworld.md
       - Meta-World, replay kept: results/transfer_metaworld_keep_replay.md
       - "HalfCheetah: one agent over w": results/halfcheetah.md
