@@ -400,6 +400,7 @@ def plan() -> list[Run]:
     runs += [Run(MW_ACSF_DEFAULT, 1, 100_000)]
     # psi's lag behind its bootstrapped target: the default with a faster target
     runs += [Run(m, 0, 100_000) for m in METRIC_ABLATIONS[6:9]]
+    runs += [Run(METRIC_ABLATIONS[8], 1, 100_000)]  # psi_H on its own: a second seed
     # stage 1: the paper's comparison at 30k frames, seeds interleaved across methods. The
     # twin rule "q" comes early: with eq. 8's signed w (-1 on ||mu||^2) the paper's
     # feature-mean rule need not pick the pessimistic twin (seed 0's value estimate was far
