@@ -85,6 +85,7 @@ nav:
       - Decomposition (large pretraining): results/decomposition_reacher_large.md
       - Transfer: results/transfer.md
       - Transfer, GPI without psi_H: results/transfer_entropy0.md
+      - Transfer, psi_H trained on its own, GPI without it: results/transfer_hown_entropy0.md
       - Transfer at 10k frames: results/transfer_10k.md
       - Transfer, the paper's critic: results/transfer_paper_critic.md
       - Transfer without the task metric: results/transfer_qloss.md

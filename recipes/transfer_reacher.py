@@ -24,7 +24,8 @@ goal relabelling (``replay_buffer.relabel_goals=0.5``), ``transfer_qloss.md`` fr
 without the task-metric term (``loss.psi_loss=q``), ``transfer_dropc.md`` from the default with eq.
 8's constant feature in closed form (``feature_scaling.method=drop_constant``; no SAC checkpoint
 was left beside it), ``transfer_dropc_entropy0.md`` the same with GPI reading ``psi[:D] . w``
-alone (``gpi.entropy_weight=0``), ``transfer_paper_critic.md`` from those with the
+alone (``gpi.entropy_weight=0``), ``transfer_hown_entropy0.md`` that with the critic trained
+with ``loss.entropy_loss=own``, ``transfer_paper_critic.md`` from those with the
 paper's critic (``loss=paper``), ``transfer_10k.md`` from paper-critic agents at 10k frames,
 where that critic is at its best (``docs/results/learning.md``)::
 
@@ -44,6 +45,9 @@ where that critic is at its best (``docs/results/learning.md``)::
         results=docs/results/transfer_dropc.md 'inference.num_transitions=[100]'
     python recipes/transfer_reacher.py run_dir=benchmarks/runs/acsf_metric_ln_dropc_s0 \
         results=docs/results/transfer_dropc_entropy0.md gpi.entropy_weight=0
+    python recipes/transfer_reacher.py run_dir=benchmarks/runs/acsf_metric_ln_hown_s0 \
+        results=docs/results/transfer_hown_entropy0.md gpi.entropy_weight=0 \
+        'inference.num_transitions=[100]'
     python recipes/transfer_reacher.py run_dir=benchmarks/runs/acsf_handcrafted_s2 \
         sac_run_dir=benchmarks/runs/sac_s2 results=docs/results/transfer_paper_critic.md
     python recipes/multigoal_reacher.py agent=both loss=paper collector.total_frames=10000 \
