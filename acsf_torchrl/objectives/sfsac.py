@@ -56,8 +56,10 @@ class SFSACLoss(SACLossProtocol, LossModule):
     Which configuration to use: ``psi_loss="task_metric"``, ``twin_rule="q"``,
     ``entropy_in="separate"`` and a psi with ``layer_norm=True``, the recipe default. The class
     defaults are the paper's critic (``psi_loss="per_feature"``, ``twin_rule="feature_mean"``),
-    kept exactly. Why the options differ and what each measured: ``docs/concepts.md``, which
-    links the numbers in ``docs/results/``.
+    kept exactly. For GPI over its policies, score the soft ``Q`` (``GPIPolicy(entropy_weight=1)``),
+    or train with ``entropy_loss="own"`` so that ``psi[:D]`` is right on its own. Why the options
+    differ and what each measured: ``docs/concepts.md``, which links the numbers in
+    ``docs/results/``.
 
     Options (``e = psi - y`` is one twin's error; ``Q = psi . w``, plus ``psi_H`` weighted 1
     with ``entropy_in="separate"``):

@@ -129,7 +129,10 @@ class GPIPolicy(TensorDictModuleBase):
         num_samples: sampled candidate actions per library policy (besides its mean).
         include_mean: add each policy's deterministic action to the candidates.
         entropy_weight: weight of the entropy component ``psi_H`` in ``Q`` (1: the soft
-            value the agent was trained with; 0: the task's reward alone).
+            value the agent was trained with; 0: the task's reward alone). Use 1 with a critic
+            trained with ``SFSACLoss(entropy_loss="in_q")``: it learns ``psi_H`` only together
+            with the features whose weight every training task shares, so ``psi[:D] . w``
+            alone is off by their drift.
         feature_standardizer: the agents' :class:`~acsf_torchrl.modules.FeatureStandardizer`
             when psi was trained on standardised features: ``task_weights`` stay in the raw
             features' space (as eq. 9 infers them) and are mapped to psi's with
