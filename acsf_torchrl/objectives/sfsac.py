@@ -56,10 +56,8 @@ class SFSACLoss(SACLossProtocol, LossModule):
     Which configuration to use: ``psi_loss="task_metric"``, ``twin_rule="q"``,
     ``entropy_in="separate"`` and a psi with ``layer_norm=True``, the recipe default. The class
     defaults are the paper's critic (``psi_loss="per_feature"``, ``twin_rule="feature_mean"``),
-    kept exactly. For GPI over its policies, score the soft ``Q`` (``GPIPolicy(entropy_weight=1)``),
-    or train with ``entropy_loss="own"`` so that ``psi[:D]`` is right on its own. Why the options
-    differ and what each measured: ``docs/concepts.md``, which links the numbers in
-    ``docs/results/``.
+    kept exactly. For GPI, score the soft ``Q`` or train with ``entropy_loss="own"``. Why the
+    options differ and what each measured: ``docs/concepts.md`` (numbers in ``docs/results/``).
 
     Options (``e = psi - y`` is one twin's error; ``Q = psi . w``, plus ``psi_H`` weighted 1
     with ``entropy_in="separate"``):
@@ -82,11 +80,8 @@ class SFSACLoss(SACLossProtocol, LossModule):
       a ``[D', D']`` tensor for a known goal distribution; ``"l2"`` only (a quadratic form).
       With ``D = 1``, ``w = 1`` every option is SAC's squared TD error. The loss is summed
       over twins (as ``SACLoss``; eq. 12's factor 1/2 is dropped, as in SAC).
-    - ``entropy_loss`` (``entropy_in="separate"``, Q-space losses): ``"in_q"`` counts ``psi_H``'s
-      error in ``Q``'s, so a weight that every task shares (eq. 8's ``-1`` on ``||mu||^2``)
-      leaves that feature's ``psi`` and ``psi_H`` free to drift together: ``Q`` stays right,
-      the feature's successor (what GPI without entropy and other rewards read) does not;
-      ``"own"`` regresses ``psi_H`` on its own, ``loss(e[:D]) + (e_H)^2``, with ``M`` over ``w``.
+    - ``entropy_loss`` (Q-space losses, separate ``psi_H``): ``"in_q"`` counts ``psi_H``'s error in
+      ``Q``'s; ``"own"`` adds ``(e_H)^2`` to the features' loss instead (see ``psi_td_loss``).
 
     Task weights come from ``task_weight_network`` (frozen by default: its parameters are
     buffers; ``train_task_weights=True`` trains them by ``loss_task_weights``, eq. 9's fit
@@ -128,24 +123,20 @@ class SFSACLoss(SACLossProtocol, LossModule):
         twin_rule: ``"feature_mean"``, ``"q"`` or ``"elementwise"``, see above.
         entropy_in: ``"features"`` or ``"separate"``, see above.
         psi_loss: ``"per_feature"``, ``"q"`` or ``"task_metric"``, see above.
+        entropy_loss: ``"in_q"`` or ``"own"`` (``entropy_in="separate"`` only), see above.
         task_metric: ``M`` for ``psi_loss="task_metric"``; ``None`` estimates it per batch.
-        entropy_loss: with ``entropy_in="separate"``, ``"in_q"`` weighs ``psi_H``'s error inside
-            ``Q``'s, ``"own"`` regresses ``psi_H`` in a term of its own, see above.
         loss_function: distance for the psi regression: ``"l2"``, ``"l1"`` or ``"smooth_l1"``.
         alpha_init: initial temperature.
         min_alpha: lower bound of alpha (``None`` or ``0``: none), clamped as in ``SACLoss``.
         max_alpha: upper bound of alpha (``None``: none).
         fixed_alpha: keep alpha at ``alpha_init`` (``loss_alpha`` then carries no gradient).
-        target_entropy: ``"auto"`` (``-action_dim``, from ``action_spec`` or the actor's spec)
-            or a number.
+        target_entropy: ``"auto"`` (``-action_dim`` of the action spec) or a number.
         action_spec: the action spec, when the actor has none.
-        delay_actor: only ``False``: the next action comes from the online actor, as in
-            ``SACLoss`` without a value network (where a target actor is never read).
+        delay_actor: only ``False``: the online actor acts in the target, as in ``SACLoss``.
         delay_qvalue: keep target psi parameters (updated by ``SoftUpdate``); ``False``
             bootstraps on the online psi, detached.
         delay_value: accepted for ``SACLoss``'s sake; there is no value network to delay.
-        separate_losses: parameters psi shares with the actor are trained by ``loss_actor``
-            only (``SACLoss``'s meaning).
+        separate_losses: parameters psi shares with the actor train by ``loss_actor`` only.
         use_prioritized_weights: ``"auto"`` / ``True`` weigh the batch by its
             ``priority_weight`` entry when present; ``False`` ignores it.
         skip_done_states: run the actor and target psi only on next states that bootstrap:
@@ -157,11 +148,8 @@ class SFSACLoss(SACLossProtocol, LossModule):
         scalar_output_mode: with ``reduction="none"``: ``"exclude"`` the scalar diagnostics
             or keep them as ``"non_tensor"`` entries (``None`` warns and excludes, as ``SACLoss``).
         critic_loss_key: the output name of the psi loss, ``"loss_psi"`` or ``"loss_qvalue"``.
-        deactivate_vmap: loop over the twins instead of vectorising them. Vectorised
-            (``False``), a psi that is an MLP of ``Linear``, ``LayerNorm`` and elementwise
-            activations runs its twins as one batched matmul per layer
-            (:func:`~acsf_torchrl.modules.twins.stacked_forward`: vmap's numbers without its
-            per-call cost); any other psi runs under TorchRL's ``vmap``.
+        deactivate_vmap: loop over the twins (``False``: an MLP psi runs them as one batched
+            matmul per layer, ``twins.stacked_forward``; any other psi under TorchRL's vmap).
         gamma: refused, as in ``SACLoss``: set it with ``make_value_estimator(gamma=...)``.
         priority_key: refused, as in ``SACLoss``: use ``set_keys(priority=...)``.
 
