@@ -215,20 +215,13 @@ METRIC_ABLATIONS = (
     ),
     # a faster critic target: psi's components are ~1 / (1 - gamma) times a feature, and
     # Polyak-averaged bootstrapping closes a fraction tau (1 - gamma) of their gap per update
-    # (psi_1 against its exact value: critic_accuracy.md)
-    metric_acsf(
-        "acsf_metric_ln_tau",
-        scaling="none",
-        group="metric_ablation",
-        extra=("optim.tau=0.02",),
-    ),
-    # both: no constant feature to lag (its successor in closed form) and a faster target for
-    # the rest
-    metric_acsf(
-        "acsf_metric_ln_dropc_tau",
-        scaling="drop_constant",
-        group="metric_ablation",
-        extra=("optim.tau=0.02",),
+    # (psi_1 against its exact value: critic_accuracy.md); then with the constant feature dropped
+    *(
+        metric_acsf(name, scaling=scaling, group="metric_ablation", extra=("optim.tau=0.02",))
+        for name, scaling in (
+            ("acsf_metric_ln_tau", "none"),
+            ("acsf_metric_ln_dropc_tau", "drop_constant"),
+        )
     ),
     # psi_H regressed on its own (loss.entropy_loss=own): with its error inside Q's, only
     # psi_H - psi_||mu||^2 is trained for eq. 8's shared weight -1 on ||mu||^2
