@@ -4,6 +4,7 @@
     python benchmarks/halfcheetah.py --report-only   # only rewrite docs/results/halfcheetah.md
     python benchmarks/halfcheetah.py --list          # print the plan and what is done
     python benchmarks/halfcheetah.py --dry-run 300   # every run for 300 frames under benchmarks/runs_dry/
+    python benchmarks/halfcheetah.py --gpi-scoring   # after the runs: GPI's score with and without psi_H
 
 Every run is ``recipes/halfcheetah_sfsac.py`` in its own subprocess, one at a time, in its own
 folder under ``benchmarks/runs/halfcheetah/``: SF-SAC with ``w`` drawn per episode from the
@@ -15,11 +16,17 @@ none. The order puts the first SF-SAC seed and both specialists before the other
 interrupted benchmark still compares something. After every run the report is regenerated from all ``eval.csv``
 files: the return of each policy on each evaluated ``w`` at the final frame count (mean and
 std over seeds), and the zero-shot SF-SAC return as a fraction of the specialist's.
+
+``--gpi-scoring`` evaluates each finished SF-SAC seed's final checkpoint again, GPI scoring
+candidates by ``psi[:D] . w`` alone and by the soft ``Q`` (``gpi.entropy_weight`` 0 and 1), and the
+conditioned actor once more (its rows must equal the run's own: the check that the agent was
+rebuilt right), into ``gpi_scoring.csv`` beside the runs; rows already there are kept.
 """
 
 from __future__ import annotations
 
 import csv
+import importlib.util
 import os
 import shutil
 import statistics
@@ -29,10 +36,15 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import hydra
+import torch
+from omegaconf import OmegaConf
+
 # the command line shared with learning.py, beside this script (benchmarks/ is sys.path[0])
 from plan_cli import plan_parser
 
-from acsf_torchrl.training.run_state import find_checkpoint
+from acsf_torchrl.training.records import append_csv, read_csv
+from acsf_torchrl.training.run_state import find_checkpoint, load_state
 
 ROOT = Path(__file__).resolve().parents[1]
 RECIPE = ROOT / "recipes" / "halfcheetah_sfsac.py"
@@ -41,16 +53,26 @@ FRAMES = 100_000
 # the recipe's eval_weights: train set members and held-out ones
 EVAL_W = [(1.0, 1.0), (-1.0, 1.0), (0.75, 1.0), (-0.75, 1.0)]
 HELD_OUT = {(0.75, 1.0), (-0.75, 1.0)}
+# GPI settings re-evaluated (--gpi-scoring), by the name of their rows: psi_H's weight in the Q
+# that scores the candidates (0: psi[:D] . w alone, as the recipe's GPI before 2026-12-17; 1: the
+# soft Q), and with the library's mean actions as the only candidates (no sampled ones)
+GPI_SCORINGS = {
+    "gpi_entropy_weight=0": {"entropy_weight": 0.0},
+    "gpi_entropy_weight=1": {"entropy_weight": 1.0},
+    "gpi_means_entropy_weight=1": {"entropy_weight": 1.0, "num_samples": 0},
+}
 # overrides every run gets (the benchmark's budget, not the recipe's smoke default); half an
 # update per frame, as in the reacher and Meta-World recipes, so that the first SF-SAC seed and
-# the backward specialist fit one session of this 2-core machine; Adam per parameter, as the
-# first runs were recorded (optim.fused came after them)
+# the backward specialist fit one session of this 2-core machine; Adam per parameter and GPI
+# scoring psi[:D] . w alone, as the runs were recorded (optim.fused and the soft-Q GPI default
+# came after them; --gpi-scoring measures the latter)
 COMMON = [
     "threads=1",
     "eval.every_frames=20000",
     "eval.episodes=3",
     "optim.utd_ratio=0.5",
     "optim.fused=false",
+    "gpi.entropy_weight=0",
 ]
 
 
@@ -81,10 +103,7 @@ def plan(frames: int, root: Path) -> list[Run]:
 
 def read_rows(run: Run) -> list[dict[str, str]]:
     path = run.run_dir / "eval.csv"
-    if not path.is_file():
-        return []
-    with path.open() as f:
-        return list(csv.DictReader(f))
+    return read_csv(path) if path.is_file() else []
 
 
 def frames_done(run: Run) -> int:
@@ -121,6 +140,67 @@ def execute(run: Run, extra: list[str], log) -> bool:
     return done
 
 
+# ------------------------------------------------------------------------------ GPI scoring
+def recipe_module():
+    """``recipes/halfcheetah_sfsac.py`` as a module (its ``make_env``, ``make_agent``, ...)."""
+    spec = importlib.util.spec_from_file_location("halfcheetah_sfsac", RECIPE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def run_config(run: Run, extra: list[str]):
+    """The recipe config ``run`` was trained with (its command line's overrides)."""
+    with hydra.initialize_config_dir(config_dir=str(RECIPE.parent), version_base="1.3"):
+        return hydra.compose(
+            config_name=RECIPE.stem,
+            overrides=[
+                f"seed={run.seed}",
+                f"collector.total_frames={run.frames}",
+                *COMMON,
+                *run.overrides,
+                *extra,
+            ],
+        )
+
+
+def gpi_scoring(runs: list[Run], extra: list[str], out: Path) -> None:
+    """Appends to ``out`` the evaluations of the module docstring's ``--gpi-scoring``."""
+    rows = read_csv(out) if out.is_file() else []
+    done = {(int(r["seed"]), r["policy"], float(r["w_forward"]), float(r["w_ctrl"])) for r in rows}
+    recipe = None
+    for run in runs:
+        found = find_checkpoint(run.run_dir / "checkpoint")
+        if run.name != "sfsac" or frames_done(run) < run.frames or found is None:
+            continue
+        state = load_state(found)
+        if state["frames"] != run.frames:
+            continue  # not the final checkpoint: not the agent the run's table holds
+        recipe = recipe or recipe_module()
+        cfg = run_config(run, extra)
+        torch.set_num_threads(cfg.threads)
+        actor, loss = recipe.make_agent(cfg, recipe.make_env(cfg, list(cfg.train_weights), 0))
+        loss.load_state_dict(state["loss"])
+        for w in EVAL_W:
+            eval_env = recipe.make_env(cfg, [list(w)], cfg.eval.seed)
+            for name, gpi in {"conditioned": None, **GPI_SCORINGS}.items():
+                if (run.seed, name, *w) in done:
+                    continue
+                scored = OmegaConf.merge(cfg, {"gpi": gpi or {}})
+                policies = recipe.eval_policies(scored, actor, loss, torch.tensor(w))
+                torch.manual_seed(cfg.eval.seed)  # the scorings draw the same candidates
+                result = recipe.evaluate_episodes(
+                    eval_env,
+                    policies["conditioned" if gpi is None else "gpi"],
+                    num_episodes=cfg.eval.episodes,
+                    max_steps=cfg.eval.max_steps,
+                    seed=cfg.eval.seed,
+                )
+                row = {"seed": run.seed, "frames": run.frames, "policy": name}
+                append_csv(out, {**row, "w_forward": w[0], "w_ctrl": w[1], **result})
+                print(f"[halfcheetah] s{run.seed} {name} w={w}: {result['return']:.0f}", flush=True)
+
+
 # ------------------------------------------------------------------------------ report
 def final_returns(runs: list[Run]) -> dict[tuple[str, tuple[float, float]], list[float]]:
     """``{(policy, w): [return per finished seed]}`` at each run's final frame count."""
@@ -144,6 +224,62 @@ def _cell(values: list[float] | None) -> str:
     if len(values) == 1:
         return f"{values[0]:.0f} (n=1)"
     return f"{statistics.mean(values):.0f} ± {statistics.stdev(values):.0f} (n={len(values)})"
+
+
+def gpi_scoring_lines(runs: list[Run], path: Path) -> list[str]:
+    """The report's section on ``--gpi-scoring`` (none before it ran)."""
+    rows = read_csv(path) if path.is_file() else []
+    if not rows:
+        return []
+    by = {}  # (policy, w) -> {seed: return}
+    for row in rows:
+        w = (float(row["w_forward"]), float(row["w_ctrl"]))
+        by.setdefault((row["policy"], w), {})[int(row["seed"])] = float(row["return"])
+    seeds = sorted({int(r["seed"]) for r in rows})
+    # the conditioned actor evaluated again against its row in the run's eval.csv
+    own = {
+        (run.seed, (float(r["w_forward"]), float(r["w_ctrl"]))): float(r["return"])
+        for run in runs
+        if run.name == "sfsac"
+        for r in read_rows(run)
+        if int(r["frames"]) == run.frames and r["policy"] == "conditioned"
+    }
+    gaps = [
+        abs(value - own[seed, w])
+        for (policy, w), values in by.items()
+        if policy == "conditioned"
+        for seed, value in values.items()
+        if (seed, w) in own
+    ]
+    check = (
+        f" The conditioned actor re-evaluated differs from its own row in the runs' `eval.csv` by"
+        f" at most {max(gaps):.1f} over {len(gaps)} sets of episodes (the check that the agent"
+        " was rebuilt right)."
+        if gaps
+        else ""
+    )
+    lines = [
+        "",
+        "## GPI's score: with psi_H or without",
+        "",
+        f"The final checkpoints of SF-SAC seeds {', '.join(map(str, seeds))} evaluated again "
+        "(`--gpi-scoring`, the same episodes): GPI over the trained `w` and `w` itself, each "
+        "library policy proposing its mean action and `gpi.num_samples` = 4 sampled ones, each "
+        "candidate scored by `psi[:D] . w` alone (`gpi.entropy_weight=0`, how the GPI column "
+        "above was evaluated) or by the soft Q the critic was trained on "
+        "(`gpi.entropy_weight=1`), and the soft Q over the mean actions alone "
+        "(`gpi.num_samples=0`). The critic trains `psi_H` only in `psi . w + psi_H`, and "
+        "`w_ctrl = 1` for every training `w`, so `psi_ctrl` and `psi_H` are free to drift "
+        "together (as `psi_||mu||^2` on the reacher, `critic_accuracy.md`)." + check,
+        "",
+        "| w | conditioned | GPI, psi[:D] . w | GPI, soft Q | GPI, soft Q, mean actions only |",
+        "|---|---|---|---|---|",
+    ]
+    for w in EVAL_W:
+        cells = [list(by.get((name, w), {}).values()) for name in ("conditioned", *GPI_SCORINGS)]
+        mark = "*" if w in HELD_OUT else ""
+        lines.append(f"| ({w[0]:g}, {w[1]:g}){mark} | {' | '.join(_cell(c) for c in cells)} |")
+    return lines
 
 
 def write_report(runs: list[Run], out: Path) -> str:
@@ -178,6 +314,7 @@ def write_report(runs: list[Run], out: Path) -> str:
         )
     pending = [f"{r.name} s{r.seed}" for r in runs if frames_done(r) < r.frames]
     lines += ["", f"Runs not finished yet: {', '.join(pending) if pending else 'none'}."]
+    lines += gpi_scoring_lines(runs, runs[0].root / "gpi_scoring.csv")
     text = "\n".join(lines) + "\n"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
@@ -191,6 +328,9 @@ def main() -> None:
         dry_run="every run for FRAMES frames with tiny networks, under benchmarks/runs_dry/ (a smoke test)",
     )
     parser.add_argument("--frames", type=int, default=FRAMES, help="frames per run")
+    parser.add_argument(
+        "--gpi-scoring", action="store_true", help="after the runs, GPI with and without psi_H"
+    )
     args = parser.parse_args()
     root, report, extra = ROOT / "benchmarks" / "runs" / "halfcheetah", None, []
     frames = args.frames
@@ -223,6 +363,8 @@ def main() -> None:
                 if frames_done(run) < run.frames:
                     execute(run, extra, log)
                     write_report(runs, report)
+        if args.gpi_scoring:
+            gpi_scoring(runs, extra, root / "gpi_scoring.csv")
     print(write_report(runs, report))
 
 

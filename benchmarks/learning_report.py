@@ -14,7 +14,9 @@ from learning_critic import critic_diagnostics, critic_error, critic_values, ove
 from learning_plan import (
     ABLATIONS,
     ACSF,
+    ACSF_BATCHED,
     ACSF_DEFAULT,
+    ACSF_FUSED,
     ACSF_LEARNED,
     ACSF_LEARNED_DEFAULT,
     ACSF_LEARNED_ONLINE,
@@ -37,6 +39,8 @@ from learning_plan import (
     REPORT_FRAMES,
     SAC,
     SAC_LN,
+    SAC_LN_BATCHED,
+    SAC_LN_FUSED,
     SAC_TANH,
     SPLIT_LABEL,
     Run,
@@ -306,6 +310,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
     if figures["metric_ablation"]:
         lines += ["![ablation learning curves](learning_reacher_metric_ablation.png)", ""]
     lines += tables(results, metric_ablation_names, report_frames)
+    lines += _speed_settings_lines(results, [f for f in report_frames if f <= 30_000])
     lines += ["## Multi-goal reacher: the paper's critic (ACSF) vs SAC", ""]
     if figures["main"]:
         lines += ["![reacher learning curves](learning_reacher.png)", ""]
@@ -400,6 +405,61 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
     return out
 
 
+def _fresh_walls(frames: int) -> dict[str, list[float]]:
+    """Per method, the wall seconds of its fresh (not resumed) finished runs of ``frames``."""
+    timings = learning_plan.RUNS / "timings.csv"
+    walls: dict[str, list[float]] = {}
+    if timings.is_file():
+        with timings.open() as f:
+            for r in csv.DictReader(f):
+                if r["done"] == "True" and r["resumed"] == "False" and r["frames"] == str(frames):
+                    walls.setdefault(r["method"], []).append(float(r["wall_s"]))
+    return walls
+
+
+def _speed_settings_lines(results, report_frames: list[int]) -> list[str]:
+    """The section on the speed settings' learning per frame (issue 17), once a run exists."""
+    names = [
+        ACSF_DEFAULT.name,
+        ACSF_BATCHED.name,
+        ACSF_FUSED.name,
+        SAC_LN.name,
+        SAC_LN_BATCHED.name,
+        SAC_LN_FUSED.name,
+    ]
+    if not any(
+        results.get(m.name) for m in (ACSF_BATCHED, SAC_LN_BATCHED, ACSF_FUSED, SAC_LN_FUSED)
+    ):
+        return []
+    walls = _fresh_walls(30_000)
+    wall_cells = [
+        f"`{name}` {statistics.median(walls[name]) / 60:.1f} min (n={len(walls[name])})"
+        for name in names
+        if walls.get(name)
+    ]
+    lines = [
+        "## The speed settings: learning per frame (issue 17)",
+        "",
+        "`acsf_metric_ln_envs8` / `sac_ln_envs8` = the default ACSF / `sac_ln` with 8 training",
+        "envs stepped as one batch (`env.num_envs=8`, `throughput.md`'s fast path): the same",
+        "frames and updates per frame, 8 episodes at a time; `acsf_metric_ln_fused` /",
+        "`sac_ln_fused` = the same one-env runs with torch's fused Adam (`optim.fused=true`, the",
+        "recipe's default; every other row of this page ran the per-parameter Adam). Same seeds",
+        "as the one-env rows they sit under; a fused Adam rounds differently, so its runs drift",
+        "apart from theirs within noise, not bit for bit.",
+        "",
+    ]
+    if wall_cells:
+        lines += [
+            "Median wall time of a fresh 30k-frame run, each measured whenever it ran, beside"
+            " other jobs (not a speed comparison: `throughput.md` is one): "
+            + "; ".join(wall_cells)
+            + ".",
+            "",
+        ]
+    return lines + tables(results, names, report_frames)
+
+
 def _status_lines(plan_runs: list[Run]) -> list[str]:
     """A table of the plan in run order: per method and budget, the seeds done and to do."""
     stages: dict[tuple[str, int], dict[str, list[str]]] = {}
@@ -424,15 +484,7 @@ def _status_lines(plan_runs: list[Run]) -> list[str]:
             f"| {name} | {frames / 1000:g}k | {', '.join(e['done']) or '–'} | "
             f"{', '.join(e['todo']) or '–'} | {'; '.join(e['why'])} |"
         )
-    timings = learning_plan.RUNS / "timings.csv"
-    walls = []
-    if timings.is_file():
-        with timings.open() as f:
-            walls = [
-                float(r["wall_s"])
-                for r in csv.DictReader(f)
-                if r["done"] == "True" and r["resumed"] == "False" and r["frames"] == "30000"
-            ]
+    walls = [w for per_method in _fresh_walls(30_000).values() for w in per_method]
     lines.append("")
     if walls:
         lines.append(

@@ -163,6 +163,7 @@ def eval_policies(cfg: DictConfig, actor, loss: LossModule, w: torch.Tensor) -> 
         library,  # the actor conditioned on each trained w, and on w itself
         task_weights=w,
         num_samples=cfg.gpi.num_samples,
+        entropy_weight=cfg.gpi.entropy_weight,
         goal_key=keys.TASK_WEIGHTS,
     )
     return {"conditioned": actor, "gpi": gpi}

@@ -59,6 +59,8 @@ loss:                       # SFSACLoss options (sac ignores them); see its docs
 
 gpi:
   num_samples: 4            # sampled actions per library policy at each step (plus its mean)
+  entropy_weight: 1.0       # weight of psi_H in the Q that scores the candidates: 1, the soft Q psi was trained
+                            # on (psi_H is learned only beside psi_ctrl, whose w_ctrl = 1 is shared); 0: psi[:D] . w
 
 eval:
   every_frames: 10000       # evaluate after every this many frames (and at the end)

@@ -128,11 +128,12 @@ class GPIPolicy(TensorDictModuleBase):
             (``[*B, D]``: a batch of envs with a task each), instead of ``task_weights``.
         num_samples: sampled candidate actions per library policy (besides its mean).
         include_mean: add each policy's deterministic action to the candidates.
-        entropy_weight: weight of the entropy component ``psi_H`` in ``Q`` (1: the soft
-            value the agent was trained with; 0: the task's reward alone). Use 1 with a critic
-            trained with ``SFSACLoss(entropy_loss="in_q")``: it learns ``psi_H`` only together
-            with the features whose weight every training task shares, so ``psi[:D] . w``
-            alone is off by their drift.
+        entropy_weight: weight of the entropy component ``psi_H`` in ``Q`` (1, the default:
+            the soft value the agent was trained with; 0: the task's reward alone). Keep 1 for
+            a critic trained with ``SFSACLoss(entropy_loss="in_q")``: it learns ``psi_H`` only
+            together with the features whose weight every training task shares, so
+            ``psi[:D] . w`` alone is off by their drift (measured in ``docs/results/transfer*.md``
+            and ``halfcheetah.md``).
         feature_standardizer: the agents' :class:`~acsf_torchrl.modules.FeatureStandardizer`
             when psi was trained on standardised features: ``task_weights`` stay in the raw
             features' space (as eq. 9 infers them) and are mapped to psi's with
@@ -176,7 +177,7 @@ class GPIPolicy(TensorDictModuleBase):
         task_weights_key: NestedKey | None = None,
         num_samples: int = 8,
         include_mean: bool = True,
-        entropy_weight: float = 0.0,
+        entropy_weight: float = 1.0,
         top_k: int | None = None,
         feature_standardizer: FeatureStandardizer | None = None,
         observation_key: NestedKey = keys.OBSERVATION,

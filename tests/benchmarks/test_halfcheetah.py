@@ -59,3 +59,23 @@ class TestHalfCheetahBenchmark:
             hc.execute(without, [], log)
         assert commands[0][-1] == "resume=true" and with_ckpt.run_dir.is_dir()
         assert "resume=true" not in commands[1] and not without.run_dir.exists()
+
+    def test_gpi_scoring_section_pairs_the_scorings_and_checks_the_rebuilt_actor(self, tmp_path):
+        sf0, back, fwd, sf1, sf2 = hc.plan(1000, tmp_path)
+        runs = [sf0, back, fwd, sf1, sf2]
+        assert hc.gpi_scoring_lines(runs, tmp_path / "gpi_scoring.csv") == []  # not run yet
+        write_eval(sf1, [(1000, "conditioned", -1.0, 100.0)])
+        write_eval(sf2, [(1000, "conditioned", -1.0, 50.0)])
+        lines = ["seed,frames,policy,w_forward,w_ctrl,return"]
+        for seed, cond, hard, soft in ((1, 100.0, 10.0, 90.0), (2, 53.0, 30.0, 70.0)):
+            lines += [
+                f"{seed},1000,conditioned,-1.0,1.0,{cond}",
+                f"{seed},1000,gpi_entropy_weight=0,-1.0,1.0,{hard}",
+                f"{seed},1000,gpi_entropy_weight=1,-1.0,1.0,{soft}",
+            ]
+        (tmp_path / "gpi_scoring.csv").write_text("\n".join(lines) + "\n")
+        text = "\n".join(hc.gpi_scoring_lines(runs, tmp_path / "gpi_scoring.csv"))
+        assert "| (-1, 1) | 76 ± 33 (n=2) | 20 ± 14 (n=2) | 80 ± 14 (n=2) | - |" in text
+        assert "| (1, 1) | - | - | - | - |" in text
+        assert "seeds 1, 2" in text
+        assert "by at most 3.0 over 2 sets of episodes" in text  # seed 2: 53 against 50
