@@ -54,18 +54,18 @@ FRAMES = 100_000
 EVAL_W = [(1.0, 1.0), (-1.0, 1.0), (0.75, 1.0), (-0.75, 1.0)]
 HELD_OUT = {(0.75, 1.0), (-0.75, 1.0)}
 # GPI settings re-evaluated (--gpi-scoring), by the name of their rows: psi_H's weight in the Q
-# that scores the candidates (0: psi[:D] . w alone, as the recipe's GPI before 2026-12-17; 1: the
-# soft Q), and with the library's mean actions as the only candidates (no sampled ones)
+# that scores the candidates (0: psi[:D] . w alone, as the runs' own GPI rows were evaluated; 1:
+# the soft Q), and with the library's mean actions as the only candidates (no sampled ones)
 GPI_SCORINGS = {
-    "gpi_entropy_weight=0": {"entropy_weight": 0.0},
-    "gpi_entropy_weight=1": {"entropy_weight": 1.0},
+    "gpi_entropy_weight=0": {"entropy_weight": 0.0, "num_samples": 4},
+    "gpi_entropy_weight=1": {"entropy_weight": 1.0, "num_samples": 4},
     "gpi_means_entropy_weight=1": {"entropy_weight": 1.0, "num_samples": 0},
 }
 # overrides every run gets (the benchmark's budget, not the recipe's smoke default); half an
 # update per frame, as in the reacher and Meta-World recipes, so that the first SF-SAC seed and
 # the backward specialist fit one session of this 2-core machine; Adam per parameter and GPI
-# scoring psi[:D] . w alone, as the runs were recorded (optim.fused and the soft-Q GPI default
-# came after them; --gpi-scoring measures the latter)
+# scoring 4 sampled actions per policy besides its mean by psi[:D] . w alone, as the runs were
+# recorded (optim.fused and the recipe's GPI defaults came after them: --gpi-scoring measures them)
 COMMON = [
     "threads=1",
     "eval.every_frames=20000",
@@ -73,6 +73,7 @@ COMMON = [
     "optim.utd_ratio=0.5",
     "optim.fused=false",
     "gpi.entropy_weight=0",
+    "gpi.num_samples=4",
 ]
 
 
@@ -251,7 +252,9 @@ def gpi_scoring_lines(runs: list[Run], path: Path) -> list[str]:
         for seed, value in values.items()
         if (seed, w) in own
     ]
-    check = (
+    unkept = [str(r.seed) for r in runs if r.name == "sfsac" and r.seed not in seeds]
+    check = f" Seed {', '.join(unkept)}: its final checkpoint was not kept." if unkept else ""
+    check += (
         f" The conditioned actor re-evaluated differs from its own row in the runs' `eval.csv` by"
         f" at most {max(gaps):.1f} over {len(gaps)} sets of episodes (the check that the agent"
         " was rebuilt right)."
@@ -260,7 +263,7 @@ def gpi_scoring_lines(runs: list[Run], path: Path) -> list[str]:
     )
     lines = [
         "",
-        "## GPI's score: with psi_H or without",
+        "## GPI's candidates and their score",
         "",
         f"The final checkpoints of SF-SAC seeds {', '.join(map(str, seeds))} evaluated again "
         "(`--gpi-scoring`, the same episodes): GPI over the trained `w` and `w` itself, each "

@@ -58,7 +58,8 @@ loss:                       # SFSACLoss options (sac ignores them); see its docs
   alpha_init: 1.0           # initial SAC temperature (tuned after that; TorchRL's SAC recipe: 1.0)
 
 gpi:
-  num_samples: 4            # sampled actions per library policy at each step (plus its mean)
+  num_samples: 0            # sampled actions per library policy at each step besides its mean (more candidates
+                            # let the max over Q pick its errors: halfcheetah.md's GPI scoring section)
   entropy_weight: 1.0       # weight of psi_H in the Q that scores the candidates: 1, the soft Q psi was trained
                             # on (psi_H is learned only beside psi_ctrl, whose w_ctrl = 1 is shared); 0: psi[:D] . w
 
