@@ -431,12 +431,6 @@ def _speed_settings_lines(results, report_frames: list[int]) -> list[str]:
         results.get(m.name) for m in (ACSF_BATCHED, SAC_LN_BATCHED, ACSF_FUSED, SAC_LN_FUSED)
     ):
         return []
-    walls = _fresh_walls(30_000)
-    wall_cells = [
-        f"`{name}` {statistics.median(walls[name]) / 60:.1f} min (n={len(walls[name])})"
-        for name in names
-        if walls.get(name)
-    ]
     lines = [
         "## The speed settings: learning per frame (issue 17)",
         "",
@@ -446,17 +440,9 @@ def _speed_settings_lines(results, report_frames: list[int]) -> list[str]:
         "`sac_ln_fused` = the same one-env runs with torch's fused Adam (`optim.fused=true`, the",
         "recipe's default; every other row of this page ran the per-parameter Adam). Same seeds",
         "as the one-env rows they sit under; a fused Adam rounds differently, so its runs drift",
-        "apart from theirs within noise, not bit for bit.",
+        "apart from theirs within noise, not bit for bit. Their speed: `throughput.md`.",
         "",
     ]
-    if wall_cells:
-        lines += [
-            "Median wall time of a fresh 30k-frame run, each measured whenever it ran, beside"
-            " other jobs (not a speed comparison: `throughput.md` is one): "
-            + "; ".join(wall_cells)
-            + ".",
-            "",
-        ]
     return lines + tables(results, names, report_frames)
 
 
