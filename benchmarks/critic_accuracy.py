@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 from functools import partial
 from pathlib import Path
 
@@ -181,8 +182,10 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
             slope_den.append((psi_d * mc).sum(0))
             if kept[0]:
                 psi_1.append(psi[..., 0].mean())
+        corr_within = within_goal_corr(q_hat, q_mc)
         q_hat, q_mc = torch.cat(q_hat), torch.cat(q_mc)
         row = {
+            "corr_within": corr_within,
             "q_hat": q_hat.mean().item(),
             "q_mc": q_mc.mean().item(),
             "abs_err": (q_hat - q_mc).abs().mean().item(),
@@ -204,6 +207,14 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
     return out
 
 
+def within_goal_corr(q_hat: list[torch.Tensor], q_mc: list[torch.Tensor]) -> float:
+    """The mean over goals of corr(Q, MC) over each goal's states: blind to a bias per goal,
+    which the pooled corr counts against the critic (a goal's Q all too high lowers it)."""
+    return statistics.mean(
+        torch.corrcoef(torch.stack([q, mc]))[0, 1].item() for q, mc in zip(q_hat, q_mc, strict=True)
+    )
+
+
 def polyak_reach(updates: int, gamma: float, tau: float = 0.005) -> float:
     """psi_1 after ``updates`` Polyak-averaged TD updates from 0 (online net exact each step)."""
     return (1 - (1 - tau * (1 - gamma)) ** updates) / (1 - gamma)
@@ -221,14 +232,18 @@ def write_report(results: dict[str, dict], out: Path) -> None:
         "`same twin`: how often the paper's rule (lower mean of psi) picks the lower-Q twin",
         "(0.5 = a coin flip for Q).",
         "",
-        "| run | frames | features | twin rule | entropy in | split | mean Q | mean MC | mean abs(Q - MC) | corr(Q, MC) over states | same twin |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "`corr within goals`: the mean over goals of corr(Q, MC) over each goal's states, blind",
+        "to a bias per goal (the pooled corr counts it); – where the run was measured before it.",
+        "",
+        "| run | frames | features | twin rule | entropy in | split | mean Q | mean MC | mean abs(Q - MC) | corr(Q, MC) over states | corr within goals | same twin |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in results.items():
         for split, s in r["splits"].items():
             lines.append(
                 f"| {name}{' *' if 'source' in r else ''} | {r['frames'] / 1000:g}k | {r['features']} | {r['twin_rule']} | {r['entropy_in']} | {split} | "
                 f"{s['q_hat']:.2f} | {s['q_mc']:.2f} | {s['abs_err']:.2f} | {s['corr']:.2f} | "
+                + (f"{s['corr_within']:.2f} | " if "corr_within" in s else "– | ")
                 + (f"{s['twin_agreement']:.2f} |" if "twin_agreement" in s else "– |")
             )
     acsf = {n: r for n, r in results.items() if "psi_abs_err" in next(iter(r["splits"].values()))}
@@ -277,12 +292,15 @@ def checkpoint_frames(run_dir: Path) -> int | None:
     return None if found is None else int(load_state(found)["frames"])
 
 
-def measure(run_dir: Path) -> dict | None:
-    """The run's saved numbers, (re)measured first when its checkpoint is newer than them."""
+def measure(run_dir: Path, *, again: bool = False) -> dict | None:
+    """The run's saved numbers, (re)measured first when its checkpoint is newer than them
+    (``again``: also when it is as new, to fill in what older measurements lacked)."""
     saved = run_dir / RESULT_NAME
     old = json.loads(saved.read_text()) if saved.is_file() else None
     frames = checkpoint_frames(run_dir)
-    if frames is None or (old is not None and old["frames"] >= frames):
+    if frames is None or (
+        old is not None and (old["frames"] > frames or (old["frames"] == frames and not again))
+    ):
         return old
     got = critic_vs_returns(run_dir)
     if got is None:
@@ -300,6 +318,9 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=lp.RESULTS / "critic_accuracy.md")
     parser.add_argument("--report-only", action="store_true", help="measure nothing")
     parser.add_argument(
+        "--again", action="store_true", help="measure runs whose checkpoint was measured already"
+    )
+    parser.add_argument(
         "--runs-root", type=Path, default=lp.RUNS, help="where the page's runs are looked up"
     )
     args = parser.parse_args()
@@ -311,7 +332,7 @@ def main() -> None:
     )
     if not args.report_only:
         for run_dir in args.runs or all_runs:
-            measure(run_dir)
+            measure(run_dir, again=args.again)
     results = {
         p.name: json.loads((p / RESULT_NAME).read_text())
         for p in all_runs

@@ -55,6 +55,15 @@ class TestSoftReturn:
         torch.testing.assert_close(per_feature @ self.w, q)
 
 
+def test_within_goal_corr_ignores_a_bias_per_goal():
+    q = torch.tensor([0.0, 1.0, 2.0])
+    mc = [q - 1.0, q + 5.0]  # each goal's Q follows its returns, with a bias of its own
+    q_hat = [q + 10.0, q]  # pooled: the high-Q goal is the low-return one
+    pooled = torch.corrcoef(torch.stack([torch.cat(q_hat), torch.cat(mc)]))[0, 1]
+    assert pooled < 0
+    assert ca.within_goal_corr(q_hat, mc) == pytest.approx(1.0)
+
+
 def test_polyak_reach():
     gamma, tau = 0.99, 0.005
     assert ca.polyak_reach(0, gamma) == 0.0
@@ -85,6 +94,8 @@ class TestCache:
         saved = json.loads((run_dir / ca.RESULT_NAME).read_text())
         assert saved["frames"] == 100000
         assert not list(run_dir.glob("*.tmp"))  # written atomically, nothing left behind
+        assert ca.measure(run_dir)["frames"] == 100000 and len(calls) == 1  # as new: kept
+        assert ca.measure(run_dir, again=True)["frames"] == 100000 and len(calls) == 2
 
     def test_page_marks_recovered_rows(self, tmp_path):
         out = tmp_path / "page.md"
@@ -93,5 +104,6 @@ class TestCache:
         )
         text = out.read_text()
         assert "| a_s0 | 100k | learned | feature_mean | separate | train |" in text
+        assert "| 2.00 | 0.10 | – | 0.50 |" in text  # measured before corr within goals
         assert "| b_s1 * | 100k |" in text
         assert text.rstrip().endswith("\\* from an old page.")
