@@ -4,7 +4,7 @@
     python benchmarks/halfcheetah.py --report-only   # only rewrite docs/results/halfcheetah.md
     python benchmarks/halfcheetah.py --list          # print the plan and what is done
     python benchmarks/halfcheetah.py --dry-run 300   # every run for 300 frames under benchmarks/runs_dry/
-    python benchmarks/halfcheetah.py --gpi-scoring   # after the runs: GPI's score with and without psi_H
+    python benchmarks/halfcheetah.py --gpi-scoring   # after the runs: GPI's candidates and score
 
 Every run is ``recipes/halfcheetah_sfsac.py`` in its own subprocess, one at a time, in its own
 folder under ``benchmarks/runs/halfcheetah/``: SF-SAC with ``w`` drawn per episode from the
@@ -17,9 +17,9 @@ interrupted benchmark still compares something. After every run the report is re
 files: the return of each policy on each evaluated ``w`` at the final frame count (mean and
 std over seeds), and the zero-shot SF-SAC return as a fraction of the specialist's.
 
-``--gpi-scoring`` evaluates each finished SF-SAC seed's final checkpoint again, GPI scoring
-candidates by ``psi[:D] . w`` alone and by the soft ``Q`` (``gpi.entropy_weight`` 0 and 1), and the
-conditioned actor once more (its rows must equal the run's own: the check that the agent was
+``--gpi-scoring`` evaluates each finished SF-SAC seed's final checkpoint again under each of
+``GPI_SCORINGS`` (which candidates GPI proposes, and whether ``psi_H`` is in the ``Q`` that scores
+them), and the conditioned actor once more (its rows must equal the run's own: the check that the agent was
 rebuilt right), into ``gpi_scoring.csv`` beside the runs; rows already there are kept.
 """
 
@@ -45,6 +45,7 @@ from plan_cli import plan_parser
 
 from acsf_torchrl.training.records import append_csv, read_csv
 from acsf_torchrl.training.run_state import find_checkpoint, load_state
+from acsf_torchrl.transfer import evaluate_episodes
 
 ROOT = Path(__file__).resolve().parents[1]
 RECIPE = ROOT / "recipes" / "halfcheetah_sfsac.py"
@@ -56,10 +57,13 @@ HELD_OUT = {(0.75, 1.0), (-0.75, 1.0)}
 # GPI settings re-evaluated (--gpi-scoring), by the name of their rows: psi_H's weight in the Q
 # that scores the candidates (0: psi[:D] . w alone, as the runs' own GPI rows were evaluated; 1:
 # the soft Q), and with the library's mean actions as the only candidates (no sampled ones)
-GPI_SCORINGS = {
-    "gpi_entropy_weight=0": {"entropy_weight": 0.0, "num_samples": 4},
-    "gpi_entropy_weight=1": {"entropy_weight": 1.0, "num_samples": 4},
-    "gpi_means_entropy_weight=1": {"entropy_weight": 1.0, "num_samples": 0},
+GPI_SCORINGS = {  # row name: (the report's column, the gpi.* settings)
+    "gpi_entropy_weight=0": ("GPI, psi[:D] . w", {"entropy_weight": 0.0, "num_samples": 4}),
+    "gpi_entropy_weight=1": ("GPI, soft Q", {"entropy_weight": 1.0, "num_samples": 4}),
+    "gpi_means_entropy_weight=1": (
+        "GPI, soft Q, mean actions only",
+        {"entropy_weight": 1.0, "num_samples": 0},
+    ),
 }
 # overrides every run gets (the benchmark's budget, not the recipe's smoke default); half an
 # update per frame, as in the reacher and Meta-World recipes, so that the first SF-SAC seed and
@@ -102,9 +106,16 @@ def plan(frames: int, root: Path) -> list[Run]:
     ]
 
 
-def read_rows(run: Run) -> list[dict[str, str]]:
-    path = run.run_dir / "eval.csv"
+def _rows(path: Path) -> list[dict[str, str]]:
     return read_csv(path) if path.is_file() else []
+
+
+def _w(row: dict[str, str]) -> tuple[float, float]:
+    return float(row["w_forward"]), float(row["w_ctrl"])
+
+
+def read_rows(run: Run) -> list[dict[str, str]]:
+    return _rows(run.run_dir / "eval.csv")
 
 
 def frames_done(run: Run) -> int:
@@ -167,8 +178,7 @@ def run_config(run: Run, extra: list[str]):
 
 def gpi_scoring(runs: list[Run], extra: list[str], out: Path) -> None:
     """Appends to ``out`` the evaluations of the module docstring's ``--gpi-scoring``."""
-    rows = read_csv(out) if out.is_file() else []
-    done = {(int(r["seed"]), r["policy"], float(r["w_forward"]), float(r["w_ctrl"])) for r in rows}
+    done = {(int(r["seed"]), r["policy"], *_w(r)) for r in _rows(out)}
     recipe = None
     for run in runs:
         found = find_checkpoint(run.run_dir / "checkpoint")
@@ -184,13 +194,14 @@ def gpi_scoring(runs: list[Run], extra: list[str], out: Path) -> None:
         loss.load_state_dict(state["loss"])
         for w in EVAL_W:
             eval_env = recipe.make_env(cfg, [list(w)], cfg.eval.seed)
-            for name, gpi in {"conditioned": None, **GPI_SCORINGS}.items():
+            settings = {name: gpi for name, (_, gpi) in GPI_SCORINGS.items()}
+            for name, gpi in {"conditioned": None, **settings}.items():
                 if (run.seed, name, *w) in done:
                     continue
                 scored = OmegaConf.merge(cfg, {"gpi": gpi or {}})
                 policies = recipe.eval_policies(scored, actor, loss, torch.tensor(w))
                 torch.manual_seed(cfg.eval.seed)  # the scorings draw the same candidates
-                result = recipe.evaluate_episodes(
+                result = evaluate_episodes(
                     eval_env,
                     policies["conditioned" if gpi is None else "gpi"],
                     num_episodes=cfg.eval.episodes,
@@ -214,7 +225,7 @@ def final_returns(runs: list[Run]) -> dict[tuple[str, tuple[float, float]], list
             if int(row["frames"]) != run.frames:
                 continue
             policy = row["policy"] if run.name == "sfsac" else run.name
-            w = (float(row["w_forward"]), float(row["w_ctrl"]))
+            w = _w(row)
             out.setdefault((policy, w), []).append(float(row["return"]))
     return out
 
@@ -229,17 +240,16 @@ def _cell(values: list[float] | None) -> str:
 
 def gpi_scoring_lines(runs: list[Run], path: Path) -> list[str]:
     """The report's section on ``--gpi-scoring`` (none before it ran)."""
-    rows = read_csv(path) if path.is_file() else []
+    rows = _rows(path)
     if not rows:
         return []
     by = {}  # (policy, w) -> {seed: return}
     for row in rows:
-        w = (float(row["w_forward"]), float(row["w_ctrl"]))
-        by.setdefault((row["policy"], w), {})[int(row["seed"])] = float(row["return"])
+        by.setdefault((row["policy"], _w(row)), {})[int(row["seed"])] = float(row["return"])
     seeds = sorted({int(r["seed"]) for r in rows})
     # the conditioned actor evaluated again against its row in the run's eval.csv
     own = {
-        (run.seed, (float(r["w_forward"]), float(r["w_ctrl"]))): float(r["return"])
+        (run.seed, _w(r)): float(r["return"])
         for run in runs
         if run.name == "sfsac"
         for r in read_rows(run)
@@ -275,8 +285,8 @@ def gpi_scoring_lines(runs: list[Run], path: Path) -> list[str]:
         "`w_ctrl = 1` for every training `w`, so `psi_ctrl` and `psi_H` are free to drift "
         "together (as `psi_||mu||^2` on the reacher, `critic_accuracy.md`)." + check,
         "",
-        "| w | conditioned | GPI, psi[:D] . w | GPI, soft Q | GPI, soft Q, mean actions only |",
-        "|---|---|---|---|---|",
+        "| w | conditioned | " + " | ".join(label for label, _ in GPI_SCORINGS.values()) + " |",
+        "|---|---|" + "---|" * len(GPI_SCORINGS),
     ]
     for w in EVAL_W:
         cells = [list(by.get((name, w), {}).values()) for name in ("conditioned", *GPI_SCORINGS)]
@@ -332,7 +342,7 @@ def main() -> None:
     )
     parser.add_argument("--frames", type=int, default=FRAMES, help="frames per run")
     parser.add_argument(
-        "--gpi-scoring", action="store_true", help="after the runs, GPI with and without psi_H"
+        "--gpi-scoring", action="store_true", help="after the runs, GPI_SCORINGS re-evaluated"
     )
     args = parser.parse_args()
     root, report, extra = ROOT / "benchmarks" / "runs" / "halfcheetah", None, []

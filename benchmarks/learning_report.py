@@ -419,18 +419,10 @@ def _fresh_walls(frames: int) -> dict[str, list[float]]:
 
 def _speed_settings_lines(results, report_frames: list[int]) -> list[str]:
     """The section on the speed settings' learning per frame (issue 17), once a run exists."""
-    names = [
-        ACSF_DEFAULT.name,
-        ACSF_BATCHED.name,
-        ACSF_FUSED.name,
-        SAC_LN.name,
-        SAC_LN_BATCHED.name,
-        SAC_LN_FUSED.name,
-    ]
-    if not any(
-        results.get(m.name) for m in (ACSF_BATCHED, SAC_LN_BATCHED, ACSF_FUSED, SAC_LN_FUSED)
-    ):
+    speed = {ACSF_DEFAULT: (ACSF_BATCHED, ACSF_FUSED), SAC_LN: (SAC_LN_BATCHED, SAC_LN_FUSED)}
+    if not any(results.get(m.name) for ms in speed.values() for m in ms):
         return []
+    names = [m.name for one_env, ms in speed.items() for m in (one_env, *ms)]
     lines = [
         "## The speed settings: learning per frame (issue 17)",
         "",
