@@ -426,6 +426,9 @@ def plan() -> list[Run]:
     # learning per frame, against acsf_metric_ln / sac_ln's seeds at 30k
     runs += [Run(m, seed, 30_000) for seed in (0, 1, 2) for m in (ACSF_BATCHED, SAC_LN_BATCHED)]
     runs += [Run(m, seed, 30_000) for seed in (0, 1, 2) for m in (ACSF_FUSED, SAC_LN_FUSED)]
+    # stage 8: a third Meta-World seed of the residual feature and of SAC (reach's success at
+    # one evaluation is 5 episodes: 2 seeds left the target to the noise)
+    runs += [Run(m, 2, 100_000) for m in (MW_ACSF_RESIDUAL, MW_SAC_LN)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
 
 

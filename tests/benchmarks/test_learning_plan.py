@@ -50,7 +50,12 @@ class TestPlan:
         # issue 17's runs were appended: the runs planned before them keep their order
         runs = lp.plan()
         batched = [r for r in runs if r.method.group == "batched"]
-        assert runs[-len(batched) :] == batched
+        start = runs.index(batched[0])
+        assert runs[start : start + len(batched)] == batched
+        # after them only runs appended later, each a new seed of a method planned before
+        for run in runs[start + len(batched) :]:
+            assert run.method.group != "batched"
+            assert any(r.method == run.method and r.seed != run.seed for r in runs[:start])
         names = ("acsf_metric_ln_envs8", "sac_ln_envs8", "acsf_metric_ln_fused", "sac_ln_fused")
         assert {(r.method.name, r.seed, r.frames) for r in batched} == {
             (m, s, 30_000) for m in names for s in (0, 1, 2)
