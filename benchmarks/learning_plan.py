@@ -325,6 +325,17 @@ ACSF_FUSED = metric_acsf("acsf_metric_ln_fused", scaling="none", group="batched"
 SAC_LN_FUSED = Method(
     "sac_ln_fused", REACHER_RECIPE, "sac", (*LAYER_NORM, *FUSED_ADAM), group="batched"
 )
+# issue 17's second step, the loop's own overhead: the fused rows with replay batches drawn 64
+# updates at a time (`sample_batches`, the recipe's default), and the actor's actions drawn
+# directly (`SamplingPolicy`: the same actions bit for bit, every row after it has it). The
+# samples come in another order from the same RNG: the runs drift apart within noise
+FAST_LOOP = (*FUSED_ADAM, "replay_buffer.batches_per_call=64")
+ACSF_FASTLOOP = metric_acsf(
+    "acsf_metric_ln_fastloop", scaling="none", group="batched", extra=FAST_LOOP
+)
+SAC_LN_FASTLOOP = Method(
+    "sac_ln_fastloop", REACHER_RECIPE, "sac", (*LAYER_NORM, *FAST_LOOP), group="batched"
+)
 # every method by name (the SAC runs made before `sac` had ReLU in Q like psi included)
 METHODS = {
     m.name: m
@@ -353,6 +364,8 @@ METHODS = {
         SAC_LN_BATCHED,
         ACSF_FUSED,
         SAC_LN_FUSED,
+        ACSF_FASTLOOP,
+        SAC_LN_FASTLOOP,
     )
 }
 MW_SPLITS = ("reach-v3", "door-close-v3")  # the Meta-World recipe's eval.csv "split" column
@@ -426,6 +439,7 @@ def plan() -> list[Run]:
     # learning per frame, against acsf_metric_ln / sac_ln's seeds at 30k
     runs += [Run(m, seed, 30_000) for seed in (0, 1, 2) for m in (ACSF_BATCHED, SAC_LN_BATCHED)]
     runs += [Run(m, seed, 30_000) for seed in (0, 1, 2) for m in (ACSF_FUSED, SAC_LN_FUSED)]
+    runs += [Run(m, seed, 30_000) for seed in (0, 1, 2) for m in (ACSF_FASTLOOP, SAC_LN_FASTLOOP)]
     # stage 8: a third Meta-World seed of the residual feature and of SAC (reach's success at
     # one evaluation is 5 episodes: 2 seeds left the target to the noise)
     runs += [Run(m, 2, 100_000) for m in (MW_ACSF_RESIDUAL, MW_SAC_LN)]

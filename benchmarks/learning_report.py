@@ -16,6 +16,7 @@ from learning_plan import (
     ACSF,
     ACSF_BATCHED,
     ACSF_DEFAULT,
+    ACSF_FASTLOOP,
     ACSF_FUSED,
     ACSF_LEARNED,
     ACSF_LEARNED_DEFAULT,
@@ -40,6 +41,7 @@ from learning_plan import (
     SAC,
     SAC_LN,
     SAC_LN_BATCHED,
+    SAC_LN_FASTLOOP,
     SAC_LN_FUSED,
     SAC_TANH,
     SPLIT_LABEL,
@@ -419,7 +421,10 @@ def _fresh_walls(frames: int) -> dict[str, list[float]]:
 
 def _speed_settings_lines(results, report_frames: list[int]) -> list[str]:
     """The section on the speed settings' learning per frame (issue 17), once a run exists."""
-    speed = {ACSF_DEFAULT: (ACSF_BATCHED, ACSF_FUSED), SAC_LN: (SAC_LN_BATCHED, SAC_LN_FUSED)}
+    speed = {
+        ACSF_DEFAULT: (ACSF_BATCHED, ACSF_FUSED, ACSF_FASTLOOP),
+        SAC_LN: (SAC_LN_BATCHED, SAC_LN_FUSED, SAC_LN_FASTLOOP),
+    }
     if not any(results.get(m.name) for ms in speed.values() for m in ms):
         return []
     names = [m.name for one_env, ms in speed.items() for m in (one_env, *ms)]
@@ -432,7 +437,11 @@ def _speed_settings_lines(results, report_frames: list[int]) -> list[str]:
         "`sac_ln_fused` = the same one-env runs with torch's fused Adam (`optim.fused=true`, the",
         "recipe's default; every other row of this page ran the per-parameter Adam). Same seeds",
         "as the one-env rows they sit under; a fused Adam rounds differently, so its runs drift",
-        "apart from theirs within noise, not bit for bit. Their speed: `throughput.md`.",
+        "apart from theirs within noise, not bit for bit. `acsf_metric_ln_fastloop` /",
+        "`sac_ln_fastloop` = the fused rows' settings run by the loop with replay batches drawn",
+        "64 updates at a time and the actor's actions drawn directly (`sample_batches`,",
+        "`SamplingPolicy`): the same distributions, the samples in another order. Their speed:",
+        "`throughput.md`.",
         "",
     ]
     return lines + tables(results, names, report_frames)

@@ -45,6 +45,7 @@ from acsf_torchrl.envs import (
 from acsf_torchrl.modules import SuccessorFeatureNet, make_actor
 from acsf_torchrl.objectives import SFSACLoss
 from acsf_torchrl.training.agent import get_device, make_replay_buffer
+from acsf_torchrl.training.collection import collection_policy
 from acsf_torchrl.training.config import check_compatible, config_value
 from acsf_torchrl.training.loop import crossed
 from acsf_torchrl.training.records import (
@@ -268,7 +269,7 @@ def train(cfg: DictConfig) -> Path:
     # --- the loop: collect -> extend -> sample -> update -> log (-> evaluate, checkpoint)
     collector = Collector(
         env,
-        actor,
+        collection_policy(actor, buffer),  # the actor's random actions, drawn directly
         frames_per_batch=cfg.collector.frames_per_batch,
         total_frames=total - frames,
         init_random_frames=max(cfg.collector.init_random_frames - frames, 0),

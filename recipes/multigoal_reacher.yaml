@@ -53,6 +53,9 @@ replay_buffer:
                             # every process of the run, a resume refills them from the checkpoint)
   relabel_goals: 0.0        # ACSF only: fraction of each batch given another train goal (GoalRelabel;
                             # exact for successor features, whose phi does not depend on the goal)
+  batches_per_call: 64      # updates whose batches one buffer.sample() draws (then split): one gather
+                            # over the stored entries instead of one per update, the same distribution,
+                            # the draws in another order than 1 (a sample() per update, as before)
 
 optim:
   batch_size: 256           # transitions per gradient update

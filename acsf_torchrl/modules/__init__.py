@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from acsf_torchrl.modules.actor import GaussianHead, make_actor
+from acsf_torchrl.modules.actor import GaussianHead, SamplingPolicy, make_actor, sampling_policy
 from acsf_torchrl.modules.feature_scaling import FeatureStandardizer
 from acsf_torchrl.modules.fixed_task_weights import FixedTaskWeights
 from acsf_torchrl.modules.networks import FeatureNet, SuccessorFeatureNet, TaskWeightNet
@@ -28,8 +28,10 @@ __all__ = [
     "ReacherL2TaskWeights",
     "ResidualFeatures",
     "ResidualTaskWeights",
+    "SamplingPolicy",
     "SuccessorFeatureNet",
     "TaskWeightNet",
     "make_actor",
+    "sampling_policy",
     "stacked_forward",
 ]

@@ -1,19 +1,27 @@
-"""The goal-conditioned SAC actor: a TorchRL ProbabilisticActor with a TanhNormal head."""
+"""The goal-conditioned SAC actor (a TorchRL ProbabilisticActor with a TanhNormal head), and
+the policy a collector runs it as (:func:`sampling_policy`)."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
 import torch
-from tensordict.nn import NormalParamExtractor, TensorDictModule
+from tensordict import TensorDictBase
+from tensordict.nn import (
+    InteractionType,
+    NormalParamExtractor,
+    TensorDictModule,
+    TensorDictModuleBase,
+    interaction_type,
+)
 from tensordict.utils import NestedKey
 from torch import nn
-from torchrl.data import Bounded
+from torchrl.data import Bounded, Composite
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal
 
 from acsf_torchrl import keys
 
-__all__ = ["GaussianHead", "make_actor"]
+__all__ = ["GaussianHead", "SamplingPolicy", "make_actor", "sampling_policy"]
 
 
 class GaussianHead(nn.Module):
@@ -140,3 +148,81 @@ def make_actor(
         distribution_kwargs={"low": action_spec.space.low, "high": action_spec.space.high},
         return_log_prob=True,
     )
+
+
+class SamplingPolicy(TensorDictModuleBase):
+    """A :func:`make_actor` actor as a collector runs it: the same random actions, drawn directly.
+
+    Under ``ExplorationType.RANDOM`` (what TorchRL's collectors set) it writes the action the
+    actor would sample, the same numbers from the same RNG state: ``torch.normal(loc, scale)``
+    as the actor's ``Normal`` draws it, TorchRL's safe tanh (clamped to ``1 - resolution``),
+    then the map onto the action bounds. It skips building the ``TanhNormal`` and scoring the
+    sample, and writes neither ``loc``, ``scale`` nor the log-probability, which no loss here
+    reads from the replay buffer; at batch 1 on a CPU those cost more than the network
+    (``docs/results/throughput.md``). Under any other exploration type (evaluation's
+    deterministic one, or none set) it runs the actor itself. It holds the actor, so both
+    share their parameters and the actor's weights are the policy's.
+    Build it with :func:`sampling_policy`.
+    """
+
+    def __init__(self, actor: ProbabilisticActor) -> None:
+        super().__init__()
+        self.actor = actor
+        head, prob = actor.module[0], actor.module[-1]
+        self.in_keys = list(head.in_keys)
+        self.out_keys = [prob.out_keys[0]]
+        # the action's spec, as the actor's: a collector reads the policy's output keys from it
+        self.spec = Composite({self.out_keys[0]: actor.spec[self.out_keys[0]]})
+        low = torch.as_tensor(prob.distribution_kwargs.get("low", -1.0))
+        high = torch.as_tensor(prob.distribution_kwargs.get("high", 1.0))
+        # TanhNormal maps tanh's (-1, 1) onto the bounds only when they are not (-1, 1)
+        self.bounded = bool((high != 1.0).any() or (low != -1.0).any())
+        self.register_buffer("center", (high + low) / 2)
+        self.register_buffer("half_width", (high - low) / 2)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        if interaction_type() is not InteractionType.RANDOM:
+            return self.actor(tensordict)
+        head = self.actor.module[0].module
+        loc, scale = head(*(tensordict.get(key) for key in self.in_keys))
+        limit = 1.0 - torch.finfo(loc.dtype).resolution
+        action = torch.normal(loc, scale).tanh().clamp(-limit, limit)
+        if self.bounded:
+            action = self.center + self.half_width * action
+        return tensordict.set(self.out_keys[0], action)
+
+
+def sampling_policy(actor: TensorDictModuleBase) -> TensorDictModuleBase:
+    """The policy a collector should run for ``actor``: a :class:`SamplingPolicy` for an actor
+    :func:`make_actor` built (a :class:`GaussianHead` under a ``TanhNormal`` with at most
+    ``low`` / ``high`` arguments), ``actor`` itself for any other.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from torchrl.envs.utils import ExplorationType, set_exploration_type
+        >>> actor = make_actor(3, 2, action_dim=2, num_cells=(16,))
+        >>> policy = sampling_policy(actor)
+        >>> td = TensorDict({"observation": torch.randn(5, 3), "goal": torch.randn(5, 2)}, [5])
+        >>> with set_exploration_type(ExplorationType.RANDOM):
+        ...     _ = torch.manual_seed(0)
+        ...     a = actor(td.clone())["action"]
+        ...     _ = torch.manual_seed(0)
+        ...     out = policy(td.clone())
+        >>> torch.equal(out["action"], a), "action_log_prob" in out.keys()
+        (True, False)
+    """
+    modules = getattr(actor, "module", None)
+    if not isinstance(actor, ProbabilisticActor) or len(modules) != 2:
+        return actor
+    head, prob = modules[0], modules[1]
+    if (
+        type(head) is TensorDictModule
+        and isinstance(head.module, GaussianHead)
+        and list(head.out_keys) == ["loc", "scale"]
+        and list(prob.in_keys) == ["loc", "scale"]
+        and prob.distribution_class is TanhNormal
+        and set(prob.distribution_kwargs) <= {"low", "high"}
+    ):
+        return SamplingPolicy(actor)
+    return actor

@@ -10,7 +10,8 @@ from __future__ import annotations
 import dataclasses
 import functools
 import os
-from collections.abc import Callable
+import warnings
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import torch
@@ -33,6 +34,7 @@ __all__ = [
     "get_device",
     "make_agent_and_loss",
     "make_replay_buffer",
+    "sample_batches",
 ]
 
 AGENTS = ("acsf", "sac")
@@ -217,6 +219,40 @@ def make_replay_buffer(
     if device.type != "cpu":  # as TorchRL's SAC recipe: samples go to the device
         buffer.append_transform(functools.partial(_to_device, device=device))
     return buffer
+
+
+def sample_batches(
+    buffer: TensorDictReplayBuffer, count: int, *, per_call: int = 64
+) -> Iterator[TensorDictBase]:
+    """``count`` batches of ``buffer``'s batch size, drawn ``per_call`` batches at a time.
+
+    One ``buffer.sample(k * batch_size)`` then split into ``k`` batches costs one gather over
+    the storage's entries instead of ``k`` (``docs/results/throughput.md``). With TorchRL's
+    default ``RandomSampler`` (indices drawn with replacement) each batch is distributed as
+    one ``buffer.sample()`` of the same buffer: the buffer must not change between the
+    batches of one call (the training loop extends it only before its updates); its transform
+    runs on the ``k`` batches together. Not for a sampler whose state the updates change
+    (priorities updated between batches).
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> rb = make_replay_buffer(100, 4, torch.device("cpu"))
+        >>> _ = rb.extend(TensorDict({"x": torch.arange(10.0)}, [10]))
+        >>> [b.batch_size for b in sample_batches(rb, 3, per_call=2)]
+        [torch.Size([4]), torch.Size([4]), torch.Size([4])]
+    """
+    size = buffer.batch_size
+    if size is None:
+        raise ValueError("sample_batches needs a replay buffer built with a batch_size.")
+    if per_call < 1:
+        raise ValueError(f"per_call must be >= 1, got {per_call}.")
+    while count > 0:
+        k = min(count, per_call)
+        with warnings.catch_warnings():  # TorchRL warns once that k * size is not its batch size
+            warnings.filterwarnings("ignore", "Got conflicting batch_sizes", UserWarning)
+            samples = buffer.sample(k * size)
+        yield from samples.split(size)
+        count -= k
 
 
 def _to_device(batch: TensorDictBase, *, device: torch.device) -> TensorDictBase:

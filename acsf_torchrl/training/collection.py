@@ -25,10 +25,12 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torchrl.collectors import BaseCollector, Collector, MultiSyncCollector
+from torchrl.data import ReplayBuffer
 from torchrl.envs import Compose, EnvBase, RewardSum, Transform, TransformedEnv
 from torchrl.weight_update import SharedMemWeightSyncScheme
 
 from acsf_torchrl.envs.transforms import FeatureTransform
+from acsf_torchrl.modules import sampling_policy
 
 # where the collectors run: in this machine's processes, or as Ray actors (the `ray` extra)
 BACKENDS = ("local", "ray")
@@ -36,6 +38,7 @@ BACKENDS = ("local", "ray")
 __all__ = [
     "BACKENDS",
     "WorkerEnv",
+    "collection_policy",
     "collector_devices",
     "make_collector",
     "on_device",
@@ -147,6 +150,19 @@ def on_device(
 
 def _without_trajectory_ids(batch: TensorDictBase) -> TensorDictBase:
     return batch.exclude("collector")
+
+
+def collection_policy(
+    actor: TensorDictModuleBase, replay_buffer: ReplayBuffer
+) -> TensorDictModuleBase:
+    """What the collector runs: :func:`~acsf_torchrl.modules.sampling_policy` (the actor's
+    actions, drawn directly), or the actor itself when the buffer already holds entries only the
+    actor writes (a run resumed from a checkpoint it collected), so every row has them."""
+    policy = sampling_policy(actor)
+    if policy is actor or not len(replay_buffer):
+        return policy
+    stored = set(replay_buffer.storage[:1].keys(include_nested=True, leaves_only=True))
+    return actor if (set(actor.out_keys) - set(policy.out_keys)) & stored else policy
 
 
 def make_collector(

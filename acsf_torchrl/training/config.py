@@ -71,6 +71,7 @@ TRAIN_CONFIG_RULES = (
     ConfigRule("replay_buffer.size", "an integer >= 1", _integer(1)),
     ConfigRule("replay_buffer.relabel_goals", "a fraction in [0, 1]", _number(0, 1)),
     ConfigRule("replay_buffer.storage", f"one of {STORAGES}", lambda v: v in STORAGES),
+    ConfigRule("replay_buffer.batches_per_call", "an integer >= 1", _integer(1)),
     ConfigRule("optim.batch_size", "an integer >= 1", _integer(1)),
     ConfigRule("optim.lr", "a finite number > 0", _number(0, math.inf, low_open=True)),
     ConfigRule("optim.gamma", "a discount in [0, 1)", _number(0, 1, high_open=True)),

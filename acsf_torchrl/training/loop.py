@@ -43,8 +43,14 @@ from acsf_torchrl.training.agent import (
     get_device,
     make_agent_and_loss,
     make_replay_buffer,
+    sample_batches,
 )
-from acsf_torchrl.training.collection import make_collector, on_device, train_transform
+from acsf_torchrl.training.collection import (
+    collection_policy,
+    make_collector,
+    on_device,
+    train_transform,
+)
 from acsf_torchrl.training.config import (
     check_compatible,
     config_value,
@@ -133,6 +139,7 @@ RUN_SETTINGS = (
     "collector.num_workers",
     "collector.backend",
     "replay_buffer.size",
+    "replay_buffer.batches_per_call",
     "optim.batch_size",
     "optim.lr",
     "optim.tau",
@@ -143,7 +150,12 @@ RUN_SETTINGS = (
     "optim.fused",
 )
 # what a setting added after a checkpoint was written had been in that run (else: off)
-SETTING_DEFAULTS = {"collector.num_workers": 1, "collector.backend": "local", "optim.fused": False}
+SETTING_DEFAULTS = {
+    "collector.num_workers": 1,
+    "collector.backend": "local",
+    "optim.fused": False,
+    "replay_buffer.batches_per_call": 1,
+}
 
 
 def train(
@@ -381,7 +393,7 @@ def train(
     total = cfg.collector.total_frames
     collector = make_collector(
         train_env,
-        actor,
+        collection_policy(actor, replay_buffer),
         make_env=setup.make_train_env,
         make_transform=make_transform,
         num_workers=cfg.collector.num_workers,
@@ -417,9 +429,13 @@ def train(
             frames += new_frames
             metrics, losses = {}, []
             if frames >= cfg.collector.init_random_frames:
-                for _ in range(max(1, int(new_frames * cfg.optim.utd_ratio))):
+                count = max(1, int(new_frames * cfg.optim.utd_ratio))
+                samples = sample_batches(
+                    replay_buffer, count, per_call=cfg.replay_buffer.batches_per_call
+                )
+                for _ in range(count):
                     with times.phase("sample", learning=True):
-                        batch = replay_buffer.sample()
+                        batch = next(samples)
                     with times.phase("update", learning=True):
                         losses.append(update(batch, updates))
                     updates += 1

@@ -56,25 +56,38 @@ class TestPlan:
         for run in runs[start + len(batched) :]:
             assert run.method.group != "batched"
             assert any(r.method == run.method and r.seed != run.seed for r in runs[:start])
-        names = ("acsf_metric_ln_envs8", "sac_ln_envs8", "acsf_metric_ln_fused", "sac_ln_fused")
+        names = (
+            "acsf_metric_ln_envs8",
+            "sac_ln_envs8",
+            "acsf_metric_ln_fused",
+            "sac_ln_fused",
+            "acsf_metric_ln_fastloop",
+            "sac_ln_fastloop",
+        )
         assert {(r.method.name, r.seed, r.frames) for r in batched} == {
             (m, s, 30_000) for m in names for s in (0, 1, 2)
         }
-        for run in batched:  # one change each from the default's rows: batched envs or fused Adam
-            envs, fused = (
+        for run in batched:  # one change each from the default's rows: batched envs or fused
+            envs, fused = (  # Adam; the fast-loop rows add 64 batches per sample to the fused
                 "env.num_envs=8" in run.method.overrides,
                 "optim.fused=true" in run.method.overrides,
             )
             assert envs != fused, run.method.name
+            fast = "replay_buffer.batches_per_call=64" in run.method.overrides
+            assert fast == run.method.name.endswith("_fastloop"), run.method.name
 
-    def test_every_run_vectorises_the_twins_and_all_but_fused_loop_adam_as_recorded(self):
+    def test_every_run_vectorises_the_twins_and_all_but_fast_rows_step_as_recorded(self):
         import learning
 
         for run in lp.plan():
             cmd = learning.command(run, resume=False)
-            fused = "true" if run.method.name.endswith("_fused") else "false"
+            fused = "true" if run.method.name.endswith(("_fused", "_fastloop")) else "false"
+            per_call = "64" if run.method.name.endswith("_fastloop") else "1"
             assert [c for c in cmd if "deactivate_vmap" in c] == ["loss.deactivate_vmap=false"]
             assert [c for c in cmd if "optim.fused" in c] == [f"optim.fused={fused}"]
+            assert [c for c in cmd if "batches_per_call" in c] == [
+                f"replay_buffer.batches_per_call={per_call}"
+            ]
 
 
 class TestDone:

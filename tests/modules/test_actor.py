@@ -5,12 +5,13 @@ from __future__ import annotations
 import pytest
 import torch
 from tensordict import TensorDict
+from tensordict.nn import TensorDictModule
 from torchrl.data import Bounded
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import ProbabilisticActor, TanhNormal
 
 from acsf_torchrl import keys
-from acsf_torchrl.modules import make_actor
+from acsf_torchrl.modules import SamplingPolicy, make_actor, sampling_policy
 
 OBS, GOAL, B = 3, 2, 64
 
@@ -78,3 +79,56 @@ class TestMakeActorGoalFree:
         assert td[keys.ACTION].shape == (B, 2)
         with pytest.raises(ValueError, match="goal_dim must be >= 0"):
             make_actor(OBS, -2, action_dim=2)
+
+
+class TestSamplingPolicy:
+    @pytest.mark.parametrize(
+        "low, high",
+        [(-1.0, 1.0), (torch.tensor([-2.0, 0.0]), torch.tensor([3.0, 0.5]))],
+        ids=["unit", "asymmetric"],
+    )
+    def test_random_actions_are_the_actors_bit_for_bit(self, low, high) -> None:
+        actor = make_actor(OBS, GOAL, action_spec=Bounded(low=low, high=high, shape=(2,)))
+        policy = sampling_policy(actor)
+        assert isinstance(policy, SamplingPolicy)
+        with set_exploration_type(ExplorationType.RANDOM):
+            torch.manual_seed(3)
+            expected = actor(_batch())[keys.ACTION]
+            torch.manual_seed(3)
+            out = policy(_batch())
+        assert torch.equal(out[keys.ACTION], expected)
+        # only the action is written: loc, scale and the log-probability stay out of the batch
+        assert set(out.keys()) == {keys.OBSERVATION, keys.GOAL, keys.ACTION}
+        low, high = torch.as_tensor(low), torch.as_tensor(high)
+        assert bool(((out[keys.ACTION] > low) & (out[keys.ACTION] < high)).all())
+
+    def test_other_exploration_types_run_the_actor(self) -> None:
+        actor = make_actor(OBS, GOAL, action_dim=2, num_cells=(8,))
+        policy = sampling_policy(actor)
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            expected = actor(_batch())
+            out = policy(_batch())
+        assert torch.equal(out[keys.ACTION], expected[keys.ACTION])
+        assert keys.SAMPLE_LOG_PROB in out.keys()  # the actor's own output, whole
+        # no exploration type set: the actor's default, as the actor itself
+        assert torch.equal(policy(_batch())[keys.ACTION], actor(_batch())[keys.ACTION])
+
+    def test_shares_the_actors_parameters(self) -> None:
+        actor = make_actor(OBS, GOAL, action_dim=2, num_cells=(8,))
+        policy = sampling_policy(actor)
+        assert {id(p) for p in policy.parameters()} == {id(p) for p in actor.parameters()}
+        assert list(policy.spec.keys()) == [keys.ACTION]
+
+    def test_any_other_actor_is_returned_as_it_is(self) -> None:
+        actor = make_actor(OBS, GOAL, action_dim=2, num_cells=(8,))
+        other = ProbabilisticActor(
+            actor.module[0],
+            in_keys=["loc", "scale"],
+            out_keys=[keys.ACTION],
+            distribution_class=TanhNormal,
+            distribution_kwargs={"low": -1.0, "high": 1.0, "tanh_loc": True},
+        )
+        assert sampling_policy(other) is other
+        mlp = torch.nn.Linear(OBS, 2)
+        plain = TensorDictModule(mlp, in_keys=[keys.OBSERVATION], out_keys=[keys.ACTION])
+        assert sampling_policy(plain) is plain

@@ -21,8 +21,11 @@ PINNED = json.loads(Path(__file__).with_name("pinned_learning.json").read_text()
 
 
 # the recipe's speed defaults, the twin critics in one batched pass (loss.deactivate_vmap=false,
-# `stacked_forward`, where the recording ran vmap) and fused Adam (optim.fused), must learn what
-# the recorded path learns: the same arithmetic, float rounding aside
+# `stacked_forward`, where the recording ran vmap), fused Adam (optim.fused) and the actor's
+# actions drawn directly (`SamplingPolicy`), must learn what the recorded path learns: the same
+# arithmetic, float rounding aside. Not pinned, as it draws the same samples in another order:
+# the default 64 batches per replay sample (its learning per frame: benchmarks/learning_plan.py's
+# fast-loop rows); both runs here draw a sample per update, as the recording did
 @pytest.fixture(
     scope="module",
     params=[
@@ -33,7 +36,7 @@ PINNED = json.loads(Path(__file__).with_name("pinned_learning.json").read_text()
 )
 def run_dir(request, tmp_path_factory) -> Path:
     run_dir = tmp_path_factory.mktemp("pinned") / "run"
-    run_recipe(run_dir, *PINNED["overrides"], *request.param)
+    run_recipe(run_dir, *PINNED["overrides"], "replay_buffer.batches_per_call=1", *request.param)
     return run_dir
 
 

@@ -9,7 +9,12 @@ from torchrl.data import LazyMemmapStorage
 
 from acsf_torchrl.envs import REACHER_TRAIN_GOALS, make_multigoal_reacher
 from acsf_torchrl.envs.transforms import GoalRelabel
-from acsf_torchrl.training.agent import get_device, make_agent_and_loss, make_replay_buffer
+from acsf_torchrl.training.agent import (
+    get_device,
+    make_agent_and_loss,
+    make_replay_buffer,
+    sample_batches,
+)
 
 
 class TestAgentArchitecture:
@@ -107,3 +112,44 @@ class TestReplayBuffer:
             make_replay_buffer(10, 2, torch.device("cpu"), storage="disk")
         with pytest.raises(ValueError, match="needs a scratch_dir"):
             make_replay_buffer(10, 2, torch.device("cpu"), storage="memmap")
+
+
+class TestSampleBatches:
+    @staticmethod
+    def buffer(n: int = 40, batch: int = 8):
+        rb = make_replay_buffer(1000, batch, torch.device("cpu"), transform=None)
+        rb.extend(TensorDict({"x": torch.arange(float(n))}, [n]))
+        return rb
+
+    def test_count_batches_of_the_buffers_size_drawn_from_its_items(self):
+        rb = self.buffer()
+        batches = list(sample_batches(rb, 5, per_call=2))
+        assert [b.batch_size for b in batches] == [torch.Size([8])] * 5
+        xs = torch.stack([b["x"] for b in batches])
+        assert bool(((xs >= 0) & (xs < 40) & (xs == xs.round())).all())
+        assert len({tuple(x.tolist()) for x in xs}) == 5  # five draws, not one batch repeated
+
+    def test_drawn_as_the_buffers_own_samples_are(self):
+        # with replacement, uniform over the items: per-item frequencies of many batches,
+        # drawn together and one by one, both near 1 / 40
+        rb = self.buffer()
+        torch.manual_seed(0)
+        together = torch.cat([b["x"] for b in sample_batches(rb, 2000)])
+        one_by_one = torch.cat([rb.sample()["x"] for _ in range(2000)])
+        for xs in (together, one_by_one):
+            freq = torch.bincount(xs.long(), minlength=40).float() / xs.numel()
+            assert float((freq - 1 / 40).abs().max()) < 0.006
+
+    def test_the_transform_runs_on_every_batch(self):
+        relabel = GoalRelabel(REACHER_TRAIN_GOALS[:1], fraction=1.0)
+        rb = make_replay_buffer(100, 4, torch.device("cpu"), transform=relabel)
+        rb.extend(
+            TensorDict({"goal": torch.zeros(10, 2), "next": {"goal": torch.zeros(10, 2)}}, [10])
+        )
+        for b in sample_batches(rb, 3, per_call=3):
+            assert torch.equal(b["goal"], REACHER_TRAIN_GOALS[:1].expand(4, 2))
+
+    def test_arguments_are_checked(self):
+        with pytest.raises(ValueError, match="per_call must be >= 1, got 0"):
+            next(sample_batches(self.buffer(), 1, per_call=0))
+        assert list(sample_batches(self.buffer(), 0)) == []

@@ -6,12 +6,15 @@ import functools
 
 import pytest
 import torch
+from torchrl.envs import TransformedEnv
 
 from acsf_torchrl.envs import make_multigoal_reacher
-from acsf_torchrl.modules import make_actor
+from acsf_torchrl.modules import SamplingPolicy, make_actor
 from acsf_torchrl.training import collection
+from acsf_torchrl.training.agent import make_replay_buffer
 from acsf_torchrl.training.collection import (
     WorkerEnv,
+    collection_policy,
     collector_devices,
     make_collector,
     train_transform,
@@ -116,3 +119,49 @@ class TestMakeCollector:
         monkeypatch.setattr(collection.importlib.util, "find_spec", lambda name: None)
         with pytest.raises(ImportError, match=r"pip install 'acsf_torchrl\[ray\]'"):
             build(2, "cpu", backend="ray")
+
+
+class TestCollectionPolicy:
+    @staticmethod
+    def actor():
+        env = make_multigoal_reacher("train", seed=0)
+        return make_actor(8, 2, action_spec=env.action_spec, num_cells=(16,))
+
+    @staticmethod
+    def batches(policy, n: int = 2) -> list:
+        env = TransformedEnv(make_multigoal_reacher("train", seed=0), train_transform(None))
+        torch.manual_seed(0)
+        collector = make_collector(
+            env,
+            policy,
+            make_env=None,
+            make_transform=None,
+            num_workers=1,
+            seed=0,
+            frames_per_batch=50,
+            total_frames=50 * n,
+            init_random_frames=0,
+            device=torch.device("cpu"),
+        )
+        return list(collector)
+
+    def test_the_collector_gets_the_actors_actions_without_its_other_outputs(self):
+        actor = self.actor()
+        buffer = make_replay_buffer(100, 4, torch.device("cpu"))
+        policy = collection_policy(actor, buffer)
+        assert isinstance(policy, SamplingPolicy)
+        fast, slow = self.batches(policy), self.batches(actor)
+        for a, b in zip(fast, slow, strict=True):
+            assert torch.equal(a["action"], b["action"])
+            assert torch.equal(a["next", "observation"], b["next", "observation"])
+        assert {"loc", "scale", "action_log_prob"} <= set(slow[0].keys())
+        assert not {"loc", "scale", "action_log_prob"} & set(fast[0].keys())
+
+    def test_a_buffer_the_actor_filled_keeps_the_actor(self):
+        actor = self.actor()
+        resumed = make_replay_buffer(100, 4, torch.device("cpu"))
+        resumed.extend(self.batches(actor, 1)[0])
+        assert collection_policy(actor, resumed) is actor  # every row keeps loc, scale, ...
+        fresh = make_replay_buffer(100, 4, torch.device("cpu"))
+        fresh.extend(self.batches(SamplingPolicy(actor), 1)[0])
+        assert isinstance(collection_policy(actor, fresh), SamplingPolicy)
