@@ -33,6 +33,7 @@ from acsf_torchrl.modules import (
     SuccessorFeatureNet,
     TaskWeightNet,
     make_actor,
+    sampling_policy,
 )
 from acsf_torchrl.objectives import SFSACLoss, UpdateSchedule
 from acsf_torchrl.transfer import GPIPolicy, infer_task_weights
@@ -77,4 +78,5 @@ __all__ = [
     "make_actor",
     "make_metaworld",
     "make_multigoal_reacher",
+    "sampling_policy",
 ]

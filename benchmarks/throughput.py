@@ -438,10 +438,11 @@ def _loop_section(args, repeats: int) -> dict:
         "recipe SAC": lambda: recipe_run("sac", **sizes),
         "recipe ACSF": lambda: recipe_run("acsf", **sizes),
     }
-    # the recipe's defaults (twins in one batched pass, fused Adam) with the twins in a loop
-    # instead, less fused Adam, then with batched envs (vmapped twins: git history of the page)
+    # the recipe's defaults (twins in one batched pass, fused Adam, 64 batches per replay
+    # sample) with a sample per update instead, less fused Adam, then with batched envs (the
+    # twins in a loop or vmapped: git history of the page)
     extras = (
-        ("loss.deactivate_vmap=true",),
+        ("replay_buffer.batches_per_call=1",),
         ("optim.fused=false",),
         *((f"env.num_envs={n}",) for n in LOOP_NUM_ENVS),
     )

@@ -363,7 +363,9 @@ def loop_lines(loop: dict) -> list[str]:
         "(`acsf_torchrl.training.loop.train`, in process, `throughput_loops.EQUAL_SIZES`), its",
         "defaults unless a row names an override (the twin critics in one batched matmul per",
         "layer, `loss.deactivate_vmap=false`, `acsf_torchrl.modules.twins.stacked_forward`;",
-        "`loss.deactivate_vmap=true` loops over them; torch's fused Adam, `optim.fused=true`);",
+        "torch's fused Adam, `optim.fused=true`; the replay batches of 64 updates drawn by one",
+        "`sample()`, `replay_buffer.batches_per_call=64`, `=1` draws one per update; the",
+        "collector runs the actor as `acsf_torchrl.modules.SamplingPolicy`);",
         f"`{PLAIN}` = `throughput_loops.plain_loop`, CleanRL's loop (numpy env, tensor",
         "buffer, three Adams, losses read every 100 updates; `fused Adam`: the same with",
         "`torch.optim.Adam(fused=True)`). Each run: "

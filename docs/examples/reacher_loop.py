@@ -18,6 +18,7 @@ from acsf_torchrl import (
     SuccessorFeatureNet,
     make_actor,
     make_multigoal_reacher,
+    sampling_policy,
 )
 
 # the env writes phi(s, a, s') as ("next", "features"); w(goal) is eq. 8's
@@ -37,8 +38,10 @@ target_update = SoftUpdate(loss, tau=0.005)
 optimizer = torch.optim.Adam(loss.parameters(), lr=3e-4)
 buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(10_000), batch_size=64)
 
+# the actor's random actions, drawn without building its distribution at every step
+policy = sampling_policy(actor)
 collector = Collector(
-    env, actor, frames_per_batch=100, total_frames=300, auto_register_policy_transforms=False
+    env, policy, frames_per_batch=100, total_frames=300, auto_register_policy_transforms=False
 )
 for data in collector:  # collect -> extend -> sample -> update
     buffer.extend(data.reshape(-1))
