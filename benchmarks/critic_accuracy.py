@@ -140,7 +140,7 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
     out["features"] = (features or "true reward") + (f", {scaling}" if scaler else "")
     out["entropy_in"] = entropy_in or "reward (SAC)"
     for split, goals in GOALS.items():
-        q_hat, q_mc, psi_err, psi_1, agree = [], [], [], [], []
+        q_hat, q_mc, psi_err, psi_1, agree, q_exact_1 = [], [], [], [], [], []
         slope_num, slope_den = [], []
         for i, goal in enumerate(goals):
             env.set_seed(1000 + i)
@@ -182,10 +182,16 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
             slope_den.append((psi_d * mc).sum(0))
             if kept[0]:
                 psi_1.append(psi[..., 0].mean())
+                # Q with psi_1 at its exact value: how much of the error psi_1's lag makes
+                exact = psi.clone()
+                exact[..., 0] = 1 / (1 - gamma)
+                q_exact_1.append((successor_q(exact, w) + offset).min(0).values)
         corr_within = within_goal_corr(q_hat, q_mc)
+        level = goal_level(q_hat, q_mc)
         q_hat, q_mc = torch.cat(q_hat), torch.cat(q_mc)
         row = {
             "corr_within": corr_within,
+            "goal_level": level,
             "q_hat": q_hat.mean().item(),
             "q_mc": q_mc.mean().item(),
             "abs_err": (q_hat - q_mc).abs().mean().item(),
@@ -201,6 +207,8 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
             row["psi_abs_err"] = [None if i is None else err[i] for i in kept_slots]
             row["psi_scale"] = [None if i is None else slope[i] for i in kept_slots]
             row["psi_1"] = torch.stack(psi_1).mean().item() if psi_1 else None
+            if q_exact_1:
+                row["abs_err_exact_1"] = (torch.cat(q_exact_1) - q_mc).abs().mean().item()
         out["splits"][split] = row
     out["gamma"] = gamma
     out["tau"] = float(state.get("settings", {}).get("optim.tau", 0.005))
@@ -213,6 +221,12 @@ def within_goal_corr(q_hat: list[torch.Tensor], q_mc: list[torch.Tensor]) -> flo
     return statistics.mean(
         torch.corrcoef(torch.stack([q, mc]))[0, 1].item() for q, mc in zip(q_hat, q_mc, strict=True)
     )
+
+
+def goal_level(q_hat: list[torch.Tensor], q_mc: list[torch.Tensor]) -> float:
+    """The error's level per goal: the mean over goals of abs(mean over its states of Q - MC),
+    ``mean abs(Q - MC)`` itself when every goal's error is one constant, 0 when none has a bias."""
+    return statistics.mean(abs((q - mc).mean().item()) for q, mc in zip(q_hat, q_mc, strict=True))
 
 
 def polyak_reach(updates: int, gamma: float, tau: float = 0.005) -> float:
@@ -233,16 +247,21 @@ def write_report(results: dict[str, dict], out: Path) -> None:
         "(0.5 = a coin flip for Q).",
         "",
         "`corr within goals`: the mean over goals of corr(Q, MC) over each goal's states, blind",
-        "to a bias per goal (the pooled corr counts it); – where the run was measured before it.",
+        "to a bias per goal (the pooled corr counts it); `level per goal`: the mean over goals",
+        "of abs(mean of Q - MC over the goal's states), the part of `mean abs(Q - MC)` that is a",
+        "bias per goal (equal to it when all of the error is); – where the run was measured",
+        "before they were.",
         "",
-        "| run | frames | features | twin rule | entropy in | split | mean Q | mean MC | mean abs(Q - MC) | corr(Q, MC) over states | corr within goals | same twin |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| run | frames | features | twin rule | entropy in | split | mean Q | mean MC | mean abs(Q - MC) | level per goal | corr(Q, MC) over states | corr within goals | same twin |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in results.items():
         for split, s in r["splits"].items():
             lines.append(
                 f"| {name}{' *' if 'source' in r else ''} | {r['frames'] / 1000:g}k | {r['features']} | {r['twin_rule']} | {r['entropy_in']} | {split} | "
-                f"{s['q_hat']:.2f} | {s['q_mc']:.2f} | {s['abs_err']:.2f} | {s['corr']:.2f} | "
+                f"{s['q_hat']:.2f} | {s['q_mc']:.2f} | {s['abs_err']:.2f} | "
+                + (f"{s['goal_level']:.2f} | " if "goal_level" in s else "– | ")
+                + f"{s['corr']:.2f} | "
                 + (f"{s['corr_within']:.2f} | " if "corr_within" in s else "– | ")
                 + (f"{s['twin_agreement']:.2f} |" if "twin_agreement" in s else "– |")
             )
@@ -258,14 +277,15 @@ def write_report(results: dict[str, dict], out: Path) -> None:
             "returns does not bias it; 1: the right scale; below 1: psi lags its bootstrapped target).",
             "`psi_1` is the constant feature's successor feature (exact: 1 / (1 - gamma); \"closed",
             'form" where the run dropped the constant), next to what Polyak-averaged bootstrapping',
-            "from 0 reaches after the run's updates at its tau.",
+            "from 0 reaches after the run's updates at its tau; `abs(Q - MC), psi_1 exact`: the",
+            "critic's error with psi_1 set to its exact value in both twins (– where not measured).",
             "",
             "| run | split | "
             + " | ".join(f"err {f}" for f in FEATURE_NAMES)
             + " | "
             + " | ".join(f"scale {f}" for f in FEATURE_NAMES[1:])
-            + " | psi_1 | exact | Polyak after U updates |",
-            "|---|---|" + "---|" * (2 * len(FEATURE_NAMES) - 1) + "---|---|---|",
+            + " | psi_1 | exact | Polyak after U updates | abs(Q - MC), psi_1 exact |",
+            "|---|---|" + "---|" * (2 * len(FEATURE_NAMES) - 1) + "---|---|---|---|",
         ]
         cell = lambda v, fmt: "–" if v is None else format(v, fmt)  # noqa: E731
         for name, r in acsf.items():
@@ -278,7 +298,8 @@ def write_report(results: dict[str, dict], out: Path) -> None:
                     f"{' | '.join(cell(v, '.2f') for v in slopes)} | {psi_1} | "
                     f"{1 / (1 - r['gamma']):.1f} | "
                     f"{polyak_reach(r['updates'], r['gamma'], r.get('tau', 0.005)):.1f} "
-                    f"(U = {r['updates']}, tau {r.get('tau', 0.005):g}) |"
+                    f"(U = {r['updates']}, tau {r.get('tau', 0.005):g}) | "
+                    f"{cell(s.get('abs_err_exact_1'), '.2f')} |"
                 )
     sources = sorted({r["source"] for r in results.values() if "source" in r})
     if sources:

@@ -64,6 +64,14 @@ def test_within_goal_corr_ignores_a_bias_per_goal():
     assert ca.within_goal_corr(q_hat, mc) == pytest.approx(1.0)
 
 
+def test_goal_level_is_the_bias_per_goal():
+    mc = [torch.randn(50), torch.randn(50)]
+    biased = [mc[0] + 0.3, mc[1] - 0.1]  # all of the error a level per goal
+    assert ca.goal_level(biased, mc) == pytest.approx(0.2)
+    noisy = [mc[0] + torch.tensor([0.5, -0.5]).repeat(25), mc[1]]  # none of it
+    assert ca.goal_level(noisy, mc) == pytest.approx(0.0, abs=1e-6)
+
+
 def test_polyak_reach():
     gamma, tau = 0.99, 0.005
     assert ca.polyak_reach(0, gamma) == 0.0
@@ -104,6 +112,7 @@ class TestCache:
         )
         text = out.read_text()
         assert "| a_s0 | 100k | learned | feature_mean | separate | train |" in text
-        assert "| 2.00 | 0.10 | – | 0.50 |" in text  # measured before corr within goals
+        # measured before the level per goal and corr within goals
+        assert "| 2.00 | – | 0.10 | – | 0.50 |" in text
         assert "| b_s1 * | 100k |" in text
         assert text.rstrip().endswith("\\* from an old page.")
