@@ -309,32 +309,25 @@ ACSF_LEARNED_ONLINE = learned_metric_acsf(
 ACSF_LEARNED_RESIDUAL = learned_metric_acsf(
     "acsf_learned_large_residual_metric_ln", "reacher_large", extra=RESIDUAL_FEATURE
 )
-# issue 17: 8 training envs stepped as one batch (env.num_envs=8, the recipe's fast path)
-# against the one-env runs of the same two methods: learning per frame, 3 seeds at 30k
-BATCHED_ENVS = ("env.num_envs=8",)
-ACSF_BATCHED = metric_acsf(
-    "acsf_metric_ln_envs8", scaling="none", group="batched", extra=BATCHED_ENVS
-)
-SAC_LN_BATCHED = Method(
-    "sac_ln_envs8", REACHER_RECIPE, "sac", (*LAYER_NORM, *BATCHED_ENVS), group="batched"
-)
-# issue 17: the recipe's speed default fused Adam against the per-parameter Adam every other
-# row used: learning per frame, 3 seeds at 30k (every row vectorises the twin critics)
+# issue 17's speed settings, each against the one-env default rows (learning per frame, 3
+# seeds at 30k): 8 envs stepped as one batch (`envs8`, the recipe's fast path); torch's fused
+# Adam (`fused`, the recipe's default; every other row steps Adam parameter by parameter); and
+# the fused rows with replay batches drawn 64 updates at a time (`fastloop`, `sample_batches`,
+# the recipe's default: each batch distributed as before, the draws in another order). Rows run
+# after `SamplingPolicy` came collect the same actions bit for bit as before it.
 FUSED_ADAM = ("optim.fused=true",)
-ACSF_FUSED = metric_acsf("acsf_metric_ln_fused", scaling="none", group="batched", extra=FUSED_ADAM)
-SAC_LN_FUSED = Method(
-    "sac_ln_fused", REACHER_RECIPE, "sac", (*LAYER_NORM, *FUSED_ADAM), group="batched"
+SPEED_SETTINGS = {
+    "envs8": ("env.num_envs=8",),
+    "fused": FUSED_ADAM,
+    "fastloop": (*FUSED_ADAM, "replay_buffer.batches_per_call=64"),
+}
+ACSF_BATCHED, ACSF_FUSED, ACSF_FASTLOOP = (
+    metric_acsf(f"acsf_metric_ln_{name}", scaling="none", group="batched", extra=extra)
+    for name, extra in SPEED_SETTINGS.items()
 )
-# issue 17's second step, the loop's own overhead: the fused rows with replay batches drawn 64
-# updates at a time (`sample_batches`, the recipe's default), and the actor's actions drawn
-# directly (`SamplingPolicy`: the same actions bit for bit, every row after it has it). The
-# samples come in another order from the same RNG: the runs drift apart within noise
-FAST_LOOP = (*FUSED_ADAM, "replay_buffer.batches_per_call=64")
-ACSF_FASTLOOP = metric_acsf(
-    "acsf_metric_ln_fastloop", scaling="none", group="batched", extra=FAST_LOOP
-)
-SAC_LN_FASTLOOP = Method(
-    "sac_ln_fastloop", REACHER_RECIPE, "sac", (*LAYER_NORM, *FAST_LOOP), group="batched"
+SAC_LN_BATCHED, SAC_LN_FUSED, SAC_LN_FASTLOOP = (
+    Method(f"sac_ln_{name}", REACHER_RECIPE, "sac", (*LAYER_NORM, *extra), group="batched")
+    for name, extra in SPEED_SETTINGS.items()
 )
 # every method by name (the SAC runs made before `sac` had ReLU in Q like psi included)
 METHODS = {

@@ -137,7 +137,10 @@ def targets(results, acsf: str, sac: str, learned: tuple[str, ...]) -> list[str]
 
 def mw_targets(results) -> list[str]:
     """Fig. 7's target: learned-feature ACSF >= SAC (same layer norm) on both tasks, 2 seeds, 100k."""
-    lines = [f"Targets against `{MW_SAC_LN.name}` (2 seeds at 100k, success per task):", ""]
+    lines = [
+        f"Targets against `{MW_SAC_LN.name}` (at least 2 seeds at 100k, success per task):",
+        "",
+    ]
     for acsf in (MW_ACSF_DEFAULT.name, MW_ACSF_ONLINE.name, MW_ACSF_RESIDUAL.name):
         cells, verdicts = [], []
         for task in MW_SPLITS:
