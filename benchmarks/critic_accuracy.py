@@ -188,10 +188,15 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
                 q_exact_1.append((successor_q(exact, w) + offset).min(0).values)
         corr_within = within_goal_corr(q_hat, q_mc)
         level = goal_level(q_hat, q_mc)
+        # each goal's level and radius: eq. 8 weighs psi_1 by -||g||^2, the goals' one varying w
+        radius = [round(float(g.norm()), 4) for g in goals]
+        bias = [(q - mc).mean().item() for q, mc in zip(q_hat, q_mc, strict=True)]
         q_hat, q_mc = torch.cat(q_hat), torch.cat(q_mc)
         row = {
             "corr_within": corr_within,
             "goal_level": level,
+            "goal_bias": bias,
+            "goal_radius": radius,
             "q_hat": q_hat.mean().item(),
             "q_mc": q_mc.mean().item(),
             "abs_err": (q_hat - q_mc).abs().mean().item(),
@@ -301,11 +306,42 @@ def write_report(results: dict[str, dict], out: Path) -> None:
                     f"(U = {r['updates']}, tau {r.get('tau', 0.005):g}) | "
                     f"{cell(s.get('abs_err_exact_1'), '.2f')} |"
                 )
+    lines += level_by_radius(results)
     sources = sorted({r["source"] for r in results.values() if "source" in r})
     if sources:
         lines += ["", *(f"\\* {source}." for source in sources)]
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
+
+
+def level_by_radius(results: dict[str, dict]) -> list[str]:
+    """A table of the mean of Q - MC over the goals of each radius, for the runs measured so."""
+    rows = {n: r for n, r in results.items() if "goal_bias" in next(iter(r["splits"].values()))}
+    if not rows:
+        return []
+    radii = sorted(
+        {x for r in rows.values() for s in r["splits"].values() for x in s["goal_radius"]}
+    )
+    lines = [
+        "",
+        "## The level per goal, by the goal's radius",
+        "",
+        "Mean over the goals of one radius (`||g||`, the train goals at 0.10 and 0.18) of the",
+        "mean of Q - MC over their states: eq. 8 weighs `psi_1` by `-||g||^2`, so an error of",
+        "`psi_1` that the features of a fixed weight (`||mu||^2`, `psi_H`) make up for at the",
+        "train radii comes back in proportion to how far `||g||^2` is from theirs.",
+        "",
+        "| run | split | " + " | ".join(f"r = {x:.2f}" for x in radii) + " |",
+        "|---|---|" + "---|" * len(radii),
+    ]
+    for name, r in rows.items():
+        for split, s in r["splits"].items():
+            by = {x: [] for x in radii}
+            for x, b in zip(s["goal_radius"], s["goal_bias"], strict=True):
+                by[x].append(b)
+            cells = " | ".join(f"{statistics.mean(v):+.2f}" if v else "" for v in by.values())
+            lines.append(f"| {name} | {split} | {cells} |")
+    return lines
 
 
 def checkpoint_frames(run_dir: Path) -> int | None:

@@ -121,8 +121,9 @@ def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
 
     The recipe's SAC at the benchmark's sizes: the finiteness guard of the update (sum per
     tensor first vs ``isfinite`` per tensor, on the gradients of one real backward), Adam's
-    step (``foreach=True`` vs the loop over parameters), and collector batches of 200 frames
-    with the actor (``track_traj_ids=False`` vs the default).
+    step (``foreach=True`` vs the loop over parameters), collector batches of 200 frames
+    (``track_traj_ids=False`` vs the default; ``SamplingPolicy`` vs the actor), and 64 replay
+    batches of 256 (``sample_batches`` vs 64 ``sample()`` calls, a buffer of 5000 frames).
     """
     from throughput import interleaved, summary
     from throughput_updates import make_batch
@@ -130,8 +131,9 @@ def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
     from torchrl.envs import Compose, RewardSum, TransformedEnv
 
     from acsf_torchrl.envs import make_multigoal_reacher
+    from acsf_torchrl.modules import sampling_policy
     from acsf_torchrl.training import guards
-    from acsf_torchrl.training.agent import make_agent_and_loss
+    from acsf_torchrl.training.agent import make_agent_and_loss, make_replay_buffer, sample_batches
 
     env = TransformedEnv(make_multigoal_reacher("train", seed=0), Compose(RewardSum()))
     actor, loss = make_agent_and_loss(
@@ -159,11 +161,11 @@ def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
 
     adam = {fe: torch.optim.Adam(loss.parameters(), lr=3e-4, foreach=fe) for fe in (False, True)}
 
-    def collector(track: bool) -> Callable[[], None]:
+    def collector(track: bool, policy=actor) -> Callable[[], None]:
         batches = iter(
             Collector(
                 TransformedEnv(make_multigoal_reacher("train", seed=0), Compose(RewardSum())),
-                actor,
+                policy,
                 frames_per_batch=200,
                 total_frames=-1,
                 auto_register_policy_transforms=False,
@@ -172,6 +174,9 @@ def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
         )
         return lambda: next(batches)
 
+    replay = make_replay_buffer(10_000, 256, torch.device("cpu"))
+    for _ in range(25):
+        replay.extend(collector(False)())
     groups = {
         "finiteness guard": {
             "before: isfinite per tensor": isfinite_per_tensor,
@@ -186,6 +191,14 @@ def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
         "collector batch (200 frames)": {
             "before: track_traj_ids=True": collector(True),
             "after: track_traj_ids=False": collector(False),
+        },
+        "collector batch (200 frames), policy": {
+            "before: the actor": collector(False),
+            "after: SamplingPolicy": collector(False, sampling_policy(actor)),
+        },
+        "64 replay batches of 256": {
+            "before: sample() per batch": lambda: [replay.sample() for _ in range(64)],
+            "after: sample_batches": lambda: list(sample_batches(replay, 64)),
         },
     }
     res = {}
