@@ -139,8 +139,10 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
     scaling = sizes.get("feature_scaling", "standardize")  # older runs: only standardize existed
     out["features"] = (features or "true reward") + (f", {scaling}" if scaler else "")
     out["entropy_in"] = entropy_in or "reward (SAC)"
+    train_psi_1 = None  # psi_1's mean over the train goals' states (the train split runs first)
     for split, goals in GOALS.items():
-        q_hat, q_mc, psi_err, psi_1, agree, q_exact_1 = [], [], [], [], [], []
+        q_hat, q_mc, psi_err, psi_1, agree = [], [], [], [], []
+        q_exact_1, q_same_1 = [], []
         slope_num, slope_den = [], []
         for i, goal in enumerate(goals):
             env.set_seed(1000 + i)
@@ -186,6 +188,7 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
                 exact = psi.clone()
                 exact[..., 0] = 1 / (1 - gamma)
                 q_exact_1.append((successor_q(exact, w) + offset).min(0).values)
+                q_same_1.append((psi, w, offset))  # psi_1 held the same for every goal, below
         corr_within = within_goal_corr(q_hat, q_mc)
         level = goal_level(q_hat, q_mc)
         # each goal's level and radius: eq. 8 weighs psi_1 by -||g||^2, the goals' one varying w
@@ -214,6 +217,15 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
             row["psi_1"] = torch.stack(psi_1).mean().item() if psi_1 else None
             if q_exact_1:
                 row["abs_err_exact_1"] = (torch.cat(q_exact_1) - q_mc).abs().mean().item()
+                # psi_1 the same for every goal, at its mean over the train goals' states
+                if train_psi_1 is None:
+                    train_psi_1 = torch.stack([p[..., 0].mean() for p, _, _ in q_same_1]).mean()
+                q_same = []
+                for p, w, offset in q_same_1:
+                    p = p.clone()
+                    p[..., 0] = train_psi_1
+                    q_same.append((successor_q(p, w) + offset).min(0).values)
+                row["abs_err_same_1"] = (torch.cat(q_same) - q_mc).abs().mean().item()
         out["splits"][split] = row
     out["gamma"] = gamma
     out["tau"] = float(state.get("settings", {}).get("optim.tau", 0.005))
@@ -283,14 +295,16 @@ def write_report(results: dict[str, dict], out: Path) -> None:
             "`psi_1` is the constant feature's successor feature (exact: 1 / (1 - gamma); \"closed",
             'form" where the run dropped the constant), next to what Polyak-averaged bootstrapping',
             "from 0 reaches after the run's updates at its tau; `abs(Q - MC), psi_1 exact`: the",
-            "critic's error with psi_1 set to its exact value in both twins (– where not measured).",
+            "critic's error with psi_1 set to its exact value in both twins; `..., psi_1 one`: with",
+            "psi_1 set to its mean over the train goals' states, the same for every goal (– where",
+            "not measured).",
             "",
             "| run | split | "
             + " | ".join(f"err {f}" for f in FEATURE_NAMES)
             + " | "
             + " | ".join(f"scale {f}" for f in FEATURE_NAMES[1:])
-            + " | psi_1 | exact | Polyak after U updates | abs(Q - MC), psi_1 exact |",
-            "|---|---|" + "---|" * (2 * len(FEATURE_NAMES) - 1) + "---|---|---|---|",
+            + " | psi_1 | exact | Polyak after U updates | abs(Q - MC), psi_1 exact | ..., psi_1 one |",
+            "|---|---|" + "---|" * (2 * len(FEATURE_NAMES) - 1) + "---|---|---|---|---|",
         ]
         cell = lambda v, fmt: "–" if v is None else format(v, fmt)  # noqa: E731
         for name, r in acsf.items():
@@ -304,7 +318,8 @@ def write_report(results: dict[str, dict], out: Path) -> None:
                     f"{1 / (1 - r['gamma']):.1f} | "
                     f"{polyak_reach(r['updates'], r['gamma'], r.get('tau', 0.005)):.1f} "
                     f"(U = {r['updates']}, tau {r.get('tau', 0.005):g}) | "
-                    f"{cell(s.get('abs_err_exact_1'), '.2f')} |"
+                    f"{cell(s.get('abs_err_exact_1'), '.2f')} | "
+                    f"{cell(s.get('abs_err_same_1'), '.2f')} |"
                 )
     lines += level_by_radius(results)
     sources = sorted({r["source"] for r in results.values() if "source" in r})
