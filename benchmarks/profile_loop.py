@@ -92,8 +92,10 @@ def script_ms_per_frame(checkout: Path, agent: str, *, frames: int, random_frame
         )
         env = {**os.environ, "PYTHONPATH": str(checkout), "RL_WARNINGS": "False"}
         script = str(checkout / "recipes" / "multigoal_reacher.py")
-        cmd = [sys.executable, "-c", STAMP_CHILD, script, *overrides]
-        proc = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True)
+        cmd = [sys.executable, "-c", STAMP_CHILD, script, *overrides]  # `-c`: cwd first on the path
+        proc = subprocess.run(
+            cmd, env=env, cwd=checkout, check=True, capture_output=True, text=True
+        )
     line = next(x for x in proc.stdout.splitlines() if x.startswith("STAMPS "))
     stamps = dict(json.loads(line[len("STAMPS ") :]))
     end = random_frames + frames
@@ -121,9 +123,8 @@ def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
 
     The recipe's SAC at the benchmark's sizes: the finiteness guard of the update (sum per
     tensor first vs ``isfinite`` per tensor, on the gradients of one real backward), Adam's
-    step (``foreach=True`` vs the loop over parameters), collector batches of 200 frames
-    (``track_traj_ids=False`` vs the default; ``SamplingPolicy`` vs the actor), and 64 replay
-    batches of 256 (``sample_batches`` vs 64 ``sample()`` calls, a buffer of 5000 frames).
+    step (``foreach=True`` vs a loop), collector batches of 200 frames (``track_traj_ids=False``
+    vs the default; ``SamplingPolicy`` vs the actor), 64 replay batches of 256 from 5000 frames.
     """
     from throughput import interleaved, summary
     from throughput_updates import make_batch
@@ -175,8 +176,7 @@ def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
         return lambda: next(batches)
 
     replay = make_replay_buffer(10_000, 256, torch.device("cpu"))
-    for _ in range(25):
-        replay.extend(collector(False)())
+    [replay.extend(collector(False)()) for _ in range(25)]
     groups = {
         "finiteness guard": {
             "before: isfinite per tensor": isfinite_per_tensor,
