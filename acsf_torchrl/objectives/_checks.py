@@ -11,6 +11,7 @@ from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 from torch import Tensor
 
+from acsf_torchrl._finite import nonfinite
 from acsf_torchrl.objectives._sac_args import CRITIC_LOSS_KEYS, SCALAR_OUTPUT_MODES
 
 
@@ -83,7 +84,7 @@ def check_finite(values: Mapping[NestedKey, Tensor]) -> None:
 
     Under ``torch.compile`` a Python ``if`` on a tensor's value splits the graph (dynamo runs
     the rest of the frame eagerly); an async assert stays inside the compiled graph. Eagerly,
-    one reduction over all keys costs a single device sync; the bad key is searched only then.
+    :func:`acsf_torchrl._finite.nonfinite`: one ``sum`` per key and a single device sync.
     """
 
     def message(key: NestedKey, value: Tensor) -> str:
@@ -94,12 +95,9 @@ def check_finite(values: Mapping[NestedKey, Tensor]) -> None:
             # private in torch, no public in-graph assert: pinned by tests/test_private_names.py
             torch._assert_async(torch.isfinite(value).all(), message(key, value))
         return
-    if not values:
-        return
-    finite = torch.stack([torch.isfinite(v).all() for v in values.values()])
-    if not finite.all():
-        key, value = next((k, v) for k, v in values.items() if not torch.isfinite(v).all())
-        raise ValueError(message(key, value))
+    bad = nonfinite(list(values.items()))
+    if bad:
+        raise ValueError(message(bad[0], values[bad[0]]))
 
 
 def check_psi(psi: Tensor, phi: Tensor, *, psi_key: NestedKey, entropy_in: str) -> None:

@@ -126,5 +126,5 @@ def psi_td_loss(
                 f"{w_q.shape[-1]} psi components: it must be [{w_q.shape[-1]}, {w_q.shape[-1]}]."
             )
         error = psi - target
-        loss = 0.5 * (loss + torch.einsum("...i,ij,...j->...", error, metric, error))
+        loss = 0.5 * (loss + ((error @ metric) * error).sum(-1))  # e^T M e, without einsum
     return loss, (q - q_target).detach().abs().max(0).values

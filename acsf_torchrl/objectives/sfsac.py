@@ -65,8 +65,7 @@ class SFSACLoss(SACLossProtocol, LossModule):
     - ``twin_rule``, the target twin: ``"feature_mean"`` (paper, 3.2.1) the one with the lower
       mean of psi over features (Algorithm 1's sum: the same twin); ``"q"`` the one with the
       lower ``Q``, SAC's clipped double Q; ``"elementwise"`` the minimum per feature, mixing
-      twins (SAC's minimum only for ``D = 1``, ``w = 1``). The actor always uses the lower
-      ``Q_i``.
+      twins (SAC's minimum only for ``D = 1``, ``w = 1``); the actor uses the lower ``Q_i``.
     - ``entropy_in``: ``"features"`` (paper, eq. 5) adds ``-alpha * log pi`` to every component
       of the target, so ``Q`` carries the bonus times ``sum(w)`` (the first batch with
       ``sum(w)`` away from 1 warns); ``"separate"`` gives psi ``D + 1`` outputs
@@ -371,13 +370,14 @@ class SFSACLoss(SACLossProtocol, LossModule):
         self._out_keys = list(values)
 
     def _task_weights(self, tensordict: TensorDictBase) -> Tensor:
-        if self.task_weight_network is None:
+        net = self.task_weight_network
+        if net is None:
             return tensordict.get(self.tensor_keys.task_weights)
-        td_w = tensordict.select(*self.task_weight_network.in_keys)
-        with self.task_weight_network_params.to_module(
-            self.task_weight_network, preserve_module_state=False
-        ):
-            return self.task_weight_network(td_w).get(self.task_weight_network.out_keys[0])
+        td_w = tensordict.select(*net.in_keys)
+        if self.task_weight_network_params.is_empty():  # a closed form (eq. 8): nothing to swap
+            return net(td_w).get(net.out_keys[0])
+        with self.task_weight_network_params.to_module(net, preserve_module_state=False):
+            return net(td_w).get(net.out_keys[0])
 
     def _check_inputs(self, tensordict: TensorDictBase) -> tuple[Tensor, Tensor]:
         check_keys(tensordict, self.in_keys)

@@ -8,6 +8,8 @@ from typing import Any
 import torch
 from tensordict import TensorDictBase
 
+from acsf_torchrl._finite import nonfinite
+
 __all__ = ["NonFiniteError", "check_finite", "check_transitions", "check_update"]
 
 
@@ -18,22 +20,15 @@ class NonFiniteError(FloatingPointError):
 def check_finite(
     named: Iterable[tuple[Any, torch.Tensor | None]], *, what: str, where: str
 ) -> None:
-    """Raises :class:`NonFiniteError` naming the first non-finite tensor of ``named``.
+    """Raises :class:`NonFiniteError` naming the first non-finite tensors of ``named``.
 
-    One device sync for all of them. A sum of finite numbers that is finite proves them all
-    finite (a NaN or infinity makes the sum NaN or infinite), so the check costs one ``sum``
-    per tensor; only when a sum is not finite (a non-finite entry, or finite ones whose sum
-    overflows) does the exact ``isfinite`` test run, to name the tensors or to let them pass.
+    One device sync when all are finite (:func:`acsf_torchrl._finite.nonfinite`: one ``sum``
+    per tensor; ``None`` and integer tensors are skipped).
     """
     named = [(n, t) for n, t in named if t is not None and t.is_floating_point()]
-    if not named:
+    bad = nonfinite(named)
+    if not bad:
         return
-    if bool(torch.stack([t.sum() for _, t in named]).isfinite().all()):
-        return
-    finite = torch.stack([t.isfinite().all() for _, t in named])
-    if bool(finite.all()):
-        return
-    bad = [name for (name, _), ok in zip(named, finite.tolist(), strict=True) if not ok]
     more = f" (and {len(bad) - 4} more)" if len(bad) > 4 else ""
     names = ", ".join(repr(name) for name in bad[:4])
     raise NonFiniteError(f"non-finite {what} {names}{more} {where}.")
