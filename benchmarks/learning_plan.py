@@ -21,32 +21,21 @@ METAWORLD_RECIPE = ROOT / "recipes" / "metaworld_multitask.py"
 PRETRAIN_RECIPE = ROOT / "recipes" / "pretrain_features.py"
 
 
+def _pretraining(env: str, dim: int, episodes: int, steps: int) -> tuple[str, ...]:
+    sizes = (f"data.episodes_per_task={episodes}", f"optim.steps={steps}")
+    return (f"env.name={env}", f"model.feature_dim={dim}", *sizes)
+
+
 # pretrain_features.py overrides per feature family (joint decomposition, eq. 11, seed 0);
-# Meta-World uses D = 16 (the recipe docstring's example); "metaworld" is the small pretraining
-# of the paper-critic runs. "reacher" is the small pretraining
-# the paper-critic runs used; "reacher_large" (2.5x the data, 2x the steps, D = 8) fits the
-# reward on the agents' own replay far better (learning.md)
+# Meta-World uses D = 16 (the recipe docstring's example). "reacher" and "metaworld" are the
+# small pretrainings the paper-critic runs used; "reacher_large" (2.5x the data, 2x the steps,
+# D = 8) fits the reward on the agents' own replay far better (learning.md)
 FEATURES = {
     "reacher": ("env.name=reacher", "model.feature_dim=4"),
-    "reacher_large": (
-        "env.name=reacher",
-        "model.feature_dim=8",
-        "data.episodes_per_task=50",
-        "optim.steps=10000",
-    ),
-    "metaworld": (
-        "env.name=metaworld",
-        "model.feature_dim=16",
-        "data.episodes_per_task=20",
-        "optim.steps=5000",
-    ),
+    "reacher_large": _pretraining("reacher", 8, 50, 10000),
+    "metaworld": _pretraining("metaworld", 16, 20, 5000),
     # the pretraining recipe's defaults (what fixed the reacher's learned features)
-    "metaworld_large": (
-        "env.name=metaworld",
-        "model.feature_dim=16",
-        "data.episodes_per_task=50",
-        "optim.steps=10000",
-    ),
+    "metaworld_large": _pretraining("metaworld", 16, 50, 10000),
 }
 # diagnostics of the Meta-World reward fit (reward_fit.md), not used by a run yet: 40 goals per
 # task instead of 4; the same with noisier, longer episodes (half expert, half random)
@@ -189,12 +178,15 @@ ACSF_LEARNED_DEFAULT = learned_metric_acsf("acsf_learned_large_metric_ln", "reac
 # the same critic on the small pretraining: the actor exploits where phi . w fits badly
 ACSF_LEARNED_SMALL = learned_metric_acsf("acsf_learned_metric_ln", "reacher")
 # beyond the paper: half of each batch relabelled with another train goal (GoalRelabel), exact
-# for successor features (phi does not depend on the goal)
-ACSF_RELABEL = metric_acsf(
-    "acsf_metric_ln_relabel",
+# for successor features (phi does not depend on the goal), or with goals drawn over the whole
+# annulus, which no episode trained on (relabel_from=goal_space)
+RELABEL = ("replay_buffer.relabel_goals=0.5",)
+ACSF_RELABEL = metric_acsf("acsf_metric_ln_relabel", scaling="none", group="metric", extra=RELABEL)
+ACSF_RELABEL_SPACE = metric_acsf(
+    "acsf_metric_ln_relabel_space",
     scaling="none",
     group="metric",
-    extra=("replay_buffer.relabel_goals=0.5",),
+    extra=(*RELABEL, "replay_buffer.relabel_from=goal_space"),
 )
 # what each part of the default contributes: one of loss x scaling x layer norm changed (all
 # three undone: acsf_q_separate, the paper's loss with the q rule)
@@ -352,6 +344,7 @@ METHODS = {
         ACSF_LEARNED_ONLINE,
         ACSF_LEARNED_RESIDUAL,
         ACSF_RELABEL,
+        ACSF_RELABEL_SPACE,
         *METRIC_ABLATIONS,
         ACSF_BATCHED,
         SAC_LN_BATCHED,
@@ -436,6 +429,8 @@ def plan() -> list[Run]:
     # stage 8: a third Meta-World seed of the residual feature and of SAC (reach's success at
     # one evaluation is 5 episodes: 2 seeds left the target to the noise)
     runs += [Run(m, 2, 100_000) for m in (MW_ACSF_RESIDUAL, MW_SAC_LN)]
+    # stage 9: relabelling with goals over the whole goal space (the held-out critic error)
+    runs += [Run(ACSF_RELABEL_SPACE, 0, 100_000)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
 
 

@@ -24,6 +24,7 @@ from learning_plan import (
     ACSF_LEARNED_RESIDUAL,
     ACSF_LEARNED_SMALL,
     ACSF_RELABEL,
+    ACSF_RELABEL_SPACE,
     FEATURE_DIM,
     METRIC_ABLATIONS,
     MW_ACSF,
@@ -197,6 +198,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         ACSF_LEARNED_RESIDUAL.name,
         ACSF_LEARNED_SMALL.name,
         ACSF_RELABEL.name,
+        ACSF_RELABEL_SPACE.name,
         ACSF.name,
     ]
     metric_ablation_names = [
@@ -287,6 +289,9 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         "`acsf_metric_ln_relabel` = the default with half of each batch relabelled with another",
         "train goal (`replay_buffer.relabel_goals=0.5`, `GoalRelabel`: exact for SF, whose phi",
         "does not depend on the goal; SAC's stored reward would be wrong for the new goal);",
+        "`acsf_metric_ln_relabel_space` = the same with goals drawn over the whole reachable",
+        "annulus (`replay_buffer.relabel_from=goal_space`): goals no episode trained on, the",
+        "held-out goals' region included, so its held-out column is not held out from training;",
         "`acsf_handcrafted` = the paper's critic (`loss=paper`).",
         "",
     ]

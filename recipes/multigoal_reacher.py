@@ -25,6 +25,7 @@ from acsf_torchrl.envs import (
     REACHER_TEST_GOALS,
     REACHER_TRAIN_GOALS,
     make_multigoal_reacher,
+    reacher_annulus_goals,
     reacher_episode_success,
 )
 from acsf_torchrl.evaluation import evaluate_episodes
@@ -115,6 +116,7 @@ def reacher_setup(cfg: DictConfig, device: torch.device) -> TaskSetup:
         train_task_weights=train_w,
         online_phi=online_phi,
         train_goals=REACHER_TRAIN_GOALS,
+        goal_space=lambda n, seed: reacher_annulus_goals(n, seed=seed),
     )
 
 

@@ -77,6 +77,7 @@ from acsf_torchrl.envs import (
     FeatureRewardTransform,
     FeatureTransform,
     make_multigoal_reacher,
+    reacher_annulus_goals,
     reacher_episode_success,
 )
 from acsf_torchrl.modules import FeatureStandardizer, ReacherL2Features, ReacherL2TaskWeights
@@ -108,15 +109,6 @@ def task_env(cfg: DictConfig, goal: torch.Tensor, *, w: torch.Tensor | None, see
     if w is not None:
         transforms.append(FeatureRewardTransform(task_weights=FixedTaskWeights(w)))
     return TransformedEnv(base, Compose(*transforms))
-
-
-def cover_goals(n: int, seed: int) -> torch.Tensor:
-    """``n`` goals uniform in the reachable annulus (uniform in area), independent of the test set."""
-    g = torch.Generator().manual_seed(seed)
-    lo, hi = REACHER_MIN_GOAL_RADIUS**2, REACHER_MAX_GOAL_RADIUS**2
-    radius = (lo + (hi - lo) * torch.rand(n, generator=g)).sqrt()
-    angle = 2 * math.pi * torch.rand(n, generator=g)
-    return torch.stack([radius * angle.cos(), radius * angle.sin()], -1)
 
 
 def success(rollout) -> torch.Tensor:
@@ -230,7 +222,7 @@ def main(cfg: DictConfig) -> None:
     scaler = state.get("feature_scaler")
     scaler = None if scaler is None else FeatureStandardizer.from_state_dict(scaler).to(device)
     critic = TwinSuccessorFeatures.from_loss(loss)
-    cover = cover_goals(cfg.gpi.cover_goals, cfg.seed + 1)
+    cover = reacher_annulus_goals(cfg.gpi.cover_goals, seed=cfg.seed + 1)
     libraries = {"GPI, train goals (8)": REACHER_TRAIN_GOALS}
     if cfg.gpi.cover_goals:
         name = f"GPI, train + cover goals ({8 + cfg.gpi.cover_goals})"

@@ -50,6 +50,7 @@ _LAZY = {
             "REACHER_TRAIN_GOALS",
             "MultiGoalReacherEnv",
             "make_multigoal_reacher",
+            "reacher_annulus_goals",
             "reacher_episode_success",
         ],
         "reacher",
@@ -93,5 +94,6 @@ __all__ = [
     "TaskWeightsTransform",
     "make_metaworld",
     "make_multigoal_reacher",
+    "reacher_annulus_goals",
     "reacher_episode_success",
 ]

@@ -31,6 +31,7 @@ __all__ = [
     "REACHER_TRAIN_GOALS",
     "MultiGoalReacherEnv",
     "make_multigoal_reacher",
+    "reacher_annulus_goals",
     "reacher_episode_success",
 ]
 
@@ -60,6 +61,25 @@ REACHER_TEST_GOALS = torch.tensor(
 )
 
 _SPLITS = {"train": REACHER_TRAIN_GOALS, "test": REACHER_TEST_GOALS}
+
+
+def reacher_annulus_goals(n: int, *, seed: int) -> torch.Tensor:
+    """``n`` goals uniform (in area) over the reachable annulus, from a generator seeded by ``seed``.
+
+    The whole goal space the train and held-out goals are taken from; independent of both.
+
+    Examples:
+        >>> goals = reacher_annulus_goals(1000, seed=0)
+        >>> goals.shape, bool((goals.norm(dim=-1) >= REACHER_MIN_GOAL_RADIUS).all())
+        (torch.Size([1000, 2]), True)
+        >>> torch.equal(goals, reacher_annulus_goals(1000, seed=0))
+        True
+    """
+    g = torch.Generator().manual_seed(seed)
+    lo, hi = REACHER_MIN_GOAL_RADIUS**2, REACHER_MAX_GOAL_RADIUS**2
+    radius = (lo + (hi - lo) * torch.rand(n, generator=g)).sqrt()
+    angle = 2 * math.pi * torch.rand(n, generator=g)
+    return torch.stack([radius * angle.cos(), radius * angle.sin()], -1)
 
 
 def _check_goals(goals: torch.Tensor | Sequence) -> torch.Tensor:

@@ -28,18 +28,22 @@ from acsf_torchrl.objectives import BatchedSACLoss, SFSACLoss
 __all__ = [
     "ACTIVATIONS",
     "AGENTS",
+    "RELABEL_SOURCES",
     "STORAGES",
     "TaskSetup",
     "activation_class",
     "get_device",
     "make_agent_and_loss",
     "make_replay_buffer",
+    "relabel_goal_set",
     "sample_batches",
 ]
 
 AGENTS = ("acsf", "sac")
 # where make_replay_buffer keeps the transitions: on the device, or in memory-mapped files
 STORAGES = ("memory", "memmap")
+# where goal relabelling draws its goals: the train goals, or the family's whole goal space
+RELABEL_SOURCES = ("train_goals", "goal_space")
 # names `network.activation` accepts (TorchRL's SAC recipe: relu)
 ACTIVATIONS = {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh, "elu": torch.nn.ELU}
 
@@ -58,6 +62,8 @@ class TaskSetup:
         train_task_weights: whether the loss trains ``w`` (Figure 2: phi fixed, w regressed).
         online_phi: a phi trained by reward regression during RL (Figure 2: w fixed, phi regressed).
         train_goals: the goals training samples from, for goal relabelling (None: not offered).
+        goal_space: ``(n, seed) -> [n, goal_dim]`` goals drawn from the family's whole goal
+            space, for relabelling with goals no episode trained on (None: not offered).
     """
 
     observation_dim: int
@@ -70,6 +76,7 @@ class TaskSetup:
     train_task_weights: bool = False
     online_phi: TensorDictModule | None = None
     train_goals: torch.Tensor | None = None
+    goal_space: Callable[[int, int], torch.Tensor] | None = None
 
 
 def get_device(name: str | None) -> torch.device:
@@ -219,6 +226,27 @@ def make_replay_buffer(
     if device.type != "cpu":  # as TorchRL's SAC recipe: samples go to the device
         buffer.append_transform(functools.partial(_to_device, device=device))
     return buffer
+
+
+def relabel_goal_set(setup: TaskSetup, source: str, *, seed: int, n: int = 4096) -> torch.Tensor:
+    """The goals relabelling draws from: ``setup.train_goals``, or ``n`` of ``setup.goal_space``.
+
+    ``source`` is one of :data:`RELABEL_SOURCES`; ``seed`` seeds the goal-space draw (its own
+    generator: the run's random streams are untouched).
+    """
+    if source not in RELABEL_SOURCES:
+        raise ValueError(
+            f"replay_buffer.relabel_from={source!r}: expected one of {RELABEL_SOURCES}."
+        )
+    goals = setup.train_goals
+    if source == "goal_space":
+        goals = None if setup.goal_space is None else setup.goal_space(n, seed)
+    if goals is None:
+        raise ValueError(
+            f"replay_buffer.relabel_from={source!r}, but this env family gives no such goals to "
+            "relabel with: set replay_buffer.relabel_goals=0 or another relabel_from."
+        )
+    return goals
 
 
 def sample_batches(

@@ -15,7 +15,7 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
-from acsf_torchrl.training.agent import STORAGES
+from acsf_torchrl.training.agent import RELABEL_SOURCES, STORAGES
 from acsf_torchrl.training.collection import BACKENDS
 
 __all__ = [
@@ -71,6 +71,9 @@ TRAIN_CONFIG_RULES = (
     ConfigRule("replay_buffer.size", "an integer >= 1", _integer(1)),
     ConfigRule("replay_buffer.relabel_goals", "a fraction in [0, 1]", _number(0, 1)),
     ConfigRule("replay_buffer.storage", f"one of {STORAGES}", lambda v: v in STORAGES),
+    ConfigRule(
+        "replay_buffer.relabel_from", f"one of {RELABEL_SOURCES}", lambda v: v in RELABEL_SOURCES
+    ),
     ConfigRule("replay_buffer.batches_per_call", "an integer >= 1", _integer(1)),
     ConfigRule("optim.batch_size", "an integer >= 1", _integer(1)),
     ConfigRule("optim.lr", "a finite number > 0", _number(0, math.inf, low_open=True)),

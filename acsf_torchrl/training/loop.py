@@ -43,6 +43,7 @@ from acsf_torchrl.training.agent import (
     get_device,
     make_agent_and_loss,
     make_replay_buffer,
+    relabel_goal_set,
     sample_batches,
 )
 from acsf_torchrl.training.collection import (
@@ -140,6 +141,7 @@ RUN_SETTINGS = (
     "collector.backend",
     "replay_buffer.size",
     "replay_buffer.batches_per_call",
+    "replay_buffer.relabel_from",
     "optim.batch_size",
     "optim.lr",
     "optim.tau",
@@ -155,6 +157,7 @@ SETTING_DEFAULTS = {
     "collector.backend": "local",
     "optim.fused": False,
     "replay_buffer.batches_per_call": 1,
+    "replay_buffer.relabel_from": "train_goals",
 }
 
 
@@ -262,11 +265,8 @@ def train(
     )
     # goal relabelling (ACSF only: SAC's stored reward belongs to the goal it was collected for)
     relabel = float(cfg.replay_buffer.relabel_goals) if agent == "acsf" else 0.0
-    if relabel and setup.train_goals is None:
-        raise ValueError(
-            f"replay_buffer.relabel_goals={relabel} but this env family gives no train goals to "
-            "relabel with: set replay_buffer.relabel_goals=0."
-        )
+    source = config_value(cfg, "replay_buffer.relabel_from") or "train_goals"
+    goals = relabel_goal_set(setup, source, seed=cfg.seed) if relabel else None
     scratch_dir = out / "replay_memmap"
     if cfg.replay_buffer.storage == "memmap":
         # files of an earlier process of this run: a resume refills the buffer from its checkpoint
@@ -275,7 +275,7 @@ def train(
         cfg.replay_buffer.size,
         cfg.optim.batch_size,
         device,
-        transform=GoalRelabel(setup.train_goals, fraction=relabel) if relabel else None,
+        transform=GoalRelabel(goals, fraction=relabel) if relabel else None,
         storage=cfg.replay_buffer.storage,
         scratch_dir=scratch_dir,
     )

@@ -52,10 +52,9 @@ class TestPlan:
         batched = [r for r in runs if r.method.group == "batched"]
         start = runs.index(batched[0])
         assert runs[start : start + len(batched)] == batched
-        # after them only runs appended later, each a new seed of a method planned before
+        # after them only runs appended later (a new seed, or a new method), none run before
         for run in runs[start + len(batched) :]:
-            assert run.method.group != "batched"
-            assert any(r.method == run.method and r.seed != run.seed for r in runs[:start])
+            assert run.method.group != "batched" and run not in runs[:start]
         names = (
             "acsf_metric_ln_envs8",
             "sac_ln_envs8",

@@ -130,11 +130,11 @@ class TestMultiGoalReacherRecipe:
 
     def test_goal_relabelling_for_acsf_only(self, tmp_path):
         run_dir = tmp_path / "run"
-        run_recipe(
-            run_dir, "agent=both", *TINY, "replay_buffer.relabel_goals=0.5", "stop_after_frames=300"
-        )
+        relabel = ("replay_buffer.relabel_goals=0.5", "replay_buffer.relabel_from=goal_space")
+        run_recipe(run_dir, "agent=both", *TINY, *relabel, "stop_after_frames=300")
         acsf = load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")
         assert acsf["sizes"]["relabel_goals"] == 0.5 and acsf["updates"] > 0
+        assert acsf["settings"]["replay_buffer.relabel_from"] == "goal_space"
         # SAC's stored reward belongs to its own goal: it never relabels
         sac = load_checkpoint(run_dir / "sac" / "checkpoint" / "state.pt")
         assert sac["sizes"]["relabel_goals"] == 0.0
