@@ -271,18 +271,3 @@ class TestRunCheckpointVerifiesItself:
                 CheckpointError, match=r"x\.memmap is damaged: 8 bytes, expected 40"
             ):
                 load_run_checkpoint(folder, replay_buffer=_buffer(), allow_unverified=True)
-
-
-class TestDeprecatedUtils:
-    def test_old_import_path_warns_and_gives_the_same_functions(self):
-        import importlib
-
-        import acsf_torchrl.checkpoint as checkpoint
-
-        with pytest.warns(DeprecationWarning, match="acsf_torchrl.checkpoint"):
-            import acsf_torchrl.utils as old
-
-            importlib.reload(old)
-        assert old.save_checkpoint is checkpoint.save_checkpoint
-        assert old.load_checkpoint is checkpoint.load_checkpoint
-        assert sorted(old.__all__) == sorted(checkpoint.__all__)

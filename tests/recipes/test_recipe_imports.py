@@ -48,14 +48,12 @@ class TestRecipeImports:
         assert imported_modules(bad) >= {"multigoal_reacher", "utils"}
 
     def test_no_module_is_named_utils(self):
-        # acsf_torchrl/utils/ is the one exception: a deprecated re-export of acsf_torchrl.checkpoint
         named = [
             p.relative_to(ROOT).as_posix()
             for folder in ("acsf_torchrl", "recipes", "benchmarks")
             for p in (ROOT / folder).rglob("utils*")
         ]
-        assert named == ["acsf_torchrl/utils"], named
-        assert [p.name for p in (ROOT / "acsf_torchrl" / "utils").glob("*.py")] == ["__init__.py"]
+        assert named == [], named
 
     def test_sys_path_only_in_conftests(self):
         sources = [*ROOT.glob("*.py"), *ROOT.glob(".ci/*.py")]
