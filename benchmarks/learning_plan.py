@@ -429,8 +429,9 @@ def plan() -> list[Run]:
     # stage 8: a third Meta-World seed of the residual feature and of SAC (reach's success at
     # one evaluation is 5 episodes: 2 seeds left the target to the noise)
     runs += [Run(m, 2, 100_000) for m in (MW_ACSF_RESIDUAL, MW_SAC_LN)]
-    # stage 9: relabelling with goals over the whole goal space (the held-out critic error)
-    runs += [Run(ACSF_RELABEL_SPACE, 0, 100_000)]
+    # stage 9: relabelling with goals over the whole goal space (the held-out critic error),
+    # then a second seed of the constant in closed form with the faster target
+    runs += [Run(ACSF_RELABEL_SPACE, 0, 100_000), Run(METRIC_ABLATIONS[7], 1, 100_000)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
 
 
