@@ -15,12 +15,11 @@ from acsf_torchrl.envs import (
     reacher_annulus_goals,
 )
 from acsf_torchrl.envs.transforms import GoalRelabel
+from acsf_torchrl.training import agent as agent_module
 from acsf_torchrl.training.agent import (
-    TaskSetup,
     get_device,
     make_agent_and_loss,
     make_replay_buffer,
-    relabel_goal_set,
     sample_batches,
 )
 
@@ -165,8 +164,8 @@ class TestSampleBatches:
 
 class TestRelabelGoalSet:
     @staticmethod
-    def setup(**kw) -> TaskSetup:
-        return TaskSetup(
+    def setup(**kw) -> agent_module.TaskSetup:
+        return agent_module.TaskSetup(
             2, 2, 4, make_train_env=None, evaluate=None, phi=None, task_weights=None, **kw
         )
 
@@ -175,11 +174,15 @@ class TestRelabelGoalSet:
             train_goals=REACHER_TRAIN_GOALS,
             goal_space=lambda n, seed: reacher_annulus_goals(n, seed=seed),
         )
-        assert relabel_goal_set(setup, "train_goals", seed=0) is REACHER_TRAIN_GOALS
-        space = relabel_goal_set(setup, "goal_space", seed=3, n=2000)
+        assert agent_module.relabel_goal_set(setup, "train_goals", seed=0) is REACHER_TRAIN_GOALS
+        space = agent_module.relabel_goal_set(setup, "goal_space", seed=3, n=2000)
         assert space.shape == (2000, 2)
-        assert torch.equal(space, relabel_goal_set(setup, "goal_space", seed=3, n=2000))
-        assert not torch.equal(space, relabel_goal_set(setup, "goal_space", seed=4, n=2000))
+        assert torch.equal(
+            space, agent_module.relabel_goal_set(setup, "goal_space", seed=3, n=2000)
+        )
+        assert not torch.equal(
+            space, agent_module.relabel_goal_set(setup, "goal_space", seed=4, n=2000)
+        )
         radius = space.norm(dim=-1)
         assert float(radius.min()) >= REACHER_MIN_GOAL_RADIUS
         assert float(radius.max()) <= REACHER_MAX_GOAL_RADIUS
@@ -189,8 +192,10 @@ class TestRelabelGoalSet:
 
     def test_a_source_the_family_lacks_or_an_unknown_one_is_refused(self):
         with pytest.raises(ValueError, match="relabel_from='goal_space', but this env family"):
-            relabel_goal_set(self.setup(train_goals=REACHER_TRAIN_GOALS), "goal_space", seed=0)
+            agent_module.relabel_goal_set(
+                self.setup(train_goals=REACHER_TRAIN_GOALS), "goal_space", seed=0
+            )
         with pytest.raises(ValueError, match="relabel_from='train_goals', but this env family"):
-            relabel_goal_set(self.setup(), "train_goals", seed=0)
+            agent_module.relabel_goal_set(self.setup(), "train_goals", seed=0)
         with pytest.raises(ValueError, match="relabel_from='test_goals': expected one of"):
-            relabel_goal_set(self.setup(), "test_goals", seed=0)
+            agent_module.relabel_goal_set(self.setup(), "test_goals", seed=0)
