@@ -433,6 +433,7 @@ def plan() -> list[Run]:
     # then a second seed of the constant in closed form with the faster target
     runs += [Run(ACSF_RELABEL_SPACE, 0, 100_000), Run(METRIC_ABLATIONS[7], 1, 100_000)]
     runs += [Run(METRIC_ABLATIONS[8], 2, 100_000)]  # psi_H on its own: a third seed
+    runs += [Run(ACSF_RELABEL_SPACE, 1, 100_000)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
 
 
