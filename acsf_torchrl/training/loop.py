@@ -265,7 +265,10 @@ def train(
     )
     # goal relabelling (ACSF only: SAC's stored reward belongs to the goal it was collected for)
     relabel = float(cfg.replay_buffer.relabel_goals) if agent == "acsf" else 0.0
-    source = config_value(cfg, "replay_buffer.relabel_from") or "train_goals"
+    source = (
+        config_value(cfg, "replay_buffer.relabel_from")
+        or SETTING_DEFAULTS["replay_buffer.relabel_from"]
+    )
     goals = relabel_goal_set(setup, source, seed=cfg.seed) if relabel else None
     scratch_dir = out / "replay_memmap"
     if cfg.replay_buffer.storage == "memmap":
