@@ -434,6 +434,8 @@ def plan() -> list[Run]:
     runs += [Run(ACSF_RELABEL_SPACE, 0, 100_000), Run(METRIC_ABLATIONS[7], 1, 100_000)]
     runs += [Run(METRIC_ABLATIONS[8], 2, 100_000)]  # psi_H on its own: a third seed
     runs += [Run(ACSF_RELABEL_SPACE, 1, 100_000)]
+    # stage 10: a second seed of the constant feature's successor in closed form
+    runs += [Run(next(m for m in METRIC_ABLATIONS if m.name == "acsf_metric_ln_dropc"), 1, 100_000)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
 
 
