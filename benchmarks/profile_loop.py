@@ -137,20 +137,13 @@ def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
     from acsf_torchrl.training.agent import make_agent_and_loss, make_replay_buffer, sample_batches
 
     env = TransformedEnv(make_multigoal_reacher("train", seed=0), Compose(RewardSum()))
-    actor, loss = make_agent_and_loss(
+    actor, loss = make_agent_and_loss(  # the recipe's sizes; Q without layer norm, as measured
         "sac",
         observation_dim=8,
         goal_dim=2,
         action_spec=env.action_spec,
         feature_dim=1,
-        task_weights=None,
-        train_task_weights=False,
-        num_cells=[256, 256],
-        twin_rule="q",
-        entropy_in="separate",
-        alpha_init=0.05,
-        gamma=0.99,
-        device=torch.device("cpu"),
+        layer_norm=False,
     )
     out = loss(make_batch(8, 2, 2, 4))
     sum(v for k, v in out.items() if k.startswith("loss_")).backward()

@@ -137,19 +137,14 @@ PSI_LOSSES = ("per_feature", "q", "task_metric")
 ENTROPY_LOSSES = ("in_q", "own")
 
 
-def check_options(
-    *,
-    twin_rule: str,
-    entropy_in: str,
-    psi_loss: str,
-    reduction: str,
-    scalar_output_mode: str | None,
-    critic_loss_key: str,
-    loss_function: str,
-    task_metric: Tensor | None,
-    entropy_loss: str = "in_q",
-) -> str | None:
-    """Refuse SFSACLoss options by name; returns ``scalar_output_mode`` as the loss uses it."""
+def check_options(loss: Any, task_metric: Tensor | None) -> str | None:
+    """Refuse SFSACLoss options by name, read from ``loss``'s attributes once they are set.
+
+    Returns ``scalar_output_mode`` as the loss uses it.
+    """
+    twin_rule, entropy_in, psi_loss = loss.twin_rule, loss.entropy_in, loss.psi_loss
+    entropy_loss, reduction, loss_function = loss.entropy_loss, loss.reduction, loss.loss_function
+    scalar_output_mode, critic_loss_key = loss.scalar_output_mode, loss.critic_loss_key
     for name, value, allowed in (
         ("twin_rule", twin_rule, TWIN_RULES),
         ("entropy_in", entropy_in, ENTROPY_PLACEMENTS),

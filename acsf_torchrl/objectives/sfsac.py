@@ -261,28 +261,18 @@ class SFSACLoss(SACLossProtocol, LossModule):
             priority_key=priority_key,
         )
         del delay_value  # SACLoss's option for its value network, which SF-SAC has not
-        scalar_output_mode = check_options(
-            twin_rule=twin_rule,
-            entropy_in=entropy_in,
-            psi_loss=psi_loss,
-            reduction=reduction,
-            scalar_output_mode=scalar_output_mode,
-            critic_loss_key=critic_loss_key,
-            loss_function=loss_function,
-            task_metric=task_metric,
-            entropy_loss=entropy_loss,
-        )
         super().__init__()
         self.twin_rule, self.entropy_in, self.reduction = twin_rule, entropy_in, reduction
         self.psi_loss, self.critic_loss_key = psi_loss, critic_loss_key
-        self.entropy_loss = entropy_loss
+        self.entropy_loss, self.loss_function = entropy_loss, loss_function
         self.scalar_output_mode, self.skip_done_states = scalar_output_mode, skip_done_states
+        self.scalar_output_mode = check_options(self, task_metric)  # before any network is kept
         self.use_prioritized_weights = use_prioritized_weights
         self.delay_actor, self.delay_qvalue = False, delay_qvalue
         self._entropy_scale_checked = entropy_in != "features"
         task_metric = None if task_metric is None else as_task_metric(task_metric)
         self.register_buffer("task_metric", task_metric)
-        self.num_qvalue_nets, self.loss_function = num_qvalue_nets, loss_function
+        self.num_qvalue_nets = num_qvalue_nets
         self.deactivate_vmap, self.train_task_weights = deactivate_vmap, train_task_weights
         self.convert_to_functional(actor_network, "actor_network")
         # separate_losses: parameters psi shares with the actor are trained by loss_actor only

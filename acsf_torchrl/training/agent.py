@@ -11,7 +11,7 @@ import dataclasses
 import functools
 import os
 import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 import torch
@@ -101,22 +101,25 @@ def make_agent_and_loss(
     goal_dim: int,
     action_spec: Any,
     feature_dim: int,
-    task_weights: TensorDictModule | None,
-    train_task_weights: bool,
-    num_cells: list[int],
-    twin_rule: str,
-    entropy_in: str,
-    alpha_init: float,
-    gamma: float,
-    device: torch.device,
+    task_weights: TensorDictModule | None = None,
+    train_task_weights: bool = False,
+    num_cells: Sequence[int] = (256, 256),
+    twin_rule: str = "q",
+    entropy_in: str = "separate",
+    alpha_init: float = 0.05,
+    gamma: float = 0.99,
+    device: torch.device | str = "cpu",
     activation: str = "relu",
     critic_activation: str | None = None,
-    psi_loss: str = "per_feature",
+    psi_loss: str = "task_metric",
     entropy_loss: str = "in_q",
-    layer_norm: bool = False,
+    layer_norm: bool = True,
     deactivate_vmap: bool = False,
 ) -> tuple[TensorDictModule, LossModule]:
     """Actor and loss for ``agent``: SF-SAC on the features, or SAC on the true reward.
+
+    The defaults are ``recipes/multigoal_reacher.yaml``'s (the recommended critic); the
+    arguments of a loss option are :class:`~acsf_torchrl.objectives.SFSACLoss`'s.
 
     Both use the same actor and critic sizes, activations (``critic_activation``, default
     ``activation``, is the critic's: psi or Q) and ``layer_norm`` (the critic's hidden layers,
@@ -134,6 +137,7 @@ def make_agent_and_loss(
     # the actor's TanhNormal bounds are the spec's tensors: on the device (a CPU env's spec too)
     action_spec = action_spec.to(device)
     action_dim = action_spec.shape[-1]
+    num_cells = list(num_cells)
     actor = make_actor(
         observation_dim, goal_dim, action_spec=action_spec, num_cells=num_cells, activation=act_cls
     )

@@ -55,10 +55,11 @@ class TestReplayBufferCheckpoint:
     def test_load_agent_reads_a_checkpoint_from_before_manifests(self, tmp_path, agent_sizes):
         # state.pt alone loads weights-only; such runs stay usable for transfer and reports
         spec = make_multigoal_reacher(goals=REACHER_TRAIN_GOALS).action_spec
-        kw = {k: v for k, v in agent_sizes.items() if k not in ("task_weights",)}
-        _, loss = make_agent_and_loss("acsf", action_spec=spec, task_weights=None, **kw)
-        sizes = {k: v for k, v in kw.items() if k != "device"}
-        sizes.update(agent="acsf", features="handcrafted")
+        # sizes as such runs saved them: no psi_loss, layer_norm, entropy_loss or activations
+        _, loss = make_agent_and_loss(
+            "acsf", action_spec=spec, psi_loss="per_feature", layer_norm=False, **agent_sizes
+        )
+        sizes = {**agent_sizes, "agent": "acsf", "features": "handcrafted"}
         save_checkpoint({"sizes": sizes, "loss": loss.state_dict()}, tmp_path / "c" / "state.pt")
         _, restored, _ = load_agent(tmp_path / "c", action_spec=spec, task_weights=None)
         for name, value in loss.state_dict().items():
