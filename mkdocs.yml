@@ -80,6 +80,7 @@ nav:
       - Our numbers beside the paper's: paper.md
       - Learning: results/learning.md
       - Critic accuracy: results/critic_accuracy.md
+      - Success per goal: results/per_goal.md
       - Reward fit: results/reward_fit.md
       - Decomposition: results/decomposition.md
       - Decomposition (large pretraining): results/decomposition_reacher_large.md

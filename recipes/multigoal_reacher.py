@@ -18,7 +18,6 @@ from pathlib import Path
 import hydra
 import torch
 from omegaconf import DictConfig
-from tensordict import TensorDictBase
 
 from acsf_torchrl import keys
 from acsf_torchrl.envs import (
@@ -27,6 +26,7 @@ from acsf_torchrl.envs import (
     make_multigoal_reacher,
     reacher_annulus_goals,
     reacher_episode_success,
+    reacher_final_distance,
 )
 from acsf_torchrl.evaluation import evaluate_episodes
 from acsf_torchrl.modules import (
@@ -99,7 +99,7 @@ def reacher_setup(cfg: DictConfig, device: torch.device) -> TaskSetup:
                 max_steps=cfg.env.max_episode_steps,
                 seed=cfg.eval.seed,
                 success_fn=lambda r: reacher_episode_success(r["next", keys.SUCCESS]),
-                distance_fn=final_distance,
+                distance_fn=reacher_final_distance,
             )
             for split, env in eval_envs.items()
         }
@@ -118,11 +118,6 @@ def reacher_setup(cfg: DictConfig, device: torch.device) -> TaskSetup:
         train_goals=REACHER_TRAIN_GOALS,
         goal_space=lambda n, seed: reacher_annulus_goals(n, seed=seed),
     )
-
-
-def final_distance(rollout: TensorDictBase) -> torch.Tensor:
-    finger = rollout["next", keys.OBSERVATION][-1, -2:]
-    return (finger - rollout["next", keys.GOAL][-1]).norm()
 
 
 @hydra.main(version_base="1.3", config_path=".", config_name="multigoal_reacher")

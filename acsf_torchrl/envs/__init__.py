@@ -52,6 +52,7 @@ _LAZY = {
             "make_multigoal_reacher",
             "reacher_annulus_goals",
             "reacher_episode_success",
+            "reacher_final_distance",
         ],
         "reacher",
     ),
@@ -96,4 +97,5 @@ __all__ = [
     "make_multigoal_reacher",
     "reacher_annulus_goals",
     "reacher_episode_success",
+    "reacher_final_distance",
 ]

@@ -33,6 +33,7 @@ __all__ = [
     "make_multigoal_reacher",
     "reacher_annulus_goals",
     "reacher_episode_success",
+    "reacher_final_distance",
 ]
 
 #: Shoulder-to-wrist and wrist-to-finger lengths of dm_control's reacher (reacher.xml).
@@ -400,3 +401,21 @@ def reacher_episode_success(success: torch.Tensor, *, tail_fraction: float = 0.1
     horizon = success.shape[-1]
     tail = max(1, math.ceil(tail_fraction * horizon))
     return success[..., -tail:].all(dim=-1)
+
+
+def reacher_final_distance(rollout: TensorDictBase) -> torch.Tensor:
+    """The finger's distance to the goal after an episode's last step, from its rollout ``[T]``.
+
+    The observation's last two entries are the finger's xy position
+    (:class:`MultiGoalReacherEnv`).
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> obs = torch.zeros(3, 8)
+        >>> obs[-1, -2:] = torch.tensor([0.3, 0.4])
+        >>> rollout = TensorDict({"next": {"observation": obs, "goal": torch.zeros(3, 2)}}, [3])
+        >>> reacher_final_distance(rollout)
+        tensor(0.5000)
+    """
+    finger = rollout["next", keys.OBSERVATION][-1, -2:]
+    return (finger - rollout["next", keys.GOAL][-1]).norm()
