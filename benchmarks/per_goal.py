@@ -106,7 +106,7 @@ def summarise(runs: dict[str, dict]) -> dict[str, dict]:
     """Per method: per (split, ring) and per split the success over seeds and poses, its
     standard error over seeds (None with one seed) and the mean final distance."""
     by_method: dict[str, list[dict]] = {}
-    for name, result in sorted(runs.items()):
+    for name, result in sorted(runs.items(), key=lambda item: method_and_seed(item[0])):
         by_method.setdefault(method_and_seed(name)[0], []).append(result)
     table = {}
     for method, results in by_method.items():
@@ -182,7 +182,7 @@ def write_page(runs: dict[str, dict], out: Path = PAGE) -> None:
         lines.append(f"| {split} | {r} | " + " | ".join(cells) + " |")
     lines += ["", "## Every goal", "", "| run | split | goal (x, y) | success | final distance |"]
     lines.append("|---|---|---|---|---|")
-    for name, result in sorted(runs.items()):
+    for name, result in sorted(runs.items(), key=lambda item: method_and_seed(item[0])):
         for split, rows in result["splits"].items():
             for row in rows:
                 x, y = (round(v, 3) + 0.0 for v in row["goal"])  # no "-0.000"
