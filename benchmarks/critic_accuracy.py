@@ -92,6 +92,19 @@ def soft_return(
     return discounted_tail(x + bonus_weight * bonus.reshape(-1, *[1] * (x.dim() - 1)), gamma, n)
 
 
+def critic_q(loss, td: TensorDict, w: torch.Tensor | None = None, offset: float = 0.0):
+    """What the actor maximises at ``td``'s states and actions: the smaller twin's Q ``[N]``.
+
+    SAC's (``w`` None) or ACSF's ``psi . w`` (+ psi_H, + ``offset``: the closed-form value of
+    the features a ``FeatureStandardizer`` dropped).
+    """
+    if w is None:
+        q = loss._vmap_qnetworkN0(td, loss.qvalue_network_params)["state_action_value"]
+        return q.squeeze(-1).min(0).values
+    psi = loss._vmap_psi(td, loss.psi_network_params)[loss.tensor_keys.successor_features]
+    return (successor_q(psi, w) + offset).min(0).values
+
+
 def run_checkpoint(run_dir: Path) -> tuple[str, Path, Path | None]:
     """The run's agent ("sac" or "acsf"), its checkpoint folder and the complete one found there."""
     agent = "sac" if run_dir.name.startswith("sac") else "acsf"
@@ -155,8 +168,7 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
             td = ro[:STATES].select(keys.OBSERVATION, keys.ACTION, keys.GOAL)
             if agent == "sac":
                 q_mc.append(soft(reward))
-                q = loss._vmap_qnetworkN0(td, loss.qvalue_network_params)
-                q_hat.append(q["state_action_value"].squeeze(-1).min(0).values)
+                q_hat.append(critic_q(loss, td))
                 continue
             w = w_net(TensorDict(goal=goal))[keys.TASK_WEIGHTS]
             offset = 0.0

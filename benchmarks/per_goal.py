@@ -9,7 +9,16 @@ evaluates a trained checkpoint (``RUN_DIR/<agent>/checkpoint``, hand-crafted fea
 SAC) on every train and held-out goal from ``POSES`` start poses each (episode ``i`` of a
 goal after ``env.set_seed(EVAL_SEED + i)``: poses no learning-curve evaluation starts from),
 with the deterministic policy, the run's episode length and the recipe's success rule and
-final distance. Results are saved per run in ``docs/results/per_goal.json`` (checkpoints
+final distance. It also reads the critic (Q, ACSF's ``psi . w``, the smaller twin): the
+``Q gap`` at the last state of each goal's first episode, how much more Q the best action
+of a 21 x 21 grid over the action box has than the policy's action, and the success of the
+critic-greedy policy (:class:`CriticGreedy`: at every step the action of the policy's and
+the grid's with the highest Q; ``GREEDY_POSES`` poses per goal). A policy that stops short
+of a goal with a gap near 0 does so where its critic sees nothing better; with a gap, the
+critic rates another action higher, and the greedy policy's success says whether acting on
+it reaches the goal (the actor lags a right critic) or not (the critic is wrong off the
+policy's actions).
+Results are saved per run in ``docs/results/per_goal.json`` (checkpoints
 are not committed: a run measured once stays on the page); the page groups them by method
 (the run name without its ``_s<seed>``): per ring of goals the success rate over seeds and
 poses, its standard error over seeds, the mean final distance, then every goal.
@@ -24,6 +33,10 @@ import statistics
 from pathlib import Path
 
 import torch
+from critic_accuracy import critic_q
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModuleBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from acsf_torchrl import keys
 from acsf_torchrl.envs import (
@@ -34,13 +47,17 @@ from acsf_torchrl.envs import (
     reacher_final_distance,
 )
 from acsf_torchrl.evaluation import evaluate_episodes
-from acsf_torchrl.modules import ReacherL2TaskWeights
+from acsf_torchrl.modules import FeatureStandardizer, ReacherL2TaskWeights
 from acsf_torchrl.training.run_state import find_checkpoint, load_agent, load_state
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results" / "per_goal.json"
 PAGE = ROOT / "docs" / "results" / "per_goal.md"
 POSES, EVAL_SEED = 10, 2000
+#: the actions the critic is read at, at the end of an episode: a 21 x 21 grid over [-1, 1]^2
+ACTION_GRID = torch.cartesian_prod(torch.linspace(-1, 1, 21), torch.linspace(-1, 1, 21))
+#: start poses per goal of the critic-greedy policy (441 critic calls a step: slower)
+GREEDY_POSES = 3
 SPLITS = {"train": REACHER_TRAIN_GOALS, "held-out": REACHER_TEST_GOALS}
 
 
@@ -55,6 +72,47 @@ def method_and_seed(run_name: str) -> tuple[str, int]:
     if not (sep and method and seed.isdigit()):
         raise ValueError(f"run {run_name!r}: expected a learning-benchmark name <method>_s<seed>.")
     return method, int(seed)
+
+
+class CriticGreedy(TensorDictModuleBase):
+    """Acts by the critic alone: the action of ``{pi(s)} + ACTION_GRID`` with the highest Q.
+
+    Q is the smaller twin's (ACSF: ``psi . w(g)``, with the rescaled ``w`` and the dropped
+    features' closed-form value where the run standardised its features).
+    """
+
+    def __init__(self, actor, loss, w_net, scaler, gamma: float) -> None:
+        super().__init__()
+        self.in_keys, self.out_keys = [keys.OBSERVATION, keys.GOAL], [keys.ACTION]
+        self.actor, self.loss, self.w_net = actor, loss, w_net
+        self.scaler, self.gamma = scaler, gamma
+
+    def candidates(self, td: TensorDict) -> tuple[torch.Tensor, torch.Tensor]:
+        """At one state ``td``: the policy's action (first) and the grid's, and their Q."""
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            policy_action = self.actor(td.select(*self.in_keys).clone())[keys.ACTION]
+        actions = torch.cat([policy_action[None], ACTION_GRID])
+        n, goal = actions.shape[0], td[keys.GOAL]
+        batch = TensorDict(
+            {
+                keys.OBSERVATION: td[keys.OBSERVATION].expand(n, -1),
+                keys.ACTION: actions,
+                keys.GOAL: goal.expand(n, -1),
+            },
+            [n],
+        )
+        w, offset = None, 0.0
+        if self.w_net is not None:
+            w = self.w_net(TensorDict(goal=goal))[keys.TASK_WEIGHTS]
+            if self.scaler is not None:
+                offset = self.scaler.value_offset(w, self.gamma)
+                w = self.scaler.standardize_weights(w)
+        return actions, critic_q(self.loss, batch, w, offset)
+
+    def forward(self, td: TensorDict) -> TensorDict:
+        actions, q = self.candidates(td)
+        td[keys.ACTION] = actions[q.argmax()]
+        return td
 
 
 @torch.no_grad()
@@ -77,8 +135,23 @@ def measure(run_dir: Path, *, poses: int = POSES) -> dict:
     env = make_multigoal_reacher(
         max_episode_steps=steps, frame_skip=int(settings["env.frame_skip"])
     )
-    w = ReacherL2TaskWeights() if agent == "acsf" else None
-    actor, _, _ = load_agent(ckpt, action_spec=env.action_spec, task_weights=w)
+    w_net = ReacherL2TaskWeights() if agent == "acsf" else None
+    actor, loss, _ = load_agent(ckpt, action_spec=env.action_spec, task_weights=w_net)
+    scaler = state.get("feature_scaler")
+    scaler = None if scaler is None else FeatureStandardizer.from_state_dict(scaler)
+    gamma = float(state["sizes"]["gamma"])
+
+    greedy = CriticGreedy(actor, loss, w_net, scaler, gamma)
+
+    def q_gap(goal: torch.Tensor) -> float:
+        """max over ACTION_GRID of Q(s_T, a) - Q(s_T, pi(s_T)) at the first pose's last state."""
+        env.set_seed(EVAL_SEED)
+        start = env.reset(TensorDict(goal=goal), set_state=True)
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            last = env.rollout(steps, actor, auto_reset=False, tensordict=start)[-1]["next"]
+        _, q = greedy.candidates(last.select(*actor.in_keys))
+        return float(q[1:].max() - q[0])
+
     out = {"frames": state["frames"], "poses": poses, "seed": EVAL_SEED, "splits": {}}
     for split, goals in SPLITS.items():
         rows = []
@@ -93,7 +166,18 @@ def measure(run_dir: Path, *, poses: int = POSES) -> dict:
                 success_fn=lambda r: reacher_episode_success(r["next", keys.SUCCESS]),
                 distance_fn=reacher_final_distance,
             )
-            rows.append({"goal": goal.tolist(), **m})
+            greedy_success = evaluate_episodes(
+                env,
+                greedy,
+                goal=goal,
+                num_episodes=GREEDY_POSES,
+                max_steps=steps,
+                seed=EVAL_SEED,
+                success_fn=lambda r: reacher_episode_success(r["next", keys.SUCCESS]),
+            )["success"]
+            rows.append(
+                {"goal": goal.tolist(), **m, "q_gap": q_gap(goal), "greedy_success": greedy_success}
+            )
         out["splits"][split] = rows
     return out
 
@@ -126,6 +210,10 @@ def summarise(runs: dict[str, dict]) -> dict[str, dict]:
                     "final_distance": statistics.mean(
                         row["final_distance"] for rows in per_seed for row in rows
                     ),
+                    **{
+                        k: statistics.mean(row[k] for rows in per_seed for row in rows)
+                        for k in ("q_gap", "greedy_success")
+                    },
                 }
         first = results[0]
         if bad := [
@@ -157,8 +245,11 @@ def write_page(runs: dict[str, dict], out: Path = PAGE) -> None:
         "Written by `benchmarks/per_goal.py` (its docstring has the method): trained checkpoints",
         "of the learning benchmark's runs, `poses` start poses per goal (seeds from `seed` on),",
         "deterministic policy. A cell is the success rate over seeds and poses, ± its standard",
-        "error over seeds where there are several, then the mean final distance to the goal",
-        "(success: within 0.05 over the last 10 steps).",
+        "error over seeds where there are several, the mean final distance to the goal `d`",
+        "(success: within 0.05 over the last 10 steps), the mean `Q gap` at the first pose's",
+        "last state (max over a 21 x 21 action grid of Q minus Q of the policy's action) and",
+        "the success of the critic-greedy policy (`greedy`: the highest-Q action of the grid and",
+        "the policy's at every step, from the first 3 poses).",
         "",
         "| method | seeds | frames | poses | seed |",
         "|---|---|---|---|---|",
@@ -178,17 +269,21 @@ def write_page(runs: dict[str, dict], out: Path = PAGE) -> None:
                 cells.append("–")
                 continue
             err = "" if c["stderr"] is None else f" ± {c['stderr']:.2f}"
-            cells.append(f"{c['success']:.2f}{err}, d {c['final_distance']:.3f}")
+            cells.append(
+                f"{c['success']:.2f}{err}, d {c['final_distance']:.3f}, gap {c['q_gap']:.3f}, "
+                f"greedy {c['greedy_success']:.2f}"
+            )
         lines.append(f"| {split} | {r} | " + " | ".join(cells) + " |")
-    lines += ["", "## Every goal", "", "| run | split | goal (x, y) | success | final distance |"]
-    lines.append("|---|---|---|---|---|")
+    lines += ["", "## Every goal", ""]
+    lines += ["| run | split | goal (x, y) | success | final distance | Q gap | greedy |"]
+    lines.append("|---" * 7 + "|")
     for name, result in sorted(runs.items(), key=lambda item: method_and_seed(item[0])):
         for split, rows in result["splits"].items():
             for row in rows:
                 x, y = (round(v, 3) + 0.0 for v in row["goal"])  # no "-0.000"
                 lines.append(
                     f"| {name} | {split} | ({x:.3f}, {y:.3f}) | {row['success']:.2f} | "
-                    f"{row['final_distance']:.3f} |"
+                    f"{row['final_distance']:.3f} | {row['q_gap']:.3f} | {row['greedy_success']:.2f} |"
                 )
     out.write_text("\n".join(lines) + "\n")
 

@@ -4,16 +4,19 @@ from __future__ import annotations
 
 import per_goal as pg
 import pytest
+import torch
+from tensordict import TensorDict
 
 from acsf_torchrl.checkpoint import save_run_checkpoint
 from acsf_torchrl.envs import REACHER_TEST_GOALS, REACHER_TRAIN_GOALS, make_multigoal_reacher
+from acsf_torchrl.modules import ReacherL2TaskWeights
 from acsf_torchrl.training.agent import make_agent_and_loss
 
 
 def tiny_run(root, name: str, agent: str):
     spec = make_multigoal_reacher().action_spec
     sizes = dict(observation_dim=8, goal_dim=2, feature_dim=4 if agent == "acsf" else 1)
-    sizes.update(num_cells=[8], psi_loss="task_metric", layer_norm=True)
+    sizes.update(num_cells=[8], psi_loss="task_metric", layer_norm=True, gamma=0.99)
     _, loss = make_agent_and_loss(agent, action_spec=spec, **sizes)
     state = {
         "sizes": {**sizes, "agent": agent, "features": "handcrafted"},
@@ -37,6 +40,8 @@ def test_measure_evaluates_every_goal_from_the_same_poses(tmp_path, agent):
     row = first["splits"]["held-out"][0]
     assert row["goal"] == pytest.approx(REACHER_TEST_GOALS[0].tolist())
     assert 0.0 <= row["success"] <= 1.0 and row["final_distance"] > 0
+    assert row["q_gap"] >= 0.0  # the grid's best action against the policy's, at one state
+    assert 0.0 <= row["greedy_success"] <= 1.0
     assert pg.measure(run, poses=2) == first  # seeded poses, deterministic policy
 
 
@@ -53,7 +58,7 @@ def result(success: list[float], *, frames: int = 100_000) -> dict:
     rates = {"train": success[:1], "held-out": success[1:]}
     splits = {
         split: [
-            {"goal": g, "success": s, "final_distance": 0.02}
+            {"goal": g, "success": s, "final_distance": 0.02, "q_gap": 0.5, "greedy_success": s}
             for g, s in zip(goals[split], rates[split], strict=True)
         ]
         for split in goals
@@ -86,5 +91,19 @@ def test_page_has_a_cell_per_ring_and_method(tmp_path):
     page = tmp_path / "per_goal.md"
     pg.write_page(runs, page)
     text = page.read_text()
-    assert "| held-out | 0.21 | 0.00, d 0.020 | 1.00, d 0.020 |" in text
-    assert "| b_s0 | held-out | (0.000, 0.210) | 1.00 | 0.020 |" in text
+    cells = "0.00, d 0.020, gap 0.500, greedy 0.00 | 1.00, d 0.020, gap 0.500, greedy 1.00"
+    assert f"| held-out | 0.21 | {cells} |" in text
+    assert "| b_s0 | held-out | (0.000, 0.210) | 1.00 | 0.020 | 0.500 | 1.00 |" in text
+
+
+def test_critic_greedy_takes_the_highest_q_of_the_policy_and_grid_actions():
+    spec = make_multigoal_reacher().action_spec
+    actor, loss = make_agent_and_loss(
+        "acsf", action_spec=spec, observation_dim=8, goal_dim=2, feature_dim=4, num_cells=[8]
+    )
+    greedy = pg.CriticGreedy(actor, loss, ReacherL2TaskWeights(), None, 0.99)
+    td = TensorDict({"observation": torch.randn(8), "goal": torch.tensor([0.1, 0.0])})
+    actions, q = greedy.candidates(td)
+    assert actions.shape == (1 + len(pg.ACTION_GRID), 2)
+    chosen = greedy(td.clone())["action"]
+    assert torch.equal(chosen, actions[q.argmax()]) and q.max() >= q[0]
