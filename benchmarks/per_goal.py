@@ -27,6 +27,7 @@ poses, its standard error over seeds, the mean final distance, then every goal.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import statistics
@@ -156,25 +157,16 @@ def measure(run_dir: Path, *, poses: int = POSES) -> dict:
     for split, goals in SPLITS.items():
         rows = []
         for goal in goals:
-            m = evaluate_episodes(
+            episodes = functools.partial(
+                evaluate_episodes,
                 env,
-                actor,
                 goal=goal,
-                num_episodes=poses,
                 max_steps=steps,
                 seed=EVAL_SEED,
                 success_fn=lambda r: reacher_episode_success(r["next", keys.SUCCESS]),
-                distance_fn=reacher_final_distance,
             )
-            greedy_success = evaluate_episodes(
-                env,
-                greedy,
-                goal=goal,
-                num_episodes=GREEDY_POSES,
-                max_steps=steps,
-                seed=EVAL_SEED,
-                success_fn=lambda r: reacher_episode_success(r["next", keys.SUCCESS]),
-            )["success"]
+            m = episodes(actor, num_episodes=poses, distance_fn=reacher_final_distance)
+            greedy_success = episodes(greedy, num_episodes=GREEDY_POSES)["success"]
             rows.append(
                 {"goal": goal.tolist(), **m, "q_gap": q_gap(goal), "greedy_success": greedy_success}
             )
