@@ -188,41 +188,37 @@ ACSF_RELABEL_SPACE = metric_acsf(
     group="metric",
     extra=(*RELABEL, "replay_buffer.relabel_from=goal_space"),
 )
+# actor and critic of both agents also read goal - finger (GoalOffsetMLP): held-out goals
+# stopped short, by the most on the ring beyond the train goals (per_goal.md)
+GOAL_OFFSET = ("network.goal_offset=true",)
+ACSF_OFFSET = metric_acsf("acsf_metric_ln_offset", scaling="none", extra=GOAL_OFFSET)
+SAC_LN_OFFSET = Method(
+    "sac_ln_offset", REACHER_RECIPE, "sac", (*LAYER_NORM, *GOAL_OFFSET), group="metric"
+)
+
+
 # what each part of the default contributes: one of loss x scaling x layer norm changed (all
 # three undone: acsf_q_separate, the paper's loss with the q rule)
+def _ablation(name: str, *extra: str, scaling: str = "none", **options) -> Method:
+    return metric_acsf(name, scaling=scaling, group="metric_ablation", extra=extra, **options)
+
+
 METRIC_ABLATIONS = (
-    metric_acsf("acsf_metric_ln_std", group="metric_ablation"),
-    metric_acsf("acsf_metric_ln_dropc", scaling="drop_constant", group="metric_ablation"),
-    metric_acsf("acsf_qloss_ln", psi_loss="q", scaling="none", group="metric_ablation"),
-    metric_acsf(
-        "acsf_perfeature_ln", psi_loss="per_feature", scaling="none", group="metric_ablation"
-    ),
-    metric_acsf("acsf_metric", layer_norm=False, scaling="none", group="metric_ablation"),
+    _ablation("acsf_metric_ln_std", scaling="standardize"),
+    _ablation("acsf_metric_ln_dropc", scaling="drop_constant"),
+    _ablation("acsf_qloss_ln", psi_loss="q"),
+    _ablation("acsf_perfeature_ln", psi_loss="per_feature"),
+    _ablation("acsf_metric", layer_norm=False),
     # gradient-norm clipping on top of the default (TorchRL's SAC recipe does not clip)
-    metric_acsf(
-        "acsf_metric_ln_clip",
-        scaling="none",
-        group="metric_ablation",
-        extra=("optim.max_grad_norm=1.0",),
-    ),
+    _ablation("acsf_metric_ln_clip", "optim.max_grad_norm=1.0"),
     # a faster critic target: psi's components are ~1 / (1 - gamma) times a feature, and
     # Polyak-averaged bootstrapping closes a fraction tau (1 - gamma) of their gap per update
     # (psi_1 against its exact value: critic_accuracy.md); then with the constant feature dropped
-    *(
-        metric_acsf(name, scaling=scaling, group="metric_ablation", extra=("optim.tau=0.02",))
-        for name, scaling in (
-            ("acsf_metric_ln_tau", "none"),
-            ("acsf_metric_ln_dropc_tau", "drop_constant"),
-        )
-    ),
+    _ablation("acsf_metric_ln_tau", "optim.tau=0.02"),
+    _ablation("acsf_metric_ln_dropc_tau", "optim.tau=0.02", scaling="drop_constant"),
     # psi_H regressed on its own (loss.entropy_loss=own): with its error inside Q's, only
     # psi_H - psi_||mu||^2 is trained for eq. 8's shared weight -1 on ||mu||^2
-    metric_acsf(
-        "acsf_metric_ln_hown",
-        scaling="none",
-        group="metric_ablation",
-        extra=("loss.entropy_loss=own",),
-    ),
+    _ablation("acsf_metric_ln_hown", "loss.entropy_loss=own"),
 )
 # SAC as run before 2026-12-15: its Q had TorchRL MLP's default Tanh, psi and the actors ReLU
 SAC_TANH = Method(
@@ -352,6 +348,8 @@ METHODS = {
         SAC_LN_FUSED,
         ACSF_FASTLOOP,
         SAC_LN_FASTLOOP,
+        ACSF_OFFSET,
+        SAC_LN_OFFSET,
     )
 }
 MW_SPLITS = ("reach-v3", "door-close-v3")  # the Meta-World recipe's eval.csv "split" column
@@ -436,6 +434,8 @@ def plan() -> list[Run]:
     runs += [Run(ACSF_RELABEL_SPACE, 1, 100_000)]
     # stage 10: a second seed of the constant feature's successor in closed form
     runs += [Run(next(m for m in METRIC_ABLATIONS if m.name == "acsf_metric_ln_dropc"), 1, 100_000)]
+    # stage 11: the goal relative to the finger as an input, both agents, seeds interleaved
+    runs += [Run(m, seed, 100_000) for seed in (0, 1, 2) for m in (ACSF_OFFSET, SAC_LN_OFFSET)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
 
 

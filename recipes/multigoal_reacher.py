@@ -117,6 +117,7 @@ def reacher_setup(cfg: DictConfig, device: torch.device) -> TaskSetup:
         online_phi=online_phi,
         train_goals=REACHER_TRAIN_GOALS,
         goal_space=lambda n, seed: reacher_annulus_goals(n, seed=seed),
+        goal_offset=(OBS_DIM - GOAL_DIM, OBS_DIM),  # the finger's xy ends the observation
     )
 
 

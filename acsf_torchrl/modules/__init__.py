@@ -5,7 +5,12 @@ from __future__ import annotations
 from acsf_torchrl.modules.actor import GaussianHead, SamplingPolicy, make_actor, sampling_policy
 from acsf_torchrl.modules.feature_scaling import FeatureStandardizer
 from acsf_torchrl.modules.fixed_task_weights import FixedTaskWeights
-from acsf_torchrl.modules.networks import FeatureNet, SuccessorFeatureNet, TaskWeightNet
+from acsf_torchrl.modules.networks import (
+    FeatureNet,
+    GoalOffsetMLP,
+    SuccessorFeatureNet,
+    TaskWeightNet,
+)
 from acsf_torchrl.modules.reacher_features import (
     REACHER_L2_DIM,
     ReacherL2Features,
@@ -21,6 +26,7 @@ __all__ = [
     "FeatureStandardizer",
     "FixedTaskWeights",
     "GaussianHead",
+    "GoalOffsetMLP",
     "JointRewardMLP",
     "LinearReward",
     "MultiHeadReward",

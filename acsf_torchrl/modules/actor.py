@@ -17,9 +17,10 @@ from tensordict.nn import (
 from tensordict.utils import NestedKey
 from torch import nn
 from torchrl.data import Bounded, Composite
-from torchrl.modules import MLP, ProbabilisticActor, TanhNormal
+from torchrl.modules import ProbabilisticActor, TanhNormal
 
 from acsf_torchrl import keys
+from acsf_torchrl.modules.networks import _mlp, check_goal_offset
 
 __all__ = ["GaussianHead", "SamplingPolicy", "make_actor", "sampling_policy"]
 
@@ -35,6 +36,10 @@ class GaussianHead(nn.Module):
         num_cells: hidden layer sizes.
         activation: activation class between layers.
         scale_lb: lower bound of the scale (after the softplus mapping).
+        goal_offset: ``(start, stop)`` of the observation's entries the goal is for: the
+            MLP (a :class:`~acsf_torchrl.modules.networks.GoalOffsetMLP`) also reads
+            ``goal - observation[..., start:stop]``; the first input must be the
+            observation, the last the goal. ``in_features`` does not count it.
 
     Examples:
         >>> import torch
@@ -52,13 +57,12 @@ class GaussianHead(nn.Module):
         num_cells: Sequence[int] = (1024, 1024),
         activation: type[nn.Module] = nn.ReLU,
         scale_lb: float = 1e-4,
+        goal_offset: Sequence[int] | None = None,
     ) -> None:
         super().__init__()
-        self.mlp = MLP(
-            in_features=in_features,
-            out_features=2 * action_dim,
-            num_cells=list(num_cells),
-            activation_class=activation,
+        goal_dim = goal_offset[1] - goal_offset[0] if goal_offset is not None else 0
+        self.mlp = _mlp(
+            in_features, 2 * action_dim, num_cells, activation, False, goal_offset, goal_dim
         )
         self.extractor = NormalParamExtractor(scale_lb=scale_lb)
 
@@ -77,6 +81,7 @@ def make_actor(
     high: float | torch.Tensor = 1.0,
     num_cells: Sequence[int] = (1024, 1024),
     activation: type[nn.Module] = nn.ReLU,
+    goal_offset: Sequence[int] | None = None,
     observation_key: NestedKey = keys.OBSERVATION,
     goal_key: NestedKey = keys.GOAL,
     action_key: NestedKey = keys.ACTION,
@@ -101,6 +106,8 @@ def make_actor(
         high: upper action bound, when no ``action_spec`` is given.
         num_cells: hidden layer sizes (Table 1: 1024).
         activation: activation class between layers.
+        goal_offset: ``(start, stop)``: the actor also reads ``goal - observation[..., start:stop]``,
+            the goal relative to the point it is for (:class:`GaussianHead`).
         observation_key: key of ``s``.
         goal_key: key of ``g``.
         action_key: where the action is written.
@@ -134,8 +141,14 @@ def make_actor(
     action_dim = action_spec.shape[-1]
     if goal_dim < 0:
         raise ValueError(f"goal_dim must be >= 0 (0: goal-free), got {goal_dim}.")
+    if goal_offset is not None:
+        check_goal_offset(goal_offset, goal_dim)
     head = GaussianHead(
-        observation_dim + goal_dim, action_dim, num_cells=num_cells, activation=activation
+        observation_dim + goal_dim,
+        action_dim,
+        num_cells=num_cells,
+        activation=activation,
+        goal_offset=goal_offset,
     )
     in_keys = [observation_key, goal_key] if goal_dim else [observation_key]
     module = TensorDictModule(head, in_keys=in_keys, out_keys=["loc", "scale"])

@@ -9,12 +9,15 @@ once, with defaults from :mod:`acsf_torchrl.keys`:
 - :class:`TaskWeightNet` ``w(g)`` -> ``"task_weights"``, ``[*B, D]``;
 - :class:`SuccessorFeatureNet` ``psi(s, a, g)`` -> ``"successor_features"``, ``[*B, D]``
   (``D + 1`` with ``entropy_component=True``, see :class:`~acsf_torchrl.objectives.SFSACLoss`).
+
+:class:`GoalOffsetMLP` is the MLP that also reads the goal relative to the end effector.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
+import torch
 from tensordict.nn import TensorDictModule
 from tensordict.utils import NestedKey
 from torch import nn
@@ -23,7 +26,60 @@ from torchrl.modules import MLP
 
 from acsf_torchrl import keys
 
-__all__ = ["FeatureNet", "SuccessorFeatureNet", "TaskWeightNet"]
+__all__ = ["FeatureNet", "GoalOffsetMLP", "SuccessorFeatureNet", "TaskWeightNet"]
+
+
+class GoalOffsetMLP(MLP):
+    """TorchRL's ``MLP`` whose inputs end with ``goal - observation[..., start:stop]``.
+
+    The first input is the observation, the last the goal; ``goal_offset = (start, stop)``
+    is where the observation holds the point the goal is for (the reacher's finger xy).
+    The offset is the goal relative to that point, as dm_control's ``to_target``
+    observation: near the goal it looks the same whichever goal it is, which a raw goal
+    outside the training goals' range does not. It is computed from the inputs at every
+    call, so a relabelled goal gets its own offset. ``in_features`` counts it.
+
+    Examples:
+        >>> import torch
+        >>> mlp = GoalOffsetMLP(goal_offset=(1, 3), in_features=7, out_features=1, num_cells=[4])
+        >>> obs, goal = torch.randn(2, 3), torch.randn(2, 2)
+        >>> plain = MLP(in_features=7, out_features=1, num_cells=[4])
+        >>> _ = plain.load_state_dict(mlp.state_dict())
+        >>> torch.equal(mlp(obs, goal), plain(obs, goal, goal - obs[:, 1:3]))
+        True
+    """
+
+    def __init__(self, *args, goal_offset: Sequence[int], **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        start, stop = (int(i) for i in goal_offset)
+        if not 0 <= start < stop:
+            raise ValueError(
+                f"goal_offset must be (start, stop) with 0 <= start < stop, got {tuple(goal_offset)}."
+            )
+        self.goal_offset = (start, stop)
+
+    def with_offset(self, inputs: Sequence[torch.Tensor]) -> list[torch.Tensor]:
+        """``inputs`` and, after them, the goal (the last) minus the observation's slice (the first)."""
+        start, stop = self.goal_offset
+        goal, point = inputs[-1], inputs[0][..., start:stop]
+        if goal.shape[-1] != point.shape[-1]:
+            raise ValueError(
+                f"goal of size {goal.shape[-1]} against observation[..., {start}:{stop}] of size "
+                f"{point.shape[-1]}: goal_offset must slice as many entries as the goal has."
+            )
+        return [*inputs, goal - point]
+
+    def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
+        return super().forward(*self.with_offset(inputs))
+
+
+def check_goal_offset(goal_offset: Sequence[int], goal_dim: int) -> None:
+    """Raises ``ValueError`` unless ``goal_offset = (start, stop)`` slices ``goal_dim`` entries."""
+    if goal_dim <= 0 or goal_offset[1] - goal_offset[0] != goal_dim:
+        raise ValueError(
+            f"goal_offset {tuple(goal_offset)} slices {goal_offset[1] - goal_offset[0]} "
+            f"observation entries: expected as many as the goal has, goal_dim={goal_dim}."
+        )
 
 
 def _mlp(
@@ -32,16 +88,21 @@ def _mlp(
     num_cells: Sequence[int],
     activation: type[nn.Module],
     layer_norm: bool = False,
+    goal_offset: Sequence[int] | None = None,
+    goal_dim: int = 0,
 ) -> MLP:
     # TorchRL's MLP puts the norm between each hidden Linear and its activation
     norm = {"norm_class": nn.LayerNorm, "norm_kwargs": [{"normalized_shape": n} for n in num_cells]}
-    return MLP(
-        in_features=in_features,
-        out_features=out_features,
-        num_cells=list(num_cells),
-        activation_class=activation,
+    options = {
+        "out_features": out_features,
+        "num_cells": list(num_cells),
+        "activation_class": activation,
         **(norm if layer_norm else {}),
-    )
+    }
+    if goal_offset is None:
+        return MLP(in_features=in_features, **options)
+    check_goal_offset(goal_offset, goal_dim)
+    return GoalOffsetMLP(in_features=in_features + goal_dim, goal_offset=goal_offset, **options)
 
 
 class FeatureNet(TensorDictModule):
@@ -174,6 +235,8 @@ class SuccessorFeatureNet(TensorDictModule):
         layer_norm: a ``LayerNorm`` after every hidden ``Linear`` (before its activation), as
             the critics of controllable_agent, GPI-PD and BRO / SimBa: it bounds the hidden
             activations whatever the scale of the inputs and the size of the TD targets.
+        goal_offset: ``(start, stop)`` of the observation's entries the goal is for: psi also
+            reads ``goal - observation[..., start:stop]`` (:class:`GoalOffsetMLP`).
         observation_key: key of ``s``.
         action_key: key of ``a``.
         goal_key: key of ``g``.
@@ -218,6 +281,7 @@ class SuccessorFeatureNet(TensorDictModule):
         activation: type[nn.Module] = nn.ReLU,
         entropy_component: bool = False,
         layer_norm: bool = False,
+        goal_offset: Sequence[int] | None = None,
         observation_key: NestedKey = keys.OBSERVATION,
         action_key: NestedKey = keys.ACTION,
         goal_key: NestedKey = keys.GOAL,
@@ -227,7 +291,9 @@ class SuccessorFeatureNet(TensorDictModule):
         in_features = observation_dim + action_dim + goal_dim
         if goal_dim < 0:
             raise ValueError(f"goal_dim must be >= 0 (0: goal-free), got {goal_dim}.")
-        module = _mlp(in_features, out_features, num_cells, activation, layer_norm)
+        module = _mlp(
+            in_features, out_features, num_cells, activation, layer_norm, goal_offset, goal_dim
+        )
         in_keys = [observation_key, action_key] + ([goal_key] if goal_dim else [])
         super().__init__(module, in_keys=in_keys, out_keys=[out_key])
         self.feature_dim = feature_dim

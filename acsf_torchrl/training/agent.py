@@ -64,6 +64,8 @@ class TaskSetup:
         train_goals: the goals training samples from, for goal relabelling (None: not offered).
         goal_space: ``(n, seed) -> [n, goal_dim]`` goals drawn from the family's whole goal
             space, for relabelling with goals no episode trained on (None: not offered).
+        goal_offset: ``(start, stop)`` of the observation's entries the goal is for, for
+            ``network.goal_offset`` (None: not offered).
     """
 
     observation_dim: int
@@ -77,6 +79,18 @@ class TaskSetup:
     online_phi: TensorDictModule | None = None
     train_goals: torch.Tensor | None = None
     goal_space: Callable[[int, int], torch.Tensor] | None = None
+    goal_offset: tuple[int, int] | None = None
+
+    def offset(self, enabled: bool) -> list[int] | None:
+        """``goal_offset`` as ``network.goal_offset`` asks for it: a list when ``enabled``, else None."""
+        if not enabled:
+            return None
+        if self.goal_offset is None:
+            raise ValueError(
+                "network.goal_offset=true, but this env family does not say which observation "
+                "entries the goal is for: expected network.goal_offset=false."
+            )
+        return list(self.goal_offset)
 
 
 def get_device(name: str | None) -> torch.device:
@@ -114,6 +128,7 @@ def make_agent_and_loss(
     psi_loss: str = "task_metric",
     entropy_loss: str = "in_q",
     layer_norm: bool = True,
+    goal_offset: Sequence[int] | None = None,
     deactivate_vmap: bool = False,
 ) -> tuple[TensorDictModule, LossModule]:
     """Actor and loss for ``agent``: SF-SAC on the features, or SAC on the true reward.
@@ -123,7 +138,8 @@ def make_agent_and_loss(
 
     Both use the same actor and critic sizes, activations (``critic_activation``, default
     ``activation``, is the critic's: psi or Q) and ``layer_norm`` (the critic's hidden layers,
-    psi or Q), so ACSF and SAC compare on equal terms; SAC is TorchRL's ``SACLoss`` as
+    psi or Q) and ``goal_offset`` (actor and critic also read ``goal - observation[start:stop]``,
+    :class:`~acsf_torchrl.modules.GoalOffsetMLP`), so ACSF and SAC compare on equal terms; SAC is TorchRL's ``SACLoss`` as
     :class:`~acsf_torchrl.objectives.BatchedSACLoss`. ``deactivate_vmap`` (TorchRL's loss
     argument, for both losses) runs the twin critics in a Python loop; ``False`` runs them in
     one batched pass (:func:`~acsf_torchrl.modules.twins.stacked_forward`): the same networks
@@ -138,11 +154,22 @@ def make_agent_and_loss(
     action_spec = action_spec.to(device)
     action_dim = action_spec.shape[-1]
     num_cells = list(num_cells)
+    goal_offset = tuple(goal_offset) if goal_offset is not None else None
     actor = make_actor(
-        observation_dim, goal_dim, action_spec=action_spec, num_cells=num_cells, activation=act_cls
+        observation_dim,
+        goal_dim,
+        action_spec=action_spec,
+        num_cells=num_cells,
+        activation=act_cls,
+        goal_offset=goal_offset,
     )
     # one critic shape and one set of loss options for both agents: equal terms
-    critic_options = {"num_cells": num_cells, "activation": critic_cls, "layer_norm": layer_norm}
+    critic_options = {
+        "num_cells": num_cells,
+        "activation": critic_cls,
+        "layer_norm": layer_norm,
+        "goal_offset": goal_offset,
+    }
     loss_options = {"alpha_init": alpha_init, "deactivate_vmap": deactivate_vmap}
     if agent == "acsf":
         psi = SuccessorFeatureNet(

@@ -90,6 +90,7 @@ TRAIN_CONFIG_RULES = (
     ConfigRule("loss.alpha_init", "a number > 0", _number(0, math.inf, low_open=True)),
     ConfigRule("loss.deactivate_vmap", "true or false", lambda v: isinstance(v, bool)),
     ConfigRule("optim.fused", "true or false", lambda v: isinstance(v, bool)),
+    ConfigRule("network.goal_offset", "true or false", lambda v: isinstance(v, bool)),
     ConfigRule("env.max_episode_steps", "an integer >= 1", _integer(1)),
     ConfigRule("env.frame_skip", "an integer >= 1", _integer(1)),
     ConfigRule("env.num_envs", "null or an integer >= 1", _optional(_integer(1))),

@@ -234,6 +234,7 @@ def train(
         "psi_loss": cfg.loss.psi_loss,
         "entropy_loss": cfg.loss.entropy_loss,
         "layer_norm": cfg.network.layer_norm,
+        "goal_offset": setup.offset(cfg.network.get("goal_offset", False)),
         "alpha_init": cfg.loss.alpha_init,
         "gamma": cfg.optim.gamma,
     }

@@ -73,7 +73,7 @@ def checkpoint_sizes(state: Mapping[str, Any]) -> dict[str, Any]:
     Checkpoints written before ``network.activation`` existed carry no activations: their
     networks were ReLU but SAC's Q, which had TorchRL ``MLP``'s default Tanh. Those written
     before ``loss.psi_loss`` and ``network.layer_norm`` used eq. 12's loss, no layer norm;
-    before ``loss.entropy_loss``, ``"in_q"``.
+    before ``loss.entropy_loss``, ``"in_q"``; before ``network.goal_offset``, none.
     """
     sizes = dict(state["sizes"])
     sizes.setdefault("activation", "relu")
@@ -81,6 +81,7 @@ def checkpoint_sizes(state: Mapping[str, Any]) -> dict[str, Any]:
     sizes.setdefault("psi_loss", "per_feature")
     sizes.setdefault("entropy_loss", "in_q")
     sizes.setdefault("layer_norm", False)
+    sizes.setdefault("goal_offset", None)
     sizes.setdefault("feature_scaling", "none")
     sizes.setdefault("relabel_goals", 0.0)
     return sizes
