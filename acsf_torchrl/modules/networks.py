@@ -51,12 +51,8 @@ class GoalOffsetMLP(MLP):
 
     def __init__(self, *args, goal_offset: Sequence[int], **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        start, stop = (int(i) for i in goal_offset)
-        if not 0 <= start < stop:
-            raise ValueError(
-                f"goal_offset must be (start, stop) with 0 <= start < stop, got {tuple(goal_offset)}."
-            )
-        self.goal_offset = (start, stop)
+        check_goal_offset(goal_offset)
+        self.goal_offset = (int(goal_offset[0]), int(goal_offset[1]))
 
     def with_offset(self, inputs: Sequence[torch.Tensor]) -> list[torch.Tensor]:
         """``inputs`` and, after them, the goal (the last) minus the observation's slice (the first)."""
@@ -73,9 +69,14 @@ class GoalOffsetMLP(MLP):
         return super().forward(*self.with_offset(inputs))
 
 
-def check_goal_offset(goal_offset: Sequence[int], goal_dim: int) -> None:
-    """Raises ``ValueError`` unless ``goal_offset = (start, stop)`` slices ``goal_dim`` entries."""
-    if goal_dim <= 0 or goal_offset[1] - goal_offset[0] != goal_dim:
+def check_goal_offset(goal_offset: Sequence[int], goal_dim: int | None = None) -> None:
+    """Raises ``ValueError`` unless ``goal_offset = (start, stop)`` is a slice, of ``goal_dim``
+    entries when that is given."""
+    if len(goal_offset) != 2 or not 0 <= goal_offset[0] < goal_offset[1]:
+        raise ValueError(
+            f"goal_offset must be (start, stop) with 0 <= start < stop, got {tuple(goal_offset)}."
+        )
+    if goal_dim is not None and goal_offset[1] - goal_offset[0] != goal_dim:
         raise ValueError(
             f"goal_offset {tuple(goal_offset)} slices {goal_offset[1] - goal_offset[0]} "
             f"observation entries: expected as many as the goal has, goal_dim={goal_dim}."

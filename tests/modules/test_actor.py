@@ -87,8 +87,10 @@ class TestSamplingPolicy:
         [(-1.0, 1.0), (torch.tensor([-2.0, 0.0]), torch.tensor([3.0, 0.5]))],
         ids=["unit", "asymmetric"],
     )
-    def test_random_actions_are_the_actors_bit_for_bit(self, low, high) -> None:
-        actor = make_actor(OBS, GOAL, action_spec=Bounded(low=low, high=high, shape=(2,)))
+    @pytest.mark.parametrize("goal_offset", [None, (1, 3)], ids=["goal", "goal_offset"])
+    def test_random_actions_are_the_actors_bit_for_bit(self, low, high, goal_offset) -> None:
+        spec = Bounded(low=low, high=high, shape=(2,))
+        actor = make_actor(OBS, GOAL, action_spec=spec, goal_offset=goal_offset)
         policy = sampling_policy(actor)
         assert isinstance(policy, SamplingPolicy)
         with set_exploration_type(ExplorationType.RANDOM):

@@ -1,4 +1,4 @@
-"""Tests for acsf_torchrl.modules.networks: phi, w and psi."""
+"""Tests for acsf_torchrl.modules.networks: phi, w and psi, and the goal-offset input."""
 
 from __future__ import annotations
 
@@ -6,9 +6,16 @@ import pytest
 import torch
 from tensordict import TensorDict
 from torch import nn
+from torchrl.modules import MLP
 
 from acsf_torchrl import keys
-from acsf_torchrl.modules import FeatureNet, SuccessorFeatureNet, TaskWeightNet
+from acsf_torchrl.modules import (
+    FeatureNet,
+    GoalOffsetMLP,
+    SuccessorFeatureNet,
+    TaskWeightNet,
+    make_actor,
+)
 
 OBS, ACT, GOAL, D, B = 3, 2, 2, 4, 5
 
@@ -127,3 +134,57 @@ class TestSuccessorFeatureNet:
         assert out.shape == (B, D)
         with pytest.raises(ValueError, match="goal_dim must be >= 0"):
             SuccessorFeatureNet(OBS, ACT, -1, D)
+
+
+class TestGoalOffset:
+    """``goal_offset``: psi and the actor also read ``goal - observation[start:stop]``."""
+
+    def test_psi_reads_the_goal_relative_to_the_observation_slice(self) -> None:
+        psi = SuccessorFeatureNet(OBS, ACT, GOAL, D, num_cells=(8,), goal_offset=(1, 3))
+        assert isinstance(psi.module, GoalOffsetMLP)
+        assert _linears(psi)[0].in_features == OBS + ACT + 2 * GOAL
+        td = _batch()
+        obs, act, goal = td[keys.OBSERVATION], td[keys.ACTION], td[keys.GOAL]
+        plain = MLP(
+            in_features=OBS + ACT + 2 * GOAL,
+            out_features=D,
+            num_cells=[8],
+            activation_class=nn.ReLU,
+        )
+        plain.load_state_dict(psi.module.state_dict())
+        expected = plain(obs, act, goal, goal - obs[:, 1:3])
+        torch.testing.assert_close(psi(td)[keys.SUCCESSOR_FEATURES], expected)
+        # the offset is recomputed from the goal at every call: a relabelled goal gets its own
+        td[keys.GOAL] = goal + 1.0
+        relabelled = plain(obs, act, goal + 1.0, goal + 1.0 - obs[:, 1:3])
+        torch.testing.assert_close(psi(td)[keys.SUCCESSOR_FEATURES], relabelled)
+
+    def test_the_actor_reads_it_too(self) -> None:
+        actor = make_actor(OBS, GOAL, action_dim=2, num_cells=(8,), goal_offset=(1, 3))
+        head = actor.module[0].module
+        assert isinstance(head.mlp, GoalOffsetMLP)
+        td = _batch()
+        loc = actor(td)["loc"]
+        td[keys.OBSERVATION] = td[keys.OBSERVATION] + torch.tensor([0.0, 1.0, 1.0])
+        td[keys.GOAL] = td[keys.GOAL] + 1.0  # the offset unchanged, the raw inputs not
+        assert not torch.allclose(actor(td)["loc"], loc)
+
+    @pytest.mark.parametrize(
+        ("goal_dim", "offset", "message"),
+        [
+            (GOAL, (0, 3), r"goal_offset \(0, 3\) slices 3 .* goal_dim=2"),
+            (0, (1, 3), r"goal_offset \(1, 3\) slices 2 .* goal_dim=0"),
+            (GOAL, (3, 1), r"0 <= start < stop, got \(3, 1\)"),
+        ],
+    )
+    def test_a_slice_that_does_not_match_the_goal_is_refused(self, goal_dim, offset, message):
+        with pytest.raises(ValueError, match=message):
+            SuccessorFeatureNet(OBS, ACT, goal_dim, D, num_cells=(8,), goal_offset=offset)
+        if goal_dim:
+            with pytest.raises(ValueError, match=message):
+                make_actor(OBS, goal_dim, action_dim=2, num_cells=(8,), goal_offset=offset)
+
+    def test_a_goal_of_another_size_at_call_time_is_named(self) -> None:
+        mlp = GoalOffsetMLP(goal_offset=(0, 2), in_features=OBS + 3 + 2, out_features=1)
+        with pytest.raises(ValueError, match=r"goal of size 3 against observation\[\.\.\., 0:2\]"):
+            mlp(torch.randn(B, OBS), torch.randn(B, 3))

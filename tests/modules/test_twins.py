@@ -32,6 +32,9 @@ def stacked(make, n=2) -> tuple[TensorDictModule, TensorDict]:
 NETWORKS = {
     "psi": lambda: SuccessorFeatureNet(4, 2, 2, 3, num_cells=(16, 16), entropy_component=True),
     "psi_layer_norm": lambda: SuccessorFeatureNet(4, 2, 2, 3, num_cells=(16,), layer_norm=True),
+    "psi_goal_offset": lambda: SuccessorFeatureNet(
+        4, 2, 2, 3, num_cells=(16,), layer_norm=True, goal_offset=(2, 4)
+    ),
     "tanh_mlp": lambda: TensorDictModule(
         MLP(in_features=8, out_features=1, num_cells=[16, 16]),  # MLP's default Tanh
         in_keys=["observation", "action", "goal"],

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 import torch
 from tensordict import TensorDict
@@ -15,8 +17,10 @@ from acsf_torchrl.envs import (
     reacher_annulus_goals,
 )
 from acsf_torchrl.envs.transforms import GoalRelabel
+from acsf_torchrl.modules import GoalOffsetMLP
 from acsf_torchrl.training import agent as agent_module
 from acsf_torchrl.training.agent import (
+    TaskSetup,
     get_device,
     make_agent_and_loss,
     make_replay_buffer,
@@ -68,6 +72,29 @@ class TestAgentArchitecture:
                     agent, action_spec=spec, **agent_sizes, deactivate_vmap=flag
                 )
                 assert loss.deactivate_vmap is flag, (agent, flag)
+
+    def test_goal_offset_reaches_both_agents_actor_and_critic(self, agent_sizes):
+        env = make_multigoal_reacher(goals=REACHER_TRAIN_GOALS)
+        batch = env.rollout(3)
+        for agent in ("acsf", "sac"):
+            actor, loss = make_agent_and_loss(
+                agent, action_spec=env.action_spec, **agent_sizes, goal_offset=[6, 8]
+            )
+            critic = loss.psi_network if agent == "acsf" else loss.qvalue_network
+            for net in (actor.module[0].module.mlp, critic.module):
+                assert isinstance(net, GoalOffsetMLP) and net.goal_offset == (6, 8), agent
+            # one update's loss through the batched twin pass: finite, the offset in its inputs
+            batch["next", "features"] = torch.randn(3, agent_sizes["feature_dim"])
+            batch["task_weights"] = torch.randn(3, agent_sizes["feature_dim"])
+            out = loss(batch)
+            assert all(v.isfinite().all() for k, v in out.items() if k.startswith("loss_"))
+
+    def test_goal_offset_the_family_does_not_offer_is_refused(self):
+        setup = TaskSetup(8, 2, 4, lambda: None, lambda actor: {}, None, None)
+        assert setup.offset(False) is None
+        with pytest.raises(ValueError, match=r"network\.goal_offset=true.*expected network"):
+            setup.offset(True)
+        assert dataclasses.replace(setup, goal_offset=(6, 8)).offset(True) == [6, 8]
 
 
 class TestGetDevice:

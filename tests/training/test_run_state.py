@@ -79,7 +79,8 @@ class TestCheckpointSizes:
             filled["feature_scaling"],
             filled["relabel_goals"],
             filled["entropy_loss"],
-        ) == ("per_feature", False, "none", 0.0, "in_q")
+            filled["goal_offset"],
+        ) == ("per_feature", False, "none", 0.0, "in_q", None)
         new = {
             **old,
             "activation": "relu",
@@ -89,5 +90,6 @@ class TestCheckpointSizes:
             "feature_scaling": "standardize",
             "relabel_goals": 0.5,
             "entropy_loss": "own",
+            "goal_offset": [6, 8],
         }
         assert checkpoint_sizes({"sizes": new}) == new
