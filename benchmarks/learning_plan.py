@@ -13,50 +13,16 @@ from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
+import learning_features
+
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "benchmarks" / "runs"
 RESULTS = ROOT / "docs" / "results"
 REACHER_RECIPE = ROOT / "recipes" / "multigoal_reacher.py"
 METAWORLD_RECIPE = ROOT / "recipes" / "metaworld_multitask.py"
 PRETRAIN_RECIPE = ROOT / "recipes" / "pretrain_features.py"
-
-
-def _pretraining(env: str, dim: int, episodes: int, steps: int) -> tuple[str, ...]:
-    sizes = (f"data.episodes_per_task={episodes}", f"optim.steps={steps}")
-    return (f"env.name={env}", f"model.feature_dim={dim}", *sizes)
-
-
-# pretrain_features.py overrides per feature family (joint decomposition, eq. 11, seed 0);
-# Meta-World uses D = 16 (the recipe docstring's example). "reacher" and "metaworld" are the
-# small pretrainings the paper-critic runs used; "reacher_large" (2.5x the data, 2x the steps,
-# D = 8) fits the reward on the agents' own replay far better (learning.md)
-FEATURES = {
-    "reacher": ("env.name=reacher", "model.feature_dim=4"),
-    "reacher_large": _pretraining("reacher", 8, 50, 10000),
-    "metaworld": _pretraining("metaworld", 16, 20, 5000),
-    # the pretraining recipe's defaults (what fixed the reacher's learned features)
-    "metaworld_large": _pretraining("metaworld", 16, 50, 10000),
-}
-# diagnostics of the Meta-World reward fit (reward_fit.md), not used by a run yet: 40 goals per
-# task instead of 4; the same with noisier, longer episodes (half expert, half random)
-_MW_GOALS = ("env.metaworld_train_seeds=[" + ",".join(map(str, range(40))) + "]",)
-FEATURES["metaworld_goals"] = (
-    "env.name=metaworld",
-    "model.feature_dim=16",
-    *_MW_GOALS,
-    "data.episodes_per_task=10",
-    "optim.steps=10000",
-)
-FEATURES["metaworld_noisy"] = (
-    *FEATURES["metaworld_goals"],
-    "data.expert_noise=0.3",
-    "data.action_noise=0.3",
-    "data.expert_share=0.5",
-    "env.max_episode_steps=150",
-)
-FEATURE_DIM = {"reacher": 4, "reacher_large": 8} | dict.fromkeys(
-    ("metaworld", "metaworld_large", "metaworld_goals", "metaworld_noisy"), 16
-)
+# the pretrainings of learned features, by family: part of the plan, written in their own file
+FEATURES, FEATURE_DIM = learning_features.FEATURES, learning_features.FEATURE_DIM
 
 
 def features_ckpt(family: str) -> Path:
@@ -188,12 +154,17 @@ ACSF_RELABEL_SPACE = metric_acsf(
     group="metric",
     extra=(*RELABEL, "replay_buffer.relabel_from=goal_space"),
 )
-# actor and critic of both agents also read goal - finger (GoalOffsetMLP): held-out goals
-# stopped short, by the most on the ring beyond the train goals (per_goal.md)
-GOAL_OFFSET = ("network.goal_offset=true",)
-ACSF_OFFSET = metric_acsf("acsf_metric_ln_offset", scaling="none", extra=GOAL_OFFSET)
-SAC_LN_OFFSET = Method(
-    "sac_ln_offset", REACHER_RECIPE, "sac", (*LAYER_NORM, *GOAL_OFFSET), group="metric"
+# what actor and critic of both agents read (InputMLP): held-out goals stopped short, by the
+# most on the ring beyond the train goals (per_goal.md). `offset`: also goal - finger;
+# `stdin`: every input standardised (positions vary ~20x less than velocities)
+INPUTS = {"offset": ("network.goal_offset=true",), "stdin": ("network.standardize_inputs=true",)}
+ACSF_OFFSET, ACSF_STDIN = (
+    metric_acsf(f"acsf_metric_ln_{name}", scaling="none", extra=extra)
+    for name, extra in INPUTS.items()
+)
+SAC_LN_OFFSET, SAC_LN_STDIN = (
+    Method(f"sac_ln_{name}", REACHER_RECIPE, "sac", (*LAYER_NORM, *extra), group="metric")
+    for name, extra in INPUTS.items()
 )
 
 
@@ -350,6 +321,8 @@ METHODS = {
         SAC_LN_FASTLOOP,
         ACSF_OFFSET,
         SAC_LN_OFFSET,
+        ACSF_STDIN,
+        SAC_LN_STDIN,
     )
 }
 MW_SPLITS = ("reach-v3", "door-close-v3")  # the Meta-World recipe's eval.csv "split" column
@@ -436,6 +409,8 @@ def plan() -> list[Run]:
     runs += [Run(next(m for m in METRIC_ABLATIONS if m.name == "acsf_metric_ln_dropc"), 1, 100_000)]
     # stage 11: the goal relative to the finger as an input, both agents, seeds interleaved
     runs += [Run(m, seed, 100_000) for seed in (0, 1, 2) for m in (ACSF_OFFSET, SAC_LN_OFFSET)]
+    # stage 12: standardised inputs, both agents, seeds interleaved (offset: ACSF s0 lost 0.09)
+    runs += [Run(m, seed, 100_000) for seed in (0, 1, 2) for m in (ACSF_STDIN, SAC_LN_STDIN)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
 
 

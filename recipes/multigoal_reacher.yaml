@@ -78,7 +78,10 @@ network:
   critic_activation: null   # null: activation; tanh gives SAC's Q the Tanh of TorchRL MLP's default,
                             # as before 2026-12-15 (benchmarks: sac_tanh_critic)
   layer_norm: true          # LayerNorm after every hidden layer of the critic (psi or SAC's Q; both agents)
-  goal_offset: false        # actor and critic also read goal - finger xy (GoalOffsetMLP; both agents)
+  goal_offset: false        # actor and critic also read goal - finger xy (InputMLP; both agents)
+  standardize_inputs: false # actor and critic standardise their inputs entry by entry (InputMLP; both
+                            # agents), with fixed statistics of input_frames random transitions
+  input_frames: 2000        # of a fresh training env seeded by seed; saved in the checkpoint
 
 loss:                       # see SFSACLoss; loss=paper restores the paper's critic
   psi_loss: task_metric     # task_metric (Q error on the own task and on E_g[w w^T]) | q | per_feature (paper eq. 12)

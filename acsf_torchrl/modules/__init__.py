@@ -5,12 +5,8 @@ from __future__ import annotations
 from acsf_torchrl.modules.actor import GaussianHead, SamplingPolicy, make_actor, sampling_policy
 from acsf_torchrl.modules.feature_scaling import FeatureStandardizer
 from acsf_torchrl.modules.fixed_task_weights import FixedTaskWeights
-from acsf_torchrl.modules.networks import (
-    FeatureNet,
-    GoalOffsetMLP,
-    SuccessorFeatureNet,
-    TaskWeightNet,
-)
+from acsf_torchrl.modules.input_mlp import InputMLP, calibrate_inputs
+from acsf_torchrl.modules.networks import FeatureNet, SuccessorFeatureNet, TaskWeightNet
 from acsf_torchrl.modules.reacher_features import (
     REACHER_L2_DIM,
     ReacherL2Features,
@@ -26,7 +22,7 @@ __all__ = [
     "FeatureStandardizer",
     "FixedTaskWeights",
     "GaussianHead",
-    "GoalOffsetMLP",
+    "InputMLP",
     "JointRewardMLP",
     "LinearReward",
     "MultiHeadReward",
@@ -37,6 +33,7 @@ __all__ = [
     "SamplingPolicy",
     "SuccessorFeatureNet",
     "TaskWeightNet",
+    "calibrate_inputs",
     "make_actor",
     "sampling_policy",
     "stacked_forward",

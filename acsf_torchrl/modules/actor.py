@@ -20,7 +20,7 @@ from torchrl.data import Bounded, Composite
 from torchrl.modules import ProbabilisticActor, TanhNormal
 
 from acsf_torchrl import keys
-from acsf_torchrl.modules.networks import _mlp, check_goal_offset
+from acsf_torchrl.modules.input_mlp import check_goal_offset, make_mlp
 
 __all__ = ["GaussianHead", "SamplingPolicy", "make_actor", "sampling_policy"]
 
@@ -37,9 +37,10 @@ class GaussianHead(nn.Module):
         activation: activation class between layers.
         scale_lb: lower bound of the scale (after the softplus mapping).
         goal_offset: ``(start, stop)`` of the observation's entries the goal is for: the
-            MLP (a :class:`~acsf_torchrl.modules.networks.GoalOffsetMLP`) also reads
+            MLP (an :class:`~acsf_torchrl.modules.input_mlp.InputMLP`) also reads
             ``goal - observation[..., start:stop]``; the first input must be the
             observation, the last the goal. ``in_features`` does not count it.
+        standardize_inputs: the MLP standardises its inputs with fixed statistics (``InputMLP``).
 
     Examples:
         >>> import torch
@@ -58,11 +59,18 @@ class GaussianHead(nn.Module):
         activation: type[nn.Module] = nn.ReLU,
         scale_lb: float = 1e-4,
         goal_offset: Sequence[int] | None = None,
+        standardize_inputs: bool = False,
     ) -> None:
         super().__init__()
         goal_dim = goal_offset[1] - goal_offset[0] if goal_offset is not None else 0
-        self.mlp = _mlp(
-            in_features, 2 * action_dim, num_cells, activation, False, goal_offset, goal_dim
+        self.mlp = make_mlp(
+            in_features,
+            2 * action_dim,
+            num_cells,
+            activation,
+            goal_offset=goal_offset,
+            goal_dim=goal_dim,
+            standardize=standardize_inputs,
         )
         self.extractor = NormalParamExtractor(scale_lb=scale_lb)
 
@@ -82,6 +90,7 @@ def make_actor(
     num_cells: Sequence[int] = (1024, 1024),
     activation: type[nn.Module] = nn.ReLU,
     goal_offset: Sequence[int] | None = None,
+    standardize_inputs: bool = False,
     observation_key: NestedKey = keys.OBSERVATION,
     goal_key: NestedKey = keys.GOAL,
     action_key: NestedKey = keys.ACTION,
@@ -108,6 +117,8 @@ def make_actor(
         activation: activation class between layers.
         goal_offset: ``(start, stop)``: the actor also reads ``goal - observation[..., start:stop]``,
             the goal relative to the point it is for (:class:`GaussianHead`).
+        standardize_inputs: standardise the actor's inputs with fixed statistics
+            (:func:`~acsf_torchrl.modules.input_mlp.calibrate_inputs` sets them).
         observation_key: key of ``s``.
         goal_key: key of ``g``.
         action_key: where the action is written.
@@ -149,6 +160,7 @@ def make_actor(
         num_cells=num_cells,
         activation=activation,
         goal_offset=goal_offset,
+        standardize_inputs=standardize_inputs,
     )
     in_keys = [observation_key, goal_key] if goal_dim else [observation_key]
     module = TensorDictModule(head, in_keys=in_keys, out_keys=["loc", "scale"])

@@ -38,11 +38,22 @@ Examples:
 from __future__ import annotations
 
 import torch
+from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
 from torch import Tensor, nn
 from torchrl.envs import EnvBase
 
-__all__ = ["FeatureStandardizer"]
+__all__ = ["FeatureStandardizer", "random_transitions"]
+
+
+def random_transitions(env: EnvBase, frames: int, *, seed: int) -> TensorDictBase:
+    """``frames`` transitions of ``env`` under uniformly random actions, env and torch seeded
+    by ``seed``, flattened to ``[frames]``; the global torch RNG is left as it was."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        env.set_seed(seed)
+        rollout = env.rollout(frames, break_when_any_done=False)
+    return rollout.reshape(-1)
 
 
 class FeatureStandardizer(nn.Module):
@@ -135,10 +146,7 @@ class FeatureStandardizer(nn.Module):
         """
         if frames < 2:
             raise ValueError(f"frames must be >= 2 to calibrate, got {frames}.")
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(seed)
-            env.set_seed(seed)
-            rollout = env.rollout(frames, break_when_any_done=False)
+        rollout = random_transitions(env, frames, seed=seed)
         out_key = phi.out_keys[0]
         features = phi(rollout.reshape(-1)).get(out_key)
         return cls.from_features(features, standardize=standardize, constant_tol=constant_tol)

@@ -9,101 +9,21 @@ once, with defaults from :mod:`acsf_torchrl.keys`:
 - :class:`TaskWeightNet` ``w(g)`` -> ``"task_weights"``, ``[*B, D]``;
 - :class:`SuccessorFeatureNet` ``psi(s, a, g)`` -> ``"successor_features"``, ``[*B, D]``
   (``D + 1`` with ``entropy_component=True``, see :class:`~acsf_torchrl.objectives.SFSACLoss`).
-
-:class:`GoalOffsetMLP` is the MLP that also reads the goal relative to the end effector.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
-import torch
 from tensordict.nn import TensorDictModule
 from tensordict.utils import NestedKey
 from torch import nn
 from torch.nn.utils.parametrizations import weight_norm as _weight_norm
-from torchrl.modules import MLP
 
 from acsf_torchrl import keys
+from acsf_torchrl.modules.input_mlp import make_mlp
 
-__all__ = ["FeatureNet", "GoalOffsetMLP", "SuccessorFeatureNet", "TaskWeightNet"]
-
-
-class GoalOffsetMLP(MLP):
-    """TorchRL's ``MLP`` whose inputs end with ``goal - observation[..., start:stop]``.
-
-    The first input is the observation, the last the goal; ``goal_offset = (start, stop)``
-    is where the observation holds the point the goal is for (the reacher's finger xy).
-    The offset is the goal relative to that point, as dm_control's ``to_target``
-    observation: near the goal it looks the same whichever goal it is, which a raw goal
-    outside the training goals' range does not. It is computed from the inputs at every
-    call, so a relabelled goal gets its own offset. ``in_features`` counts it.
-
-    Examples:
-        >>> import torch
-        >>> mlp = GoalOffsetMLP(goal_offset=(1, 3), in_features=7, out_features=1, num_cells=[4])
-        >>> obs, goal = torch.randn(2, 3), torch.randn(2, 2)
-        >>> plain = MLP(in_features=7, out_features=1, num_cells=[4])
-        >>> _ = plain.load_state_dict(mlp.state_dict())
-        >>> torch.equal(mlp(obs, goal), plain(obs, goal, goal - obs[:, 1:3]))
-        True
-    """
-
-    def __init__(self, *args, goal_offset: Sequence[int], **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-        check_goal_offset(goal_offset)
-        self.goal_offset = (int(goal_offset[0]), int(goal_offset[1]))
-
-    def with_offset(self, inputs: Sequence[torch.Tensor]) -> list[torch.Tensor]:
-        """``inputs`` and, after them, the goal (the last) minus the observation's slice (the first)."""
-        start, stop = self.goal_offset
-        goal, point = inputs[-1], inputs[0][..., start:stop]
-        if goal.shape[-1] != point.shape[-1]:
-            raise ValueError(
-                f"goal of size {goal.shape[-1]} against observation[..., {start}:{stop}] of size "
-                f"{point.shape[-1]}: goal_offset must slice as many entries as the goal has."
-            )
-        return [*inputs, goal - point]
-
-    def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
-        return super().forward(*self.with_offset(inputs))
-
-
-def check_goal_offset(goal_offset: Sequence[int], goal_dim: int | None = None) -> None:
-    """Raises ``ValueError`` unless ``goal_offset = (start, stop)`` is a slice, of ``goal_dim``
-    entries when that is given."""
-    if len(goal_offset) != 2 or not 0 <= goal_offset[0] < goal_offset[1]:
-        raise ValueError(
-            f"goal_offset must be (start, stop) with 0 <= start < stop, got {tuple(goal_offset)}."
-        )
-    if goal_dim is not None and goal_offset[1] - goal_offset[0] != goal_dim:
-        raise ValueError(
-            f"goal_offset {tuple(goal_offset)} slices {goal_offset[1] - goal_offset[0]} "
-            f"observation entries: expected as many as the goal has, goal_dim={goal_dim}."
-        )
-
-
-def _mlp(
-    in_features: int,
-    out_features: int,
-    num_cells: Sequence[int],
-    activation: type[nn.Module],
-    layer_norm: bool = False,
-    goal_offset: Sequence[int] | None = None,
-    goal_dim: int = 0,
-) -> MLP:
-    # TorchRL's MLP puts the norm between each hidden Linear and its activation
-    norm = {"norm_class": nn.LayerNorm, "norm_kwargs": [{"normalized_shape": n} for n in num_cells]}
-    options = {
-        "out_features": out_features,
-        "num_cells": list(num_cells),
-        "activation_class": activation,
-        **(norm if layer_norm else {}),
-    }
-    if goal_offset is None:
-        return MLP(in_features=in_features, **options)
-    check_goal_offset(goal_offset, goal_dim)
-    return GoalOffsetMLP(in_features=in_features + goal_dim, goal_offset=goal_offset, **options)
+__all__ = ["FeatureNet", "SuccessorFeatureNet", "TaskWeightNet"]
 
 
 class FeatureNet(TensorDictModule):
@@ -155,7 +75,7 @@ class FeatureNet(TensorDictModule):
         next_observation_key: NestedKey = keys.NEXT_OBSERVATION,
         out_key: NestedKey = keys.FEATURES,
     ) -> None:
-        module = _mlp(2 * observation_dim + action_dim, feature_dim, num_cells, activation)
+        module = make_mlp(2 * observation_dim + action_dim, feature_dim, num_cells, activation)
         super().__init__(
             module,
             in_keys=[observation_key, action_key, next_observation_key],
@@ -206,7 +126,7 @@ class TaskWeightNet(TensorDictModule):
         goal_key: NestedKey = keys.GOAL,
         out_key: NestedKey = keys.TASK_WEIGHTS,
     ) -> None:
-        module = _mlp(goal_dim, feature_dim, num_cells, activation)
+        module = make_mlp(goal_dim, feature_dim, num_cells, activation)
         if weight_norm:
             for layer in module:
                 if isinstance(layer, nn.Linear):
@@ -237,7 +157,10 @@ class SuccessorFeatureNet(TensorDictModule):
             the critics of controllable_agent, GPI-PD and BRO / SimBa: it bounds the hidden
             activations whatever the scale of the inputs and the size of the TD targets.
         goal_offset: ``(start, stop)`` of the observation's entries the goal is for: psi also
-            reads ``goal - observation[..., start:stop]`` (:class:`GoalOffsetMLP`).
+            reads ``goal - observation[..., start:stop]``
+            (:class:`~acsf_torchrl.modules.input_mlp.InputMLP`).
+        standardize_inputs: standardise psi's inputs with fixed statistics (``InputMLP``,
+            set by :func:`~acsf_torchrl.modules.input_mlp.calibrate_inputs`).
         observation_key: key of ``s``.
         action_key: key of ``a``.
         goal_key: key of ``g``.
@@ -283,6 +206,7 @@ class SuccessorFeatureNet(TensorDictModule):
         entropy_component: bool = False,
         layer_norm: bool = False,
         goal_offset: Sequence[int] | None = None,
+        standardize_inputs: bool = False,
         observation_key: NestedKey = keys.OBSERVATION,
         action_key: NestedKey = keys.ACTION,
         goal_key: NestedKey = keys.GOAL,
@@ -292,8 +216,15 @@ class SuccessorFeatureNet(TensorDictModule):
         in_features = observation_dim + action_dim + goal_dim
         if goal_dim < 0:
             raise ValueError(f"goal_dim must be >= 0 (0: goal-free), got {goal_dim}.")
-        module = _mlp(
-            in_features, out_features, num_cells, activation, layer_norm, goal_offset, goal_dim
+        module = make_mlp(
+            in_features,
+            out_features,
+            num_cells,
+            activation,
+            layer_norm,
+            goal_offset=goal_offset,
+            goal_dim=goal_dim,
+            standardize=standardize_inputs,
         )
         in_keys = [observation_key, action_key] + ([goal_key] if goal_dim else [])
         super().__init__(module, in_keys=in_keys, out_keys=[out_key])

@@ -20,7 +20,7 @@ from torch import nn
 from torch.nn import functional as F
 from torchrl.modules import MLP
 
-from acsf_torchrl.modules.networks import GoalOffsetMLP
+from acsf_torchrl.modules.input_mlp import InputMLP
 
 __all__ = ["ELEMENTWISE", "stacked_forward"]
 
@@ -55,41 +55,43 @@ def _supported_layers(module: nn.Module) -> bool:
     return True
 
 
+def _concat(inputs: list[torch.Tensor]) -> torch.Tensor:
+    return torch.cat(inputs, -1) if len(inputs) > 1 else inputs[0]
+
+
 def stacked_forward(network: TensorDictModuleBase) -> StackedForward | None:
     """``f(tensordict, params) -> TensorDict``: ``network`` under each of ``params``'s ``n`` sets.
 
-        ``params`` is ``network``'s parameter TensorDict stacked along a first dimension of size
-        ``n`` (TorchRL's ``<name>_params`` of a loss with ``num_qvalue_nets=n``, detached or
-        not); the result holds ``network``'s output key, shaped ``[n, *B, out]``, as
-        ``vmap(network, (None, 0))`` would give it, gradients flowing to ``params`` and to the
-        inputs. Supported: a :class:`~tensordict.nn.TensorDictModule` (not a subclass that
-        changes ``forward``) with one output key around a TorchRL ``MLP`` (its inputs
-        concatenated, a :class:`~acsf_torchrl.modules.networks.GoalOffsetMLP` with its goal
-        offset after them) or an ``nn.Sequential`` reading one key, made of ``Linear``,
-        ``LayerNorm`` (one normalised dimension) and :data:`ELEMENTWISE` activations. Returns
-        ``None`` for any other network: the caller keeps TorchRL's ``vmap``.
+    ``params`` is ``network``'s parameter TensorDict stacked along a first dimension of size
+    ``n`` (TorchRL's ``<name>_params`` of a loss with ``num_qvalue_nets=n``, detached or
+    not); the result holds ``network``'s output key, shaped ``[n, *B, out]``, as
+    ``vmap(network, (None, 0))`` would give it, gradients flowing to ``params`` and to the
+    inputs. Supported: a :class:`~tensordict.nn.TensorDictModule` (not a subclass that
+    changes ``forward``) with one output key around a TorchRL ``MLP`` (its inputs
+    concatenated; an :class:`~acsf_torchrl.modules.input_mlp.InputMLP` prepares them its
+    way) or an ``nn.Sequential`` reading one key, made of ``Linear``,
+    ``LayerNorm`` (one normalised dimension) and :data:`ELEMENTWISE` activations. Returns
+    ``None`` for any other network: the caller keeps TorchRL's ``vmap``.
 
-        Examples:
-            >>> import torch
-            >>> from tensordict import TensorDict
-            >>> from tensordict.nn import TensorDictModule
-            >>> from torchrl.modules import MLP
-
-    from acsf_torchrl.modules.networks import GoalOffsetMLP
-            >>> def critic():
-            ...     mlp = MLP(in_features=5, out_features=1, num_cells=[8], activation_class=torch.nn.ReLU)
-            ...     return TensorDictModule(
-            ...         mlp, in_keys=["observation", "action"], out_keys=["state_action_value"]
-            ...     )
-            >>> q = critic()
-            >>> twins = TensorDict.from_modules(q, critic())  # as a loss stacks num_qvalue_nets=2
-            >>> td = TensorDict({"observation": torch.randn(4, 3), "action": torch.randn(4, 2)}, [4])
-            >>> out = stacked_forward(q)(td, twins)
-            >>> out["state_action_value"].shape
-            torch.Size([2, 4, 1])
-            >>> with twins[1].to_module(q):
-            ...     torch.allclose(out["state_action_value"][1], q(td.copy())["state_action_value"])
-            True
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from tensordict.nn import TensorDictModule
+        >>> from torchrl.modules import MLP
+        >>> def critic():
+        ...     mlp = MLP(in_features=5, out_features=1, num_cells=[8], activation_class=torch.nn.ReLU)
+        ...     return TensorDictModule(
+        ...         mlp, in_keys=["observation", "action"], out_keys=["state_action_value"]
+        ...     )
+        >>> q = critic()
+        >>> twins = TensorDict.from_modules(q, critic())  # as a loss stacks num_qvalue_nets=2
+        >>> td = TensorDict({"observation": torch.randn(4, 3), "action": torch.randn(4, 2)}, [4])
+        >>> out = stacked_forward(q)(td, twins)
+        >>> out["state_action_value"].shape
+        torch.Size([2, 4, 1])
+        >>> with twins[1].to_module(q):
+        ...     torch.allclose(out["state_action_value"][1], q(td.copy())["state_action_value"])
+        True
     """
     if not isinstance(network, TensorDictModule) or len(network.out_keys) != 1:
         return None
@@ -101,7 +103,10 @@ def stacked_forward(network: TensorDictModuleBase) -> StackedForward | None:
     if len(network.in_keys) > 1 and not isinstance(module, MLP):
         return None  # only TorchRL's MLP concatenates several inputs
     in_keys, out_key = list(network.in_keys), network.out_keys[0]
-    extra_inputs = module.with_offset if isinstance(module, GoalOffsetMLP) else list
+    # inputs prepared as the module does; its standardising buffers read from each set in params
+    # (a loss may keep the module's own on the meta device)
+    raw_inputs = module.raw_inputs if isinstance(module, InputMLP) else _concat
+    standardize = isinstance(module, InputMLP) and module.standardize
     # each layer's kind decided once here, not per call (this runs in every update)
     layers = [
         (
@@ -117,10 +122,12 @@ def stacked_forward(network: TensorDictModuleBase) -> StackedForward | None:
     ]
 
     def forward(tensordict: TensorDictBase, params: TensorDictBase) -> TensorDictBase:
-        inputs = extra_inputs([tensordict.get(key) for key in in_keys])
-        x = torch.cat(inputs, -1) if len(inputs) > 1 else inputs[0]
+        x = raw_inputs([tensordict.get(key) for key in in_keys])
         n, batch = params.batch_size[0], x.shape[:-1]
         h = x.reshape(1, -1, x.shape[-1]).expand(n, -1, -1)  # [n, N, in], no copy
+        if standardize:
+            loc, scale = params.get(("module", "input_loc")), params.get(("module", "input_scale"))
+            h = (h - loc.unsqueeze(1)) / scale.unsqueeze(1)
         for kind, prefix, layer in layers:
             if kind == "linear":
                 weight = params.get((*prefix, "weight")).transpose(-1, -2)

@@ -22,7 +22,8 @@ from torchrl.envs import EnvBase
 from torchrl.objectives import LossModule
 
 from acsf_torchrl import keys
-from acsf_torchrl.modules import SuccessorFeatureNet, make_actor
+from acsf_torchrl.modules import SuccessorFeatureNet, calibrate_inputs, make_actor
+from acsf_torchrl.modules.feature_scaling import random_transitions
 from acsf_torchrl.objectives import BatchedSACLoss, SFSACLoss
 
 __all__ = [
@@ -81,16 +82,28 @@ class TaskSetup:
     goal_space: Callable[[int, int], torch.Tensor] | None = None
     goal_offset: tuple[int, int] | None = None
 
-    def offset(self, enabled: bool) -> list[int] | None:
-        """``goal_offset`` as ``network.goal_offset`` asks for it: a list when ``enabled``, else None."""
-        if not enabled:
+    def input_options(self, network: Any) -> dict[str, Any]:
+        """``make_agent_and_loss``'s input options from a ``network`` config section:
+        ``goal_offset`` (a list, or None) and ``standardize_inputs``."""
+        offset = None
+        if network.get("goal_offset", False):
+            if self.goal_offset is None:
+                raise ValueError(
+                    "network.goal_offset=true, but this env family does not say which observation "
+                    "entries the goal is for: expected network.goal_offset=false."
+                )
+            offset = list(self.goal_offset)
+        return {
+            "goal_offset": offset,
+            "standardize_inputs": network.get("standardize_inputs", False),
+        }
+
+    def input_batch(self, network: Any, *, seed: int) -> TensorDictBase | None:
+        """The random transitions ``network.standardize_inputs`` takes its statistics from
+        (``network.input_frames`` of a fresh training env, seeded by ``seed``), else None."""
+        if not network.get("standardize_inputs", False):
             return None
-        if self.goal_offset is None:
-            raise ValueError(
-                "network.goal_offset=true, but this env family does not say which observation "
-                "entries the goal is for: expected network.goal_offset=false."
-            )
-        return list(self.goal_offset)
+        return random_transitions(self.make_train_env(), network.input_frames, seed=seed)
 
 
 def get_device(name: str | None) -> torch.device:
@@ -129,6 +142,8 @@ def make_agent_and_loss(
     entropy_loss: str = "in_q",
     layer_norm: bool = True,
     goal_offset: Sequence[int] | None = None,
+    standardize_inputs: bool = False,
+    input_batch: TensorDictBase | None = None,
     deactivate_vmap: bool = False,
 ) -> tuple[TensorDictModule, LossModule]:
     """Actor and loss for ``agent``: SF-SAC on the features, or SAC on the true reward.
@@ -139,7 +154,10 @@ def make_agent_and_loss(
     Both use the same actor and critic sizes, activations (``critic_activation``, default
     ``activation``, is the critic's: psi or Q) and ``layer_norm`` (the critic's hidden layers,
     psi or Q) and ``goal_offset`` (actor and critic also read ``goal - observation[start:stop]``,
-    :class:`~acsf_torchrl.modules.GoalOffsetMLP`), so ACSF and SAC compare on equal terms; SAC is TorchRL's ``SACLoss`` as
+    :class:`~acsf_torchrl.modules.InputMLP`) and ``standardize_inputs`` (actor and critic
+    standardise their inputs, with the statistics of ``input_batch``'s transitions when it is
+    given, else ``0`` / ``1`` until a state dict restores them), so ACSF and SAC compare on
+    equal terms; SAC is TorchRL's ``SACLoss`` as
     :class:`~acsf_torchrl.objectives.BatchedSACLoss`. ``deactivate_vmap`` (TorchRL's loss
     argument, for both losses) runs the twin critics in a Python loop; ``False`` runs them in
     one batched pass (:func:`~acsf_torchrl.modules.twins.stacked_forward`): the same networks
@@ -162,6 +180,7 @@ def make_agent_and_loss(
         num_cells=num_cells,
         activation=act_cls,
         goal_offset=goal_offset,
+        standardize_inputs=standardize_inputs,
     )
     # one critic shape and one set of loss options for both agents: equal terms
     critic_options = {
@@ -169,7 +188,15 @@ def make_agent_and_loss(
         "activation": critic_cls,
         "layer_norm": layer_norm,
         "goal_offset": goal_offset,
+        "standardize_inputs": standardize_inputs,
     }
+
+    def calibrated(network: TensorDictModule) -> TensorDictModule:
+        # before the loss copies parameters and buffers: its twins and targets share the statistics
+        if standardize_inputs and input_batch is not None:
+            calibrate_inputs(network, input_batch)
+        return network
+
     loss_options = {"alpha_init": alpha_init, "deactivate_vmap": deactivate_vmap}
     if agent == "acsf":
         psi = SuccessorFeatureNet(
@@ -181,8 +208,8 @@ def make_agent_and_loss(
             **critic_options,
         )
         loss = SFSACLoss(
-            actor,
-            psi,
+            calibrated(actor),
+            calibrated(psi),
             task_weight_network=task_weights,
             train_task_weights=train_task_weights,
             twin_rule=twin_rule,
@@ -200,7 +227,13 @@ def make_agent_and_loss(
             in_keys=[keys.OBSERVATION, keys.ACTION, keys.GOAL],
             out_keys=["state_action_value"],
         )
-        loss = BatchedSACLoss(actor, qvalue, num_qvalue_nets=2, loss_function="l2", **loss_options)
+        loss = BatchedSACLoss(
+            calibrated(actor),
+            calibrated(qvalue),
+            num_qvalue_nets=2,
+            loss_function="l2",
+            **loss_options,
+        )
     loss.make_value_estimator(gamma=gamma)
     return actor.to(device), loss.to(device)
 

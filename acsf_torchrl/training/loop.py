@@ -234,7 +234,7 @@ def train(
         "psi_loss": cfg.loss.psi_loss,
         "entropy_loss": cfg.loss.entropy_loss,
         "layer_norm": cfg.network.layer_norm,
-        "goal_offset": setup.offset(cfg.network.get("goal_offset", False)),
+        **setup.input_options(cfg.network),
         "alpha_init": cfg.loss.alpha_init,
         "gamma": cfg.optim.gamma,
     }
@@ -244,6 +244,7 @@ def train(
         task_weights=task_weights,
         device=device,
         deactivate_vmap=cfg.loss.get("deactivate_vmap", False),  # speed only: not in `sizes`
+        input_batch=setup.input_batch(cfg.network, seed=cfg.seed),  # its statistics: in the state
         **agent_kwargs,
     )
     # the compiled wrapper shares loss_module's parameters; checkpoints keep using loss_module

@@ -73,7 +73,8 @@ def checkpoint_sizes(state: Mapping[str, Any]) -> dict[str, Any]:
     Checkpoints written before ``network.activation`` existed carry no activations: their
     networks were ReLU but SAC's Q, which had TorchRL ``MLP``'s default Tanh. Those written
     before ``loss.psi_loss`` and ``network.layer_norm`` used eq. 12's loss, no layer norm;
-    before ``loss.entropy_loss``, ``"in_q"``; before ``network.goal_offset``, none.
+    before ``loss.entropy_loss``, ``"in_q"``; before ``network.goal_offset`` and
+    ``network.standardize_inputs``, neither.
     """
     sizes = dict(state["sizes"])
     sizes.setdefault("activation", "relu")
@@ -82,6 +83,7 @@ def checkpoint_sizes(state: Mapping[str, Any]) -> dict[str, Any]:
     sizes.setdefault("entropy_loss", "in_q")
     sizes.setdefault("layer_norm", False)
     sizes.setdefault("goal_offset", None)
+    sizes.setdefault("standardize_inputs", False)
     sizes.setdefault("feature_scaling", "none")
     sizes.setdefault("relabel_goals", 0.0)
     return sizes

@@ -11,7 +11,7 @@ from torchrl.modules import MLP
 from acsf_torchrl import keys
 from acsf_torchrl.modules import (
     FeatureNet,
-    GoalOffsetMLP,
+    InputMLP,
     SuccessorFeatureNet,
     TaskWeightNet,
     make_actor,
@@ -141,7 +141,7 @@ class TestGoalOffset:
 
     def test_psi_reads_the_goal_relative_to_the_observation_slice(self) -> None:
         psi = SuccessorFeatureNet(OBS, ACT, GOAL, D, num_cells=(8,), goal_offset=(1, 3))
-        assert isinstance(psi.module, GoalOffsetMLP)
+        assert isinstance(psi.module, InputMLP)
         assert _linears(psi)[0].in_features == OBS + ACT + 2 * GOAL
         td = _batch()
         obs, act, goal = td[keys.OBSERVATION], td[keys.ACTION], td[keys.GOAL]
@@ -162,7 +162,7 @@ class TestGoalOffset:
     def test_the_actor_reads_it_too(self) -> None:
         actor = make_actor(OBS, GOAL, action_dim=2, num_cells=(8,), goal_offset=(1, 3))
         head = actor.module[0].module
-        assert isinstance(head.mlp, GoalOffsetMLP)
+        assert isinstance(head.mlp, InputMLP)
         td = _batch()
         loc = actor(td)["loc"]
         td[keys.OBSERVATION] = td[keys.OBSERVATION] + torch.tensor([0.0, 1.0, 1.0])
@@ -185,6 +185,6 @@ class TestGoalOffset:
                 make_actor(OBS, goal_dim, action_dim=2, num_cells=(8,), goal_offset=offset)
 
     def test_a_goal_of_another_size_at_call_time_is_named(self) -> None:
-        mlp = GoalOffsetMLP(goal_offset=(0, 2), in_features=OBS + 3 + 2, out_features=1)
+        mlp = InputMLP(goal_offset=(0, 2), in_features=OBS + 3 + 2, out_features=1)
         with pytest.raises(ValueError, match=r"goal of size 3 against observation\[\.\.\., 0:2\]"):
             mlp(torch.randn(B, OBS), torch.randn(B, 3))

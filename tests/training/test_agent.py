@@ -17,7 +17,7 @@ from acsf_torchrl.envs import (
     reacher_annulus_goals,
 )
 from acsf_torchrl.envs.transforms import GoalRelabel
-from acsf_torchrl.modules import GoalOffsetMLP
+from acsf_torchrl.modules import InputMLP
 from acsf_torchrl.training import agent as agent_module
 from acsf_torchrl.training.agent import (
     TaskSetup,
@@ -82,7 +82,7 @@ class TestAgentArchitecture:
             )
             critic = loss.psi_network if agent == "acsf" else loss.qvalue_network
             for net in (actor.module[0].module.mlp, critic.module):
-                assert isinstance(net, GoalOffsetMLP) and net.goal_offset == (6, 8), agent
+                assert isinstance(net, InputMLP) and net.goal_offset == (6, 8), agent
             # one update's loss through the batched twin pass: finite, the offset in its inputs
             batch["next", "features"] = torch.randn(3, agent_sizes["feature_dim"])
             batch["task_weights"] = torch.randn(3, agent_sizes["feature_dim"])
@@ -91,10 +91,12 @@ class TestAgentArchitecture:
 
     def test_goal_offset_the_family_does_not_offer_is_refused(self):
         setup = TaskSetup(8, 2, 4, lambda: None, lambda actor: {}, None, None)
-        assert setup.offset(False) is None
+        off = {"goal_offset": None, "standardize_inputs": False}
+        assert setup.input_options({"goal_offset": False}) == off
         with pytest.raises(ValueError, match=r"network\.goal_offset=true.*expected network"):
-            setup.offset(True)
-        assert dataclasses.replace(setup, goal_offset=(6, 8)).offset(True) == [6, 8]
+            setup.input_options({"goal_offset": True})
+        setup = dataclasses.replace(setup, goal_offset=(6, 8))
+        assert setup.input_options({"goal_offset": True}) == {**off, "goal_offset": [6, 8]}
 
 
 class TestGetDevice:

@@ -80,7 +80,8 @@ class TestCheckpointSizes:
             filled["relabel_goals"],
             filled["entropy_loss"],
             filled["goal_offset"],
-        ) == ("per_feature", False, "none", 0.0, "in_q", None)
+            filled["standardize_inputs"],
+        ) == ("per_feature", False, "none", 0.0, "in_q", None, False)
         new = {
             **old,
             "activation": "relu",
@@ -91,5 +92,6 @@ class TestCheckpointSizes:
             "relabel_goals": 0.5,
             "entropy_loss": "own",
             "goal_offset": [6, 8],
+            "standardize_inputs": True,
         }
         assert checkpoint_sizes({"sizes": new}) == new
