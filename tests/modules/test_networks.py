@@ -14,6 +14,7 @@ from acsf_torchrl.modules import (
     InputMLP,
     SuccessorFeatureNet,
     TaskWeightNet,
+    calibrate_inputs,
     make_actor,
 )
 
@@ -188,3 +189,51 @@ class TestGoalOffset:
         mlp = InputMLP(goal_offset=(0, 2), in_features=OBS + 3 + 2, out_features=1)
         with pytest.raises(ValueError, match=r"goal of size 3 against observation\[\.\.\., 0:2\]"):
             mlp(torch.randn(B, OBS), torch.randn(B, 3))
+
+
+class TestStandardizedInputs:
+    """``standardize_inputs``: fixed per-entry statistics, set from a batch, kept in the state."""
+
+    def test_calibrated_inputs_have_zero_mean_and_unit_std_on_the_batch(self) -> None:
+        psi = SuccessorFeatureNet(OBS, ACT, GOAL, D, num_cells=(8,), standardize_inputs=True)
+        td = _batch()
+        td[keys.OBSERVATION] = 0.1 * td[keys.OBSERVATION] + 3.0
+        before = psi(td.clone())[keys.SUCCESSOR_FEATURES]
+        assert calibrate_inputs(psi, td) == 1
+        mlp = psi.module
+        x = mlp.prepare([td[k] for k in psi.in_keys])
+        torch.testing.assert_close(x.mean(0), torch.zeros(OBS + ACT + GOAL), atol=1e-5, rtol=0)
+        torch.testing.assert_close(x.std(0), torch.ones(OBS + ACT + GOAL))
+        assert not torch.allclose(psi(td.clone())[keys.SUCCESSOR_FEATURES], before)
+        # the statistics are buffers: a state dict carries them to a fresh network
+        fresh = SuccessorFeatureNet(OBS, ACT, GOAL, D, num_cells=(8,), standardize_inputs=True)
+        fresh.load_state_dict(psi.state_dict())
+        torch.testing.assert_close(
+            fresh(td.clone())[keys.SUCCESSOR_FEATURES], psi(td)[keys.SUCCESSOR_FEATURES]
+        )
+
+    def test_the_actor_head_is_calibrated_with_the_offset_included(self) -> None:
+        actor = make_actor(
+            OBS, GOAL, action_dim=2, num_cells=(8,), goal_offset=(1, 3), standardize_inputs=True
+        )
+        td = _batch()
+        assert calibrate_inputs(actor, td) == 1
+        mlp = actor.module[0].module.mlp
+        offset = td[keys.GOAL] - td[keys.OBSERVATION][:, 1:3]
+        torch.testing.assert_close(mlp.input_loc[-GOAL:], offset.mean(0))
+        torch.testing.assert_close(mlp.input_scale[-GOAL:], offset.std(0))
+
+    def test_a_constant_entry_keeps_scale_one_and_bad_input_is_named(self) -> None:
+        mlp = InputMLP(standardize=True, in_features=3, out_features=1, num_cells=[4])
+        x = torch.randn(10, 3)
+        x[:, 1] = 5.0
+        mlp.set_input_stats(x)
+        assert mlp.input_scale[1] == 1.0 and mlp.input_loc[1] == 5.0
+        with pytest.raises(ValueError, match=r"\[N >= 2, 3\] inputs, got \(10, 4\)"):
+            mlp.set_input_stats(torch.randn(10, 4))
+        with pytest.raises(ValueError, match="standardize=True"):
+            InputMLP(in_features=3, out_features=1).set_input_stats(x)
+        # a network with nothing to standardise is left alone
+        assert (
+            calibrate_inputs(SuccessorFeatureNet(OBS, ACT, GOAL, D, num_cells=(8,)), _batch()) == 0
+        )

@@ -35,6 +35,10 @@ NETWORKS = {
     "psi_goal_offset": lambda: SuccessorFeatureNet(
         4, 2, 2, 3, num_cells=(16,), layer_norm=True, goal_offset=(2, 4)
     ),
+    # the standardising buffers are perturbed per critic below: each set's own are read
+    "psi_standardized": lambda: SuccessorFeatureNet(
+        4, 2, 2, 3, num_cells=(16,), goal_offset=(2, 4), standardize_inputs=True
+    ),
     "tanh_mlp": lambda: TensorDictModule(
         MLP(in_features=8, out_features=1, num_cells=[16, 16]),  # MLP's default Tanh
         in_keys=["observation", "action", "goal"],
@@ -67,8 +71,9 @@ class TestStackedForward:
         got, want = batched(td, params)[key], reference(td, params)[key]
         assert got.shape == want.shape == (3, 5, 3, want.shape[-1])
         torch.testing.assert_close(got, want)
+        trained = [p for p in params.values(True, True) if p.requires_grad]  # not the buffers
         grads = [
-            torch.autograd.grad(out.square().sum(), [td["observation"], *params.values(True, True)])
+            torch.autograd.grad(out.square().sum(), [td["observation"], *trained])
             for out in (got, want)
         ]
         for g_batched, g_vmap in zip(*grads, strict=True):

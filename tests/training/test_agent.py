@@ -89,6 +89,41 @@ class TestAgentArchitecture:
             out = loss(batch)
             assert all(v.isfinite().all() for k, v in out.items() if k.startswith("loss_"))
 
+    def test_standardized_inputs_reach_twins_and_targets_of_both_agents(self, agent_sizes):
+        env = make_multigoal_reacher(goals=REACHER_TRAIN_GOALS, seed=0)
+        calibration, batch = env.rollout(50), env.rollout(4)
+        dim = agent_sizes["feature_dim"]
+        for td in (calibration, batch):
+            td["next", "features"], td["task_weights"] = (
+                torch.randn(len(td), dim),
+                torch.randn(len(td), dim),
+            )
+        for agent in ("acsf", "sac"):
+            losses = []
+            for flag in (False, True):  # the batched twin pass and TorchRL's loop
+                torch.manual_seed(0)
+                _, loss = make_agent_and_loss(
+                    agent,
+                    action_spec=env.action_spec,
+                    **agent_sizes,
+                    standardize_inputs=True,
+                    input_batch=calibration,
+                    deactivate_vmap=flag,
+                )
+                scales = {k: v for k, v in loss.state_dict().items() if k.endswith("input_scale")}
+                assert len(scales) == 3, (agent, sorted(scales))  # actor, critic, its target
+                critic = [v for k, v in scales.items() if "actor" not in k]
+                raw = torch.cat([calibration[k] for k in ("observation", "action", "goal")], -1)
+                want = raw.std(0)
+                want[-2:] = 1.0  # one episode: one goal, a constant entry keeps scale 1
+                for value in critic:  # each twin and target: [2, in] or [in]
+                    torch.testing.assert_close(value.reshape(-1, want.shape[-1])[0], want)
+                torch.manual_seed(1)
+                losses.append(loss(batch.clone()))
+            critic_key = "loss_psi" if agent == "acsf" else "loss_qvalue"
+            for key in ("loss_actor", critic_key):
+                torch.testing.assert_close(losses[0][key], losses[1][key], msg=f"{agent} {key}")
+
     def test_goal_offset_the_family_does_not_offer_is_refused(self):
         setup = TaskSetup(8, 2, 4, lambda: None, lambda actor: {}, None, None)
         off = {"goal_offset": None, "standardize_inputs": False}

@@ -65,6 +65,24 @@ class TestReplayBufferCheckpoint:
         for name, value in loss.state_dict().items():
             assert torch.equal(restored.state_dict()[name], value), name
 
+    def test_load_agent_restores_the_input_statistics_into_the_actor(self, tmp_path, agent_sizes):
+        env = make_multigoal_reacher(goals=REACHER_TRAIN_GOALS, seed=0)
+        options = {"standardize_inputs": True, "goal_offset": [6, 8], "layer_norm": True}
+        actor, loss = make_agent_and_loss(
+            "sac",
+            action_spec=env.action_spec,
+            input_batch=env.rollout(20),
+            **options,
+            **agent_sizes,
+        )
+        sizes = {**agent_sizes, **options, "agent": "sac", "features": "handcrafted"}
+        save_checkpoint({"sizes": sizes, "loss": loss.state_dict()}, tmp_path / "c" / "state.pt")
+        restored, _, _ = load_agent(tmp_path / "c", action_spec=env.action_spec, task_weights=None)
+        td = env.rollout(5)
+        original = actor.module[0](td.clone())["loc"]
+        torch.testing.assert_close(restored.module[0](td.clone())["loc"], original)
+        assert not bool((restored.module[0].module.mlp.input_scale == 1).all())
+
 
 class TestCheckpointSizes:
     def test_old_checkpoints_rebuild_with_their_activations(self):
