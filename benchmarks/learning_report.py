@@ -14,10 +14,7 @@ from learning_critic import critic_diagnostics, critic_error, critic_values, ove
 from learning_plan import (
     ABLATIONS,
     ACSF,
-    ACSF_BATCHED,
     ACSF_DEFAULT,
-    ACSF_FASTLOOP,
-    ACSF_FUSED,
     ACSF_LEARNED,
     ACSF_LEARNED_DEFAULT,
     ACSF_LEARNED_ONLINE,
@@ -41,9 +38,6 @@ from learning_plan import (
     REPORT_FRAMES,
     SAC,
     SAC_LN,
-    SAC_LN_BATCHED,
-    SAC_LN_FASTLOOP,
-    SAC_LN_FUSED,
     SAC_TANH,
     SPLIT_LABEL,
     Run,
@@ -54,6 +48,7 @@ from learning_plan import (
 )
 from learning_plots import plot
 from learning_tables import agreement, mean_at, table, tables, window_mean
+from learning_variants import input_lines, speed_settings_lines
 
 
 def _features_note() -> list[str]:
@@ -320,7 +315,8 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
     if figures["metric_ablation"]:
         lines += ["![ablation learning curves](learning_reacher_metric_ablation.png)", ""]
     lines += tables(results, metric_ablation_names, report_frames)
-    lines += _speed_settings_lines(results, [f for f in report_frames if f <= 30_000])
+    lines += speed_settings_lines(results, [f for f in report_frames if f <= 30_000])
+    lines += input_lines(results, report_frames)
     lines += ["## Multi-goal reacher: the paper's critic (ACSF) vs SAC", ""]
     if figures["main"]:
         lines += ["![reacher learning curves](learning_reacher.png)", ""]
@@ -425,34 +421,6 @@ def _fresh_walls(frames: int) -> dict[str, list[float]]:
                 if r["done"] == "True" and r["resumed"] == "False" and r["frames"] == str(frames):
                     walls.setdefault(r["method"], []).append(float(r["wall_s"]))
     return walls
-
-
-def _speed_settings_lines(results, report_frames: list[int]) -> list[str]:
-    """The section on the speed settings' learning per frame (issue 17), once a run exists."""
-    speed = {
-        ACSF_DEFAULT: (ACSF_BATCHED, ACSF_FUSED, ACSF_FASTLOOP),
-        SAC_LN: (SAC_LN_BATCHED, SAC_LN_FUSED, SAC_LN_FASTLOOP),
-    }
-    if not any(results.get(m.name) for ms in speed.values() for m in ms):
-        return []
-    names = [m.name for one_env, ms in speed.items() for m in (one_env, *ms)]
-    lines = [
-        "## The speed settings: learning per frame (issue 17)",
-        "",
-        "`acsf_metric_ln_envs8` / `sac_ln_envs8` = the default ACSF / `sac_ln` with 8 training",
-        "envs stepped as one batch (`env.num_envs=8`, `throughput.md`'s fast path): the same",
-        "frames and updates per frame, 8 episodes at a time; `acsf_metric_ln_fused` /",
-        "`sac_ln_fused` = the same one-env runs with torch's fused Adam (`optim.fused=true`, the",
-        "recipe's default; every other row of this page ran the per-parameter Adam). Same seeds",
-        "as the one-env rows they sit under; a fused Adam rounds differently, so its runs drift",
-        "apart from theirs within noise, not bit for bit. `acsf_metric_ln_fastloop` /",
-        "`sac_ln_fastloop` = the fused rows' settings run by the loop with replay batches drawn",
-        "64 updates at a time and the actor's actions drawn directly (`sample_batches`,",
-        "`SamplingPolicy`): the same distributions, the samples in another order. Their speed:",
-        "`throughput.md`.",
-        "",
-    ]
-    return lines + tables(results, names, report_frames)
 
 
 def _status_lines(plan_runs: list[Run]) -> list[str]:

@@ -1,0 +1,70 @@
+"""Sections of ``learning.md`` on variants of the recipe default, in both agents, each against
+the default rows it changes one thing of: the speed settings (issue 17) and what the networks
+read (issue 13). Each section appears once one of its runs exists."""
+
+from __future__ import annotations
+
+from learning_plan import (
+    ACSF_BATCHED,
+    ACSF_DEFAULT,
+    ACSF_FASTLOOP,
+    ACSF_FUSED,
+    ACSF_OFFSET,
+    ACSF_STDIN,
+    SAC_LN,
+    SAC_LN_BATCHED,
+    SAC_LN_FASTLOOP,
+    SAC_LN_FUSED,
+    SAC_LN_OFFSET,
+    SAC_LN_STDIN,
+)
+from learning_tables import tables
+
+
+def speed_settings_lines(results, report_frames: list[int]) -> list[str]:
+    """The section on the speed settings' learning per frame (issue 17), once a run exists."""
+    speed = {
+        ACSF_DEFAULT: (ACSF_BATCHED, ACSF_FUSED, ACSF_FASTLOOP),
+        SAC_LN: (SAC_LN_BATCHED, SAC_LN_FUSED, SAC_LN_FASTLOOP),
+    }
+    if not any(results.get(m.name) for ms in speed.values() for m in ms):
+        return []
+    names = [m.name for one_env, ms in speed.items() for m in (one_env, *ms)]
+    lines = [
+        "## The speed settings: learning per frame (issue 17)",
+        "",
+        "`acsf_metric_ln_envs8` / `sac_ln_envs8` = the default ACSF / `sac_ln` with 8 training",
+        "envs stepped as one batch (`env.num_envs=8`, `throughput.md`'s fast path): the same",
+        "frames and updates per frame, 8 episodes at a time; `acsf_metric_ln_fused` /",
+        "`sac_ln_fused` = the same one-env runs with torch's fused Adam (`optim.fused=true`, the",
+        "recipe's default; every other row of this page ran the per-parameter Adam). Same seeds",
+        "as the one-env rows they sit under; a fused Adam rounds differently, so its runs drift",
+        "apart from theirs within noise, not bit for bit. `acsf_metric_ln_fastloop` /",
+        "`sac_ln_fastloop` = the fused rows' settings run by the loop with replay batches drawn",
+        "64 updates at a time and the actor's actions drawn directly (`sample_batches`,",
+        "`SamplingPolicy`): the same distributions, the samples in another order. Their speed:",
+        "`throughput.md`.",
+        "",
+    ]
+    return lines + tables(results, names, report_frames)
+
+
+def input_lines(results, report_frames: list[int]) -> list[str]:
+    """The section on what actor and critic read (``InputMLP``), once a run exists."""
+    variants = (ACSF_OFFSET, SAC_LN_OFFSET, ACSF_STDIN, SAC_LN_STDIN)
+    if not any(results.get(m.name) for m in variants):
+        return []
+    lines = [
+        "## What the networks read (both agents)",
+        "",
+        "The default ACSF / `sac_ln` with the actor and the critic (psi or Q) of both agents",
+        "reading more than `(observation, [action], goal)`: `_offset` = also the goal relative",
+        "to the finger (`network.goal_offset=true`); `_stdin` = every input standardised",
+        "entry by entry with fixed statistics of 2000 random transitions",
+        "(`network.standardize_inputs=true`: the finger and goal positions vary by ~0.1,",
+        "the velocities by ~2). Held-out success from 10 start poses per goal at 100k:",
+        "`per_goal.md`.",
+        "",
+    ]
+    names = [m.name for m in (ACSF_DEFAULT, SAC_LN, *variants)]
+    return lines + tables(results, names, report_frames)
