@@ -1,0 +1,34 @@
+"""The learning report's sections on variants of the default (the speed settings, what the
+networks read): absent before their runs, their tables beside the default rows after."""
+
+import learning_plan
+import learning_variants
+
+
+def rows(success: float) -> dict:
+    return {
+        (f, split): {"success": success, "return": -success}
+        for f in (10_000, 20_000, 30_000)
+        for split in learning_plan.REACHER_SPLITS
+    }
+
+
+def test_speed_settings_section():
+    results = {"acsf_metric_ln": {0: rows(0.5)}, "sac_ln": {0: rows(0.25)}}
+    assert learning_variants.speed_settings_lines(results, [10_000, 30_000]) == []
+    results["sac_ln_envs8"] = {0: rows(0.75)}
+    text = "\n".join(learning_variants.speed_settings_lines(results, [10_000, 30_000]))
+    assert text.startswith("## The speed settings")
+    assert "### 10k frames" in text and "### 30k frames" in text and "### 20k" not in text
+    assert "| sac_ln_envs8 | 1 (0) | -0.8 | 0.75 | -0.8 | 0.75 |" in text
+    assert text.index("| sac_ln |") < text.index("| sac_ln_envs8 |")
+
+
+def test_inputs_section():
+    results = {"acsf_metric_ln": {0: rows(0.5)}, "sac_ln": {0: rows(0.25)}}
+    assert learning_variants.input_lines(results, [10_000]) == []
+    results["acsf_metric_ln_stdin"] = {0: rows(0.75), 1: rows(0.25)}
+    text = "\n".join(learning_variants.input_lines(results, [10_000]))
+    assert text.startswith("## What the networks read")
+    assert "| acsf_metric_ln_stdin | 2 (0,1) | -0.5 ± 0.4 | 0.50 ± 0.35 |" in text
+    assert text.index("| acsf_metric_ln |") < text.index("| acsf_metric_ln_stdin |")
