@@ -98,13 +98,15 @@ def command(run: Run, *, resume: bool) -> list[str]:
     # every recorded run vectorised the twin critics (vmap, or since the batched pass: the same
     # numbers, tests/recipes/test_learning_pinned.py), stepped Adam parameter by parameter and
     # drew a replay sample per update: kept so that rows compare (the recipe's defaults fused
-    # Adam and 64 batches per sample: the *_fused and *_fastloop rows measure them)
+    # Adam and 64 batches per sample: the *_fused and *_fastloop rows measure them), with raw
+    # network inputs (the recipe's default standardises them: the *_stdin rows)
     recorded = [
         f"{name}={value}"
         for name, value in (
             ("loss.deactivate_vmap", "false"),
             ("optim.fused", "false"),
             ("replay_buffer.batches_per_call", "1"),
+            ("network.standardize_inputs", "false"),
         )
         if not any(o.startswith(f"{name}=") for o in run.method.overrides)
     ]

@@ -148,7 +148,8 @@ def make_agent_and_loss(
 ) -> tuple[TensorDictModule, LossModule]:
     """Actor and loss for ``agent``: SF-SAC on the features, or SAC on the true reward.
 
-    The defaults are ``recipes/multigoal_reacher.yaml``'s (the recommended critic); the
+    The defaults are ``recipes/multigoal_reacher.yaml``'s (the recommended critic), but for
+    ``standardize_inputs``, which needs the ``input_batch`` the recipe calibrates on; the
     arguments of a loss option are :class:`~acsf_torchrl.objectives.SFSACLoss`'s.
 
     Both use the same actor and critic sizes, activations (``critic_activation``, default

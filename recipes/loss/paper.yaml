@@ -1,6 +1,6 @@
 # @package _global_
 # The paper's critic (section 3.2.1, eq. 12): per-feature squared error, the twin with the
-# lower mean of psi, no layer norm, raw features. The entropy stays a separate component (eq. 5's
+# lower mean of psi, no layer norm, raw features and raw network inputs. The entropy stays a separate component (eq. 5's
 # placement: loss.entropy_in=features). Its measured numbers: docs/results/learning.md.
 loss:
   psi_loss: per_feature
@@ -8,5 +8,6 @@ loss:
   entropy_in: separate
 network:
   layer_norm: false
+  standardize_inputs: false
 feature_scaling:
   method: none

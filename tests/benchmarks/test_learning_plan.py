@@ -87,6 +87,10 @@ class TestPlan:
             assert [c for c in cmd if "batches_per_call" in c] == [
                 f"replay_buffer.batches_per_call={per_call}"
             ]
+            stdin = "true" if run.method.name.endswith("_stdin") else "false"
+            assert [c for c in cmd if "standardize_inputs" in c] == [
+                f"network.standardize_inputs={stdin}"
+            ]
 
 
 class TestDone:
