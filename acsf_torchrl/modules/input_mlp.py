@@ -44,6 +44,8 @@ def check_goal_offset(goal_offset: Sequence[int], goal_dim: int | None = None) -
 class InputMLP(MLP):
     """TorchRL's ``MLP`` that appends the goal offset to its inputs and / or standardises them.
 
+    Every other argument is TorchRL ``MLP``'s.
+
     Keyword Args:
         goal_offset: ``(start, stop)``: the inputs end with ``goal - observation[..., start:stop]``,
             the first input being the observation and the last the goal. It is computed at
@@ -52,7 +54,6 @@ class InputMLP(MLP):
             included); the buffers start at ``0`` and ``1`` (no change) until
             :meth:`set_input_stats` or :func:`calibrate_inputs` sets them, and a state dict
             restores them.
-        The rest: TorchRL ``MLP``'s arguments.
 
     Examples:
         >>> import torch
