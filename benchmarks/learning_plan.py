@@ -162,6 +162,11 @@ ACSF_OFFSET, ACSF_STDIN = (
     metric_acsf(f"acsf_metric_ln_{name}", scaling="none", extra=extra)
     for name, extra in INPUTS.items()
 )
+# standardised inputs with eq. 8's constant feature's successor in closed form: SAC's precision
+# rose with standardised inputs on seed 0, ACSF's did not (per_goal.md)
+ACSF_STDIN_DROPC = metric_acsf(
+    "acsf_metric_ln_stdin_dropc", scaling="drop_constant", extra=INPUTS["stdin"]
+)
 SAC_LN_OFFSET, SAC_LN_STDIN = (
     Method(f"sac_ln_{name}", REACHER_RECIPE, "sac", (*LAYER_NORM, *extra), group="metric")
     for name, extra in INPUTS.items()
@@ -323,6 +328,7 @@ METHODS = {
         SAC_LN_OFFSET,
         ACSF_STDIN,
         SAC_LN_STDIN,
+        ACSF_STDIN_DROPC,
     )
 }
 MW_SPLITS = ("reach-v3", "door-close-v3")  # the Meta-World recipe's eval.csv "split" column
@@ -411,6 +417,7 @@ def plan() -> list[Run]:
     runs += [Run(m, seed, 100_000) for seed in (0, 1, 2) for m in (ACSF_OFFSET, SAC_LN_OFFSET)]
     # stage 12: standardised inputs, both agents, seeds interleaved (offset: ACSF s0 lost 0.09)
     runs += [Run(m, seed, 100_000) for seed in (0, 1, 2) for m in (ACSF_STDIN, SAC_LN_STDIN)]
+    runs += [Run(ACSF_STDIN_DROPC, seed, 100_000) for seed in (0, 1, 2)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
 
 

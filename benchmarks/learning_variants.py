@@ -11,6 +11,7 @@ from learning_plan import (
     ACSF_FUSED,
     ACSF_OFFSET,
     ACSF_STDIN,
+    ACSF_STDIN_DROPC,
     SAC_LN,
     SAC_LN_BATCHED,
     SAC_LN_FASTLOOP,
@@ -51,7 +52,7 @@ def speed_settings_lines(results, report_frames: list[int]) -> list[str]:
 
 def input_lines(results, report_frames: list[int]) -> list[str]:
     """The section on what actor and critic read (``InputMLP``), once a run exists."""
-    variants = (ACSF_OFFSET, SAC_LN_OFFSET, ACSF_STDIN, SAC_LN_STDIN)
+    variants = (ACSF_OFFSET, SAC_LN_OFFSET, ACSF_STDIN, SAC_LN_STDIN, ACSF_STDIN_DROPC)
     if not any(results.get(m.name) for m in variants):
         return []
     lines = [
@@ -62,8 +63,9 @@ def input_lines(results, report_frames: list[int]) -> list[str]:
         "to the finger (`network.goal_offset=true`); `_stdin` = every input standardised",
         "entry by entry with fixed statistics of 2000 random transitions",
         "(`network.standardize_inputs=true`: the finger and goal positions vary by ~0.1,",
-        "the velocities by ~2). Held-out success from 10 start poses per goal at 100k:",
-        "`per_goal.md`.",
+        "the velocities by ~2); `acsf_metric_ln_stdin_dropc` = `_stdin` with eq. 8's constant",
+        "feature's successor in closed form (`feature_scaling.method=drop_constant`). Held-out",
+        "success from 10 start poses per goal at 100k: `per_goal.md`.",
         "",
     ]
     names = [m.name for m in (ACSF_DEFAULT, SAC_LN, *variants)]
