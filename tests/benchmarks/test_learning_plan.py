@@ -87,7 +87,7 @@ class TestPlan:
             assert [c for c in cmd if "batches_per_call" in c] == [
                 f"replay_buffer.batches_per_call={per_call}"
             ]
-            stdin = "true" if run.method.name.endswith("_stdin") else "false"
+            stdin = "true" if "_stdin" in run.method.name else "false"
             assert [c for c in cmd if "standardize_inputs" in c] == [
                 f"network.standardize_inputs={stdin}"
             ]
