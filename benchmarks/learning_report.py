@@ -268,9 +268,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
     lines += [
         "## The recipe default: the critic trained in the actor's metric",
         "",
-        "`acsf_metric_ln` = the recipe default until 2026-12-21, with raw network inputs (since,",
-        "the recipe standardises them, in both agents: `acsf_metric_ln_stdin` and `sac_ln_stdin`",
-        'in "What the networks read" below): `SFSACLoss(psi_loss="task_metric")` (psi\'s',
+        '`acsf_metric_ln` = the recipe default: `SFSACLoss(psi_loss="task_metric")` (psi\'s',
         "error weighed as Q weighs it, on the batch's own task and over the task distribution),",
         "`twin_rule=q`, LayerNorm in psi's hidden layers, eq. 8's raw features;",
         "`sac_ln` = SAC with the same LayerNorm in Q (the fair baseline for it); `sac` = SAC",

@@ -79,7 +79,7 @@ network:
                             # as before 2026-12-15 (benchmarks: sac_tanh_critic)
   layer_norm: true          # LayerNorm after every hidden layer of the critic (psi or SAC's Q; both agents)
   goal_offset: false        # actor and critic also read goal - finger xy (InputMLP; both agents)
-  standardize_inputs: true  # actor and critic standardise their inputs entry by entry (InputMLP; both
+  standardize_inputs: false # actor and critic standardise their inputs entry by entry (InputMLP; both
                             # agents), with fixed statistics of input_frames random transitions
   input_frames: 2000        # of a fresh training env seeded by seed; saved in the checkpoint
 
