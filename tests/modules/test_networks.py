@@ -162,13 +162,15 @@ class TestGoalOffset:
 
     def test_the_actor_reads_it_too(self) -> None:
         actor = make_actor(OBS, GOAL, action_dim=2, num_cells=(8,), goal_offset=(1, 3))
-        head = actor.module[0].module
-        assert isinstance(head.mlp, InputMLP)
+        mlp = actor.module[0].module.mlp
+        assert isinstance(mlp, InputMLP) and _linears(mlp)[0].in_features == OBS + 2 * GOAL
+        plain = MLP(
+            in_features=OBS + 2 * GOAL, out_features=4, num_cells=[8], activation_class=nn.ReLU
+        )
+        plain.load_state_dict(mlp.state_dict())
         td = _batch()
-        loc = actor(td)["loc"]
-        td[keys.OBSERVATION] = td[keys.OBSERVATION] + torch.tensor([0.0, 1.0, 1.0])
-        td[keys.GOAL] = td[keys.GOAL] + 1.0  # the offset unchanged, the raw inputs not
-        assert not torch.allclose(actor(td)["loc"], loc)
+        obs, goal = td[keys.OBSERVATION], td[keys.GOAL]
+        torch.testing.assert_close(mlp(obs, goal), plain(obs, goal, goal - obs[:, 1:3]))
 
     @pytest.mark.parametrize(
         ("goal_dim", "offset", "message"),
