@@ -167,6 +167,10 @@ ACSF_OFFSET, ACSF_STDIN = (
 ACSF_STDIN_DROPC = metric_acsf(
     "acsf_metric_ln_stdin_dropc", scaling="drop_constant", extra=INPUTS["stdin"]
 )
+# the learned-feature default with standardised inputs (no constant feature to drop)
+ACSF_LEARNED_STDIN = learned_metric_acsf(
+    "acsf_learned_large_metric_ln_stdin", "reacher_large", extra=INPUTS["stdin"]
+)
 SAC_LN_OFFSET, SAC_LN_STDIN = (
     Method(f"sac_ln_{name}", REACHER_RECIPE, "sac", (*LAYER_NORM, *extra), group="metric")
     for name, extra in INPUTS.items()
@@ -329,6 +333,7 @@ METHODS = {
         ACSF_STDIN,
         SAC_LN_STDIN,
         ACSF_STDIN_DROPC,
+        ACSF_LEARNED_STDIN,
     )
 }
 MW_SPLITS = ("reach-v3", "door-close-v3")  # the Meta-World recipe's eval.csv "split" column
@@ -418,6 +423,7 @@ def plan() -> list[Run]:
     # stage 12: standardised inputs, both agents, seeds interleaved (offset: ACSF s0 lost 0.09)
     runs += [Run(m, seed, 100_000) for seed in (0, 1, 2) for m in (ACSF_STDIN, SAC_LN_STDIN)]
     runs += [Run(ACSF_STDIN_DROPC, seed, 100_000) for seed in (0, 1, 2)]
+    runs += [Run(ACSF_LEARNED_STDIN, seed, 100_000) for seed in (0, 1, 2)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
 
 

@@ -10,7 +10,7 @@ import statistics
 from pathlib import Path
 
 import learning_plan
-from learning_critic import critic_diagnostics, critic_error, critic_values, overestimation_note
+from learning_critic import critic_diagnostics, critic_values, overestimation_note
 from learning_plan import (
     ABLATIONS,
     ACSF,
@@ -34,12 +34,10 @@ from learning_plan import (
     MW_SAC_LN,
     MW_SAC_TANH,
     MW_SPLITS,
-    REACHER_SPLITS,
     REPORT_FRAMES,
     SAC,
     SAC_LN,
     SAC_TANH,
-    SPLIT_LABEL,
     Run,
     collect_results,
     features_ckpt,
@@ -48,6 +46,7 @@ from learning_plan import (
 )
 from learning_plots import plot
 from learning_tables import agreement, mean_at, table, tables, window_mean
+from learning_targets import targets
 from learning_variants import input_lines, speed_settings_lines
 
 
@@ -70,64 +69,6 @@ def _features_note() -> list[str]:
             f" {metrics.get('unseen_r2', float('nan')):.3f} on unseen goals (zero-shot w(g));"
             " on the agents' own transitions: `reward_fit.md`."
         )
-    return lines
-
-
-def targets(results, acsf: str, sac: str, learned: tuple[str, ...]) -> list[str]:
-    """The default's targets (mean success over seeds), each met or missed, with its numbers."""
-
-    def at(name, frames, split):
-        return mean_at(results, name, frames, split)
-
-    lines = []
-
-    def check(label: str, ok: bool | None, detail: str) -> None:
-        verdict = "not measured yet" if ok is None else ("met" if ok else "**missed**")
-        lines.append(f"- {label}: {verdict}{' (' + detail + ')' if detail else ''}.")
-
-    for frames in (50_000, 100_000):
-        (a, na), (b, nb) = at(acsf, frames, "train"), at(sac, frames, "train")
-        ok = None if a is None or b is None else a >= b
-        detail = "" if ok is None else f"{a:.2f} (n={na}) vs {b:.2f} (n={nb})"
-        check(f"train-goal success at {frames // 1000}k >= `{sac}`'s", ok, detail)
-    evals = sorted({f for r in results.get(acsf, {}).values() for (f, sp) in r if sp == "test"})
-    evals = [f for f in evals if 10_000 <= f <= 100_000 and at(sac, f, "test")[0] is not None]
-    worse = [(f, at(acsf, f, "test")[0], at(sac, f, "test")[0]) for f in evals]
-    worse = [(f, a, b) for f, a, b in worse if a < b]
-    check(
-        f"held-out success >= `{sac}`'s at every evaluation from 10k to 100k",
-        None if not evals or evals[-1] < 100_000 else not worse,
-        f"{len(evals)} evaluations, up to {evals[-1] // 1000}k; below at "
-        + (", ".join(f"{f // 1000}k ({a:.2f} vs {b:.2f})" for f, a, b in worse) or "none")
-        if evals
-        else "",
-    )
-    a, n = at(acsf, 100_000, "test")
-    check(
-        "held-out success at 100k >= 0.9",
-        None if a is None else a >= 0.9,
-        "" if a is None else f"{a:.2f} (n={n})",
-    )
-    for split in REACHER_SPLITS:
-        frames = sorted({f for r in results.get(acsf, {}).values() for (f, sp) in r if sp == split})
-        final, n = at(acsf, 100_000, split)
-        best = max((at(acsf, f, split)[0] for f in frames if f < 100_000), default=None)
-        ok = None if final is None or best is None else final >= best - 0.1
-        detail = "" if ok is None else f"{final:.2f} at 100k, best before {best:.2f} (n={n})"
-        check(
-            f"no decay on {SPLIT_LABEL[split]} goals (100k within 0.1 of the best before)",
-            ok,
-            detail,
-        )
-    for name in learned:
-        (a, na), (b, nb) = at(name, 100_000, "test"), at(sac, 100_000, "test")
-        ok = None if a is None or b is None else a >= b
-        detail = "" if ok is None else f"{a:.2f} (n={na}) vs {b:.2f} (n={nb})"
-        check(f"learned features (`{name}`): held-out success at 100k >= `{sac}`'s", ok, detail)
-    ea, eb = critic_error(acsf), critic_error(sac)
-    ok = None if ea is None or eb is None else ea <= 2 * eb
-    detail = "" if ok is None else f"mean abs(Q - MC) {ea:.2f} vs {eb:.2f}, `critic_accuracy.md`"
-    check(f"critic error at most 2x `{sac}`'s", ok, detail)
     return lines
 
 

@@ -1,0 +1,66 @@
+"""The recipe default's targets (issue 13), each checked on the learning runs' mean success over
+seeds and on ``critic_accuracy.md``'s critic error: one list per pair of ACSF and SAC methods."""
+
+from __future__ import annotations
+
+from learning_critic import critic_error
+from learning_plan import REACHER_SPLITS, SPLIT_LABEL
+from learning_tables import mean_at
+
+
+def targets(results, acsf: str, sac: str, learned: tuple[str, ...]) -> list[str]:
+    """The default's targets (mean success over seeds), each met or missed, with its numbers."""
+
+    def at(name, frames, split):
+        return mean_at(results, name, frames, split)
+
+    lines = []
+
+    def check(label: str, ok: bool | None, detail: str) -> None:
+        verdict = "not measured yet" if ok is None else ("met" if ok else "**missed**")
+        lines.append(f"- {label}: {verdict}{' (' + detail + ')' if detail else ''}.")
+
+    for frames in (50_000, 100_000):
+        (a, na), (b, nb) = at(acsf, frames, "train"), at(sac, frames, "train")
+        ok = None if a is None or b is None else a >= b
+        detail = "" if ok is None else f"{a:.2f} (n={na}) vs {b:.2f} (n={nb})"
+        check(f"train-goal success at {frames // 1000}k >= `{sac}`'s", ok, detail)
+    evals = sorted({f for r in results.get(acsf, {}).values() for (f, sp) in r if sp == "test"})
+    evals = [f for f in evals if 10_000 <= f <= 100_000 and at(sac, f, "test")[0] is not None]
+    worse = [(f, at(acsf, f, "test")[0], at(sac, f, "test")[0]) for f in evals]
+    worse = [(f, a, b) for f, a, b in worse if a < b]
+    check(
+        f"held-out success >= `{sac}`'s at every evaluation from 10k to 100k",
+        None if not evals or evals[-1] < 100_000 else not worse,
+        f"{len(evals)} evaluations, up to {evals[-1] // 1000}k; below at "
+        + (", ".join(f"{f // 1000}k ({a:.2f} vs {b:.2f})" for f, a, b in worse) or "none")
+        if evals
+        else "",
+    )
+    a, n = at(acsf, 100_000, "test")
+    check(
+        "held-out success at 100k >= 0.9",
+        None if a is None else a >= 0.9,
+        "" if a is None else f"{a:.2f} (n={n})",
+    )
+    for split in REACHER_SPLITS:
+        frames = sorted({f for r in results.get(acsf, {}).values() for (f, sp) in r if sp == split})
+        final, n = at(acsf, 100_000, split)
+        best = max((at(acsf, f, split)[0] for f in frames if f < 100_000), default=None)
+        ok = None if final is None or best is None else final >= best - 0.1
+        detail = "" if ok is None else f"{final:.2f} at 100k, best before {best:.2f} (n={n})"
+        check(
+            f"no decay on {SPLIT_LABEL[split]} goals (100k within 0.1 of the best before)",
+            ok,
+            detail,
+        )
+    for name in learned:
+        (a, na), (b, nb) = at(name, 100_000, "test"), at(sac, 100_000, "test")
+        ok = None if a is None or b is None else a >= b
+        detail = "" if ok is None else f"{a:.2f} (n={na}) vs {b:.2f} (n={nb})"
+        check(f"learned features (`{name}`): held-out success at 100k >= `{sac}`'s", ok, detail)
+    ea, eb = critic_error(acsf), critic_error(sac)
+    ok = None if ea is None or eb is None else ea <= 2 * eb
+    detail = "" if ok is None else f"mean abs(Q - MC) {ea:.2f} vs {eb:.2f}, `critic_accuracy.md`"
+    check(f"critic error at most 2x `{sac}`'s", ok, detail)
+    return lines
