@@ -99,7 +99,8 @@ def command(run: Run, *, resume: bool) -> list[str]:
     # numbers, tests/recipes/test_learning_pinned.py), stepped Adam parameter by parameter and
     # drew a replay sample per update: kept so that rows compare (the recipe's defaults fused
     # Adam and 64 batches per sample: the *_fused and *_fastloop rows measure them), with raw
-    # network inputs (the recipe's default standardises them: the *_stdin rows)
+    # network inputs and features (the recipe's default standardises the inputs and drops eq. 8's
+    # constant feature: the *_stdin rows)
     recorded = [
         f"{name}={value}"
         for name, value in (
@@ -107,6 +108,7 @@ def command(run: Run, *, resume: bool) -> list[str]:
             ("optim.fused", "false"),
             ("replay_buffer.batches_per_call", "1"),
             ("network.standardize_inputs", "false"),
+            ("feature_scaling.method", "none"),
         )
         if not any(o.startswith(f"{name}=") for o in run.method.overrides)
     ]

@@ -136,8 +136,9 @@ ONLINE_PHI = ("features_online=true",)
 RESIDUAL_FEATURE = ("features_residual=true",)
 
 
-# the recipe default: raw features. Standardising them (``acsf_metric_ln_std``) learned
-# slower on the held-out goals on seed 0, see learning.md
+# the recipe default's critic on raw features and raw inputs (the default until 2026-12-21).
+# Standardising the features (``acsf_metric_ln_std``) learned slower on the held-out goals on
+# seed 0, see learning.md
 ACSF_DEFAULT = metric_acsf("acsf_metric_ln", scaling="none")
 SAC_LN = Method("sac_ln", REACHER_RECIPE, "sac", LAYER_NORM, group="metric")
 ACSF_LEARNED_DEFAULT = learned_metric_acsf("acsf_learned_large_metric_ln", "reacher_large")
@@ -167,6 +168,13 @@ ACSF_OFFSET, ACSF_STDIN = (
 ACSF_STDIN_DROPC = metric_acsf(
     "acsf_metric_ln_stdin_dropc", scaling="drop_constant", extra=INPUTS["stdin"]
 )
+# the same with a 4x faster critic target: psi_mu ~ g / (1 - gamma) near the goal, whose Polyak lag
+# (a fraction tau (1 - gamma) closed per update) shows as a Q bias per goal (critic_accuracy.md)
+ACSF_STDIN_DROPC_TAU = metric_acsf(
+    "acsf_metric_ln_stdin_dropc_tau",
+    scaling="drop_constant",
+    extra=(*INPUTS["stdin"], "optim.tau=0.02"),
+)
 # the learned-feature default with standardised inputs (no constant feature to drop)
 ACSF_LEARNED_STDIN = learned_metric_acsf(
     "acsf_learned_large_metric_ln_stdin", "reacher_large", extra=INPUTS["stdin"]
@@ -174,6 +182,18 @@ ACSF_LEARNED_STDIN = learned_metric_acsf(
 SAC_LN_OFFSET, SAC_LN_STDIN = (
     Method(f"sac_ln_{name}", REACHER_RECIPE, "sac", (*LAYER_NORM, *extra), group="metric")
     for name, extra in INPUTS.items()
+)
+
+# the recipe default since 2026-12-21 (stage 12), and SAC with the same inputs
+RECIPE_DEFAULT, RECIPE_SAC = ACSF_STDIN_DROPC, SAC_LN_STDIN
+# the inputs section of learning.md, in its order
+INPUT_VARIANTS = (
+    ACSF_OFFSET,
+    SAC_LN_OFFSET,
+    ACSF_STDIN,
+    SAC_LN_STDIN,
+    ACSF_STDIN_DROPC,
+    ACSF_STDIN_DROPC_TAU,
 )
 
 
@@ -328,11 +348,7 @@ METHODS = {
         SAC_LN_FUSED,
         ACSF_FASTLOOP,
         SAC_LN_FASTLOOP,
-        ACSF_OFFSET,
-        SAC_LN_OFFSET,
-        ACSF_STDIN,
-        SAC_LN_STDIN,
-        ACSF_STDIN_DROPC,
+        *INPUT_VARIANTS,
         ACSF_LEARNED_STDIN,
     )
 }
@@ -423,7 +439,8 @@ def plan() -> list[Run]:
     # stage 12: standardised inputs, both agents, seeds interleaved (offset: ACSF s0 lost 0.09)
     runs += [Run(m, seed, 100_000) for seed in (0, 1, 2) for m in (ACSF_STDIN, SAC_LN_STDIN)]
     runs += [Run(ACSF_STDIN_DROPC, seed, 100_000) for seed in (0, 1, 2)]
-    runs += [Run(ACSF_LEARNED_STDIN, seed, 100_000) for seed in (0, 1, 2)]
+    runs += [Run(ACSF_LEARNED_STDIN, 0, 100_000), Run(ACSF_STDIN_DROPC_TAU, 0, 100_000)]
+    runs += [Run(ACSF_LEARNED_STDIN, seed, 100_000) for seed in (1, 2)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
 
 

@@ -207,11 +207,14 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
     ]
     lines += _status_lines(plan_runs) + notes + [""]
     lines += [
-        "## The recipe default: the critic trained in the actor's metric",
+        "## The critic trained in the actor's metric",
         "",
-        '`acsf_metric_ln` = the recipe default: `SFSACLoss(psi_loss="task_metric")` (psi\'s',
-        "error weighed as Q weighs it, on the batch's own task and over the task distribution),",
-        "`twin_rule=q`, LayerNorm in psi's hidden layers, eq. 8's raw features;",
+        '`acsf_metric_ln` = the recipe default\'s critic: `SFSACLoss(psi_loss="task_metric")`',
+        "(psi's error weighed as Q weighs it, on the batch's own task and over the task",
+        "distribution), `twin_rule=q`, LayerNorm in psi's hidden layers, on eq. 8's raw",
+        "features and raw network inputs (the recipe default until 2026-12-21; the default",
+        "since also standardises the inputs and drops the constant feature: the section",
+        '"What the networks read" below);',
         "`sac_ln` = SAC with the same LayerNorm in Q (the fair baseline for it); `sac` = SAC",
         "without; `acsf_learned_large_metric_ln` = the default on learned features (phi / w",
         "pretrained on 50 episodes per train goal, 10000 steps, D = 8);",

@@ -11,15 +11,13 @@ from learning_plan import (
     ACSF_FUSED,
     ACSF_LEARNED_DEFAULT,
     ACSF_LEARNED_STDIN,
-    ACSF_OFFSET,
-    ACSF_STDIN,
-    ACSF_STDIN_DROPC,
+    INPUT_VARIANTS,
+    RECIPE_DEFAULT,
+    RECIPE_SAC,
     SAC_LN,
     SAC_LN_BATCHED,
     SAC_LN_FASTLOOP,
     SAC_LN_FUSED,
-    SAC_LN_OFFSET,
-    SAC_LN_STDIN,
 )
 from learning_tables import tables
 from learning_targets import targets
@@ -55,7 +53,7 @@ def speed_settings_lines(results, report_frames: list[int]) -> list[str]:
 
 def input_lines(results, report_frames: list[int]) -> list[str]:
     """The section on what actor and critic read (``InputMLP``), once a run exists."""
-    variants = (ACSF_OFFSET, SAC_LN_OFFSET, ACSF_STDIN, SAC_LN_STDIN, ACSF_STDIN_DROPC)
+    variants = INPUT_VARIANTS
     learned = (ACSF_LEARNED_DEFAULT, ACSF_LEARNED_STDIN)
     if not any(results.get(m.name) for m in (*variants, ACSF_LEARNED_STDIN)):
         return []
@@ -68,14 +66,16 @@ def input_lines(results, report_frames: list[int]) -> list[str]:
         "entry by entry with fixed statistics of 2000 random transitions",
         "(`network.standardize_inputs=true`: the finger and goal positions vary by ~0.1,",
         "the velocities by ~2); `acsf_metric_ln_stdin_dropc` = `_stdin` with eq. 8's constant",
-        "feature's successor in closed form (`feature_scaling.method=drop_constant`);",
+        "feature's successor in closed form (`feature_scaling.method=drop_constant`): the recipe",
+        "default since 2026-12-21, with `sac_ln_stdin` its baseline; `_tau`",
+        "= that with a 4x faster critic target (`optim.tau=0.02`);",
         "`acsf_learned_large_metric_ln_stdin` = `acsf_learned_large_metric_ln` (learned phi / w,",
         "D = 8, nothing constant to drop) with standardised inputs. Held-out success from 10",
         "start poses per goal at 100k: `per_goal.md`.",
         "",
-        f"Targets of `{ACSF_STDIN_DROPC.name}` against `{SAC_LN_STDIN.name}` (the same inputs):",
+        f"Targets of `{RECIPE_DEFAULT.name}` against `{RECIPE_SAC.name}` (the same inputs):",
         "",
-        *targets(results, ACSF_STDIN_DROPC.name, SAC_LN_STDIN.name, (ACSF_LEARNED_STDIN.name,)),
+        *targets(results, RECIPE_DEFAULT.name, RECIPE_SAC.name, (ACSF_LEARNED_STDIN.name,)),
         "",
     ]
     names = [m.name for m in (ACSF_DEFAULT, SAC_LN, *variants, *learned)]

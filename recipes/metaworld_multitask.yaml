@@ -25,3 +25,10 @@ eval:
 
 logger:
   exp_name: metaworld_multitask
+
+# measured on Meta-World with raw inputs and raw features (docs/results/learning.md); the
+# reacher's standardised inputs and dropped constant feature are not measured here yet
+network:
+  standardize_inputs: false
+feature_scaling:
+  method: none

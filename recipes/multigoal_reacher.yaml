@@ -15,8 +15,9 @@ feature_dim: 8              # D of the learned features; must match features_che
 features_residual: false    # features=learned: append r - phi . w(g) as a feature with weight 1, so phi . w = r exactly where the agent goes (ResidualFeatures)
 features_online: false      # features=learned: keep regressing phi on the replay's rewards during RL (w fixed), so phi . w fits where the agent goes (docs/results/reward_fit.md)
 feature_scaling:            # ACSF only (FeatureStandardizer): phi' = (phi - mean) / std, w' = std * w,
-  method: none              # standardize (constant features dropped: their psi is closed-form) |
-                            # drop_constant (only that, the rest raw) | none (the paper)
+  method: drop_constant     # drop_constant (constant features dropped, their psi in closed form, the rest
+                            # raw; raw where phi or w is trained) | standardize (that, the rest
+                            # standardised) | none (the paper)
   frames: 2000              # uniformly random transitions the statistics are calibrated on
 seed: 0                     # seeds torch, numpy, the envs and the evaluation poses
 device: cpu                 # cpu | cuda | auto (cuda when available): networks, updates, the memory replay;
@@ -79,7 +80,7 @@ network:
                             # as before 2026-12-15 (benchmarks: sac_tanh_critic)
   layer_norm: true          # LayerNorm after every hidden layer of the critic (psi or SAC's Q; both agents)
   goal_offset: false        # actor and critic also read goal - finger xy (InputMLP; both agents)
-  standardize_inputs: false # actor and critic standardise their inputs entry by entry (InputMLP; both
+  standardize_inputs: true  # actor and critic standardise their inputs entry by entry (InputMLP; both
                             # agents), with fixed statistics of input_frames random transitions
   input_frames: 2000        # of a fresh training env seeded by seed; saved in the checkpoint
 

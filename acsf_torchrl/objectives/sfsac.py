@@ -54,7 +54,10 @@ class SFSACLoss(SACLossProtocol, LossModule):
     loss and gradient equals :class:`torchrl.objectives.SACLoss` with ``loss_function="l2"``.
 
     Which configuration to use: ``psi_loss="task_metric"``, ``twin_rule="q"``,
-    ``entropy_in="separate"`` and a psi with ``layer_norm=True``, the recipe default. The class
+    ``entropy_in="separate"`` and a psi with ``layer_norm=True``, the recipe default. Around the
+    loss, the recipe also drops constant features, whose successor feature is known in closed
+    form (``FeatureStandardizer.from_features(..., standardize=False)``), and standardises the
+    inputs of psi and the actor (``standardize_inputs=True``, ``calibrate_inputs``). The class
     defaults are the paper's critic (``psi_loss="per_feature"``, ``twin_rule="feature_mean"``),
     kept exactly. For GPI, score the soft ``Q`` or train with ``entropy_loss="own"``. Why the
     options differ and what each measured: ``docs/concepts.md`` (numbers in ``docs/results/``).

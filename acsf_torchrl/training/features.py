@@ -143,30 +143,31 @@ def feature_scaler(
     """The run's :class:`FeatureStandardizer` (``feature_scaling.method``), or None for ``"none"``.
 
     ``"standardize"``: every feature standardised, constant ones dropped; ``"drop_constant"``:
-    only the constant features dropped, the others raw.
+    only the constant features dropped, the others raw (the recipe's default, so it also means
+    raw features, None, in a run that trains phi or w: no feature of theirs is known constant).
 
     A resumed run reads the statistics it was calibrated with from ``checkpoint``; a new one
-    calibrates them on ``frames`` random transitions of a fresh training env (the global RNG
-    untouched). Needs phi and w both fixed: Figure 2's regressed variants train one of them.
+    (or a checkpoint without them) calibrates them on ``frames`` random transitions of a fresh
+    training env (the global RNG untouched). Standardising needs phi and w both fixed:
+    Figure 2's regressed variants and ``features_online`` train one of them.
     """
     if method not in FEATURE_SCALINGS:
         raise ValueError(
             f"unknown feature_scaling.method {method!r}: expected one of {FEATURE_SCALINGS}."
         )
-    if method == "none":
+    trained = setup.phi is None or setup.task_weights is None or setup.train_task_weights
+    if method == "none" or (method == "drop_constant" and trained):
         return None
-    if setup.phi is None or setup.task_weights is None or setup.train_task_weights:
+    if trained:
         raise ValueError(
             "feature_scaling.method=standardize needs fixed phi and w; this run trains one of "
             "them (Figure 2's regressed variants): set feature_scaling.method=none."
         )
-    if checkpoint is not None:
-        saved = load_state(checkpoint).get("feature_scaler")
-        if saved is None:
-            raise ValueError(
-                f"{checkpoint} was written without feature scaling: resume with feature_scaling.method=none."
-            )
+    saved = None if checkpoint is None else load_state(checkpoint).get("feature_scaler")
+    if saved is not None:
         return FeatureStandardizer.from_state_dict(saved)
+    # a checkpoint written without scaling is calibrated anew here, and refused by the run's
+    # check of its sizes (feature_scaling), which names the setting it was written with
     env = setup.make_train_env()  # phi runs on its transitions, on its device (CPU)
     return FeatureStandardizer.calibrate(
         env,

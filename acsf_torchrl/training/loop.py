@@ -200,16 +200,13 @@ def train(
         )
     out.mkdir(parents=True, exist_ok=True)
 
-    # --- features (standardised for ACSF unless feature_scaling.method=none)
+    # --- features (scaled for ACSF unless feature_scaling.method=none)
     phi, task_weights, feature_dim = setup.phi, setup.task_weights, setup.feature_dim
+    scaling = cfg.feature_scaling
     scaler = None
     if agent == "acsf":
         scaler = feature_scaler(
-            cfg.feature_scaling.method,
-            setup,
-            frames=cfg.feature_scaling.frames,
-            seed=cfg.seed,
-            checkpoint=found,
+            scaling.method, setup, frames=scaling.frames, seed=cfg.seed, checkpoint=found
         )
     if scaler is not None:
         phi, task_weights = scaler.features(phi), scaler.task_weights(task_weights)
@@ -285,11 +282,10 @@ def train(
         scratch_dir=scratch_dir,
     )
     # what a checkpoint must agree on to be resumed, and what rebuilds the agent from it
-    scaling = cfg.feature_scaling.method if agent == "acsf" else "none"
     sizes = {
         "agent": agent,
         "features": cfg.features,
-        "feature_scaling": scaling,
+        "feature_scaling": scaling.method if scaler is not None else "none",  # what the run does
         "relabel_goals": relabel,
         **agent_kwargs,
     }
@@ -304,12 +300,14 @@ def train(
     frames, updates, saved_logger = 0, 0, None
     if found is not None:
         saved = run_state.load_state(found)
-        check_compatible(run_state.checkpoint_sizes(saved), sizes, sizes)
-        if "settings" in saved:  # absent from checkpoints written before they were saved
+        saved_settings = saved.get("settings")  # absent from checkpoints written before them
+        if saved_settings is not None:  # first: a setting (features_online) changes sizes too
             fixed = [name for name in settings if name not in allowed]
-            check_compatible(saved["settings"], settings, fixed, defaults=SETTING_DEFAULTS)
+            check_compatible(saved_settings, settings, fixed, defaults=SETTING_DEFAULTS)
+        check_compatible(run_state.checkpoint_sizes(saved), sizes, sizes)
+        if saved_settings is not None:
             setting_changes = list(saved.get("setting_changes", []))
-            changed = {n: [saved["settings"].get(n), settings[n]] for n in allowed}
+            changed = {n: [saved_settings.get(n), settings[n]] for n in allowed}
             changed = {n: v for n, v in changed.items() if v[0] != v[1]}
             if changed:
                 setting_changes.append({"frames": saved["frames"], "changed": changed})

@@ -1,6 +1,8 @@
-"""SFSACLoss in a TorchRL loop on our multi-goal reacher, with the recipe's default critic.
+"""The recipe's default ACSF agent in a TorchRL loop on our multi-goal reacher.
 
-The env, phi (eq. 8) and w come from acsf_torchrl; the collector, replay buffer and
+The env, phi (eq. 8), w and the agent come from acsf_torchrl: ``make_agent_and_loss`` is the
+recipe's factory (its default critic, standardised network inputs), ``FeatureStandardizer``
+drops eq. 8's constant feature as the recipe does. The collector, replay buffer and
 ``SoftUpdate`` are TorchRL's. ``tests/docs/test_examples.py`` runs this file.
 """
 
@@ -11,37 +13,43 @@ from torchrl.envs import TransformedEnv
 from torchrl.objectives import SoftUpdate
 
 from acsf_torchrl import (
+    FeatureStandardizer,
     FeatureTransform,
     ReacherL2Features,
     ReacherL2TaskWeights,
-    SFSACLoss,
-    SuccessorFeatureNet,
-    make_actor,
     make_multigoal_reacher,
     sampling_policy,
 )
+from acsf_torchrl.modules.feature_scaling import random_transitions
+from acsf_torchrl.training.agent import make_agent_and_loss
 
-# the env writes phi(s, a, s') as ("next", "features"); w(goal) is eq. 8's
-env = TransformedEnv(make_multigoal_reacher("train", seed=0), FeatureTransform(ReacherL2Features()))
-actor = make_actor(8, 2, action_spec=env.action_spec, num_cells=[64, 64])
-psi = SuccessorFeatureNet(8, 2, 2, 4, num_cells=[64, 64], entropy_component=True, layer_norm=True)
-loss = SFSACLoss(  # the recipe's default critic; SACLoss's other arguments work as there
-    actor,
-    psi,
-    task_weight_network=ReacherL2TaskWeights(),
-    psi_loss="task_metric",
-    twin_rule="q",
-    entropy_in="separate",
+env = make_multigoal_reacher("train", seed=0)
+# eq. 8's constant feature is dropped: its successor feature, 1 / (1 - gamma), is known exactly
+scaler = FeatureStandardizer.calibrate(env, ReacherL2Features(), frames=200, standardize=False)
+phi, w = scaler.features(ReacherL2Features()), scaler.task_weights(ReacherL2TaskWeights())
+actor, loss = make_agent_and_loss(  # SFSACLoss(psi_loss="task_metric", twin_rule="q", ...)
+    "acsf",
+    observation_dim=8,
+    goal_dim=2,
+    action_spec=env.action_spec,
+    feature_dim=scaler.feature_dim,
+    task_weights=w,
+    num_cells=(64, 64),
+    standardize_inputs=True,  # with the statistics of these random transitions
+    input_batch=random_transitions(env, 200, seed=0),
 )
-loss.make_value_estimator(gamma=0.99)
+env = TransformedEnv(env, FeatureTransform(phi))  # the env writes ("next", "features")
 target_update = SoftUpdate(loss, tau=0.005)
 optimizer = torch.optim.Adam(loss.parameters(), lr=3e-4)
 buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(10_000), batch_size=64)
 
 # the actor's random actions, drawn without building its distribution at every step
-policy = sampling_policy(actor)
 collector = Collector(
-    env, policy, frames_per_batch=100, total_frames=300, auto_register_policy_transforms=False
+    env,
+    sampling_policy(actor),
+    frames_per_batch=100,
+    total_frames=300,
+    auto_register_policy_transforms=False,
 )
 for data in collector:  # collect -> extend -> sample -> update
     buffer.extend(data.reshape(-1))

@@ -91,6 +91,12 @@ class TestPlan:
             assert [c for c in cmd if "standardize_inputs" in c] == [
                 f"network.standardize_inputs={stdin}"
             ]
+            # one feature scaling each, raw unless the method's name says otherwise
+            (scaling,) = [c for c in cmd if c.startswith("feature_scaling.method=")]
+            if "_dropc" in run.method.name:
+                assert scaling == "feature_scaling.method=drop_constant", run.method.name
+            elif not run.method.name.endswith("_std"):
+                assert scaling == "feature_scaling.method=none", run.method.name
 
 
 class TestDone:
@@ -131,9 +137,10 @@ def test_default_method_is_the_recipe_default():
     from omegaconf import OmegaConf
 
     cfg = OmegaConf.load(lp.REACHER_RECIPE.with_name("multigoal_reacher.yaml"))
-    for override in lp.ACSF_DEFAULT.overrides:
+    for override in (*lp.RECIPE_DEFAULT.overrides, *lp.RECIPE_SAC.overrides):
         key, value = override.split("=", 1)
         assert str(OmegaConf.select(cfg, key)).lower() == value, override
+    assert "network.standardize_inputs=true" in lp.RECIPE_SAC.overrides  # the same inputs
     # and the paper's critic is what loss=paper gives
     paper = OmegaConf.merge(cfg, OmegaConf.load(lp.REACHER_RECIPE.parent / "loss" / "paper.yaml"))
     for override in lp.PAPER_LOSS:

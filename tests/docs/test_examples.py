@@ -46,3 +46,8 @@ class TestIncludedExamples:
         ]
         assert all(torch.isfinite(v).all() for k, v in losses.items() if k.startswith("loss_"))
         assert len(buffer) == 300  # every collected frame went in
+        # as the recipe: eq. 8's constant dropped (D' = 3), the actor's inputs standardised
+        assert namespace["scaler"].kept.tolist() == [False, True, True, True]
+        assert buffer[:]["next", "features"].shape[-1] == 3
+        scales = [b for n, b in namespace["actor"].named_buffers() if n.endswith("input_scale")]
+        assert scales and not torch.equal(scales[0], torch.ones_like(scales[0]))

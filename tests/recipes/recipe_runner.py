@@ -20,6 +20,9 @@ TINY = [
     "optim.batch_size=32",
     "env.max_episode_steps=50",
     "logger.backend=csv",
+    # the defaults' calibrations (standardised inputs, the constant feature dropped), made cheap
+    "network.input_frames=100",
+    "feature_scaling.frames=100",
 ]
 # an in-run pretraining of learned phi / w small enough for a test
 TINY_PRETRAIN = [

@@ -26,7 +26,8 @@ PINNED = json.loads(Path(__file__).with_name("pinned_learning.json").read_text()
 # arithmetic, float rounding aside. Not pinned, as it draws the same samples in another order:
 # the default 64 batches per replay sample (its learning per frame: benchmarks/learning_plan.py's
 # fast-loop rows); both runs here draw a sample per update, as the recording did, and read raw
-# inputs (the default standardises them since: that changes what is learned, on purpose)
+# inputs and features (the defaults since standardise the inputs and drop eq. 8's constant
+# feature: that changes what is learned, on purpose)
 @pytest.fixture(
     scope="module",
     params=[
@@ -37,7 +38,11 @@ PINNED = json.loads(Path(__file__).with_name("pinned_learning.json").read_text()
 )
 def run_dir(request, tmp_path_factory) -> Path:
     run_dir = tmp_path_factory.mktemp("pinned") / "run"
-    recorded = ("replay_buffer.batches_per_call=1", "network.standardize_inputs=false")
+    recorded = (
+        "replay_buffer.batches_per_call=1",
+        "network.standardize_inputs=false",
+        "feature_scaling.method=none",
+    )
     run_recipe(run_dir, *PINNED["overrides"], *recorded, *request.param)
     return run_dir
 

@@ -109,7 +109,7 @@ class TestMultiGoalReacherRecipe:
         assert scaler["kept"].tolist() == [False, True, True, True]  # eq. 8's constant dropped
         assert first["sizes"]["feature_dim"] == 3
         assert first["sizes"]["feature_scaling"] == "standardize"
-        bad = run_recipe(run_dir, *TINY, "resume=true", fails=True)  # the default: none
+        bad = run_recipe(run_dir, *TINY, "resume=true", fails=True)  # the default: drop_constant
         assert "feature_scaling='standardize'" in bad.stderr
         run_recipe(run_dir, *scaled, "resume=true", "feature_scaling.frames=50")  # not recalibrated
         last = load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")
@@ -138,7 +138,10 @@ class TestMultiGoalReacherRecipe:
         # SAC's stored reward belongs to its own goal: it never relabels
         sac = load_checkpoint(run_dir / "sac" / "checkpoint" / "state.pt")
         assert sac["sizes"]["relabel_goals"] == 0.0
+        # a resume that stops relabelling is refused by name: the settings first, then the sizes
         bad = run_recipe(run_dir, *TINY, "resume=true", fails=True)
+        assert "replay_buffer.relabel_from='goal_space'" in bad.stderr
+        bad = run_recipe(run_dir, *TINY, relabel[1], "resume=true", fails=True)
         assert "relabel_goals=0.5" in bad.stderr
 
     def test_resume_continues_the_wandb_run(self, tmp_path):

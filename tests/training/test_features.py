@@ -47,3 +47,17 @@ def test_none_and_unknown_methods():
     assert scaler("none") is None
     with pytest.raises(ValueError, match="'whiten'"):
         scaler("whiten")
+
+
+@pytest.mark.parametrize("trained", ["phi", "w"])
+def test_a_run_training_phi_or_w_drops_nothing_and_refuses_to_standardize(trained):
+    # Figure 2's variants: phi regressed online (setup.phi None) or w trained by the loss
+    setup = reacher_setup()
+    if trained == "phi":
+        setup.phi = None
+    else:
+        setup.train_task_weights = True
+    kwargs = {"frames": 40, "seed": 0, "checkpoint": None}
+    assert feature_scaler("drop_constant", setup, **kwargs) is None  # the default: raw features
+    with pytest.raises(ValueError, match=r"set feature_scaling\.method=none"):
+        feature_scaler("standardize", setup, **kwargs)
