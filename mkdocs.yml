@@ -85,7 +85,8 @@ nav:
       - Decomposition: results/decomposition.md
       - Decomposition (large pretraining): results/decomposition_reacher_large.md
       - Transfer: results/transfer.md
-      - Transfer, a second ACSF seed: results/transfer_s1.md
+      - Transfer, the critic on raw inputs: results/transfer_raw_inputs.md
+      - Transfer, raw inputs, a second ACSF seed: results/transfer_s1.md
       - Transfer, GPI without psi_H: results/transfer_entropy0.md
       - Transfer, psi_H trained on its own, GPI without it: results/transfer_hown_entropy0.md
       - Transfer at 10k frames: results/transfer_10k.md
