@@ -161,7 +161,7 @@ def feature_scaler(
     if trained:
         raise ValueError(
             "feature_scaling.method=standardize needs fixed phi and w; this run trains one of "
-            "them (Figure 2's regressed variants): set feature_scaling.method=none."
+            "them (Figure 2's regressed variants, features_online): set feature_scaling.method=none."
         )
     saved = None if checkpoint is None else load_state(checkpoint).get("feature_scaler")
     if saved is not None:
