@@ -184,6 +184,14 @@ SAC_LN_OFFSET, SAC_LN_STDIN = (
     for name, extra in INPUTS.items()
 )
 
+# SAC with the same faster target: the comparison the _tau row needs
+SAC_LN_STDIN_TAU = Method(
+    "sac_ln_stdin_tau",
+    REACHER_RECIPE,
+    "sac",
+    (*LAYER_NORM, *INPUTS["stdin"], "optim.tau=0.02"),
+    group="metric",
+)
 # the recipe default since 2026-12-21 (stage 12), and SAC with the same inputs
 RECIPE_DEFAULT, RECIPE_SAC = ACSF_STDIN_DROPC, SAC_LN_STDIN
 # the inputs section of learning.md, in its order
@@ -194,6 +202,7 @@ INPUT_VARIANTS = (
     SAC_LN_STDIN,
     ACSF_STDIN_DROPC,
     ACSF_STDIN_DROPC_TAU,
+    SAC_LN_STDIN_TAU,
 )
 
 
@@ -440,6 +449,7 @@ def plan() -> list[Run]:
     runs += [Run(m, seed, 100_000) for seed in (0, 1, 2) for m in (ACSF_STDIN, SAC_LN_STDIN)]
     runs += [Run(ACSF_STDIN_DROPC, seed, 100_000) for seed in (0, 1, 2)]
     runs += [Run(ACSF_LEARNED_STDIN, 0, 100_000), Run(ACSF_STDIN_DROPC_TAU, 0, 100_000)]
+    runs += [Run(SAC_LN_STDIN_TAU, 0, 100_000)]
     runs += [Run(ACSF_LEARNED_STDIN, seed, 100_000) for seed in (1, 2)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
 

@@ -68,7 +68,7 @@ def input_lines(results, report_frames: list[int]) -> list[str]:
         "the velocities by ~2); `acsf_metric_ln_stdin_dropc` = `_stdin` with eq. 8's constant",
         "feature's successor in closed form (`feature_scaling.method=drop_constant`): the recipe",
         "default since 2026-12-21, with `sac_ln_stdin` its baseline; `_tau`",
-        "= that with a 4x faster critic target (`optim.tau=0.02`);",
+        "= that with a 4x faster critic target (`optim.tau=0.02`), in both agents;",
         "`acsf_learned_large_metric_ln_stdin` = `acsf_learned_large_metric_ln` (learned phi / w,",
         "D = 8, nothing constant to drop) with standardised inputs. Held-out success from 10",
         "start poses per goal at 100k: `per_goal.md`.",
