@@ -168,12 +168,14 @@ ACSF_OFFSET, ACSF_STDIN = (
 ACSF_STDIN_DROPC = metric_acsf(
     "acsf_metric_ln_stdin_dropc", scaling="drop_constant", extra=INPUTS["stdin"]
 )
-# the same with a 4x faster critic target: psi_mu ~ g / (1 - gamma) near the goal, whose Polyak lag
-# (a fraction tau (1 - gamma) closed per update) shows as a Q bias per goal (critic_accuracy.md)
+# a 4x faster critic target: psi's components are ~1 / (1 - gamma) times a feature, and
+# Polyak-averaged bootstrapping closes a fraction tau (1 - gamma) of their gap per update; near
+# the goal psi_mu ~ g / (1 - gamma), whose lag shows as a Q bias per goal (critic_accuracy.md)
+FAST_TARGET = ("optim.tau=0.02",)
 ACSF_STDIN_DROPC_TAU = metric_acsf(
     "acsf_metric_ln_stdin_dropc_tau",
     scaling="drop_constant",
-    extra=(*INPUTS["stdin"], "optim.tau=0.02"),
+    extra=(*INPUTS["stdin"], *FAST_TARGET),
 )
 # the learned-feature default with standardised inputs (no constant feature to drop)
 ACSF_LEARNED_STDIN = learned_metric_acsf(
@@ -189,7 +191,7 @@ SAC_LN_STDIN_TAU = Method(
     "sac_ln_stdin_tau",
     REACHER_RECIPE,
     "sac",
-    (*LAYER_NORM, *INPUTS["stdin"], "optim.tau=0.02"),
+    (*SAC_LN_STDIN.overrides, *FAST_TARGET),
     group="metric",
 )
 # the recipe default since 2026-12-21 (stage 12), and SAC with the same inputs
@@ -220,11 +222,10 @@ METRIC_ABLATIONS = (
     _ablation("acsf_metric", layer_norm=False),
     # gradient-norm clipping on top of the default (TorchRL's SAC recipe does not clip)
     _ablation("acsf_metric_ln_clip", "optim.max_grad_norm=1.0"),
-    # a faster critic target: psi's components are ~1 / (1 - gamma) times a feature, and
-    # Polyak-averaged bootstrapping closes a fraction tau (1 - gamma) of their gap per update
-    # (psi_1 against its exact value: critic_accuracy.md); then with the constant feature dropped
-    _ablation("acsf_metric_ln_tau", "optim.tau=0.02"),
-    _ablation("acsf_metric_ln_dropc_tau", "optim.tau=0.02", scaling="drop_constant"),
+    # the faster critic target (psi_1 against its exact value: critic_accuracy.md); then with
+    # the constant feature dropped
+    _ablation("acsf_metric_ln_tau", *FAST_TARGET),
+    _ablation("acsf_metric_ln_dropc_tau", *FAST_TARGET, scaling="drop_constant"),
     # psi_H regressed on its own (loss.entropy_loss=own): with its error inside Q's, only
     # psi_H - psi_||mu||^2 is trained for eq. 8's shared weight -1 on ||mu||^2
     _ablation("acsf_metric_ln_hown", "loss.entropy_loss=own"),

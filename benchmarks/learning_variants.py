@@ -53,9 +53,8 @@ def speed_settings_lines(results, report_frames: list[int]) -> list[str]:
 
 def input_lines(results, report_frames: list[int]) -> list[str]:
     """The section on what actor and critic read (``InputMLP``), once a run exists."""
-    variants = INPUT_VARIANTS
     learned = (ACSF_LEARNED_DEFAULT, ACSF_LEARNED_STDIN)
-    if not any(results.get(m.name) for m in (*variants, ACSF_LEARNED_STDIN)):
+    if not any(results.get(m.name) for m in (*INPUT_VARIANTS, ACSF_LEARNED_STDIN)):
         return []
     lines = [
         "## What the networks read (both agents)",
@@ -78,5 +77,5 @@ def input_lines(results, report_frames: list[int]) -> list[str]:
         *targets(results, RECIPE_DEFAULT.name, RECIPE_SAC.name, (ACSF_LEARNED_STDIN.name,)),
         "",
     ]
-    names = [m.name for m in (ACSF_DEFAULT, SAC_LN, *variants, *learned)]
+    names = [m.name for m in (ACSF_DEFAULT, SAC_LN, *INPUT_VARIANTS, *learned)]
     return lines + tables(results, names, report_frames)
