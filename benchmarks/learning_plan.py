@@ -451,6 +451,8 @@ def plan() -> list[Run]:
     runs += [Run(ACSF_STDIN_DROPC, seed, 100_000) for seed in (0, 1, 2)]
     runs += [Run(ACSF_LEARNED_STDIN, 0, 100_000), Run(ACSF_STDIN_DROPC_TAU, 0, 100_000)]
     runs += [Run(SAC_LN_STDIN_TAU, 0, 100_000)]
+    # stage 13: the faster target's seeds 1-2, both agents interleaved (seed 0: both 1.00 / 1.00)
+    runs += [Run(m, s, 100_000) for s in (1, 2) for m in (ACSF_STDIN_DROPC_TAU, SAC_LN_STDIN_TAU)]
     runs += [Run(ACSF_LEARNED_STDIN, seed, 100_000) for seed in (1, 2)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
 
