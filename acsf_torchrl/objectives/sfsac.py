@@ -20,6 +20,7 @@ from torchrl.objectives.utils import (
 
 from acsf_torchrl import keys
 from acsf_torchrl.modules.twins import stacked_forward
+from acsf_torchrl.objectives._bound import BoundModule
 from acsf_torchrl.objectives._checks import (
     as_task_metric,
     check_batch,
@@ -288,6 +289,7 @@ class SFSACLoss(SACLossProtocol, LossModule):
             compare_against=shared,
         )
         psi_reference = psi_network[0] if isinstance(psi_network, (list, tuple)) else psi_network
+        self._bound_actor, self._bound_task_weights = BoundModule(), BoundModule()
         if task_weight_network is None:
             if train_task_weights:
                 raise ValueError("train_task_weights=True needs a task_weight_network.")
@@ -366,11 +368,11 @@ class SFSACLoss(SACLossProtocol, LossModule):
         net = self.task_weight_network
         if net is None:
             return tensordict.get(self.tensor_keys.task_weights)
-        td_w = tensordict.select(*net.in_keys)
-        if self.task_weight_network_params.is_empty():  # a closed form (eq. 8): nothing to swap
+        td_w, params = tensordict.select(*net.in_keys), self.task_weight_network_params
+        if params.is_empty():  # a closed form (eq. 8): nothing to swap
             return net(td_w).get(net.out_keys[0])
-        with self.task_weight_network_params.to_module(net, preserve_module_state=False):
-            return net(td_w).get(net.out_keys[0])
+        with self._bound_task_weights(net, params) as module:
+            return module(td_w).get(net.out_keys[0])
 
     def _check_inputs(self, tensordict: TensorDictBase) -> tuple[Tensor, Tensor]:
         check_keys(tensordict, self.in_keys)
@@ -390,10 +392,10 @@ class SFSACLoss(SACLossProtocol, LossModule):
         k = self.tensor_keys
         with (
             set_exploration_type(ExplorationType.RANDOM),
-            self.actor_network_params.to_module(self.actor_network, preserve_module_state=False),
+            self._bound_actor(self.actor_network, self.actor_network_params) as actor,
         ):
             next_action, next_log_prob = compute_rsample_log_prob(
-                self.actor_network.get_dist(next_td.select(*self.actor_network.in_keys))
+                actor.get_dist(next_td.select(*actor.in_keys))
             )
         next_td.set(k.action, next_action)
         next_td = next_td.select(*self.psi_network.in_keys)
@@ -450,9 +452,9 @@ class SFSACLoss(SACLossProtocol, LossModule):
     def _actor_loss(self, tensordict: TensorDictBase, w: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         with (
             set_exploration_type(ExplorationType.RANDOM),
-            self.actor_network_params.to_module(self.actor_network, preserve_module_state=False),
+            self._bound_actor(self.actor_network, self.actor_network_params) as actor,
         ):
-            dist = self.actor_network.get_dist(tensordict.select(*self.actor_network.in_keys))
+            dist = actor.get_dist(tensordict.select(*actor.in_keys))
             action, log_prob = compute_rsample_log_prob(dist)
         td_q = tensordict.select(*self.psi_network.in_keys, strict=False)
         td_q.set(self.tensor_keys.action, action)
