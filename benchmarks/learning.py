@@ -100,7 +100,7 @@ def command(run: Run, *, resume: bool) -> list[str]:
     # drew a replay sample per update: kept so that rows compare (the recipe's defaults fused
     # Adam and 64 batches per sample: the *_fused and *_fastloop rows measure them), with raw
     # network inputs and features (the recipe's default standardises the inputs and drops eq. 8's
-    # constant feature: the *_stdin rows)
+    # constant feature: the *_stdin rows) and tau 0.005, whatever the recipe's default (the *_tau rows)
     recorded = [
         f"{name}={value}"
         for name, value in (
@@ -109,6 +109,7 @@ def command(run: Run, *, resume: bool) -> list[str]:
             ("replay_buffer.batches_per_call", "1"),
             ("network.standardize_inputs", "false"),
             ("feature_scaling.method", "none"),
+            ("optim.tau", "0.005"),
         )
         if not any(o.startswith(f"{name}=") for o in run.method.overrides)
     ]

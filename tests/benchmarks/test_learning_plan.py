@@ -97,6 +97,10 @@ class TestPlan:
                 assert scaling == "feature_scaling.method=drop_constant", run.method.name
             elif not run.method.name.endswith("_std"):
                 assert scaling == "feature_scaling.method=none", run.method.name
+            # one critic target rate each: the recorded 0.005 unless the name says _tau
+            (tau,) = [c for c in cmd if c.startswith("optim.tau=")]
+            fast = "_tau" in run.method.name
+            assert tau == ("optim.tau=0.02" if fast else "optim.tau=0.005"), run.method.name
 
 
 class TestDone:

@@ -27,7 +27,7 @@ PINNED = json.loads(Path(__file__).with_name("pinned_learning.json").read_text()
 # the default 64 batches per replay sample (its learning per frame: benchmarks/learning_plan.py's
 # fast-loop rows); both runs here draw a sample per update, as the recording did, and read raw
 # inputs and features (the defaults since standardise the inputs and drop eq. 8's constant
-# feature: that changes what is learned, on purpose)
+# feature: that changes what is learned, on purpose; the tau of the recording is pinned too)
 @pytest.fixture(
     scope="module",
     params=[
@@ -42,6 +42,7 @@ def run_dir(request, tmp_path_factory) -> Path:
         "replay_buffer.batches_per_call=1",
         "network.standardize_inputs=false",
         "feature_scaling.method=none",
+        "optim.tau=0.005",
     )
     run_recipe(run_dir, *PINNED["overrides"], *recorded, *request.param)
     return run_dir
