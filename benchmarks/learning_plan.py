@@ -180,10 +180,10 @@ ACSF_STDIN_DROPC_TAU = metric_acsf(
 # psi_H regressed on its own: with the constant dropped, what is left of Q's held-out bias is
 # psi_H and psi_{||mu||^2} drifting by opposite amounts (their weights, 1 and -1, are the same
 # for every goal, so the in-Q loss sees only their difference) and generalising apart
-ACSF_STDIN_DROPC_TAU_HOWN = metric_acsf(
-    "acsf_metric_ln_stdin_dropc_tau_hown",
+ACSF_STDIN_DROPC_HOWN = metric_acsf(
+    "acsf_metric_ln_stdin_dropc_hown",
     scaling="drop_constant",
-    extra=(*INPUTS["stdin"], *FAST_TARGET, "loss.entropy_loss=own"),
+    extra=(*INPUTS["stdin"], "loss.entropy_loss=own"),
 )
 # the learned-feature default with standardised inputs (no constant feature to drop)
 ACSF_LEARNED_STDIN = learned_metric_acsf(
@@ -213,7 +213,7 @@ INPUT_VARIANTS = (
     ACSF_STDIN_DROPC,
     ACSF_STDIN_DROPC_TAU,
     SAC_LN_STDIN_TAU,
-    ACSF_STDIN_DROPC_TAU_HOWN,
+    ACSF_STDIN_DROPC_HOWN,
 )
 
 
@@ -462,7 +462,7 @@ def plan() -> list[Run]:
     runs += [Run(SAC_LN_STDIN_TAU, 0, 100_000)]
     # stage 13: the faster target's seeds 1-2, both agents interleaved (seed 0: both 1.00 / 1.00)
     runs += [Run(m, s, 100_000) for s in (1, 2) for m in (ACSF_STDIN_DROPC_TAU, SAC_LN_STDIN_TAU)]
-    runs += [Run(ACSF_STDIN_DROPC_TAU_HOWN, 0, 100_000)]
+    runs += [Run(ACSF_STDIN_DROPC_HOWN, 0, 100_000)]
     runs += [Run(ACSF_LEARNED_STDIN, seed, 100_000) for seed in (1, 2)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
 
