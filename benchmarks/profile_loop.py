@@ -34,6 +34,7 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 import torch
+from profile_changes import changes_one_by_one
 from throughput_loops import (
     EQUAL_SIZES,
     interleaved_runs,
@@ -115,92 +116,6 @@ def before_after(before: Path, args: argparse.Namespace) -> dict[str, dict[str, 
                 out.setdefault(agent, {}).setdefault(name, []).append(ms)
                 print(f"round {r}: {agent} {name} {ms:.2f} ms per frame", flush=True)
     return out
-
-
-def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
-    """Each change of the speed work against what it replaced, interleaved in this process
-    (calls/s medians): end-to-end runs are too noisy here to resolve a few percent.
-
-    The recipe's SAC at the benchmark's sizes: the finiteness guard of the update (sum per
-    tensor first vs ``isfinite`` per tensor, on the gradients of one real backward), Adam's
-    step (``foreach=True`` vs a loop), collector batches of 200 frames (``track_traj_ids=False``
-    vs the default; ``SamplingPolicy`` vs the actor), 64 replay batches of 256 from 5000 frames.
-    """
-    from throughput import interleaved, summary
-    from throughput_updates import make_batch
-    from torchrl.collectors import Collector
-    from torchrl.envs import Compose, RewardSum, TransformedEnv
-
-    from acsf_torchrl.envs import make_multigoal_reacher
-    from acsf_torchrl.modules import sampling_policy
-    from acsf_torchrl.training import guards
-    from acsf_torchrl.training.agent import make_agent_and_loss, make_replay_buffer, sample_batches
-
-    env = TransformedEnv(make_multigoal_reacher("train", seed=0), Compose(RewardSum()))
-    actor, loss = make_agent_and_loss(  # the recipe's sizes; Q without layer norm, as measured
-        "sac",
-        observation_dim=8,
-        goal_dim=2,
-        action_spec=env.action_spec,
-        feature_dim=1,
-        layer_norm=False,
-    )
-    out = loss(make_batch(8, 2, 2, 4))
-    sum(v for k, v in out.items() if k.startswith("loss_")).backward()
-    grads = [(n, p.grad) for n, p in loss.named_parameters()]
-
-    def isfinite_per_tensor() -> None:  # the guard before: one isfinite().all() per tensor
-        named = [(n, t) for n, t in grads if t is not None and t.is_floating_point()]
-        bool(torch.stack([t.isfinite().all() for _, t in named]).all())
-
-    adam = {fe: torch.optim.Adam(loss.parameters(), lr=3e-4, foreach=fe) for fe in (False, True)}
-
-    def collector(track: bool, policy=actor) -> Callable[[], None]:
-        batches = iter(
-            Collector(
-                TransformedEnv(make_multigoal_reacher("train", seed=0), Compose(RewardSum())),
-                policy,
-                frames_per_batch=200,
-                total_frames=-1,
-                auto_register_policy_transforms=False,
-                track_traj_ids=track,
-            )
-        )
-        return lambda: next(batches)
-
-    replay = make_replay_buffer(10_000, 256, torch.device("cpu"))
-    [replay.extend(collector(False)()) for _ in range(25)]
-    groups = {
-        "finiteness guard": {
-            "before: isfinite per tensor": isfinite_per_tensor,
-            "after: check_finite (sum first)": lambda: guards.check_finite(
-                grads, what="gradients", where="here"
-            ),
-        },
-        "Adam step": {
-            "before: foreach=False": adam[False].step,
-            "after: foreach=True": adam[True].step,
-        },
-        "collector batch (200 frames)": {
-            "before: track_traj_ids=True": collector(True),
-            "after: track_traj_ids=False": collector(False),
-        },
-        "collector batch (200 frames), policy": {
-            "before: the actor": collector(False),
-            "after: SamplingPolicy": collector(False, sampling_policy(actor)),
-        },
-        "64 replay batches of 256": {
-            "before: sample() per batch": lambda: [replay.sample() for _ in range(64)],
-            "after: sample_batches": lambda: list(sample_batches(replay, 64)),
-        },
-    }
-    res = {}
-    for group, fns in groups.items():
-        inner = 2 if group.startswith("collector") else 50
-        rates = interleaved(fns, repeats=repeats, inner=inner, warmup=2)
-        res[group] = {n: summary(r)["median"] for n, r in rates.items()}
-        print(group, res[group], flush=True)
-    return res
 
 
 def ms_per_frame(times: LoopTimes, phase: str) -> float:
@@ -317,7 +232,10 @@ SPEED_WORK = [
     "  over the twins (`loss.deactivate_vmap=true`, the default before) computes the same",
     "  losses with gradients that differ in the last bits. Their frames/s: the loop section of",
     "  [throughput.md](throughput.md); `tests/recipes/test_learning_pinned.py` checks that the",
-    "  defaults learn what vmap learned, update by update, on a tiny run.",
+    "  defaults learn what vmap learned, update by update, on a tiny run. `SFSACLoss` also runs",
+    "  its actor and frozen task weights as a copy bound to the loss's parameters",
+    "  (`BoundModule`, the ACSF row above) instead of swapping them in at every call: the",
+    "  same numbers, a little less Python per update; SAC's actor is TorchRL's `SACLoss` code.",
     "- Batched envs (`env.num_envs`) were already the recipe's fast path; their frames/s are",
     "  in [throughput.md](throughput.md), their learning per frame is planned",
     "  (`benchmarks/learning_plan.py`, the last runs).",
@@ -343,6 +261,14 @@ def write_page(res: dict, out: Path) -> None:
         *res["machine"],
         f"- measured {res['at']} in {res['wall_s'] / 60:.1f} min, load average at its start "
         f"{', '.join(f'{x:.1f}' for x in res['load'])}. {args.note}".rstrip(),
+        *(
+            [
+                f"- the changes one by one re-measured {m['at']}, load average at its start "
+                f"{', '.join(f'{x:.1f}' for x in m['load'])}. {m['note']}".rstrip()
+            ]
+            if (m := res.get("changes_measured"))
+            else []
+        ),
         "",
         "Goal-conditioned SAC at equal sizes: actor and twin critics hidden 256x256 (ReLU), batch",
         "256, UTD 1 (one update per frame), Adam 3e-4, no layer norm in the critic (CleanRL has",
@@ -396,8 +322,9 @@ def write_page(res: dict, out: Path) -> None:
         "## The changes one by one",
         "",
         "Each change of the speed work against what it replaced, interleaved in one process",
-        "(calls per second, medians of 7 repeats; `changes_one_by_one`), on the recipe's SAC at",
-        "the sizes above; the saving is per call, an update or a collector batch:",
+        "(calls per second, medians of 7 repeats; `profile_changes.changes_one_by_one`), on the",
+        "recipe's SAC at the sizes above (the ACSF row: its ACSF, eq. 8's constant feature",
+        "dropped); the saving is per call, an update or a collector batch:",
         "",
         "| what | before, ms per call | after, ms per call | saved per call, ms |",
         "|---|---|---|---|",
@@ -462,12 +389,25 @@ def main() -> None:
     parser.add_argument(
         "--report-only", action="store_true", help="rewrite the page from the last run's JSON"
     )
+    parser.add_argument(
+        "--changes-only",
+        action="store_true",
+        help="re-measure only the changes one by one (a few minutes), the rest kept from the JSON",
+    )
     args = parser.parse_args()
     if args.report_only:
         write_page(json.loads(RAW.read_text()), args.out)
         print(f"wrote {args.out} from {RAW}")
         return
     torch.set_num_threads(1)
+    if args.changes_only:
+        res = json.loads(RAW.read_text())
+        at = {"at": time.strftime("%Y-%m-%d %H:%M"), "load": os.getloadavg(), "note": args.note}
+        res["changes"], res["changes_measured"] = changes_one_by_one(repeats=7), at
+        RAW.write_text(json.dumps(res, indent=1))
+        write_page(res, args.out)
+        print(f"wrote {args.out} (the changes one by one)")
+        return
     load, t0 = os.getloadavg(), time.perf_counter()
     res: dict = {"machine": machine(), "at": time.strftime("%Y-%m-%d %H:%M"), "load": load}
     res["args"] = {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()}

@@ -1,0 +1,151 @@
+"""The changes of the speed work one by one, each against what it replaced (``profile_loop.py``)."""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable, Iterator
+
+import torch
+from tensordict import TensorDictBase
+from torch import nn
+
+from acsf_torchrl.modules import FeatureStandardizer, ReacherL2TaskWeights
+from acsf_torchrl.objectives._bound import BoundModule
+
+
+class _Swapped:
+    """What :class:`BoundModule` replaced: the parameters swapped in and out at every call."""
+
+    @contextlib.contextmanager
+    def __call__(self, network: nn.Module, params: TensorDictBase) -> Iterator[nn.Module]:
+        with params.to_module(network, preserve_module_state=False):
+            yield network
+
+
+def acsf_updates(action_spec) -> tuple[Callable[[], None], Callable[[], None]]:
+    """One ACSF update (loss, backward, Adam step) with the swap and with ``BoundModule``."""
+    from throughput_updates import make_batch
+
+    from acsf_torchrl.training.agent import make_agent_and_loss
+
+    # eq. 8's w(g) = (-||g||^2, 2g, -1) without its constant feature: D' = 3, buffers to bind
+    scaler = FeatureStandardizer(torch.tensor([1.0, 0, 0, 0]), torch.tensor([0.0, 1, 1, 1]))
+    _, loss = make_agent_and_loss(
+        "acsf",
+        observation_dim=8,
+        goal_dim=2,
+        action_spec=action_spec,
+        feature_dim=scaler.feature_dim,
+        task_weights=scaler.task_weights(ReacherL2TaskWeights()),
+        layer_norm=False,
+    )
+    batch = make_batch(8, 2, 2, scaler.feature_dim)
+    adam = torch.optim.Adam(loss.parameters(), lr=3e-4)
+
+    def update(bound) -> Callable[[], None]:
+        actor, w = bound(), bound()  # bound once: a BoundModule copies the module on first use
+
+        def step() -> None:
+            loss._bound_actor, loss._bound_task_weights = actor, w
+            out = loss(batch.copy())
+            adam.zero_grad(set_to_none=True)
+            sum(v for k, v in out.items() if k.startswith("loss_")).backward()
+            adam.step()
+
+        return step
+
+    return update(_Swapped), update(BoundModule)
+
+
+def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
+    """Each change of the speed work against what it replaced, interleaved in this process
+    (calls/s medians): end-to-end runs are too noisy here to resolve a few percent.
+
+    The recipe's SAC at the benchmark's sizes: the finiteness guard of the update (sum per
+    tensor first vs ``isfinite`` per tensor, on the gradients of one real backward), Adam's
+    step (``foreach=True`` vs a loop), collector batches of 200 frames (``track_traj_ids=False``
+    vs the default; ``SamplingPolicy`` vs the actor), 64 replay batches of 256 from 5000 frames;
+    and the recipe's ACSF update (eq. 8's task weights with the constant feature dropped, as
+    ``feature_scaling.method=drop_constant`` builds them): the actor and ``w`` swapped into the
+    loss's meta-device copies per call vs :class:`~acsf_torchrl.objectives._bound.BoundModule`.
+    """
+    from throughput import interleaved, summary
+    from throughput_updates import make_batch
+    from torchrl.collectors import Collector
+    from torchrl.envs import Compose, RewardSum, TransformedEnv
+
+    from acsf_torchrl.envs import make_multigoal_reacher
+    from acsf_torchrl.modules import sampling_policy
+    from acsf_torchrl.training import guards
+    from acsf_torchrl.training.agent import make_agent_and_loss, make_replay_buffer, sample_batches
+
+    env = TransformedEnv(make_multigoal_reacher("train", seed=0), Compose(RewardSum()))
+    actor, loss = make_agent_and_loss(  # the recipe's sizes; Q without layer norm, as measured
+        "sac",
+        observation_dim=8,
+        goal_dim=2,
+        action_spec=env.action_spec,
+        feature_dim=1,
+        layer_norm=False,
+    )
+    out = loss(make_batch(8, 2, 2, 4))
+    sum(v for k, v in out.items() if k.startswith("loss_")).backward()
+    grads = [(n, p.grad) for n, p in loss.named_parameters()]
+
+    def isfinite_per_tensor() -> None:  # the guard before: one isfinite().all() per tensor
+        named = [(n, t) for n, t in grads if t is not None and t.is_floating_point()]
+        bool(torch.stack([t.isfinite().all() for _, t in named]).all())
+
+    adam = {fe: torch.optim.Adam(loss.parameters(), lr=3e-4, foreach=fe) for fe in (False, True)}
+
+    def collector(track: bool, policy=actor) -> Callable[[], None]:
+        batches = iter(
+            Collector(
+                TransformedEnv(make_multigoal_reacher("train", seed=0), Compose(RewardSum())),
+                policy,
+                frames_per_batch=200,
+                total_frames=-1,
+                auto_register_policy_transforms=False,
+                track_traj_ids=track,
+            )
+        )
+        return lambda: next(batches)
+
+    swap_update, bound_update = acsf_updates(env.action_spec)
+    replay = make_replay_buffer(10_000, 256, torch.device("cpu"))
+    [replay.extend(collector(False)()) for _ in range(25)]
+    groups = {
+        "finiteness guard": {
+            "before: isfinite per tensor": isfinite_per_tensor,
+            "after: check_finite (sum first)": lambda: guards.check_finite(
+                grads, what="gradients", where="here"
+            ),
+        },
+        "Adam step": {
+            "before: foreach=False": adam[False].step,
+            "after: foreach=True": adam[True].step,
+        },
+        "collector batch (200 frames)": {
+            "before: track_traj_ids=True": collector(True),
+            "after: track_traj_ids=False": collector(False),
+        },
+        "collector batch (200 frames), policy": {
+            "before: the actor": collector(False),
+            "after: SamplingPolicy": collector(False, sampling_policy(actor)),
+        },
+        "ACSF update (loss, backward, Adam)": {
+            "before: parameters swapped in per call": swap_update,
+            "after: BoundModule": bound_update,
+        },
+        "64 replay batches of 256": {
+            "before: sample() per batch": lambda: [replay.sample() for _ in range(64)],
+            "after: sample_batches": lambda: list(sample_batches(replay, 64)),
+        },
+    }
+    res = {}
+    for group, fns in groups.items():
+        inner = 2 if group.startswith("collector") else 50
+        rates = interleaved(fns, repeats=repeats, inner=inner, warmup=2)
+        res[group] = {n: summary(r)["median"] for n, r in rates.items()}
+        print(group, res[group], flush=True)
+    return res
