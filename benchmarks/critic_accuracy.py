@@ -156,6 +156,7 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
     for split, goals in GOALS.items():
         q_hat, q_mc, psi_err, psi_1, agree = [], [], [], [], []
         q_exact_1, q_same_1 = [], []
+        parts = []  # per goal: each component's mean w_d (psi_d - MC_d) in the Q of the min twin
         slope_num, slope_den = [], []
         for i, goal in enumerate(goals):
             env.set_seed(1000 + i)
@@ -189,6 +190,10 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
                 phi, kept = scaler.standardize_features(phi), scaler.kept
             mc = soft(phi, bonus_weight=1.0 if eq5 else 0.0)
             psi_d = psi[..., : phi.shape[-1]].mean(0)
+            if entropy_in == "separate":  # Q = psi[:D] . w + psi_H: its error, part by part
+                twin = q_twins.argmin(0)[None, :, None].expand(1, -1, psi.shape[-1])
+                mc_h = soft(torch.zeros_like(reward))  # the entropy bonus alone, psi_H's target
+                parts.append(q_error_parts(psi.gather(0, twin)[0], mc, mc_h, w).mean(0))
             psi_err.append((psi_d - mc).abs().mean(0))
             # the c of psi_d ~ c E[MC_d] (MC on psi, so the returns' noise does not bias it):
             # below 1 when psi lags its bootstrapped target
@@ -227,6 +232,10 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
             row["psi_abs_err"] = [None if i is None else err[i] for i in kept_slots]
             row["psi_scale"] = [None if i is None else slope[i] for i in kept_slots]
             row["psi_1"] = torch.stack(psi_1).mean().item() if psi_1 else None
+            if parts:  # over goals: abs of each component's per-goal mean error in Q
+                level = torch.stack(parts).abs().mean(0).tolist()
+                row["level_parts"] = [None if i is None else level[i] for i in kept_slots]
+                row["level_parts"].append(level[-1])  # psi_H
             if q_exact_1:
                 row["abs_err_exact_1"] = (torch.cat(q_exact_1) - q_mc).abs().mean().item()
                 # psi_1 the same for every goal, at its mean over the train goals' states
@@ -242,6 +251,19 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
     out["gamma"] = gamma
     out["tau"] = float(state.get("settings", {}).get("optim.tau", 0.005))
     return out
+
+
+def q_error_parts(psi: torch.Tensor, mc: torch.Tensor, mc_h: torch.Tensor, w: torch.Tensor):
+    """``[N, D + 1]``: ``w_d (psi_d - MC_d)`` per feature, then ``psi_H - MC_H``; they sum to
+    the error of ``Q = psi[:D] . w + psi_H`` against ``MC . w + MC_H``.
+
+    Examples:
+        >>> psi, mc = torch.tensor([[2.0, 1.0, 3.0]]), torch.tensor([[1.0, 1.0]])
+        >>> q_error_parts(psi, mc, torch.tensor([1.0]), torch.tensor([1.0, 2.0]))
+        tensor([[1., 0., 2.]])
+    """
+    error = torch.cat([psi[..., :-1] - mc, (psi[..., -1] - mc_h).unsqueeze(-1)], -1)
+    return error * torch.cat([w, w.new_ones(1)])
 
 
 def within_goal_corr(q_hat: list[torch.Tensor], q_mc: list[torch.Tensor]) -> float:
@@ -333,7 +355,7 @@ def write_report(results: dict[str, dict], out: Path) -> None:
                     f"{cell(s.get('abs_err_exact_1'), '.2f')} | "
                     f"{cell(s.get('abs_err_same_1'), '.2f')} |"
                 )
-    lines += level_by_radius(results)
+    lines += level_by_radius(results) + level_by_part(results)
     sources = sorted({r["source"] for r in results.values() if "source" in r})
     if sources:
         lines += ["", *(f"\\* {source}." for source in sources)]
@@ -368,6 +390,35 @@ def level_by_radius(results: dict[str, dict]) -> list[str]:
                 by[x].append(b)
             cells = " | ".join(f"{statistics.mean(v):+.2f}" if v else "" for v in by.values())
             lines.append(f"| {name} | {split} | {cells} |")
+    return lines
+
+
+def level_by_part(results: dict[str, dict]) -> list[str]:
+    """A table of each psi component's share of the level per goal, for the runs measured so."""
+    rows = {n: r for n, r in results.items() if "level_parts" in next(iter(r["splits"].values()))}
+    if not rows:
+        return []
+    lines = [
+        "",
+        "## The level per goal, part by part (hand-crafted features, `entropy_in=separate`)",
+        "",
+        "`Q - MC = sum_d w_d (psi_d - MC_d) + (psi_H - MC_H)` for the twin `Q` takes: per",
+        "component, the mean over goals of abs(its per-goal mean over the goal's states), beside",
+        "the `level per goal` of `Q` itself. Parts much larger than the level cancel each other:",
+        "eq. 8 weighs `||mu||^2` by -1 and `psi_H` by 1 for every goal, so a loss that sees only",
+        "`Q` (`loss.entropy_loss=in_q`) lets the two drift by opposite amounts on the train",
+        "goals, and they need not cancel on the held-out ones (`loss.entropy_loss=own` regresses",
+        "`psi_H` on its own). A dropped constant feature's closed form is no part (its error is",
+        "the Monte Carlo sum's truncation, near 0).",
+        "",
+        "| run | split | level per goal | " + " | ".join(FEATURE_NAMES) + " | psi_H |",
+        "|---|---|---|" + "---|" * (len(FEATURE_NAMES) + 1),
+    ]
+    cell = lambda v: "–" if v is None else f"{v:.2f}"  # noqa: E731
+    for name, r in rows.items():
+        for split, s in r["splits"].items():
+            parts = " | ".join(cell(v) for v in s["level_parts"])
+            lines.append(f"| {name} | {split} | {s['goal_level']:.2f} | {parts} |")
     return lines
 
 

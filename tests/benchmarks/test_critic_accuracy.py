@@ -116,3 +116,48 @@ class TestCache:
         assert "| 2.00 | – | 0.10 | – | 0.50 |" in text
         assert "| b_s1 * | 100k |" in text
         assert text.rstrip().endswith("\\* from an old page.")
+
+
+def test_q_error_parts_sum_to_the_q_error():
+    g = torch.Generator().manual_seed(0)
+    psi, mc = torch.randn(5, 4, generator=g), torch.randn(5, 3, generator=g)
+    mc_h, w = torch.randn(5, generator=g), torch.randn(3, generator=g)
+    parts = ca.q_error_parts(psi, mc, mc_h, w)
+    q_error = (psi[:, :3] * w).sum(-1) + psi[:, 3] - ((mc * w).sum(-1) + mc_h)
+    torch.testing.assert_close(parts.sum(-1), q_error)
+    # a drift of psi_||mu||^2 (weight -1) against psi_H leaves Q, and so the sum, unchanged
+    drift = psi.clone()
+    drift[:, 2] += 1.0
+    drift[:, 3] -= w[2]
+    moved = ca.q_error_parts(drift, mc, mc_h, w)
+    torch.testing.assert_close(moved.sum(-1), q_error)
+    assert not torch.allclose(moved[:, 2], parts[:, 2])
+
+
+def test_page_tables_the_parts_of_the_level(tmp_path):
+    split = {
+        "q_hat": -0.3,
+        "q_mc": -0.1,
+        "abs_err": 0.2,
+        "corr": 0.5,
+        "goal_level": 0.2,
+        "goal_bias": [-0.2],
+        "goal_radius": [0.14],
+        "psi_abs_err": [None, 1.0, 1.0, 0.5],
+        "psi_scale": [None, 1.0, 1.0, 0.6],
+        "psi_1": None,
+        "level_parts": [None, 0.1, 0.1, 0.8, 0.9],
+    }
+    result = {
+        "frames": 100_000,
+        "features": "handcrafted, drop_constant",
+        "twin_rule": "q",
+        "entropy_in": "separate",
+        "gamma": 0.99,
+        "updates": 49_100,
+        "tau": 0.005,
+        "splits": {"held-out": split},
+    }
+    out = tmp_path / "page.md"
+    ca.write_report({"acsf_x_s0": result}, out)
+    assert "| acsf_x_s0 | held-out | 0.20 | – | 0.10 | 0.10 | 0.80 | 0.90 |" in out.read_text()
