@@ -45,6 +45,6 @@ class BoundModule:
             module = copy.deepcopy(network)
             params.to_module(module)
             self._tensors, self._module = tensors, module
-        if self._module.training != network.training:  # loss.train() / .eval() reach the copy
+        if self._module.training != network.training:  # network.train() / .eval() reach the copy
             self._module.train(network.training)
         yield self._module
