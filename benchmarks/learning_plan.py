@@ -177,9 +177,9 @@ ACSF_STDIN_DROPC_TAU = metric_acsf(
     scaling="drop_constant",
     extra=(*INPUTS["stdin"], *FAST_TARGET),
 )
-# psi_H regressed on its own: with the constant dropped, what is left of Q's held-out bias is
-# psi_H and psi_{||mu||^2} drifting by opposite amounts (their weights, 1 and -1, are the same
-# for every goal, so the in-Q loss sees only their difference) and generalising apart
+# psi_H regressed on its own: does Q's held-out bias come from psi_H and psi_{||mu||^2}
+# drifting by opposite amounts (their weights, 1 and -1, are the same for every goal, so the
+# in-Q loss sees only their difference)? Seed 0: the drift goes, most of the bias stays
 ACSF_STDIN_DROPC_HOWN = metric_acsf(
     "acsf_metric_ln_stdin_dropc_hown",
     scaling="drop_constant",

@@ -125,7 +125,8 @@ def test_q_error_parts_sum_to_the_q_error():
     parts = ca.q_error_parts(psi, mc, mc_h, w)
     q_error = (psi[:, :3] * w).sum(-1) + psi[:, 3] - ((mc * w).sum(-1) + mc_h)
     torch.testing.assert_close(parts.sum(-1), q_error)
-    # a drift of psi_||mu||^2 (weight -1) against psi_H leaves Q, and so the sum, unchanged
+    # a drift of one feature's psi against psi_H that keeps Q (as eq. 8's ||mu||^2, weight -1,
+    # and psi_H can drift) moves that feature's part, not the sum
     drift = psi.clone()
     drift[:, 2] += 1.0
     drift[:, 3] -= w[2]
