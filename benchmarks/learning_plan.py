@@ -204,6 +204,17 @@ SAC_LN_STDIN_TAU = Method(
 )
 # the recipe default since 2026-12-21 (stage 12), and SAC with the same inputs
 RECIPE_DEFAULT, RECIPE_SAC = ACSF_STDIN_DROPC, SAC_LN_STDIN
+# Fig. 7 with the reacher default's standardised inputs: the best Meta-World ACSF (the residual
+# feature) and SAC, both reading standardised inputs
+MW_ACSF_RESIDUAL_STDIN = learned_metric_acsf(
+    "mw_acsf_residual_metric_ln_stdin",
+    "metaworld_large",
+    group="metaworld",
+    extra=(*RESIDUAL_FEATURE, *INPUTS["stdin"]),
+)
+MW_SAC_LN_STDIN = Method(
+    "mw_sac_ln_stdin", METAWORLD_RECIPE, "sac", (*LAYER_NORM, *INPUTS["stdin"]), group="metaworld"
+)
 # the inputs section of learning.md, in its order
 INPUT_VARIANTS = (
     ACSF_OFFSET,
@@ -369,6 +380,8 @@ METHODS = {
         SAC_LN_FASTLOOP,
         *INPUT_VARIANTS,
         ACSF_LEARNED_STDIN,
+        MW_ACSF_RESIDUAL_STDIN,
+        MW_SAC_LN_STDIN,
     )
 }
 MW_SPLITS = ("reach-v3", "door-close-v3")  # the Meta-World recipe's eval.csv "split" column
@@ -464,6 +477,8 @@ def plan() -> list[Run]:
     runs += [Run(m, s, 100_000) for s in (1, 2) for m in (ACSF_STDIN_DROPC_TAU, SAC_LN_STDIN_TAU)]
     runs += [Run(ACSF_STDIN_DROPC_HOWN, 0, 100_000)]
     runs += [Run(ACSF_LEARNED_STDIN, seed, 100_000) for seed in (1, 2)]
+    # stage 14: Meta-World with standardised inputs, both agents, seeds interleaved
+    runs += [Run(m, s, 100_000) for s in (0, 1) for m in (MW_ACSF_RESIDUAL_STDIN, MW_SAC_LN_STDIN)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
 
 
