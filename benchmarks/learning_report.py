@@ -29,9 +29,11 @@ from learning_plan import (
     MW_ACSF_NOISY,
     MW_ACSF_ONLINE,
     MW_ACSF_RESIDUAL,
+    MW_ACSF_RESIDUAL_STDIN,
     MW_METHODS,
     MW_SAC,
     MW_SAC_LN,
+    MW_SAC_LN_STDIN,
     MW_SAC_TANH,
     MW_SPLITS,
     REPORT_FRAMES,
@@ -72,16 +74,27 @@ def _features_note() -> list[str]:
     return lines
 
 
+# each Meta-World ACSF against the SAC that reads the same inputs
+MW_PAIRS = (
+    (MW_ACSF_DEFAULT, MW_SAC_LN),
+    (MW_ACSF_ONLINE, MW_SAC_LN),
+    (MW_ACSF_RESIDUAL, MW_SAC_LN),
+    (MW_ACSF_RESIDUAL_STDIN, MW_SAC_LN_STDIN),
+)
+
+
 def mw_targets(results) -> list[str]:
-    """Fig. 7's target: learned-feature ACSF >= SAC (same layer norm) on both tasks, 2 seeds, 100k."""
+    """Fig. 7's target: learned-feature ACSF >= SAC (same layer norm, same inputs) on both
+    tasks, 2 seeds, 100k."""
     lines = [
-        f"Targets against `{MW_SAC_LN.name}` (at least 2 seeds at 100k, success per task):",
+        "Targets against SAC with the same layer norm and inputs (at least 2 seeds at 100k,",
+        "success per task):",
         "",
     ]
-    for acsf in (MW_ACSF_DEFAULT.name, MW_ACSF_ONLINE.name, MW_ACSF_RESIDUAL.name):
+    for acsf, sac in ((a.name, b.name) for a, b in MW_PAIRS):
         cells, verdicts = [], []
         for task in MW_SPLITS:
-            (a, na), (b, nb) = (mean_at(results, n, 100_000, task) for n in (acsf, MW_SAC_LN.name))
+            (a, na), (b, nb) = (mean_at(results, n, 100_000, task) for n in (acsf, sac))
             if a is None or b is None or min(na, nb) < 2:
                 verdicts.append(None)
                 cells.append(f"{task} n={na} vs n={nb}")
@@ -91,9 +104,7 @@ def mw_targets(results) -> list[str]:
         verdict = (
             "not measured yet" if None in verdicts else "met" if all(verdicts) else "**missed**"
         )
-        lines.append(
-            f"- `{acsf}` >= `{MW_SAC_LN.name}` on both tasks: {verdict} ({'; '.join(cells)})."
-        )
+        lines.append(f"- `{acsf}` >= `{sac}` on both tasks: {verdict} ({'; '.join(cells)}).")
     # not a target: 5 episodes per task move a seed's success at 100k in steps of 0.2
     lines += [
         "",
@@ -101,7 +112,8 @@ def mw_targets(results) -> list[str]:
         "task and seed; a less noisy reading beside the targets, not one of them):",
         "",
     ]
-    for name in (MW_ACSF_DEFAULT.name, MW_ACSF_ONLINE.name, MW_ACSF_RESIDUAL.name, MW_SAC_LN.name):
+    acsfs, sacs = (dict.fromkeys(pair[i].name for pair in MW_PAIRS) for i in (0, 1))
+    for name in (*acsfs, *sacs):
         cells = []
         for task in MW_SPLITS:
             mean, n = window_mean(results, name, 60_000, 100_000, task)
@@ -124,6 +136,8 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         MW_ACSF_ONLINE.name,
         MW_ACSF_RESIDUAL.name,
         MW_SAC_LN.name,
+        MW_ACSF_RESIDUAL_STDIN.name,
+        MW_SAC_LN_STDIN.name,
     ]
     default_names = [
         ACSF_DEFAULT.name,
@@ -284,7 +298,10 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         "regressing on the replay's rewards during RL (`features_online=true`, w fixed);",
         "`mw_acsf_residual_metric_ln` = the same pretraining frozen, with the reward's residual",
         "`r - phi . w(g)` as one more feature of weight 1 (`features_residual=true`);",
-        "`mw_sac_ln` = SAC with the same LayerNorm in Q.",
+        "`mw_sac_ln` = SAC with the same LayerNorm in Q;",
+        "`mw_acsf_residual_metric_ln_stdin` / `mw_sac_ln_stdin` = the residual-feature ACSF and",
+        "`mw_sac_ln` with every input of actor and critic standardised (`network.standardize_inputs`,",
+        "the reacher default's inputs; eq. 8's constant feature does not exist here).",
         "",
     ]
     if figures["metaworld"]:
@@ -332,8 +349,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         (MW_ACSF.name, MW_SAC_TANH.name),
         (MW_ACSF_DEFAULT.name, MW_SAC_LN.name),
         (MW_ACSF_NOISY.name, MW_SAC_LN.name),
-        (MW_ACSF_ONLINE.name, MW_SAC_LN.name),
-        (MW_ACSF_RESIDUAL.name, MW_SAC_LN.name),
+        *((a.name, b.name) for a, b in MW_PAIRS[1:]),
     ):
         pair = (acsf, sac)
         common = [f for f in report_frames if len(table(results, list(pair), f, MW_SPLITS)) == 4]

@@ -24,3 +24,32 @@ class TestWindowMean:
         assert window_mean(results, "other", 60_000, 100_000, "reach-v3") == (None, 0)
         returns = window_mean(results, "m", 60_000, 100_000, "reach-v3", "return")[0]
         assert abs(returns - 10 * mean) < 1e-9
+
+
+class TestMetaWorldTargets:
+    def test_each_acsf_is_judged_against_the_sac_with_its_inputs(self):
+        from learning_report import mw_targets
+
+        def both(success_reach, success_door):
+            return {
+                **rows({100_000: success_reach}, "reach-v3"),
+                **rows({100_000: success_door}, "door-close-v3"),
+            }
+
+        results = {
+            "mw_acsf_residual_metric_ln_stdin": {0: both(1.0, 1.0), 1: both(0.8, 1.0)},
+            "mw_sac_ln_stdin": {0: both(0.8, 0.6), 1: both(1.0, 1.0)},
+            # raw-input SAC better than the stdin ACSF: must not be what the stdin row reads
+            "mw_sac_ln": {0: both(1.0, 1.0), 1: both(1.0, 1.0)},
+            "mw_acsf_residual_metric_ln": {0: both(0.6, 1.0)},  # one seed: not judged
+        }
+        lines = "\n".join(mw_targets(results))
+        assert (
+            "`mw_acsf_residual_metric_ln_stdin` >= `mw_sac_ln_stdin` on both tasks: met"
+            " (reach-v3 0.90 (n=2) vs 0.90 (n=2); door-close-v3 1.00 (n=2) vs 0.80 (n=2))"
+        ) in lines
+        assert (
+            "`mw_acsf_residual_metric_ln` >= `mw_sac_ln` on both tasks: not measured yet" in lines
+        )
+        results["mw_sac_ln_stdin"][0] = both(1.0, 1.0)  # SAC now higher on reach
+        assert "`mw_sac_ln_stdin` on both tasks: **missed**" in "\n".join(mw_targets(results))
