@@ -35,7 +35,6 @@ from learning_plan import (
     ABLATIONS,
     ACSF,
     ACSF_LEARNED,
-    FAILED_PRETRAIN,
     FEATURE_DIM,
     FEATURES,
     MW_METHODS,
@@ -44,11 +43,10 @@ from learning_plan import (
     SAC,
     Run,
     features_ckpt,
-    frames_done,
     plan,
-    unavailable,
 )
 from learning_report import write_report
+from learning_results import FAILED_PRETRAIN, frames_done, unavailable
 from plan_cli import plan_parser
 
 PYTHON = sys.executable

@@ -8,7 +8,7 @@ import json
 from collections import defaultdict
 from pathlib import Path
 
-import learning_plan
+import learning_results
 from learning_plan import METHODS
 from learning_tables import cell
 
@@ -31,7 +31,7 @@ def critic_values(names: list[str], frames: int) -> dict[str, dict[str, list[flo
     out: dict[str, dict[str, list[float]]] = {}
     for name in names:
         vals: dict[str, list[float]] = defaultdict(list)
-        for _, run_dir in learning_plan.seed_dirs(name):
+        for _, run_dir in learning_results.seed_dirs(name):
             agent_dir = run_dir / METHODS[name].agent
             got = {
                 k: _last_scalar(agent_dir, k, frames=frames)
@@ -97,7 +97,7 @@ def overestimation_note(values: dict[str, dict[str, list[float]]]) -> list[str]:
 def critic_error(name: str) -> float | None:
     """Mean ``|Q - MC|`` over splits and seeds of ``name`` (``critic_accuracy.json`` files)."""
     errs = []
-    for _, run_dir in learning_plan.seed_dirs(name):
+    for _, run_dir in learning_results.seed_dirs(name):
         path = run_dir / "critic_accuracy.json"
         if path.is_file():
             got = json.loads(path.read_text())

@@ -41,12 +41,10 @@ from learning_plan import (
     SAC_LN,
     SAC_TANH,
     Run,
-    collect_results,
     features_ckpt,
-    frames_done,
-    unavailable,
 )
 from learning_plots import plot
+from learning_results import collect_results, frames_done, unavailable
 from learning_tables import agreement, mean_at, table, tables, window_mean
 from learning_targets import targets
 from learning_variants import input_lines, speed_settings_lines

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import learning_plan as lp
+import learning_results as lr
 import pytest
 
 
@@ -110,17 +111,17 @@ class TestDone:
         # evaluates the same frame count again
         split_a = lp.MW_SPLITS[0]
         write_eval(run.eval_csv, [(10_200, split_a, 1.0), (10_200, split_a, 2.0)])
-        rows = lp.read_eval(run.eval_csv)
+        rows = lr.read_eval(run.eval_csv)
         assert rows[(10_000, split_a)]["return"] == 2.0
 
     def test_done_needs_every_split(self, runs_dir):
         run = lp.Run(lp.SAC, 1, 30_000)
-        assert lp.frames_done(run) == 0  # no eval.csv yet
+        assert lr.frames_done(run) == 0  # no eval.csv yet
         write_eval(
             run.eval_csv,
             [(20_000, "train", -1.0), (20_000, "test", -1.0), (30_000, "train", -0.5)],
         )
-        assert lp.frames_done(run) == 20_000  # 30k lacks its held-out row
+        assert lr.frames_done(run) == 20_000  # 30k lacks its held-out row
         assert run.eval_csv == runs_dir / "sac_s1" / "sac" / "eval.csv"
 
     def test_sac_and_its_tanh_critic_runs_stay_apart(self, runs_dir):
@@ -129,7 +130,7 @@ class TestDone:
         write_eval(lp.Run(lp.SAC, 0, 30_000).eval_csv, rows)
         write_eval(lp.Run(lp.SAC_TANH, 0, 30_000).eval_csv, [(f, s, -2.0) for f, s, _ in rows])
         write_eval(lp.Run(lp.SAC_TANH, 1, 30_000).eval_csv, rows)
-        results = lp.collect_results()
+        results = lr.collect_results()
         assert set(results["sac"]) == {0} and set(results["sac_tanh_critic"]) == {0, 1}
         assert results["sac"][0][(30_000, "train")]["return"] == -1.0
         assert "network.critic_activation=tanh" in lp.SAC_TANH.overrides
@@ -156,10 +157,10 @@ def test_a_method_does_not_collect_another_methods_runs(runs_dir):
     # acsf_metric_ln_std_s0 is not seed 0 of acsf_metric_ln
     write_eval(runs_dir / "acsf_metric_ln_s1" / "acsf" / "eval.csv", [(10_000, "train", -1.0)])
     write_eval(runs_dir / "acsf_metric_ln_std_s0" / "acsf" / "eval.csv", [(10_000, "train", -2.0)])
-    results = lp.collect_results()
+    results = lr.collect_results()
     assert set(results["acsf_metric_ln"]) == {1}
     assert set(results["acsf_metric_ln_std"]) == {0}
-    assert [s for s, _ in lp.seed_dirs("acsf_metric_ln")] == [1]
+    assert [s for s, _ in lr.seed_dirs("acsf_metric_ln")] == [1]
 
 
 def test_learned_feature_families_agree_with_their_dimension():
