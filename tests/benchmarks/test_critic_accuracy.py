@@ -1,4 +1,4 @@
-"""benchmarks/critic_accuracy.py's arithmetic and its per-run result cache (the rollouts need
+"""benchmarks/critic_accuracy.py's arithmetic, its per-run result cache and its page (the rollouts need
 trained checkpoints and are not run here)."""
 
 from __future__ import annotations
@@ -8,6 +8,7 @@ import json
 import critic_accuracy as ca
 import pytest
 import torch
+from critic_accuracy_report import write_report
 
 
 def result(frames: int, **extra) -> dict:
@@ -107,7 +108,7 @@ class TestCache:
 
     def test_page_marks_recovered_rows(self, tmp_path):
         out = tmp_path / "page.md"
-        ca.write_report(
+        write_report(
             {"a_s0": result(100000), "b_s1": result(100000, source="from an old page")}, out
         )
         text = out.read_text()
@@ -160,5 +161,29 @@ def test_page_tables_the_parts_of_the_level(tmp_path):
         "splits": {"held-out": split},
     }
     out = tmp_path / "page.md"
-    ca.write_report({"acsf_x_s0": result}, out)
+    write_report({"acsf_x_s0": result}, out)
     assert "| acsf_x_s0 | held-out | 0.20 | – | 0.10 | 0.10 | 0.80 | 0.90 |" in out.read_text()
+
+
+def test_lagged_closed_form_table_reads_the_run_s_reach(tmp_path):
+    split = {"q_hat": -0.3, "q_mc": -0.1, "abs_err": 0.19, "corr": 0.5, "goal_level": 0.18}
+    lagged = {"abs_err_lagged_offset": 0.06, "goal_level_lagged_offset": 0.05}
+    result = {
+        "frames": 100_000,
+        "features": "handcrafted, drop_constant",
+        "twin_rule": "q",
+        "entropy_in": "separate",
+        "gamma": 0.99,
+        "updates": 49_100,
+        "tau": 0.005,
+        "splits": {"held-out": {**split, **lagged}},
+    }
+    out = tmp_path / "page.md"
+    # a run measured before the lagged readings were: no row, and no table for it alone
+    write_report({"old_s0": {**result, "splits": {"held-out": split}}}, out)
+    assert "c(g) lagged" not in out.read_text()
+    write_report({"old_s0": {**result, "splits": {"held-out": split}}, "acsf_x_s0": result}, out)
+    # reach = 1 - (1 - tau (1 - gamma))^U = 0.914 after 49100 updates at tau 0.005
+    row = "| acsf_x_s0 | held-out | 0.005 | 0.914 | 0.19 | 0.06 | 0.18 | 0.05 |"
+    assert row in out.read_text()
+    assert "| old_s0 | held-out | 0.005 |" not in out.read_text()
