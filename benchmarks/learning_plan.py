@@ -182,6 +182,14 @@ ACSF_STDIN_DROPC_HOWN = metric_acsf(
     scaling="drop_constant",
     extra=(*INPUTS["stdin"], "loss.entropy_loss=own"),
 )
+# both at once: the faster target (psi's learned parts no longer lag the closed-form constant:
+# critic_accuracy.md, "The closed form against the learned parts' lag") and psi_H on its own
+# (no drift of psi_H against psi_||mu||^2)
+ACSF_STDIN_DROPC_HOWN_TAU = metric_acsf(
+    "acsf_metric_ln_stdin_dropc_hown_tau",
+    scaling="drop_constant",
+    extra=(*INPUTS["stdin"], "loss.entropy_loss=own", *FAST_TARGET),
+)
 # the learned-feature default with standardised inputs (no constant feature to drop)
 ACSF_LEARNED_STDIN = learned_metric_acsf(
     "acsf_learned_large_metric_ln_stdin", "reacher_large", extra=INPUTS["stdin"]
@@ -222,6 +230,7 @@ INPUT_VARIANTS = (
     ACSF_STDIN_DROPC_TAU,
     SAC_LN_STDIN_TAU,
     ACSF_STDIN_DROPC_HOWN,
+    ACSF_STDIN_DROPC_HOWN_TAU,
 )
 
 
@@ -476,4 +485,5 @@ def plan() -> list[Run]:
     runs += [Run(ACSF_LEARNED_STDIN, seed, 100_000) for seed in (1, 2)]
     # stage 14: Meta-World with standardised inputs, both agents, seeds interleaved
     runs += [Run(m, s, 100_000) for s in (0, 1) for m in (MW_ACSF_RESIDUAL_STDIN, MW_SAC_LN_STDIN)]
+    runs += [Run(ACSF_STDIN_DROPC_HOWN_TAU, 0, 100_000)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

@@ -69,6 +69,7 @@ def input_lines(results, report_frames: list[int]) -> list[str]:
         "default since 2026-12-21, with `sac_ln_stdin` its baseline; `_tau`",
         "= that with a 4x faster critic target (`optim.tau=0.02`), in both agents; `_hown`",
         "= the default ACSF with psi_H regressed in a term of its own (`loss.entropy_loss=own`);",
+        "`_hown_tau` = both (the lag and the drift that `critic_accuracy.md` measures, at once);",
         "`acsf_learned_large_metric_ln_stdin` = `acsf_learned_large_metric_ln` (learned phi / w,",
         "D = 8, nothing constant to drop) with standardised inputs. Held-out success from 10",
         "start poses per goal at 100k: `per_goal.md`.",
