@@ -346,6 +346,9 @@ def main() -> None:
     )
     if not args.report_only:
         for run_dir in args.runs or all_runs:
+            if run_dir.name.startswith("mw_"):
+                print(f"{run_dir.name}: a Meta-World run (no reacher goals to roll out): skipped")
+                continue
             measure(run_dir, again=args.again)
     results = {
         p.name: json.loads((p / RESULT_NAME).read_text())
