@@ -26,9 +26,8 @@ eval:
 logger:
   exp_name: metaworld_multitask
 
-# measured on Meta-World with raw inputs and raw features (docs/results/learning.md); the
-# reacher's standardised inputs and dropped constant feature are not measured here yet
-network:
-  standardize_inputs: false
+# inputs standardised as on the reacher (inherited; both agents learned reach better with
+# them, docs/results/learning.md); the features kept as they are: the learned ones and phi = r
+# have no constant to drop
 feature_scaling:
   method: none

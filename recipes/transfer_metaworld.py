@@ -18,12 +18,13 @@ Agents pretrained in separate folders with different settings (the learning benc
 the reward's residual as one more feature (the learning benchmark's
 ``mw_acsf_residual_metric_ln``), against SAC with the same layer norm, 100k frames each, then
 15k on the new task (a fine-tuned arm resumes its checkpoint: ``features_checkpoint`` must be
-the path its pretraining recorded, learning.py's absolute one)::
+the path its pretraining recorded, learning.py's absolute one; those agents read raw inputs,
+which the scratch arms then match)::
 
     python recipes/transfer_metaworld.py run_dir=benchmarks/runs/transfer_metaworld_s0 \
         pretrained.acsf=benchmarks/runs/mw_acsf_residual_metric_ln_s0/acsf \
         pretrained.sac=benchmarks/runs/mw_sac_ln_s0/sac finetune.frames=15000 \
-        features=learned features_residual=true feature_dim=16 \
+        network.standardize_inputs=false features=learned features_residual=true feature_dim=16 \
         features_checkpoint=benchmarks/runs/features/metaworld_large_joint_s0.pt \
         +per_agent.sac.features=reward +per_agent.sac.features_residual=false \
         +per_agent.sac.feature_dim=8 +per_agent.sac.features_checkpoint=null  # after learning.py
