@@ -26,8 +26,8 @@ eval:
 logger:
   exp_name: metaworld_multitask
 
-# inputs standardised as on the reacher (inherited; both agents learned reach better with
-# them, docs/results/learning.md); the features kept as they are: the learned ones and phi = r
-# have no constant to drop
+# inputs standardised as on the reacher (inherited: with them ACSF learned reach better and SAC
+# door-close, docs/results/learning.md); the features kept as they are: the learned ones and
+# phi = r have no constant to drop
 feature_scaling:
   method: none
