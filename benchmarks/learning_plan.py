@@ -184,7 +184,7 @@ ACSF_STDIN_DROPC_HOWN = metric_acsf(
 )
 # both at once: the faster target (psi's learned parts no longer lag the closed-form constant:
 # critic_accuracy.md, "The closed form against the learned parts' lag") and psi_H on its own
-# (no drift of psi_H against psi_||mu||^2)
+# (no drift of psi_H against psi_||mu||^2). Seed 0: the critic's error fell, success too
 ACSF_STDIN_DROPC_HOWN_TAU = metric_acsf(
     "acsf_metric_ln_stdin_dropc_hown_tau",
     scaling="drop_constant",
