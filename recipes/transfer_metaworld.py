@@ -15,19 +15,21 @@ the zero-shot point of its curve. Config: ``transfer_metaworld.yaml`` beside thi
 Agents pretrained in separate folders with different settings (the learning benchmark's) take
 ``pretrained.<agent>=`` and ``per_agent.<agent>`` (merged into that agent's arms); the page
 ``docs/results/transfer_metaworld.md`` comes from the default critic on learned features with
-the reward's residual as one more feature (the learning benchmark's
-``mw_acsf_residual_metric_ln``), against SAC with the same layer norm, 100k frames each, then
-15k on the new task (a fine-tuned arm resumes its checkpoint: ``features_checkpoint`` must be
-the path its pretraining recorded, learning.py's absolute one; those agents read raw inputs,
-which the scratch arms then match)::
+the reward's residual as one more feature and standardised inputs (the learning benchmark's
+``mw_acsf_residual_metric_ln_stdin``), against SAC with the same layer norm and inputs, 100k
+frames each, then 15k on the new task (a fine-tuned arm resumes its checkpoint: its settings,
+the learning benchmark's pins among them, must be the ones it was written with, and
+``features_checkpoint`` the path its pretraining recorded)::
 
-    python recipes/transfer_metaworld.py run_dir=benchmarks/runs/transfer_metaworld_s0 \
-        pretrained.acsf=benchmarks/runs/mw_acsf_residual_metric_ln_s0/acsf \
-        pretrained.sac=benchmarks/runs/mw_sac_ln_s0/sac finetune.frames=15000 \
-        network.standardize_inputs=false features=learned features_residual=true feature_dim=16 \
-        features_checkpoint=benchmarks/runs/features/metaworld_large_joint_s0.pt \
+    python recipes/transfer_metaworld.py run_dir=benchmarks/runs/transfer_metaworld_stdin_s0 \
+        pretrained.acsf=benchmarks/runs/mw_acsf_residual_metric_ln_stdin_s0/acsf \
+        pretrained.sac=benchmarks/runs/mw_sac_ln_stdin_s0/sac finetune.frames=15000 \
+        features=learned features_residual=true feature_dim=16 \
+        features_checkpoint=<the absolute path learning.py gave>/metaworld_large_joint_s0.pt \
         +per_agent.sac.features=reward +per_agent.sac.features_residual=false \
-        +per_agent.sac.feature_dim=8 +per_agent.sac.features_checkpoint=null  # after learning.py
+        +per_agent.sac.feature_dim=8 +per_agent.sac.features_checkpoint=null threads=1 \
+        optim.fused=false replay_buffer.batches_per_call=1 loss.deactivate_vmap=false \
+        optim.tau=0.005  # after learning.py
 """
 
 from __future__ import annotations
