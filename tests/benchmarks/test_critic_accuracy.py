@@ -26,6 +26,20 @@ def result(frames: int, **extra) -> dict:
     }
 
 
+def dropc_run(held_out: dict) -> dict:
+    """A saved drop-constant run (tau 0.005, 49100 updates) with ``held_out`` as its one split."""
+    return {
+        "frames": 100_000,
+        "features": "handcrafted, drop_constant",
+        "twin_rule": "q",
+        "entropy_in": "separate",
+        "gamma": 0.99,
+        "updates": 49_100,
+        "tau": 0.005,
+        "splits": {"held-out": held_out},
+    }
+
+
 def test_discounted_tail_matches_the_sum():
     torch.manual_seed(0)
     x, gamma = torch.randn(7, 3), 0.9
@@ -150,16 +164,7 @@ def test_page_tables_the_parts_of_the_level(tmp_path):
         "psi_1": None,
         "level_parts": [None, 0.1, 0.1, 0.8, 0.9],
     }
-    result = {
-        "frames": 100_000,
-        "features": "handcrafted, drop_constant",
-        "twin_rule": "q",
-        "entropy_in": "separate",
-        "gamma": 0.99,
-        "updates": 49_100,
-        "tau": 0.005,
-        "splits": {"held-out": split},
-    }
+    result = dropc_run(split)
     out = tmp_path / "page.md"
     write_report({"acsf_x_s0": result}, out)
     assert "| acsf_x_s0 | held-out | 0.20 | – | 0.10 | 0.10 | 0.80 | 0.90 |" in out.read_text()
@@ -168,16 +173,7 @@ def test_page_tables_the_parts_of_the_level(tmp_path):
 def test_lagged_closed_form_table_reads_the_run_s_reach(tmp_path):
     split = {"q_hat": -0.3, "q_mc": -0.1, "abs_err": 0.19, "corr": 0.5, "goal_level": 0.18}
     lagged = {"abs_err_lagged_offset": 0.06, "goal_level_lagged_offset": 0.05}
-    result = {
-        "frames": 100_000,
-        "features": "handcrafted, drop_constant",
-        "twin_rule": "q",
-        "entropy_in": "separate",
-        "gamma": 0.99,
-        "updates": 49_100,
-        "tau": 0.005,
-        "splits": {"held-out": {**split, **lagged}},
-    }
+    result = dropc_run({**split, **lagged})
     out = tmp_path / "page.md"
     # a run measured before the lagged readings were: no row, and no table for it alone
     write_report({"old_s0": {**result, "splits": {"held-out": split}}}, out)
