@@ -194,6 +194,11 @@ ACSF_STDIN_DROPC_HOWN_TAU = metric_acsf(
 ACSF_LEARNED_STDIN = learned_metric_acsf(
     "acsf_learned_large_metric_ln_stdin", "reacher_large", extra=INPUTS["stdin"]
 )
+ACSF_LEARNED_ONLINE_STDIN = learned_metric_acsf(  # and phi regressed online (w fixed)
+    "acsf_learned_large_online_metric_ln_stdin",
+    "reacher_large",
+    extra=(*ONLINE_PHI, *INPUTS["stdin"]),
+)
 SAC_LN_OFFSET, SAC_LN_STDIN = (
     Method(f"sac_ln_{name}", REACHER_RECIPE, "sac", (*LAYER_NORM, *extra), group="metric")
     for name, extra in INPUTS.items()
@@ -386,6 +391,7 @@ METHODS = {
         SAC_LN_FASTLOOP,
         *INPUT_VARIANTS,
         ACSF_LEARNED_STDIN,
+        ACSF_LEARNED_ONLINE_STDIN,
         MW_ACSF_RESIDUAL_STDIN,
         MW_SAC_LN_STDIN,
     )
@@ -486,4 +492,6 @@ def plan() -> list[Run]:
     # stage 14: Meta-World with standardised inputs, both agents, seeds interleaved
     runs += [Run(m, s, 100_000) for s in (0, 1) for m in (MW_ACSF_RESIDUAL_STDIN, MW_SAC_LN_STDIN)]
     runs += [Run(ACSF_STDIN_DROPC_HOWN_TAU, 0, 100_000)]
+    # stage 15: learned features read with standardised inputs and phi regressed online
+    runs += [Run(ACSF_LEARNED_ONLINE_STDIN, seed, 100_000) for seed in (0, 1, 2)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

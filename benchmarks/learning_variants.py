@@ -10,6 +10,7 @@ from learning_plan import (
     ACSF_FASTLOOP,
     ACSF_FUSED,
     ACSF_LEARNED_DEFAULT,
+    ACSF_LEARNED_ONLINE_STDIN,
     ACSF_LEARNED_STDIN,
     INPUT_VARIANTS,
     RECIPE_DEFAULT,
@@ -53,8 +54,8 @@ def speed_settings_lines(results, report_frames: list[int]) -> list[str]:
 
 def input_lines(results, report_frames: list[int]) -> list[str]:
     """The section on what actor and critic read (``InputMLP``), once a run exists."""
-    learned = (ACSF_LEARNED_DEFAULT, ACSF_LEARNED_STDIN)
-    if not any(results.get(m.name) for m in (*INPUT_VARIANTS, ACSF_LEARNED_STDIN)):
+    learned = (ACSF_LEARNED_DEFAULT, ACSF_LEARNED_STDIN, ACSF_LEARNED_ONLINE_STDIN)
+    if not any(results.get(m.name) for m in (*INPUT_VARIANTS, *learned[1:])):
         return []
     lines = [
         "## What the networks read (both agents)",
@@ -71,12 +72,18 @@ def input_lines(results, report_frames: list[int]) -> list[str]:
         "= the default ACSF with psi_H regressed in a term of its own (`loss.entropy_loss=own`);",
         "`_hown_tau` = both (the lag and the drift that `critic_accuracy.md` measures, at once);",
         "`acsf_learned_large_metric_ln_stdin` = `acsf_learned_large_metric_ln` (learned phi / w,",
-        "D = 8, nothing constant to drop) with standardised inputs. Held-out success from 10",
+        "D = 8, nothing constant to drop) with standardised inputs, `_online` the same with phi",
+        "regressed on the replay's rewards during RL (w fixed). Held-out success from 10",
         "start poses per goal at 100k: `per_goal.md`.",
         "",
         f"Targets of `{RECIPE_DEFAULT.name}` against `{RECIPE_SAC.name}` (the same inputs):",
         "",
-        *targets(results, RECIPE_DEFAULT.name, RECIPE_SAC.name, (ACSF_LEARNED_STDIN.name,)),
+        *targets(
+            results,
+            RECIPE_DEFAULT.name,
+            RECIPE_SAC.name,
+            (ACSF_LEARNED_STDIN.name, ACSF_LEARNED_ONLINE_STDIN.name),
+        ),
         "",
     ]
     names = [m.name for m in (ACSF_DEFAULT, SAC_LN, *INPUT_VARIANTS, *learned)]
