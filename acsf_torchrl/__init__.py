@@ -20,9 +20,8 @@ Examples:
 
 from __future__ import annotations
 
-from typing import Any
-
-from acsf_torchrl import envs, keys
+from acsf_torchrl import keys
+from acsf_torchrl._lazy import lazy_attributes
 from acsf_torchrl.envs import FeatureRewardTransform, FeatureTransform, GoalTransform
 from acsf_torchrl.modules import (
     FeatureNet,
@@ -43,18 +42,7 @@ __version__ = "0.1.0"
 # The simulator-backed names resolve on first access, so that ``import acsf_torchrl`` does not
 # import dm_control or Meta-World (see :mod:`acsf_torchrl.envs`).
 _LAZY_ENVS = ("MetaWorldExpert", "ReacherExpert", "make_metaworld", "make_multigoal_reacher")
-
-
-def __getattr__(name: str) -> Any:
-    if name not in _LAZY_ENVS:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(envs, name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *_LAZY_ENVS})
+__getattr__, __dir__ = lazy_attributes(__name__, dict.fromkeys(_LAZY_ENVS, "acsf_torchrl.envs"))
 
 
 __all__ = [

@@ -36,6 +36,11 @@ def fmt_rate(s: dict[str, float]) -> str:
     return f"{s['median']:.1f} [{s['min']:.1f}–{s['max']:.1f}]"
 
 
+def to_sacloss(rates: dict[str, dict[str, float]], name: str) -> float:
+    """``name``'s median rate over eager ``SACLoss``'s in the same row."""
+    return rates[name]["median"] / rates["SACLoss"]["median"]
+
+
 def write_report(res: dict, out: Path) -> None:
     lines = [
         "# Throughput",
@@ -74,14 +79,12 @@ def write_report(res: dict, out: Path) -> None:
         "| env | hidden | D | SACLoss | SFSACLoss | hand-written | SFSAC / SAC | hand-written / SAC |",
         "|---|---|---|---|---|---|---|---|",
     ]
+    names = ("SACLoss", "SFSACLoss", "hand-written")
     for row in res["updates"]:
-        r = row["rates"]
-        base = r["SACLoss"]["median"]
-        lines.append(
-            f"| {row['env']} | {row['hidden']} | {row['d']} | {fmt_rate(r['SACLoss'])} | "
-            f"{fmt_rate(r['SFSACLoss'])} | {fmt_rate(r['hand-written'])} | "
-            f"{r['SFSACLoss']['median'] / base:.2f} | {r['hand-written']['median'] / base:.2f} |"
-        )
+        ratios = [f"{to_sacloss(row['rates'], n):.2f}" for n in names[1:]]
+        cells = [str(row[k]) for k in ("env", "hidden", "d")]
+        cells += [fmt_rate(row["rates"][n]) for n in names] + ratios
+        lines.append("| " + " | ".join(cells) + " |")
     lines += ["", "## torch.compile of the whole update", ""]
     lines += [
         "`torch.compile(update)` (default mode, inductor on CPU) of the full update (loss, backward,",
@@ -96,10 +99,9 @@ def write_report(res: dict, out: Path) -> None:
             lines.append(head + row["failed"])
             continue
         r = row["rates"]
-        base = r["SACLoss"]["median"]
         parts = [
-            f"{n} {fmt_rate(s)} ({s['median'] / base:.2f}x eager SACLoss)"
-            for n, s in r.items()
+            f"{n} {fmt_rate(r[n])} ({to_sacloss(r, n):.2f}x eager SACLoss)"
+            for n in r
             if n != "SACLoss"
         ]
         lines.append(
@@ -203,13 +205,10 @@ def write_report(res: dict, out: Path) -> None:
             "| hidden | SACLoss | SACLoss (loop) | SFSACLoss | SFSACLoss (loop) |",
             "|---|---|---|---|---|",
         ]
+        names = ("SACLoss", "SACLoss (loop)", "SFSACLoss", "SFSACLoss (loop)")
         for row in res["vmap"]:
             r = row["rates"]
-            base = r["SACLoss"]["median"]
-            cells = [
-                f"{fmt_rate(r[n])} ({r[n]['median'] / base:.2f})"
-                for n in ("SACLoss", "SACLoss (loop)", "SFSACLoss", "SFSACLoss (loop)")
-            ]
+            cells = [f"{fmt_rate(r[n])} ({to_sacloss(r, n):.2f})" for n in names]
             lines.append(f"| {row['hidden']} | " + " | ".join(cells) + " |")
     if "threads" in res:
         lines += [

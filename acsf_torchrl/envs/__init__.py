@@ -15,13 +15,12 @@ Examples:
 
 from __future__ import annotations
 
-import importlib
 import os
-from typing import Any
 
 # Headless by default: nothing here renders, and CI has no display.
 os.environ.setdefault("MUJOCO_GL", "disable")
 
+from acsf_torchrl._lazy import lazy_attributes
 from acsf_torchrl.envs.episode_rng import EpisodeRNGTransform
 from acsf_torchrl.envs.goal_transform import GoalTransform
 from acsf_torchrl.envs.reward_terms import RewardTermsTransform
@@ -60,16 +59,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    if name not in _LAZY:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
-    globals()[name] = value  # later lookups skip __getattr__
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *_LAZY})
+__getattr__, __dir__ = lazy_attributes(__name__, {n: f"{__name__}.{m}" for n, m in _LAZY.items()})
 
 
 __all__ = [

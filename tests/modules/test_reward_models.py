@@ -6,15 +6,8 @@ from tensordict import TensorDict
 
 import acsf_torchrl.objectives
 from acsf_torchrl import keys
-from acsf_torchrl.modules import (
-    FeatureNet,
-    JointRewardMLP,
-    LinearReward,
-    MultiHeadReward,
-    ReacherL2Features,
-    ReacherL2TaskWeights,
-    TaskWeightNet,
-)
+from acsf_torchrl.modules import FeatureNet, ReacherL2Features, ReacherL2TaskWeights, TaskWeightNet
+from acsf_torchrl.modules.reward_models import JointRewardMLP, LinearReward, MultiHeadReward
 
 OBS, ACT = 8, 2
 
