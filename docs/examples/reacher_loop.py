@@ -53,10 +53,9 @@ collector = Collector(
 )
 for data in collector:  # collect -> extend -> sample -> update
     buffer.extend(data.reshape(-1))
-    losses = loss(buffer.sample())
-    objective = sum(v for k, v in losses.items() if k.startswith("loss_"))
+    losses = loss(buffer.sample())  # SACLoss's three terms, the critic's named loss_psi
     optimizer.zero_grad()
-    objective.backward()
+    (losses["loss_psi"] + losses["loss_actor"] + losses["loss_alpha"]).backward()
     optimizer.step()
     target_update.step()
 collector.shutdown()
