@@ -7,6 +7,10 @@ from learning_critic import critic_error
 from learning_plan import REACHER_SPLITS, SPLIT_LABEL
 from learning_tables import mean_at
 
+# success means over seeds are sums of 1/12ths: ties come out of another summation order a few
+# ulps apart, and are ties
+TIE = 1e-9
+
 
 def targets(results, acsf: str, sac: str, learned: tuple[str, ...]) -> list[str]:
     """The default's targets (mean success over seeds), each met or missed, with its numbers."""
@@ -22,18 +26,28 @@ def targets(results, acsf: str, sac: str, learned: tuple[str, ...]) -> list[str]
 
     for frames in (50_000, 100_000):
         (a, na), (b, nb) = at(acsf, frames, "train"), at(sac, frames, "train")
-        ok = None if a is None or b is None else a >= b
+        ok = None if a is None or b is None else a >= b - TIE
         detail = "" if ok is None else f"{a:.2f} (n={na}) vs {b:.2f} (n={nb})"
         check(f"train-goal success at {frames // 1000}k >= `{sac}`'s", ok, detail)
     evals = sorted({f for r in results.get(acsf, {}).values() for (f, sp) in r if sp == "test"})
     evals = [f for f in evals if 10_000 <= f <= 100_000 and at(sac, f, "test")[0] is not None]
-    worse = [(f, at(acsf, f, "test")[0], at(sac, f, "test")[0]) for f in evals]
-    worse = [(f, a, b) for f, a, b in worse if a < b]
+    pairs = [(f, at(acsf, f, "test")[0], at(sac, f, "test")[0]) for f in evals]
+    worse = [(f, a, b) for f, a, b in pairs if a < b - TIE]
+    # the rest of the evaluations beside the ones below: whether the misses are a trend
+    rest = (
+        f"; above at {sum(a > b + TIE for _, a, b in pairs)},"
+        f" equal at {sum(abs(a - b) <= TIE for _, a, b in pairs)};"
+        f" mean over the {len(pairs)}: {sum(a for _, a, _ in pairs) / len(pairs):.3f} vs "
+        f"{sum(b for *_, b in pairs) / len(pairs):.3f}"
+        if pairs
+        else ""
+    )
     check(
         f"held-out success >= `{sac}`'s at every evaluation from 10k to 100k",
         None if not evals or evals[-1] < 100_000 else not worse,
         f"{len(evals)} evaluations, up to {evals[-1] // 1000}k; below at "
         + (", ".join(f"{f // 1000}k ({a:.2f} vs {b:.2f})" for f, a, b in worse) or "none")
+        + rest
         if evals
         else "",
     )
@@ -47,7 +61,7 @@ def targets(results, acsf: str, sac: str, learned: tuple[str, ...]) -> list[str]
         frames = sorted({f for r in results.get(acsf, {}).values() for (f, sp) in r if sp == split})
         final, n = at(acsf, 100_000, split)
         best = max((at(acsf, f, split)[0] for f in frames if f < 100_000), default=None)
-        ok = None if final is None or best is None else final >= best - 0.1
+        ok = None if final is None or best is None else final >= best - 0.1 - TIE
         detail = "" if ok is None else f"{final:.2f} at 100k, best before {best:.2f} (n={n})"
         check(
             f"no decay on {SPLIT_LABEL[split]} goals (100k within 0.1 of the best before)",
@@ -56,7 +70,7 @@ def targets(results, acsf: str, sac: str, learned: tuple[str, ...]) -> list[str]
         )
     for name in learned:
         (a, na), (b, nb) = at(name, 100_000, "test"), at(sac, 100_000, "test")
-        ok = None if a is None or b is None else a >= b
+        ok = None if a is None or b is None else a >= b - TIE
         detail = "" if ok is None else f"{a:.2f} (n={na}) vs {b:.2f} (n={nb})"
         check(f"learned features (`{name}`): held-out success at 100k >= `{sac}`'s", ok, detail)
     ea, eb = critic_error(acsf), critic_error(sac)

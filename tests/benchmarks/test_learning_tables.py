@@ -53,3 +53,25 @@ class TestMetaWorldTargets:
         )
         results["mw_sac_ln_stdin"][0] = both(1.0, 1.0)  # SAC now higher on reach
         assert "`mw_sac_ln_stdin` on both tasks: **missed**" in "\n".join(mw_targets(results))
+
+
+class TestHeldOutTarget:
+    def test_ties_from_another_summation_order_are_ties_and_the_rest_is_counted(self):
+        from learning_targets import targets
+
+        evals = range(10_000, 105_000, 5_000)
+        # equal means of other seed values (this page's 100k row): a few ulps apart, a tie
+        acsf = {
+            s: rows(dict.fromkeys(evals, v), "test") for s, v in enumerate((1.0, 11 / 12, 11 / 12))
+        }
+        sac = {s: rows(dict.fromkeys(evals, v), "test") for s, v in enumerate((1.0, 1.0, 10 / 12))}
+        sac[0][(50_000, "test")]["success"] = 0.5  # ACSF above at 50k
+        sac[2][(90_000, "test")]["success"] = 1.0  # ACSF below at 90k
+        assert sum(v["success"] for v in (r[(10_000, "test")] for r in acsf.values())) != sum(
+            v["success"] for v in (r[(10_000, "test")] for r in sac.values())
+        )
+        line = next(
+            x for x in targets({"a": acsf, "s": sac}, "a", "s", ()) if "every evaluation" in x
+        )
+        assert "**missed** (19 evaluations, up to 100k; below at 90k (0.94 vs 1.00);" in line
+        assert "above at 1, equal at 17;" in line
