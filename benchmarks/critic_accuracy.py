@@ -17,8 +17,9 @@ feature, and the constant feature's ``psi_1`` with its exact value ``1 / (1 - ga
 and with what Polyak-averaged bootstrapping reaches after ``U`` updates from 0,
 ``(1 - (1 - tau (1 - gamma))^U) / (1 - gamma)``, to show how much of the error is plain
 under-convergence; with standardised features it also reads ``Q`` with the closed-form part
-(a dropped constant's and the features' offset's successor value) lagging that much. One single-sample return per state: noisy per state, unbiased on
-average over the 2000 states of a split.
+(a dropped constant's and the features' offset's successor value) lagging that much. One
+single-sample return per state: noisy per state, unbiased on average over the 2000 states of
+a split.
 
 It needs a run's checkpoint, which is not committed, so each run's numbers are saved beside
 its ``eval.csv`` as ``<run>/critic_accuracy.json`` (committed) when first measured, and

@@ -46,7 +46,7 @@ from learning_plan import (
 from learning_plots import plot
 from learning_results import collect_results, frames_done, unavailable
 from learning_tables import agreement, mean_at, table, tables, window_mean
-from learning_targets import TIE, targets
+from learning_targets import at_least, targets
 from learning_variants import input_lines, speed_settings_lines
 
 
@@ -97,7 +97,7 @@ def mw_targets(results) -> list[str]:
                 verdicts.append(None)
                 cells.append(f"{task} n={na} vs n={nb}")
                 continue
-            verdicts.append(a >= b - TIE)
+            verdicts.append(at_least(a, b))
             cells.append(f"{task} {a:.2f} (n={na}) vs {b:.2f} (n={nb})")
         verdict = (
             "not measured yet" if None in verdicts else "met" if all(verdicts) else "**missed**"

@@ -12,6 +12,11 @@ from learning_tables import mean_at
 TIE = 1e-9
 
 
+def at_least(a: float, b: float) -> bool:
+    """``a >= b`` with equal means (within :data:`TIE`) counted as ties."""
+    return a >= b - TIE
+
+
 def targets(results, acsf: str, sac: str, learned: tuple[str, ...]) -> list[str]:
     """The default's targets (mean success over seeds), each met or missed, with its numbers."""
 
@@ -26,17 +31,17 @@ def targets(results, acsf: str, sac: str, learned: tuple[str, ...]) -> list[str]
 
     for frames in (50_000, 100_000):
         (a, na), (b, nb) = at(acsf, frames, "train"), at(sac, frames, "train")
-        ok = None if a is None or b is None else a >= b - TIE
+        ok = None if a is None or b is None else at_least(a, b)
         detail = "" if ok is None else f"{a:.2f} (n={na}) vs {b:.2f} (n={nb})"
         check(f"train-goal success at {frames // 1000}k >= `{sac}`'s", ok, detail)
     evals = sorted({f for r in results.get(acsf, {}).values() for (f, sp) in r if sp == "test"})
     evals = [f for f in evals if 10_000 <= f <= 100_000 and at(sac, f, "test")[0] is not None]
     pairs = [(f, at(acsf, f, "test")[0], at(sac, f, "test")[0]) for f in evals]
-    worse = [(f, a, b) for f, a, b in pairs if a < b - TIE]
+    worse = [(f, a, b) for f, a, b in pairs if not at_least(a, b)]
     # the rest of the evaluations beside the ones below: whether the misses are a trend
     rest = (
-        f"; above at {sum(a > b + TIE for _, a, b in pairs)},"
-        f" equal at {sum(abs(a - b) <= TIE for _, a, b in pairs)};"
+        f"; above at {sum(not at_least(b, a) for _, a, b in pairs)},"
+        f" equal at {sum(at_least(a, b) and at_least(b, a) for _, a, b in pairs)};"
         f" mean over the {len(pairs)}: {sum(a for _, a, _ in pairs) / len(pairs):.3f} vs "
         f"{sum(b for *_, b in pairs) / len(pairs):.3f}"
         if pairs
@@ -61,7 +66,7 @@ def targets(results, acsf: str, sac: str, learned: tuple[str, ...]) -> list[str]
         frames = sorted({f for r in results.get(acsf, {}).values() for (f, sp) in r if sp == split})
         final, n = at(acsf, 100_000, split)
         best = max((at(acsf, f, split)[0] for f in frames if f < 100_000), default=None)
-        ok = None if final is None or best is None else final >= best - 0.1 - TIE
+        ok = None if final is None or best is None else at_least(final, best - 0.1)
         detail = "" if ok is None else f"{final:.2f} at 100k, best before {best:.2f} (n={n})"
         check(
             f"no decay on {SPLIT_LABEL[split]} goals (100k within 0.1 of the best before)",
@@ -70,7 +75,7 @@ def targets(results, acsf: str, sac: str, learned: tuple[str, ...]) -> list[str]
         )
     for name in learned:
         (a, na), (b, nb) = at(name, 100_000, "test"), at(sac, 100_000, "test")
-        ok = None if a is None or b is None else a >= b - TIE
+        ok = None if a is None or b is None else at_least(a, b)
         detail = "" if ok is None else f"{a:.2f} (n={na}) vs {b:.2f} (n={nb})"
         check(f"learned features (`{name}`): held-out success at 100k >= `{sac}`'s", ok, detail)
     ea, eb = critic_error(acsf), critic_error(sac)
