@@ -62,7 +62,8 @@ def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
     (calls/s medians): end-to-end runs are too noisy here to resolve a few percent.
 
     The recipe's SAC at the benchmark's sizes: the finiteness guard of the update (sum per
-    tensor first vs ``isfinite`` per tensor, on the gradients of one real backward), Adam's
+    tensor first vs ``isfinite`` per tensor, on the gradients of one real backward; losses and
+    gradients in one test vs two), the critic-target update (``FastSoftUpdate``), Adam's
     step (``foreach=True`` vs a loop), collector batches of 200 frames (``track_traj_ids=False``
     vs the default; ``SamplingPolicy`` vs the actor), 64 replay batches of 256 from 5000 frames;
     and the recipe's ACSF update (eq. 8's task weights with the constant feature dropped, as
@@ -73,11 +74,13 @@ def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
     from throughput_updates import make_batch
     from torchrl.collectors import Collector
     from torchrl.envs import Compose, RewardSum, TransformedEnv
+    from torchrl.objectives import SoftUpdate
 
     from acsf_torchrl.envs import make_multigoal_reacher
     from acsf_torchrl.modules import sampling_policy
     from acsf_torchrl.training import guards
     from acsf_torchrl.training.agent import make_agent_and_loss, make_replay_buffer, sample_batches
+    from acsf_torchrl.training.soft_update import FastSoftUpdate
 
     env = TransformedEnv(make_multigoal_reacher("train", seed=0), Compose(RewardSum()))
     actor, loss = make_agent_and_loss(  # the recipe's sizes; Q without layer norm, as measured
@@ -91,6 +94,11 @@ def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
     out = loss(make_batch(8, 2, 2, 4))
     sum(v for k, v in out.items() if k.startswith("loss_")).backward()
     grads = [(n, p.grad) for n, p in loss.named_parameters()]
+
+    def guard_twice() -> None:  # the update guard before: losses, then gradients, two syncs
+        losses = ((k, v) for k, v in out.items() if k.startswith("loss_"))
+        guards.check_finite(losses, what="losses", where="here")
+        guards.check_finite(((n, p.grad) for n, p in loss.named_parameters()), what="g", where="")
 
     def isfinite_per_tensor() -> None:  # the guard before: one isfinite().all() per tensor
         named = [(n, t) for n, t in grads if t is not None and t.is_floating_point()]
@@ -120,6 +128,14 @@ def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
             "after: check_finite (sum first)": lambda: guards.check_finite(
                 grads, what="gradients", where="here"
             ),
+        },
+        "update guard (losses and gradients)": {
+            "before: two checks": guard_twice,
+            "after: check_update (one)": lambda: guards.check_update(out, loss, step=0),
+        },
+        "critic-target update": {
+            "before: SoftUpdate.step": SoftUpdate(loss, tau=0.005).step,
+            "after: FastSoftUpdate.step": FastSoftUpdate(loss, tau=0.005).step,
         },
         "Adam step": {
             "before: foreach=False": adam[False].step,

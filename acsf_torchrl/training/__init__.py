@@ -18,6 +18,7 @@ Modules:
 - :mod:`~acsf_torchrl.training.run_state`: a run's checkpoint and the agent it rebuilds;
 - :mod:`~acsf_torchrl.training.config`: config checks, the run record, the resume check;
 - :mod:`~acsf_torchrl.training.guards`: NaN / infinity checks that stop a run;
+- :mod:`~acsf_torchrl.training.soft_update`: the critic-target update (``FastSoftUpdate``);
 - :mod:`~acsf_torchrl.training.records`: logger, ``eval.csv``, learning-curve plots.
 
 The evaluation protocol itself is :func:`acsf_torchrl.evaluation.evaluate_episodes`.

@@ -26,9 +26,11 @@ def check_finite(
     per tensor; ``None`` and integer tensors are skipped).
     """
     named = [(n, t) for n, t in named if t is not None and t.is_floating_point()]
-    bad = nonfinite(named)
-    if not bad:
-        return
+    if bad := nonfinite(named):
+        _refuse(what, bad, where)
+
+
+def _refuse(what: str, bad: list[Any], where: str) -> None:
     more = f" (and {len(bad) - 4} more)" if len(bad) > 4 else ""
     names = ", ".join(repr(name) for name in bad[:4])
     raise NonFiniteError(f"non-finite {what} {names}{more} {where}.")
@@ -47,11 +49,15 @@ def check_transitions(data: TensorDictBase, *, frames: int) -> None:
 def check_update(
     losses: Mapping[str, torch.Tensor] | TensorDictBase, module: torch.nn.Module, *, step: int
 ) -> None:
-    """Refuses an update whose ``loss_*`` or gradients are not finite, before ``optimizer.step()``."""
+    """Refuses an update whose ``loss_*`` or gradients are not finite, before ``optimizer.step()``.
+
+    Losses and gradients in one test (one device sync per update); non-finite losses are
+    named first, as the cause of the gradients that follow them.
+    """
     where = f"at update {step}: stopped before optimizer.step(), the last checkpoint is untouched"
-    check_finite(
-        ((k, v) for k, v in losses.items() if k.startswith("loss_")), what="losses", where=where
-    )
-    check_finite(
-        ((n, p.grad) for n, p in module.named_parameters()), what="gradients of", where=where
-    )
+    named = [(("losses", k), v) for k, v in losses.items() if k.startswith("loss_")]
+    named += [(("gradients of", n), p.grad) for n, p in module.named_parameters()]
+    bad = nonfinite([(n, t) for n, t in named if t is not None and t.is_floating_point()])
+    if bad:
+        what = bad[0][0]
+        _refuse(what, [name for kind, name in bad if kind == what], where)

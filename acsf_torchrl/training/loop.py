@@ -30,7 +30,6 @@ from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from torch.profiler import record_function
 from torchrl.envs import TransformedEnv
-from torchrl.objectives import SoftUpdate
 
 from acsf_torchrl import keys
 from acsf_torchrl.envs.transforms import GoalRelabel
@@ -59,6 +58,7 @@ from acsf_torchrl.training.config import (
     write_run_record,
 )
 from acsf_torchrl.training.features import feature_scaler
+from acsf_torchrl.training.soft_update import FastSoftUpdate
 
 __all__ = ["PHASES", "RUN_SETTINGS", "SETTING_DEFAULTS", "LoopTimes", "crossed", "run", "train"]
 
@@ -250,7 +250,7 @@ def train(
         if cfg.compile.compile
         else loss_module
     )
-    target_updater = SoftUpdate(loss_module, tau=cfg.optim.tau)
+    target_updater = FastSoftUpdate(loss_module, tau=cfg.optim.tau)
     # fused: one kernel over every parameter instead of a loop of small ops per tensor
     fused = bool(cfg.optim.get("fused", False))
     optimizer = torch.optim.Adam(loss_module.parameters(), lr=cfg.optim.lr, fused=fused)
@@ -330,6 +330,8 @@ def train(
         return LoopTimes()
     logger = records.run_logger(cfg, out, agent, state=saved_logger)  # a resume continues it
 
+    max_grad_norm = cfg.optim.max_grad_norm
+
     def update(batch: TensorDictBase, step: int) -> TensorDictBase:
         phi_fit = None
         if phi_loss is not None:  # phi regressed on this batch's rewards, then its features used
@@ -344,8 +346,8 @@ def train(
         optimizer.zero_grad(set_to_none=True)
         schedule.objective(loss_td, step).backward()
         guards.check_update(loss_td, loss_module, step=step)
-        if cfg.optim.max_grad_norm is not None:
-            torch.nn.utils.clip_grad_norm_(loss_module.parameters(), cfg.optim.max_grad_norm)
+        if max_grad_norm is not None:
+            torch.nn.utils.clip_grad_norm_(loss_module.parameters(), max_grad_norm)
         optimizer.step()
         if schedule.update_target(step):
             target_updater.step()
