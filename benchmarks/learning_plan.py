@@ -194,6 +194,15 @@ ACSF_STDIN_DROPC_HOWN_TAU = metric_acsf(
 ACSF_LEARNED_STDIN = learned_metric_acsf(
     "acsf_learned_large_metric_ln_stdin", "reacher_large", extra=INPUTS["stdin"]
 )
+# relabelling on the recipe default: a quarter of each batch given a goal drawn over the goal
+# space (the held-out goals' region included), exact for SF. On raw inputs, half of each
+# batch so relabelled learned faster to 20k and ended lower (acsf_metric_ln_relabel_space)
+SPACE_RELABEL = ("replay_buffer.relabel_goals=0.25", "replay_buffer.relabel_from=goal_space")
+ACSF_STDIN_DROPC_RELABEL = metric_acsf(
+    "acsf_metric_ln_stdin_dropc_relabel",
+    scaling="drop_constant",
+    extra=(*INPUTS["stdin"], *SPACE_RELABEL),
+)
 ACSF_LEARNED_ONLINE_STDIN = learned_metric_acsf(  # and phi regressed online (w fixed)
     "acsf_learned_large_online_metric_ln_stdin",
     "reacher_large",
@@ -236,6 +245,7 @@ INPUT_VARIANTS = (
     SAC_LN_STDIN_TAU,
     ACSF_STDIN_DROPC_HOWN,
     ACSF_STDIN_DROPC_HOWN_TAU,
+    ACSF_STDIN_DROPC_RELABEL,
 )
 
 
@@ -265,13 +275,8 @@ METRIC_ABLATIONS = (
 SAC_TANH = Method(
     "sac_tanh_critic", REACHER_RECIPE, "sac", ("network.critic_activation=tanh", *NO_LAYER_NORM)
 )
-ACSF_LEARNED = Method(
-    "acsf_learned",
-    REACHER_RECIPE,
-    "acsf",
-    ("features=learned", *PAPER_LOSS),  # features_checkpoint=, feature_dim= added by command()
-    learned="reacher",
-)
+LEARNED_PAPER = ("features=learned", *PAPER_LOSS)  # features_checkpoint=, feature_dim=: command()
+ACSF_LEARNED = Method("acsf_learned", REACHER_RECIPE, "acsf", LEARNED_PAPER, learned="reacher")
 # twin rule x entropy placement; (feature_mean, separate) is ACSF above
 ABLATIONS = tuple(
     Method(
@@ -297,12 +302,7 @@ ABLATIONS = tuple(
     )
 )
 MW_ACSF = Method(
-    "mw_acsf_learned",
-    METAWORLD_RECIPE,
-    "acsf",
-    ("features=learned", *PAPER_LOSS),
-    "metaworld",
-    "metaworld",
+    "mw_acsf_learned", METAWORLD_RECIPE, "acsf", LEARNED_PAPER, "metaworld", "metaworld"
 )
 MW_SAC = Method("mw_sac", METAWORLD_RECIPE, "sac", NO_LAYER_NORM, group="metaworld")
 MW_SAC_TANH = Method(
@@ -494,4 +494,6 @@ def plan() -> list[Run]:
     runs += [Run(ACSF_STDIN_DROPC_HOWN_TAU, 0, 100_000)]
     # stage 15: learned features read with standardised inputs and phi regressed online
     runs += [Run(ACSF_LEARNED_ONLINE_STDIN, seed, 100_000) for seed in (0, 1, 2)]
+    # stage 16: the default with a quarter of each batch relabelled over the goal space
+    runs += [Run(ACSF_STDIN_DROPC_RELABEL, seed, 100_000) for seed in (0, 1, 2)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
