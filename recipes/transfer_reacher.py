@@ -83,7 +83,12 @@ from acsf_torchrl.envs import (
 from acsf_torchrl.modules import FeatureStandardizer, ReacherL2Features, ReacherL2TaskWeights
 from acsf_torchrl.training.agent import get_device
 from acsf_torchrl.training.records import append_csv
-from acsf_torchrl.training.run_state import checkpoint_sizes, find_checkpoint, load_agent
+from acsf_torchrl.training.run_state import (
+    checkpoint_sizes,
+    find_checkpoint,
+    load_agent,
+    load_state,
+)
 from acsf_torchrl.transfer import (
     FixedTaskWeights,
     GPIPolicy,
@@ -389,9 +394,17 @@ def main(cfg: DictConfig) -> None:
 
 
 def training_seed(run_dir: str) -> str:
-    """The seed a recipe run was trained with, from the config hydra saved beside it."""
+    """The seed a recipe run was trained with: from its run record, else from its checkpoint's
+    settings (an agent copied without its run folder keeps only the latter)."""
     saved = Path(run_dir) / ".hydra" / "config.yaml"
-    return str(OmegaConf.load(saved).seed) if saved.is_file() else "unknown"
+    if saved.is_file():
+        return str(OmegaConf.load(saved).seed)
+    for ckpt_dir in sorted(Path(run_dir).glob("*/checkpoint")):
+        if (found := find_checkpoint(ckpt_dir)) is not None:
+            seed = load_state(found).get("settings", {}).get("seed")
+            if seed is not None:
+                return str(seed)
+    return "unknown"
 
 
 def write_results(

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import shutil
+
 from recipe_runner import run_recipe
 
 
@@ -22,6 +24,8 @@ class TestTransferReacherRecipe:
                 "env.max_episode_steps=20",
                 "eval.every_frames=200",
             )
+        # an agent copied without its run record: the seed comes from its checkpoint
+        shutil.rmtree(sac_dir / ".hydra")
         results = tmp_path / "transfer.md"
         run_recipe(
             run_dir,
