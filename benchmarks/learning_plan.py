@@ -494,6 +494,6 @@ def plan() -> list[Run]:
     runs += [Run(ACSF_STDIN_DROPC_HOWN_TAU, 0, 100_000)]
     # stage 15: learned features read with standardised inputs and phi regressed online
     runs += [Run(ACSF_LEARNED_ONLINE_STDIN, seed, 100_000) for seed in (0, 1, 2)]
-    # stage 16: the default with a quarter of each batch relabelled over the goal space
-    runs += [Run(ACSF_STDIN_DROPC_RELABEL, seed, 100_000) for seed in (0, 1, 2)]
+    # stage 16: seed 0 learned faster to 20k, then stayed below the default to 70k: no more
+    runs += [Run(ACSF_STDIN_DROPC_RELABEL, 0, 100_000)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

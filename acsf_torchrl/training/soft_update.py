@@ -11,14 +11,13 @@ __all__ = ["FastSoftUpdate"]
 class FastSoftUpdate(SoftUpdate):
     """``SoftUpdate`` (same arguments, state and targets), its ``step`` one ``lerp_`` per pair.
 
-    TorchRL's ``step`` reads every parameter's ``.data`` and checks it per pair, about
-    0.1 ms of Python per update at the recipes' sizes (``docs/results/profile.md``); this one
-    pairs the same targets with the same sources (fetched afresh each step, so a loss moved
-    with ``.to()`` is followed) and moves them with the same ``lerp_`` under ``no_grad``: the
-    same numbers.
+    TorchRL's ``step`` reads every parameter's ``.data`` and checks it per pair (what that
+    costs per update: ``docs/results/profile.md``, the changes one by one); this one pairs the
+    same targets with the same sources (fetched afresh each step, so a loss moved with
+    ``.to()`` is followed) and moves them with the same ``lerp_`` under ``no_grad``: the same
+    numbers.
 
     Examples:
-        >>> from torch import nn
         >>> from tensordict.nn import TensorDictModule
         >>> from torchrl.modules import MLP
         >>> from torchrl.objectives import SACLoss
