@@ -25,9 +25,12 @@ def check_finite(
     One device sync when all are finite (:func:`acsf_torchrl._finite.nonfinite`: one ``sum``
     per tensor; ``None`` and integer tensors are skipped).
     """
-    named = [(n, t) for n, t in named if t is not None and t.is_floating_point()]
-    if bad := nonfinite(named):
+    if bad := _nonfinite_floats(named):
         _refuse(what, bad, where)
+
+
+def _nonfinite_floats(named: Iterable[tuple[Any, torch.Tensor | None]]) -> list[Any]:
+    return nonfinite([(n, t) for n, t in named if t is not None and t.is_floating_point()])
 
 
 def _refuse(what: str, bad: list[Any], where: str) -> None:
@@ -57,7 +60,6 @@ def check_update(
     where = f"at update {step}: stopped before optimizer.step(), the last checkpoint is untouched"
     named = [(("losses", k), v) for k, v in losses.items() if k.startswith("loss_")]
     named += [(("gradients of", n), p.grad) for n, p in module.named_parameters()]
-    bad = nonfinite([(n, t) for n, t in named if t is not None and t.is_floating_point()])
-    if bad:
+    if bad := _nonfinite_floats(named):
         what = bad[0][0]
         _refuse(what, [name for kind, name in bad if kind == what], where)
