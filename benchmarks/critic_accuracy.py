@@ -139,7 +139,8 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
         _, w_net, _ = load_features(lp.RUNS / "features" / name, dim, "cpu")
         if residual:  # w' = (w, 1): Q = psi . w' counts the residual's successor too
             w_net = ResidualTaskWeights(w_net)
-    actor, loss, state = load_agent(ckpt, action_spec=env.action_spec, task_weights=w_net)
+    phi = ReacherL2Features() if features == "handcrafted" else None  # psi's baseline reads it
+    actor, loss, state = load_agent(ckpt, action_spec=env.action_spec, task_weights=w_net, phi=phi)
     gamma = float(state["sizes"]["gamma"])
     # standardised features: Q = psi' . w' + the constant part's closed-form value (no
     # termination in the reacher); psi' has no per-feature Monte Carlo table here

@@ -160,36 +160,29 @@ ACSF_OFFSET, ACSF_STDIN = (
     metric_acsf(f"acsf_metric_ln_{name}", scaling="none", extra=extra)
     for name, extra in INPUTS.items()
 )
+
+
 # standardised inputs with eq. 8's constant feature's successor in closed form: SAC's precision
 # rose with standardised inputs on seed 0, ACSF's did not (per_goal.md)
-ACSF_STDIN_DROPC = metric_acsf(
-    "acsf_metric_ln_stdin_dropc", scaling="drop_constant", extra=INPUTS["stdin"]
-)
+def _stdin_dropc(suffix: str, *extra: str) -> Method:
+    name = f"acsf_metric_ln_stdin_dropc{suffix}"
+    return metric_acsf(name, scaling="drop_constant", extra=(*INPUTS["stdin"], *extra))
+
+
+ACSF_STDIN_DROPC = _stdin_dropc("")
 # a 4x faster critic target: psi's components are ~1 / (1 - gamma) times a feature, and
 # Polyak-averaged bootstrapping closes a fraction tau (1 - gamma) of their gap per update; near
 # the goal psi_mu ~ g / (1 - gamma), whose lag shows as a Q bias per goal (critic_accuracy.md)
 FAST_TARGET = ("optim.tau=0.02",)
-ACSF_STDIN_DROPC_TAU = metric_acsf(
-    "acsf_metric_ln_stdin_dropc_tau",
-    scaling="drop_constant",
-    extra=(*INPUTS["stdin"], *FAST_TARGET),
-)
+ACSF_STDIN_DROPC_TAU = _stdin_dropc("_tau", *FAST_TARGET)
 # psi_H regressed on its own: does Q's held-out bias come from psi_H and psi_{||mu||^2}
 # drifting by opposite amounts (their weights, 1 and -1, are the same for every goal, so the
 # in-Q loss sees only their difference)? Seed 0: the drift goes, most of the bias stays
-ACSF_STDIN_DROPC_HOWN = metric_acsf(
-    "acsf_metric_ln_stdin_dropc_hown",
-    scaling="drop_constant",
-    extra=(*INPUTS["stdin"], "loss.entropy_loss=own"),
-)
+ACSF_STDIN_DROPC_HOWN = _stdin_dropc("_hown", "loss.entropy_loss=own")
 # both at once: the faster target (psi's learned parts no longer lag the closed-form constant:
 # critic_accuracy.md, "The closed form against the learned parts' lag") and psi_H on its own
 # (no drift of psi_H against psi_||mu||^2). Seed 0: the critic's error fell, success too
-ACSF_STDIN_DROPC_HOWN_TAU = metric_acsf(
-    "acsf_metric_ln_stdin_dropc_hown_tau",
-    scaling="drop_constant",
-    extra=(*INPUTS["stdin"], "loss.entropy_loss=own", *FAST_TARGET),
-)
+ACSF_STDIN_DROPC_HOWN_TAU = _stdin_dropc("_hown_tau", "loss.entropy_loss=own", *FAST_TARGET)
 # the learned-feature default with standardised inputs (no constant feature to drop)
 ACSF_LEARNED_STDIN = learned_metric_acsf(
     "acsf_learned_large_metric_ln_stdin", "reacher_large", extra=INPUTS["stdin"]
@@ -198,11 +191,10 @@ ACSF_LEARNED_STDIN = learned_metric_acsf(
 # space (the held-out goals' region included), exact for SF. On raw inputs, half of each
 # batch so relabelled learned faster to 20k and ended lower (acsf_metric_ln_relabel_space)
 SPACE_RELABEL = ("replay_buffer.relabel_goals=0.25", "replay_buffer.relabel_from=goal_space")
-ACSF_STDIN_DROPC_RELABEL = metric_acsf(
-    "acsf_metric_ln_stdin_dropc_relabel",
-    scaling="drop_constant",
-    extra=(*INPUTS["stdin"], *SPACE_RELABEL),
-)
+ACSF_STDIN_DROPC_RELABEL = _stdin_dropc("_relabel", *SPACE_RELABEL)
+# psi on the successor features of staying put (network.psi_baseline, SuccessorBaseline): psi's
+# MLP learns what moving changes, no component is bootstrapped up from 0 to ~phi / (1 - gamma)
+ACSF_STDIN_DROPC_BASE = _stdin_dropc("_base", "network.psi_baseline=true")
 ACSF_LEARNED_ONLINE_STDIN = learned_metric_acsf(  # and phi regressed online (w fixed)
     "acsf_learned_large_online_metric_ln_stdin",
     "reacher_large",
@@ -246,6 +238,7 @@ INPUT_VARIANTS = (
     ACSF_STDIN_DROPC_HOWN,
     ACSF_STDIN_DROPC_HOWN_TAU,
     ACSF_STDIN_DROPC_RELABEL,
+    ACSF_STDIN_DROPC_BASE,
 )
 
 
@@ -496,4 +489,6 @@ def plan() -> list[Run]:
     runs += [Run(ACSF_LEARNED_ONLINE_STDIN, seed, 100_000) for seed in (0, 1, 2)]
     # stage 16: seed 0 learned faster to 20k, then stayed below the default to 70k: no more
     runs += [Run(ACSF_STDIN_DROPC_RELABEL, 0, 100_000)]
+    # stage 17: psi on the successor features of staying put, 3 seeds
+    runs += [Run(ACSF_STDIN_DROPC_BASE, seed, 100_000) for seed in (0, 1, 2)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

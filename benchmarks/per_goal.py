@@ -48,7 +48,7 @@ from acsf_torchrl.envs import (
     reacher_final_distance,
 )
 from acsf_torchrl.evaluation import evaluate_episodes
-from acsf_torchrl.modules import FeatureStandardizer, ReacherL2TaskWeights
+from acsf_torchrl.modules import FeatureStandardizer, ReacherL2Features, ReacherL2TaskWeights
 from acsf_torchrl.training.run_state import find_checkpoint, load_agent, load_state
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -137,7 +137,8 @@ def measure(run_dir: Path, *, poses: int = POSES) -> dict:
         max_episode_steps=steps, frame_skip=int(settings["env.frame_skip"])
     )
     w_net = ReacherL2TaskWeights() if agent == "acsf" else None
-    actor, loss, _ = load_agent(ckpt, action_spec=env.action_spec, task_weights=w_net)
+    phi = ReacherL2Features() if agent == "acsf" else None  # psi's baseline reads it
+    actor, loss, _ = load_agent(ckpt, action_spec=env.action_spec, task_weights=w_net, phi=phi)
     scaler = state.get("feature_scaler")
     scaler = None if scaler is None else FeatureStandardizer.from_state_dict(scaler)
     gamma = float(state["sizes"]["gamma"])

@@ -214,6 +214,7 @@ def main(cfg: DictConfig) -> None:
         run_dir / "acsf" / "checkpoint",
         action_spec=spec,
         task_weights=ReacherL2TaskWeights(),
+        phi=ReacherL2Features(),  # read by psi's baseline, if the run has one
         device=device,
     )
     sac_actor, sac_critic = None, "no SAC checkpoint"

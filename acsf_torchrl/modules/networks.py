@@ -22,6 +22,7 @@ from torch.nn.utils.parametrizations import weight_norm as _weight_norm
 
 from acsf_torchrl import keys
 from acsf_torchrl.modules.input_mlp import make_mlp
+from acsf_torchrl.modules.psi_baseline import BaselinedMLP, SuccessorBaseline
 
 __all__ = ["FeatureNet", "SuccessorFeatureNet", "TaskWeightNet"]
 
@@ -161,6 +162,10 @@ class SuccessorFeatureNet(TensorDictModule):
             (:class:`~acsf_torchrl.modules.input_mlp.InputMLP`).
         standardize_inputs: standardise psi's inputs with fixed statistics (``InputMLP``,
             set by :func:`~acsf_torchrl.modules.input_mlp.calibrate_inputs`).
+        baseline: psi is ``baseline(s) + MLP(s, a, g)``, the MLP learning what moving changes
+            (:class:`~acsf_torchrl.modules.psi_baseline.SuccessorBaseline`, whose outputs must
+            be psi's); the module is then a
+            :class:`~acsf_torchrl.modules.psi_baseline.BaselinedMLP`.
         observation_key: key of ``s``.
         action_key: key of ``a``.
         goal_key: key of ``g``.
@@ -207,12 +212,19 @@ class SuccessorFeatureNet(TensorDictModule):
         layer_norm: bool = False,
         goal_offset: Sequence[int] | None = None,
         standardize_inputs: bool = False,
+        baseline: SuccessorBaseline | None = None,
         observation_key: NestedKey = keys.OBSERVATION,
         action_key: NestedKey = keys.ACTION,
         goal_key: NestedKey = keys.GOAL,
         out_key: NestedKey = keys.SUCCESSOR_FEATURES,
     ) -> None:
         out_features = feature_dim + int(entropy_component)
+        if baseline is not None and baseline.out_features != out_features:
+            raise ValueError(
+                f"the baseline has {baseline.out_features} outputs, psi {out_features} "
+                f"(feature_dim={feature_dim}, entropy_component={entropy_component}): expected "
+                "the same."
+            )
         in_features = observation_dim + action_dim + goal_dim
         if goal_dim < 0:
             raise ValueError(f"goal_dim must be >= 0 (0: goal-free), got {goal_dim}.")
@@ -226,6 +238,8 @@ class SuccessorFeatureNet(TensorDictModule):
             goal_dim=goal_dim,
             standardize=standardize_inputs,
         )
+        if baseline is not None:
+            module = BaselinedMLP(module, baseline)
         in_keys = [observation_key, action_key] + ([goal_key] if goal_dim else [])
         super().__init__(module, in_keys=in_keys, out_keys=[out_key])
         self.feature_dim = feature_dim

@@ -21,6 +21,7 @@ from torch.nn import functional as F
 from torchrl.modules import MLP
 
 from acsf_torchrl.modules.input_mlp import InputMLP
+from acsf_torchrl.modules.psi_baseline import BaselinedMLP
 
 __all__ = ["ELEMENTWISE", "stacked_forward"]
 
@@ -69,7 +70,8 @@ def stacked_forward(network: TensorDictModuleBase) -> StackedForward | None:
     inputs. Supported: a :class:`~tensordict.nn.TensorDictModule` (not a subclass that
     changes ``forward``) with one output key around a TorchRL ``MLP`` (its inputs
     concatenated; an :class:`~acsf_torchrl.modules.input_mlp.InputMLP` prepares them its
-    way) or an ``nn.Sequential`` reading one key, made of ``Linear``,
+    way; a :class:`~acsf_torchrl.modules.psi_baseline.BaselinedMLP` adds its baseline) or an
+    ``nn.Sequential`` reading one key, made of ``Linear``,
     ``LayerNorm`` (one normalised dimension) and :data:`ELEMENTWISE` activations. Returns
     ``None`` for any other network: the caller keeps TorchRL's ``vmap``.
 
@@ -97,7 +99,9 @@ def stacked_forward(network: TensorDictModuleBase) -> StackedForward | None:
         return None
     if type(network).forward is not TensorDictModule.forward:
         return None
-    module = network.module
+    module, baseline, prefix = network.module, None, ("module",)
+    if isinstance(module, BaselinedMLP):  # the MLP's pass, then its baseline added
+        module, baseline, prefix = module.mlp, module.baseline, ("module", "mlp")
     if not _supported_layers(module):
         return None
     if len(network.in_keys) > 1 and not isinstance(module, MLP):
@@ -115,7 +119,7 @@ def stacked_forward(network: TensorDictModuleBase) -> StackedForward | None:
             else "layer_norm"
             if isinstance(layer, nn.LayerNorm)
             else "elementwise",
-            ("module", name),
+            (*prefix, name),
             layer,
         )
         for name, layer in module.named_children()
@@ -126,12 +130,12 @@ def stacked_forward(network: TensorDictModuleBase) -> StackedForward | None:
         n, batch = params.batch_size[0], x.shape[:-1]
         h = x.reshape(1, -1, x.shape[-1]).expand(n, -1, -1)  # [n, N, in], no copy
         if standardize:
-            loc, scale = params.get(("module", "input_loc")), params.get(("module", "input_scale"))
+            loc, scale = params.get((*prefix, "input_loc")), params.get((*prefix, "input_scale"))
             h = (h - loc.unsqueeze(1)) / scale.unsqueeze(1)
-        for kind, prefix, layer in layers:
+        for kind, name, layer in layers:
             if kind == "linear":
-                weight = params.get((*prefix, "weight")).transpose(-1, -2)
-                bias = params.get((*prefix, "bias"), None)
+                weight = params.get((*name, "weight")).transpose(-1, -2)
+                bias = params.get((*name, "bias"), None)
                 h = (
                     torch.bmm(h, weight)
                     if bias is None
@@ -140,10 +144,16 @@ def stacked_forward(network: TensorDictModuleBase) -> StackedForward | None:
             elif kind == "layer_norm":
                 h = F.layer_norm(h, layer.normalized_shape, eps=layer.eps)
                 if layer.weight is not None:  # the per-critic affine part
-                    weight, bias = params.get((*prefix, "weight")), params.get((*prefix, "bias"))
+                    weight, bias = params.get((*name, "weight")), params.get((*name, "bias"))
                     h = torch.addcmul(bias.unsqueeze(1), h, weight.unsqueeze(1))
             else:
                 h = layer(h)
+        if baseline is not None:  # [1, N, D] @ [n, D, out]: each set's copy of the buffers
+            phi = baseline.features(tensordict.get(in_keys[0]))
+            weight, bias = (params.get(("module", "baseline", b)) for b in ("weight", "bias"))
+            h = h + torch.baddbmm(
+                bias.unsqueeze(1), phi.reshape(1, -1, phi.shape[-1]).expand(n, -1, -1), weight
+            )
         out = h.reshape(n, *batch, h.shape[-1])
         return TensorDict({out_key: out}, batch_size=[n, *batch], device=out.device)
 

@@ -23,7 +23,8 @@ from torchrl.objectives import LossModule
 
 from acsf_torchrl import keys
 from acsf_torchrl.modules import SuccessorFeatureNet, calibrate_inputs, make_actor
-from acsf_torchrl.modules.feature_scaling import random_transitions
+from acsf_torchrl.modules.feature_scaling import FeatureStandardizer, random_transitions
+from acsf_torchrl.modules.psi_baseline import SuccessorBaseline, state_features
 from acsf_torchrl.objectives import BatchedSACLoss, SFSACLoss
 
 __all__ = [
@@ -145,6 +146,9 @@ def make_agent_and_loss(
     standardize_inputs: bool = False,
     input_batch: TensorDictBase | None = None,
     deactivate_vmap: bool = False,
+    psi_baseline: bool = False,
+    phi: TensorDictModule | None = None,
+    feature_scaler: FeatureStandardizer | None = None,
 ) -> tuple[TensorDictModule, LossModule]:
     """Actor and loss for ``agent``: SF-SAC on the features, or SAC on the true reward.
 
@@ -162,7 +166,10 @@ def make_agent_and_loss(
     :class:`~acsf_torchrl.objectives.BatchedSACLoss`. ``deactivate_vmap`` (TorchRL's loss
     argument, for both losses) runs the twin critics in a Python loop; ``False`` runs them in
     one batched pass (:func:`~acsf_torchrl.modules.twins.stacked_forward`): the same networks
-    and arithmetic up to float rounding, a choice of speed only.
+    and arithmetic up to float rounding, a choice of speed only. ``psi_baseline`` (ACSF only)
+    gives psi the successor features of staying put, ``phi'(s) / (1 - gamma)``
+    (:class:`~acsf_torchrl.modules.psi_baseline.SuccessorBaseline`), from ``phi`` (the run's
+    raw features, of the next observation alone) and ``feature_scaler`` (the loss's, if any).
     Returns the actor and the loss module.
     """
     if agent not in AGENTS:
@@ -200,12 +207,27 @@ def make_agent_and_loss(
 
     loss_options = {"alpha_init": alpha_init, "deactivate_vmap": deactivate_vmap}
     if agent == "acsf":
+        baseline = None
+        if psi_baseline:
+            if phi is None:
+                raise ValueError(
+                    "psi_baseline=True needs the run's phi (raw, of the next observation) to "
+                    "build psi's baseline from: got phi=None."
+                )
+            baseline = SuccessorBaseline(
+                state_features(phi),
+                feature_scaler.loc.numel() if feature_scaler is not None else feature_dim,
+                gamma=gamma,
+                scaler=feature_scaler,
+                extra=int(entropy_in == "separate"),
+            )
         psi = SuccessorFeatureNet(
             observation_dim,
             action_dim,
             goal_dim,
             feature_dim,
             entropy_component=entropy_in == "separate",
+            baseline=baseline,
             **critic_options,
         )
         loss = SFSACLoss(

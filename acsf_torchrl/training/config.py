@@ -93,6 +93,7 @@ TRAIN_CONFIG_RULES = (
     ConfigRule("network.goal_offset", "true or false", lambda v: isinstance(v, bool)),
     ConfigRule("network.standardize_inputs", "true or false", lambda v: isinstance(v, bool)),
     ConfigRule("network.input_frames", "an integer >= 2", _integer(2)),
+    ConfigRule("network.psi_baseline", "true or false", lambda v: isinstance(v, bool)),
     ConfigRule("env.max_episode_steps", "an integer >= 1", _integer(1)),
     ConfigRule("env.frame_skip", "an integer >= 1", _integer(1)),
     ConfigRule("env.num_envs", "null or an integer >= 1", _optional(_integer(1))),

@@ -231,6 +231,7 @@ def train(
         "psi_loss": cfg.loss.psi_loss,
         "entropy_loss": cfg.loss.entropy_loss,
         "layer_norm": cfg.network.layer_norm,
+        "psi_baseline": agent == "acsf" and cfg.network.get("psi_baseline", False),
         **setup.input_options(cfg.network),
         "alpha_init": cfg.loss.alpha_init,
         "gamma": cfg.optim.gamma,
@@ -242,14 +243,12 @@ def train(
         device=device,
         deactivate_vmap=cfg.loss.get("deactivate_vmap", False),  # speed only: not in `sizes`
         input_batch=setup.input_batch(cfg.network, seed=cfg.seed),  # its statistics: in the state
+        **({"phi": setup.phi, "feature_scaler": scaler} if agent == "acsf" else {}),
         **agent_kwargs,
     )
     # the compiled wrapper shares loss_module's parameters; checkpoints keep using loss_module
-    loss_fn = (
-        torch.compile(loss_module, mode=cfg.compile.compile_mode, backend=cfg.compile.backend)
-        if cfg.compile.compile
-        else loss_module
-    )
+    compiled = {"mode": cfg.compile.compile_mode, "backend": cfg.compile.backend}
+    loss_fn = torch.compile(loss_module, **compiled) if cfg.compile.compile else loss_module
     target_updater = FastSoftUpdate(loss_module, tau=cfg.optim.tau)
     # fused: one kernel over every parameter instead of a loop of small ops per tensor
     fused = bool(cfg.optim.get("fused", False))

@@ -74,7 +74,7 @@ def checkpoint_sizes(state: Mapping[str, Any]) -> dict[str, Any]:
     networks were ReLU but SAC's Q, which had TorchRL ``MLP``'s default Tanh. Those written
     before ``loss.psi_loss`` and ``network.layer_norm`` used eq. 12's loss, no layer norm;
     before ``loss.entropy_loss``, ``"in_q"``; before ``network.goal_offset`` and
-    ``network.standardize_inputs``, neither.
+    ``network.standardize_inputs``, neither; before ``network.psi_baseline``, none.
     """
     sizes = dict(state["sizes"])
     sizes.setdefault("activation", "relu")
@@ -84,6 +84,7 @@ def checkpoint_sizes(state: Mapping[str, Any]) -> dict[str, Any]:
     sizes.setdefault("layer_norm", False)
     sizes.setdefault("goal_offset", None)
     sizes.setdefault("standardize_inputs", False)
+    sizes.setdefault("psi_baseline", False)
     sizes.setdefault("feature_scaling", "none")
     sizes.setdefault("relabel_goals", 0.0)
     return sizes
@@ -94,6 +95,7 @@ def load_agent(
     *,
     action_spec: Any,
     task_weights: TensorDictModule | None,
+    phi: TensorDictModule | None = None,
     device: torch.device | str = "cpu",
 ) -> tuple[TensorDictModule, LossModule, dict[str, Any]]:
     """Rebuilds a trained agent (actor and loss with psi or Q) from a recipe checkpoint.
@@ -102,6 +104,8 @@ def load_agent(
     for hand-crafted features); trained ``w`` parameters are restored from the loss state.
     A run with feature scaling rescales it with the saved statistics (``state["feature_scaler"]``:
     rebuild it with ``FeatureStandardizer.from_state_dict`` for ``phi`` and the value offset).
+    ``phi``, the run's raw features (e.g. ``ReacherL2Features()``), is needed by a run whose
+    psi has a baseline (``network.psi_baseline``) and read by no other.
     """
     found = find_checkpoint(Path(ckpt_dir))
     if found is None:
@@ -111,15 +115,17 @@ def load_agent(
     agent = sizes.pop("agent")
     for run_only in ("features", "feature_scaling", "relabel_goals"):
         sizes.pop(run_only)
+    scaler = None
     if state.get("feature_scaler") is not None:
-        task_weights = FeatureStandardizer.from_state_dict(state["feature_scaler"]).task_weights(
-            task_weights
-        )
+        scaler = FeatureStandardizer.from_state_dict(state["feature_scaler"])
+        task_weights = scaler.task_weights(task_weights)
     actor, loss = make_agent_and_loss(
         agent,
         action_spec=action_spec,
         task_weights=task_weights,
         device=torch.device(device),
+        phi=phi,
+        feature_scaler=scaler,
         **sizes,
     )
     loss.load_state_dict(state["loss"])

@@ -99,7 +99,8 @@ class TestCheckpointSizes:
             filled["entropy_loss"],
             filled["goal_offset"],
             filled["standardize_inputs"],
-        ) == ("per_feature", False, "none", 0.0, "in_q", None, False)
+            filled["psi_baseline"],
+        ) == ("per_feature", False, "none", 0.0, "in_q", None, False, False)
         new = {
             **old,
             "activation": "relu",
@@ -111,5 +112,6 @@ class TestCheckpointSizes:
             "entropy_loss": "own",
             "goal_offset": [6, 8],
             "standardize_inputs": True,
+            "psi_baseline": True,
         }
         assert checkpoint_sizes({"sizes": new}) == new
