@@ -192,9 +192,12 @@ ACSF_LEARNED_STDIN = learned_metric_acsf(
 # batch so relabelled learned faster to 20k and ended lower (acsf_metric_ln_relabel_space)
 SPACE_RELABEL = ("replay_buffer.relabel_goals=0.25", "replay_buffer.relabel_from=goal_space")
 ACSF_STDIN_DROPC_RELABEL = _stdin_dropc("_relabel", *SPACE_RELABEL)
-# psi on the successor features of staying put (network.psi_baseline, SuccessorBaseline): psi's
-# MLP learns what moving changes, no component is bootstrapped up from 0 to ~phi / (1 - gamma)
-ACSF_STDIN_DROPC_BASE = _stdin_dropc("_base", "network.psi_baseline=true")
+# psi on a baseline (network.psi_baseline, SuccessorBaseline): psi's MLP learns psi - phi'(x) /
+# (1 - gamma), its slowest part no longer bootstrapped up from 0. x = the current state: seed 0
+# decayed from 5k frames, its one-step changes 1 / (1 - gamma) too loud early (no more seeds);
+# x = the finger at the goal: a baseline the same for every state and action of a task
+ACSF_STDIN_DROPC_STATE_BASE = _stdin_dropc("_state_base", "network.psi_baseline=state")
+ACSF_STDIN_DROPC_GOAL_BASE = _stdin_dropc("_goal_base", "network.psi_baseline=goal")
 ACSF_LEARNED_ONLINE_STDIN = learned_metric_acsf(  # and phi regressed online (w fixed)
     "acsf_learned_large_online_metric_ln_stdin",
     "reacher_large",
@@ -238,7 +241,8 @@ INPUT_VARIANTS = (
     ACSF_STDIN_DROPC_HOWN,
     ACSF_STDIN_DROPC_HOWN_TAU,
     ACSF_STDIN_DROPC_RELABEL,
-    ACSF_STDIN_DROPC_BASE,
+    ACSF_STDIN_DROPC_STATE_BASE,
+    ACSF_STDIN_DROPC_GOAL_BASE,
 )
 
 
@@ -489,6 +493,7 @@ def plan() -> list[Run]:
     runs += [Run(ACSF_LEARNED_ONLINE_STDIN, seed, 100_000) for seed in (0, 1, 2)]
     # stage 16: seed 0 learned faster to 20k, then stayed below the default to 70k: no more
     runs += [Run(ACSF_STDIN_DROPC_RELABEL, 0, 100_000)]
-    # stage 17: psi on the successor features of staying put, 3 seeds
-    runs += [Run(ACSF_STDIN_DROPC_BASE, seed, 100_000) for seed in (0, 1, 2)]
+    # stage 17: psi on a baseline, the current state's (seed 0 only), then the goal's
+    runs += [Run(ACSF_STDIN_DROPC_STATE_BASE, 0, 100_000)]
+    runs += [Run(ACSF_STDIN_DROPC_GOAL_BASE, seed, 100_000) for seed in (0, 1, 2)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

@@ -219,6 +219,8 @@ class SuccessorFeatureNet(TensorDictModule):
         out_key: NestedKey = keys.SUCCESSOR_FEATURES,
     ) -> None:
         out_features = feature_dim + int(entropy_component)
+        if baseline is not None and baseline.reads == "goal" and goal_dim == 0:
+            raise ValueError("a baseline that reads the goal needs goal_dim > 0, got goal_dim=0.")
         if baseline is not None and baseline.out_features != out_features:
             raise ValueError(
                 f"the baseline has {baseline.out_features} outputs, psi {out_features} "

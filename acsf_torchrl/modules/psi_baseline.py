@@ -1,4 +1,4 @@
-r"""psi from the successor features of staying put: ``psi(s, a) = phi(s) / (1 - gamma) + delta(s, a)``.
+r"""psi on a baseline: ``psi(s, a, g) = b + delta(s, a, g)``, ``b = phi' / (1 - gamma)`` of a fixed state.
 
 A successor feature is ``~ phi / (1 - gamma)`` where the agent stays (the reacher's finger on its
 goal: ``psi_mu ~ 100 g`` at ``gamma = 0.99``). Bootstrapped from ``psi = 0`` with a
@@ -7,37 +7,49 @@ per update (e^-2.5 of it is left after 49k updates at ``tau = 0.005``), and ``Q 
 small difference of such components: the lag shows as a bias of Q per goal
 (`docs/results/critic_accuracy.md`). With
 
-    psi(s, a) = b(s) + delta(s, a),        b(s) = phi'(s) / (1 - gamma)
+    psi(s, a, g) = b + delta(s, a, g),        b = phi'(x) / (1 - gamma)
 
-the network learns only ``delta``, what moving changes. ``b`` is exactly the successor feature
-of a state the agent never leaves, so ``delta`` starts right there; elsewhere the TD fixed point
-is the same as without ``b`` (``b`` is a potential in feature space, Ng et al. 1999: ``delta``'s
-reward is ``phi + gamma b(s') - b(s)``), whatever ``gamma`` ``b`` was built with. ``b`` depends
-on the state only, so it changes neither the actor's gradient, nor which twin is the lower in
-Q, nor which policy GPI picks for a task.
+the network learns only ``delta``. ``b`` is exactly the successor feature of staying at ``x``
+forever, so ``delta`` starts right where the agent stays there; elsewhere the TD fixed point is
+the same as without ``b`` (``b`` is a potential in feature space, Ng et al. 1999), whatever
+``gamma`` ``b`` was built with. ``x`` is one of:
 
-``phi'`` is ``phi`` of the current observation, standardised as the loss sees it (a
+- ``reads="goal"``: the state the goal asks for (eq. 8: the finger at ``g``), ``b(g)``: the same
+  for every state and action of a task, so it changes neither the actor's gradient, nor which
+  twin is the lower in Q, nor which policy GPI picks, only where psi's slowest part starts:
+  ``delta``'s reward is ``phi(s') - phi(x_g)``, 0 on the goal.
+- ``reads="observation"``: the current state, ``b(s)``: still action-free, but ``delta``'s reward
+  becomes ``(phi(s') - phi(s)) / (1 - gamma)``, a one-step change 1 / (1 - gamma) times too
+  loud until bootstrapping cancels it with the steps after: a myopic critic early on
+  (`docs/results/learning.md`).
+
+``phi'`` is ``phi`` of ``x``, standardised as the loss sees it (a
 :class:`~acsf_torchrl.modules.FeatureStandardizer`'s kept features), and ``0`` for outputs
-beyond the features (psi_H). It needs features of the next observation alone (eq. 8's), read
-here from the observation psi gets.
+beyond the features (psi_H). It needs features of the next observation alone (eq. 8's); for
+``reads="goal"``, features that read only the entries the goal is for, so that phi's
+computation applied to the goal gives the features of the state at the goal (eq. 8's read the
+finger's xy, the last two entries: the goal is a finger xy).
 
 Examples:
     >>> import torch
     >>> from acsf_torchrl.modules import ReacherL2Features, SuccessorFeatureNet
-    >>> baseline = SuccessorBaseline(state_features(ReacherL2Features()), 4, gamma=0.9, extra=1)
-    >>> obs = torch.cat([torch.zeros(6), torch.tensor([0.1, 0.2])])
-    >>> baseline(obs)  # (1, mu, ||mu||^2) / (1 - gamma), then psi_H's 0
+    >>> phi = state_features(ReacherL2Features())
+    >>> baseline = SuccessorBaseline(phi, 4, gamma=0.9, extra=1, reads="goal")
+    >>> goal = torch.tensor([0.1, 0.2])
+    >>> baseline(goal)  # (1, g, ||g||^2) / (1 - gamma), then psi_H's 0
     tensor([10.0000,  1.0000,  2.0000,  0.5000,  0.0000])
     >>> psi = SuccessorFeatureNet(8, 2, 2, 4, num_cells=(8,), entropy_component=True,
     ...                           baseline=baseline)
     >>> torch.nn.init.zeros_(psi.module.mlp[-1].weight), torch.nn.init.zeros_(psi.module.mlp[-1].bias)
     ... # doctest: +ELLIPSIS
     (...)
-    >>> psi.module(obs, torch.zeros(2), torch.zeros(2))  # delta = 0: psi is the baseline
+    >>> psi.module(torch.randn(8), torch.zeros(2), goal)  # delta = 0: psi is the baseline
     tensor([10.0000,  1.0000,  2.0000,  0.5000,  0.0000], grad_fn=<AddBackward0>)
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import torch
 from tensordict.nn import TensorDictModule
@@ -46,7 +58,10 @@ from torch import Tensor, nn
 from acsf_torchrl import keys
 from acsf_torchrl.modules.feature_scaling import FeatureStandardizer
 
-__all__ = ["BaselinedMLP", "SuccessorBaseline", "state_features"]
+__all__ = ["BASELINE_INPUTS", "BaselinedMLP", "SuccessorBaseline", "state_features"]
+
+#: what a baseline's state is read from: psi's first input, or its last (the goal)
+BASELINE_INPUTS = ("observation", "goal")
 
 
 def state_features(phi: TensorDictModule) -> nn.Module:
@@ -69,16 +84,17 @@ def state_features(phi: TensorDictModule) -> nn.Module:
 
 
 class SuccessorBaseline(nn.Module):
-    """``b(s) = phi'(s) / (1 - gamma)``, padded with ``extra`` zeros: ``[*B, obs] -> [*B, D' + extra]``.
+    """``b = phi'(x) / (1 - gamma)``, padded with ``extra`` zeros: ``[*B, in] -> [*B, D' + extra]``.
 
     Args:
-        features: ``observation -> [*B, D]`` raw features of the state (:func:`state_features`).
+        features: ``x -> [*B, D]`` raw features of the state (:func:`state_features`).
         feature_dim: ``D``, the raw features' size.
 
     Keyword Args:
         gamma: the discount of the loss psi is trained with.
         scaler: the loss's feature standardiser (None: the raw features, ``D' = D``).
         extra: outputs of psi after the features (1 for psi_H), whose baseline is 0.
+        reads: which of psi's inputs ``x`` is: ``"goal"`` or ``"observation"`` (module docstring).
 
     ``b(s) = phi(s) @ weight + bias``, with the standardisation and ``1 / (1 - gamma)`` folded
     into the two float buffers (so the twins' and targets' copies, like psi's other buffers,
@@ -96,8 +112,11 @@ class SuccessorBaseline(nn.Module):
         gamma: float,
         scaler: FeatureStandardizer | None = None,
         extra: int = 0,
+        reads: str = "goal",
     ) -> None:
         super().__init__()
+        if reads not in BASELINE_INPUTS:
+            raise ValueError(f"reads must be one of {BASELINE_INPUTS}, got {reads!r}.")
         if not 0.0 <= gamma < 1.0:
             raise ValueError(f"gamma must be in [0, 1), got {gamma}.")
         if scaler is not None and scaler.loc.numel() != feature_dim:
@@ -115,15 +134,21 @@ class SuccessorBaseline(nn.Module):
         self.register_buffer("weight", nn.functional.pad(weight, (0, extra)))
         self.register_buffer("bias", nn.functional.pad(bias, (0, extra)))
         self.feature_dim, self.out_features = feature_dim, int(kept.sum()) + extra
+        self.reads = reads
 
-    def forward(self, observation: Tensor) -> Tensor:
-        return self.features(observation) @ self.weight + self.bias
+    def forward(self, x: Tensor) -> Tensor:
+        return self.features(x) @ self.weight + self.bias
+
+    def pick(self, inputs: Sequence[Tensor]) -> Tensor:
+        """``x`` among psi's inputs ``(observation, action, goal)``."""
+        return inputs[0] if self.reads == "observation" else inputs[-1]
 
 
 class BaselinedMLP(nn.Module):
-    """``mlp(*inputs) + baseline(inputs[0])``: psi's MLP (``delta``) on its baseline.
+    """``mlp(*inputs) + baseline(x)``: psi's MLP (``delta``) on its baseline.
 
-    The first input is the observation (psi's ``in_keys`` start with it). The batched twin pass
+    ``x`` is the first input (the observation) or the last (the goal), as
+    :meth:`SuccessorBaseline.pick` says. The batched twin pass
     (:func:`~acsf_torchrl.modules.twins.stacked_forward`) runs ``mlp`` and adds the baseline.
     """
 
@@ -132,4 +157,4 @@ class BaselinedMLP(nn.Module):
         self.mlp, self.baseline = mlp, baseline
 
     def forward(self, *inputs: Tensor) -> Tensor:
-        return self.mlp(*inputs) + self.baseline(inputs[0])
+        return self.mlp(*inputs) + self.baseline(self.baseline.pick(inputs))

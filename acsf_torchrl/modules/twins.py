@@ -149,7 +149,7 @@ def stacked_forward(network: TensorDictModuleBase) -> StackedForward | None:
             else:
                 h = layer(h)
         if baseline is not None:  # [1, N, D] @ [n, D, out]: each set's copy of the buffers
-            phi = baseline.features(tensordict.get(in_keys[0]))
+            phi = baseline.features(baseline.pick([tensordict.get(key) for key in in_keys]))
             weight, bias = (params.get(("module", "baseline", b)) for b in ("weight", "bias"))
             h = h + torch.baddbmm(
                 bias.unsqueeze(1), phi.reshape(1, -1, phi.shape[-1]).expand(n, -1, -1), weight

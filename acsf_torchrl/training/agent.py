@@ -30,6 +30,7 @@ from acsf_torchrl.objectives import BatchedSACLoss, SFSACLoss
 __all__ = [
     "ACTIVATIONS",
     "AGENTS",
+    "PSI_BASELINES",
     "RELABEL_SOURCES",
     "STORAGES",
     "TaskSetup",
@@ -46,6 +47,8 @@ AGENTS = ("acsf", "sac")
 STORAGES = ("memory", "memmap")
 # where goal relabelling draws its goals: the train goals, or the family's whole goal space
 RELABEL_SOURCES = ("train_goals", "goal_space")
+# `network.psi_baseline`: which of psi's inputs its baseline's state is read from (SuccessorBaseline)
+PSI_BASELINES = {"none": None, "goal": "goal", "state": "observation"}
 # names `network.activation` accepts (TorchRL's SAC recipe: relu)
 ACTIVATIONS = {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh, "elu": torch.nn.ELU}
 
@@ -146,7 +149,7 @@ def make_agent_and_loss(
     standardize_inputs: bool = False,
     input_batch: TensorDictBase | None = None,
     deactivate_vmap: bool = False,
-    psi_baseline: bool = False,
+    psi_baseline: str = "none",
     phi: TensorDictModule | None = None,
     feature_scaler: FeatureStandardizer | None = None,
 ) -> tuple[TensorDictModule, LossModule]:
@@ -166,8 +169,9 @@ def make_agent_and_loss(
     :class:`~acsf_torchrl.objectives.BatchedSACLoss`. ``deactivate_vmap`` (TorchRL's loss
     argument, for both losses) runs the twin critics in a Python loop; ``False`` runs them in
     one batched pass (:func:`~acsf_torchrl.modules.twins.stacked_forward`): the same networks
-    and arithmetic up to float rounding, a choice of speed only. ``psi_baseline`` (ACSF only)
-    gives psi the successor features of staying put, ``phi'(s) / (1 - gamma)``
+    and arithmetic up to float rounding, a choice of speed only. ``psi_baseline`` (ACSF only,
+    :data:`PSI_BASELINES`) starts psi at the successor features of staying at the goal
+    (``"goal"``) or where the agent is (``"state"``), ``phi'(x) / (1 - gamma)``
     (:class:`~acsf_torchrl.modules.psi_baseline.SuccessorBaseline`), from ``phi`` (the run's
     raw features, of the next observation alone) and ``feature_scaler`` (the loss's, if any).
     Returns the actor and the loss module.
@@ -208,11 +212,15 @@ def make_agent_and_loss(
     loss_options = {"alpha_init": alpha_init, "deactivate_vmap": deactivate_vmap}
     if agent == "acsf":
         baseline = None
-        if psi_baseline:
+        if psi_baseline not in PSI_BASELINES:
+            raise ValueError(
+                f"psi_baseline must be one of {tuple(PSI_BASELINES)}, got {psi_baseline!r}."
+            )
+        if PSI_BASELINES[psi_baseline] is not None:
             if phi is None:
                 raise ValueError(
-                    "psi_baseline=True needs the run's phi (raw, of the next observation) to "
-                    "build psi's baseline from: got phi=None."
+                    f"psi_baseline={psi_baseline!r} needs the run's phi (raw, of the next "
+                    "observation) to build psi's baseline from: got phi=None."
                 )
             baseline = SuccessorBaseline(
                 state_features(phi),
@@ -220,6 +228,7 @@ def make_agent_and_loss(
                 gamma=gamma,
                 scaler=feature_scaler,
                 extra=int(entropy_in == "separate"),
+                reads=PSI_BASELINES[psi_baseline],
             )
         psi = SuccessorFeatureNet(
             observation_dim,

@@ -15,7 +15,7 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
-from acsf_torchrl.training.agent import RELABEL_SOURCES, STORAGES
+from acsf_torchrl.training.agent import PSI_BASELINES, RELABEL_SOURCES, STORAGES
 from acsf_torchrl.training.collection import BACKENDS
 
 __all__ = [
@@ -93,7 +93,9 @@ TRAIN_CONFIG_RULES = (
     ConfigRule("network.goal_offset", "true or false", lambda v: isinstance(v, bool)),
     ConfigRule("network.standardize_inputs", "true or false", lambda v: isinstance(v, bool)),
     ConfigRule("network.input_frames", "an integer >= 2", _integer(2)),
-    ConfigRule("network.psi_baseline", "true or false", lambda v: isinstance(v, bool)),
+    ConfigRule(
+        "network.psi_baseline", f"one of {tuple(PSI_BASELINES)}", PSI_BASELINES.__contains__
+    ),
     ConfigRule("env.max_episode_steps", "an integer >= 1", _integer(1)),
     ConfigRule("env.frame_skip", "an integer >= 1", _integer(1)),
     ConfigRule("env.num_envs", "null or an integer >= 1", _optional(_integer(1))),
@@ -117,6 +119,13 @@ def validate_config(cfg: Any, rules: Iterable[ConfigRule] = TRAIN_CONFIG_RULES) 
         raise ValueError(
             f"features_online=true regresses learned features online: it needs features=learned, "
             f"got features={OmegaConf.select(cfg, 'features')!r}."
+        )
+    baseline = OmegaConf.select(cfg, "network.psi_baseline", default="none")
+    if baseline != "none" and OmegaConf.select(cfg, "features") != "handcrafted":
+        raise ValueError(
+            f"network.psi_baseline={baseline} computes phi of the state it starts psi at: it "
+            "needs features of the next observation alone, features=handcrafted, got features="
+            f"{OmegaConf.select(cfg, 'features')!r}."
         )
     if OmegaConf.select(cfg, "features_residual"):
         features = OmegaConf.select(cfg, "features")

@@ -231,7 +231,7 @@ def train(
         "psi_loss": cfg.loss.psi_loss,
         "entropy_loss": cfg.loss.entropy_loss,
         "layer_norm": cfg.network.layer_norm,
-        "psi_baseline": agent == "acsf" and cfg.network.get("psi_baseline", False),
+        "psi_baseline": cfg.network.get("psi_baseline", "none") if agent == "acsf" else "none",
         **setup.input_options(cfg.network),
         "alpha_init": cfg.loss.alpha_init,
         "gamma": cfg.optim.gamma,

@@ -84,7 +84,9 @@ def checkpoint_sizes(state: Mapping[str, Any]) -> dict[str, Any]:
     sizes.setdefault("layer_norm", False)
     sizes.setdefault("goal_offset", None)
     sizes.setdefault("standardize_inputs", False)
-    sizes.setdefault("psi_baseline", False)
+    # psi_baseline was a bool for one day: true was the state's baseline
+    baseline = sizes.get("psi_baseline", "none")
+    sizes["psi_baseline"] = {True: "state", False: "none"}.get(baseline, baseline)
     sizes.setdefault("feature_scaling", "none")
     sizes.setdefault("relabel_goals", 0.0)
     return sizes

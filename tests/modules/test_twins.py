@@ -10,7 +10,8 @@ from torch import nn
 from torchrl.modules import MLP, ValueOperator
 from torchrl.objectives.utils import _vmap_func
 
-from acsf_torchrl.modules import SuccessorFeatureNet, stacked_forward
+from acsf_torchrl.modules import ReacherL2Features, SuccessorFeatureNet, stacked_forward
+from acsf_torchrl.modules.psi_baseline import SuccessorBaseline, state_features
 
 
 def inputs(batch=(5, 3)) -> TensorDict:
@@ -38,6 +39,29 @@ NETWORKS = {
     # the standardising buffers are perturbed per critic below: each set's own are read
     "psi_standardized": lambda: SuccessorFeatureNet(
         4, 2, 2, 3, num_cells=(16,), goal_offset=(2, 4), standardize_inputs=True
+    ),
+    # psi on its baseline (eq. 8's features of the observation's last two entries): the
+    # baseline's buffers are perturbed per critic too
+    "psi_baseline": lambda: SuccessorFeatureNet(
+        4,
+        2,
+        2,
+        4,
+        num_cells=(16,),
+        entropy_component=True,
+        standardize_inputs=True,
+        baseline=SuccessorBaseline(
+            state_features(ReacherL2Features()), 4, gamma=0.9, extra=1, reads="observation"
+        ),
+    ),
+    "psi_goal_baseline": lambda: SuccessorFeatureNet(
+        4,
+        2,
+        2,
+        4,
+        num_cells=(16,),
+        entropy_component=True,
+        baseline=SuccessorBaseline(state_features(ReacherL2Features()), 4, gamma=0.9, extra=1),
     ),
     "tanh_mlp": lambda: TensorDictModule(
         MLP(in_features=8, out_features=1, num_cells=[16, 16]),  # MLP's default Tanh

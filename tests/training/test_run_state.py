@@ -100,7 +100,9 @@ class TestCheckpointSizes:
             filled["goal_offset"],
             filled["standardize_inputs"],
             filled["psi_baseline"],
-        ) == ("per_feature", False, "none", 0.0, "in_q", None, False, False)
+        ) == ("per_feature", False, "none", 0.0, "in_q", None, False, "none")
+        # psi_baseline was a bool for one day: true was the state's baseline
+        assert checkpoint_sizes({"sizes": {**old, "psi_baseline": True}})["psi_baseline"] == "state"
         new = {
             **old,
             "activation": "relu",
@@ -112,6 +114,6 @@ class TestCheckpointSizes:
             "entropy_loss": "own",
             "goal_offset": [6, 8],
             "standardize_inputs": True,
-            "psi_baseline": True,
+            "psi_baseline": "goal",
         }
         assert checkpoint_sizes({"sizes": new}) == new

@@ -1,0 +1,51 @@
+"""``network.psi_baseline`` in the reacher recipe: saved, resumed, rebuilt, refused where it
+cannot be built."""
+
+from __future__ import annotations
+
+import torch
+from recipe_runner import TINY, run_recipe
+
+from acsf_torchrl.checkpoint import load_checkpoint
+from acsf_torchrl.envs import make_multigoal_reacher
+from acsf_torchrl.modules import ReacherL2Features, ReacherL2TaskWeights
+from acsf_torchrl.modules.psi_baseline import BaselinedMLP
+from acsf_torchrl.training.run_state import load_agent
+
+BASELINE = "network.psi_baseline=goal"
+
+
+class TestPsiBaselineRecipe:
+    def test_saved_resumed_and_rebuilt_with_its_baseline(self, tmp_path):
+        run_dir = tmp_path / "run"
+        run_recipe(run_dir, "agent=both", *TINY, BASELINE, "stop_after_frames=300")
+        state = load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")
+        assert state["sizes"]["psi_baseline"] == "goal" and state["updates"] > 0
+        # SAC has no features: it has no baseline
+        assert (
+            load_checkpoint(run_dir / "sac" / "checkpoint" / "state.pt")["sizes"]["psi_baseline"]
+            == "none"
+        )
+        # a resume without it would train another psi: refused by name
+        bad = run_recipe(run_dir, *TINY, "agent=acsf", "resume=true", fails=True)
+        assert "psi_baseline='goal'" in bad.stderr
+        run_recipe(run_dir, *TINY, "agent=acsf", BASELINE, "resume=true")
+        last = load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")
+        assert last["frames"] == 600
+        # rebuilt from the checkpoint with the run's phi: the same psi, baseline included
+        spec = make_multigoal_reacher("train").action_spec
+        ckpt = run_dir / "acsf" / "checkpoint"
+        _, loss, _ = load_agent(
+            ckpt, action_spec=spec, task_weights=ReacherL2TaskWeights(), phi=ReacherL2Features()
+        )
+        assert isinstance(loss.psi_network.module, BaselinedMLP)
+        for name, value in last["loss"].items():
+            assert torch.equal(loss.state_dict()[name], value), name
+        weight = loss.psi_network_params.get(("module", "baseline", "weight"))[0]
+        assert weight[1:, :3].diag().tolist() == [100.0] * 3  # 1 / (1 - 0.99), the constant dropped
+
+    def test_refused_for_features_it_cannot_read(self, tmp_path):
+        bad = run_recipe(tmp_path / "run", *TINY, BASELINE, "features=learned", fails=True)
+        assert "psi_baseline=goal computes phi of the state" in bad.stderr
+        assert "features=handcrafted, got features='learned'" in bad.stderr
+        assert not (tmp_path / "run" / ".hydra").exists()  # refused before anything ran
