@@ -175,6 +175,9 @@ def main() -> None:
     parser.add_argument(
         "--only", default=None, help="run only methods whose name starts with this (e.g. mw_)"
     )
+    parser.add_argument(
+        "--seeds", type=int, nargs="+", default=None, help="run only these seeds (e.g. 1 2)"
+    )
     args = parser.parse_args()
     runs = plan()
     if args.dry_run is not None:
@@ -197,6 +200,8 @@ def main() -> None:
         runs = [Run(m, 0, n) for m in (ACSF, SAC, ACSF_LEARNED, ABLATIONS[0], *MW_METHODS)]
     if args.only:
         runs = [r for r in runs if r.method.name.startswith(args.only)]
+    if args.seeds is not None:
+        runs = [r for r in runs if r.seed in args.seeds]
     if args.list:
         for run in runs:
             print(
