@@ -83,9 +83,9 @@ network:
   standardize_inputs: true  # actor and critic standardise their inputs entry by entry (InputMLP; both
                             # agents), with fixed statistics of input_frames random transitions
   input_frames: 2000        # of a fresh training env seeded by seed; saved in the checkpoint
-  psi_baseline: none        # ACSF only: none | goal | state: psi = phi'(x) / (1 - gamma) + what its MLP
-                            # learns, psi starting at the successor features of staying at x: the goal's
-                            # state, or the current one (SuccessorBaseline; needs features=handcrafted)
+  psi_baseline: none        # ACSF only: none | goal | state | auto (goal for handcrafted features, else none):
+                            # psi = phi'(x) / (1 - gamma) + its MLP, psi starting at the successor features of
+                            # staying at x: the finger at the goal, or the current state (SuccessorBaseline)
 
 loss:                       # see SFSACLoss; loss=paper restores the paper's critic
   psi_loss: task_metric     # task_metric (Q error on the own task and on E_g[w w^T]) | q | per_feature (paper eq. 12)

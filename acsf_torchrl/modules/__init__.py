@@ -1,4 +1,4 @@
-"""TensorDictModules: phi, w, psi, the actor builder, hand-crafted reacher phi / w, feature scale, reward models."""
+"""TensorDictModules: phi, w, psi (and its baseline), the actor builder, hand-crafted reacher phi / w, feature scale, reward models."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ from acsf_torchrl.modules.feature_scaling import FeatureStandardizer
 from acsf_torchrl.modules.fixed_task_weights import FixedTaskWeights
 from acsf_torchrl.modules.input_mlp import InputMLP, calibrate_inputs
 from acsf_torchrl.modules.networks import FeatureNet, SuccessorFeatureNet, TaskWeightNet
+from acsf_torchrl.modules.psi_baseline import BaselinedMLP, SuccessorBaseline, state_features
 from acsf_torchrl.modules.reacher_features import (
     REACHER_L2_DIM,
     ReacherL2Features,
@@ -18,6 +19,7 @@ from acsf_torchrl.modules.twins import stacked_forward
 
 __all__ = [
     "REACHER_L2_DIM",
+    "BaselinedMLP",
     "FeatureNet",
     "FeatureStandardizer",
     "FixedTaskWeights",
@@ -31,10 +33,12 @@ __all__ = [
     "ResidualFeatures",
     "ResidualTaskWeights",
     "SamplingPolicy",
+    "SuccessorBaseline",
     "SuccessorFeatureNet",
     "TaskWeightNet",
     "calibrate_inputs",
     "make_actor",
     "sampling_policy",
     "stacked_forward",
+    "state_features",
 ]

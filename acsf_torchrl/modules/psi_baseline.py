@@ -15,13 +15,14 @@ the same as without ``b`` (``b`` is a potential in feature space, Ng et al. 1999
 ``gamma`` ``b`` was built with. ``x`` is one of:
 
 - ``reads="goal"``: the state the goal asks for (eq. 8: the finger at ``g``), ``b(g)``: the same
-  for every state and action of a task, so it changes neither the actor's gradient, nor which
-  twin is the lower in Q, nor which policy GPI picks, only where psi's slowest part starts:
-  ``delta``'s reward is ``phi(s') - phi(x_g)``, 0 on the goal.
-- ``reads="observation"``: the current state, ``b(s)``: still action-free, but ``delta``'s reward
-  becomes ``(phi(s') - phi(s)) / (1 - gamma)``, a one-step change 1 / (1 - gamma) times too
-  loud until bootstrapping cancels it with the steps after: a myopic critic early on
-  (`docs/results/learning.md`).
+  for every state and action of a goal, so it changes neither the actor's gradient nor which
+  twin is the lower in Q, only where psi's slowest part starts: ``delta``'s reward is
+  ``phi(s') - phi(x_g)``, 0 on the goal. GPI, comparing the psi of policies for other goals,
+  reads each one's ``b(g_i)`` as what it is: the successor features of ending at ``g_i``.
+- ``reads="observation"``: the current state, ``b(s)``: action-free and the same for every
+  policy (GPI's choice unchanged), but ``delta``'s reward becomes ``(phi(s') - phi(s)) / (1 -
+  gamma)``, a one-step change 1 / (1 - gamma) times too loud until bootstrapping cancels it
+  with the steps after: a myopic critic early on (`docs/results/learning.md`).
 
 ``phi'`` is ``phi`` of ``x``, standardised as the loss sees it (a
 :class:`~acsf_torchrl.modules.FeatureStandardizer`'s kept features), and ``0`` for outputs

@@ -30,6 +30,7 @@ from acsf_torchrl.objectives import BatchedSACLoss, SFSACLoss
 __all__ = [
     "ACTIVATIONS",
     "AGENTS",
+    "BASELINE_FEATURES",
     "PSI_BASELINES",
     "RELABEL_SOURCES",
     "STORAGES",
@@ -38,6 +39,7 @@ __all__ = [
     "get_device",
     "make_agent_and_loss",
     "make_replay_buffer",
+    "psi_baseline_for",
     "relabel_goal_set",
     "sample_batches",
 ]
@@ -49,6 +51,8 @@ STORAGES = ("memory", "memmap")
 RELABEL_SOURCES = ("train_goals", "goal_space")
 # `network.psi_baseline`: which of psi's inputs its baseline's state is read from (SuccessorBaseline)
 PSI_BASELINES = {"none": None, "goal": "goal", "state": "observation"}
+# the features a baseline can be built from: phi of the next observation alone (eq. 8's)
+BASELINE_FEATURES = ("handcrafted",)
 # names `network.activation` accepts (TorchRL's SAC recipe: relu)
 ACTIVATIONS = {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh, "elu": torch.nn.ELU}
 
@@ -108,6 +112,22 @@ class TaskSetup:
         if not network.get("standardize_inputs", False):
             return None
         return random_transitions(self.make_train_env(), network.input_frames, seed=seed)
+
+
+def psi_baseline_for(setting: str | None, agent: str, features: str) -> str:
+    """What ``network.psi_baseline`` gives this run: ``"auto"`` is ``"goal"`` for ACSF on
+    features a baseline can be built from (:data:`BASELINE_FEATURES`), else ``"none"``; SAC has
+    no psi, hence no baseline; a config without the setting (None) has none.
+
+    Examples:
+        >>> psi_baseline_for("auto", "acsf", "handcrafted"), psi_baseline_for("auto", "acsf", "learned")
+        ('goal', 'none')
+    """
+    if agent != "acsf" or setting is None:
+        return "none"
+    if setting == "auto":
+        return "goal" if features in BASELINE_FEATURES else "none"
+    return setting
 
 
 def get_device(name: str | None) -> torch.device:

@@ -15,7 +15,12 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
-from acsf_torchrl.training.agent import PSI_BASELINES, RELABEL_SOURCES, STORAGES
+from acsf_torchrl.training.agent import (
+    BASELINE_FEATURES,
+    PSI_BASELINES,
+    RELABEL_SOURCES,
+    STORAGES,
+)
 from acsf_torchrl.training.collection import BACKENDS
 
 __all__ = [
@@ -94,7 +99,9 @@ TRAIN_CONFIG_RULES = (
     ConfigRule("network.standardize_inputs", "true or false", lambda v: isinstance(v, bool)),
     ConfigRule("network.input_frames", "an integer >= 2", _integer(2)),
     ConfigRule(
-        "network.psi_baseline", f"one of {tuple(PSI_BASELINES)}", PSI_BASELINES.__contains__
+        "network.psi_baseline",
+        f"one of {('auto', *PSI_BASELINES)}",
+        lambda v: v == "auto" or v in PSI_BASELINES,
     ),
     ConfigRule("env.max_episode_steps", "an integer >= 1", _integer(1)),
     ConfigRule("env.frame_skip", "an integer >= 1", _integer(1)),
@@ -121,11 +128,12 @@ def validate_config(cfg: Any, rules: Iterable[ConfigRule] = TRAIN_CONFIG_RULES) 
             f"got features={OmegaConf.select(cfg, 'features')!r}."
         )
     baseline = OmegaConf.select(cfg, "network.psi_baseline", default="none")
-    if baseline != "none" and OmegaConf.select(cfg, "features") != "handcrafted":
+    features = OmegaConf.select(cfg, "features")
+    if baseline not in ("none", "auto") and features not in BASELINE_FEATURES:
         raise ValueError(
             f"network.psi_baseline={baseline} computes phi of the state it starts psi at: it "
-            "needs features of the next observation alone, features=handcrafted, got features="
-            f"{OmegaConf.select(cfg, 'features')!r}."
+            f"needs features of the next observation alone, features in {BASELINE_FEATURES}, got "
+            f"features={features!r} (network.psi_baseline=auto: one where it can be built)."
         )
     if OmegaConf.select(cfg, "features_residual"):
         features = OmegaConf.select(cfg, "features")

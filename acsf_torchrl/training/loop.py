@@ -42,6 +42,7 @@ from acsf_torchrl.training.agent import (
     get_device,
     make_agent_and_loss,
     make_replay_buffer,
+    psi_baseline_for,
     relabel_goal_set,
     sample_batches,
 )
@@ -231,7 +232,7 @@ def train(
         "psi_loss": cfg.loss.psi_loss,
         "entropy_loss": cfg.loss.entropy_loss,
         "layer_norm": cfg.network.layer_norm,
-        "psi_baseline": cfg.network.get("psi_baseline", "none") if agent == "acsf" else "none",
+        "psi_baseline": psi_baseline_for(cfg.network.get("psi_baseline"), agent, cfg.features),
         **setup.input_options(cfg.network),
         "alpha_init": cfg.loss.alpha_init,
         "gamma": cfg.optim.gamma,

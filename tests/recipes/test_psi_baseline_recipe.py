@@ -3,16 +3,20 @@ cannot be built."""
 
 from __future__ import annotations
 
+import pytest
 import torch
+from omegaconf import OmegaConf
 from recipe_runner import TINY, run_recipe
 
 from acsf_torchrl.checkpoint import load_checkpoint
 from acsf_torchrl.envs import make_multigoal_reacher
 from acsf_torchrl.modules import ReacherL2Features, ReacherL2TaskWeights
 from acsf_torchrl.modules.psi_baseline import BaselinedMLP
+from acsf_torchrl.training.agent import psi_baseline_for
+from acsf_torchrl.training.config import validate_config
 from acsf_torchrl.training.run_state import load_agent
 
-BASELINE = "network.psi_baseline=goal"
+BASELINE = "network.psi_baseline=auto"  # the goal's, for hand-crafted features
 
 
 class TestPsiBaselineRecipe:
@@ -27,7 +31,8 @@ class TestPsiBaselineRecipe:
             == "none"
         )
         # a resume without it would train another psi: refused by name
-        bad = run_recipe(run_dir, *TINY, "agent=acsf", "resume=true", fails=True)
+        none = "network.psi_baseline=none"
+        bad = run_recipe(run_dir, *TINY, "agent=acsf", none, "resume=true", fails=True)
         assert "psi_baseline='goal'" in bad.stderr
         run_recipe(run_dir, *TINY, "agent=acsf", BASELINE, "resume=true")
         last = load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")
@@ -45,7 +50,16 @@ class TestPsiBaselineRecipe:
         assert weight[1:, :3].diag().tolist() == [100.0] * 3  # 1 / (1 - 0.99), the constant dropped
 
     def test_refused_for_features_it_cannot_read(self, tmp_path):
-        bad = run_recipe(tmp_path / "run", *TINY, BASELINE, "features=learned", fails=True)
+        goal = "network.psi_baseline=goal"
+        bad = run_recipe(tmp_path / "run", *TINY, goal, "features=learned", fails=True)
         assert "psi_baseline=goal computes phi of the state" in bad.stderr
-        assert "features=handcrafted, got features='learned'" in bad.stderr
+        assert "features in ('handcrafted',), got features='learned'" in bad.stderr
         assert not (tmp_path / "run" / ".hydra").exists()  # refused before anything ran
+
+    def test_auto_builds_none_for_learned_features(self, tmp_path):
+        cfg = {"network": {"psi_baseline": "auto"}, "features": "learned"}
+        validate_config(OmegaConf.create(cfg))  # auto: no baseline where none can be built
+        with pytest.raises(ValueError, match=r"network\.psi_baseline='goals': expected one of"):
+            validate_config(OmegaConf.create({"network": {"psi_baseline": "goals"}}))
+        assert psi_baseline_for("auto", "acsf", "learned") == "none"
+        assert psi_baseline_for("goal", "sac", "handcrafted") == "none"  # SAC has no psi
