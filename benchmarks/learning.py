@@ -98,7 +98,8 @@ def command(run: Run, *, resume: bool) -> list[str]:
     # drew a replay sample per update: kept so that rows compare (the recipe's defaults fused
     # Adam and 64 batches per sample: the *_fused and *_fastloop rows measure them), with raw
     # network inputs and features (the recipe's default standardises the inputs and drops eq. 8's
-    # constant feature: the *_stdin rows) and tau 0.005, whatever the recipe's default (the *_tau rows)
+    # constant feature: the *_stdin rows), tau 0.005 and psi without a baseline, whatever the
+    # recipe's default (the *_tau and *_base rows)
     recorded = [
         f"{name}={value}"
         for name, value in (
@@ -108,6 +109,7 @@ def command(run: Run, *, resume: bool) -> list[str]:
             ("network.standardize_inputs", "false"),
             ("feature_scaling.method", "none"),
             ("optim.tau", "0.005"),
+            ("network.psi_baseline", "none"),
         )
         if not any(o.startswith(f"{name}=") for o in run.method.overrides)
     ]

@@ -7,7 +7,7 @@ by ``from learning_plan import RUNS``): ``learning.py --dry-run`` points them el
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import learning_features
@@ -192,12 +192,14 @@ ACSF_LEARNED_STDIN = learned_metric_acsf(
 # batch so relabelled learned faster to 20k and ended lower (acsf_metric_ln_relabel_space)
 SPACE_RELABEL = ("replay_buffer.relabel_goals=0.25", "replay_buffer.relabel_from=goal_space")
 ACSF_STDIN_DROPC_RELABEL = _stdin_dropc("_relabel", *SPACE_RELABEL)
-# psi on a baseline (network.psi_baseline, SuccessorBaseline): psi's MLP learns psi - phi'(x) /
-# (1 - gamma), its slowest part no longer bootstrapped up from 0. x = the current state: seed 0
-# decayed from 5k frames, its one-step changes 1 / (1 - gamma) too loud early (no more seeds);
-# x = the finger at the goal: a baseline the same for every state and action of a task
+# psi on a baseline (network.psi_baseline): its MLP learns psi - phi'(x) / (1 - gamma). x = the
+# current state: seed 0 decayed from 5k frames, its one-step changes 1 / (1 - gamma) too loud
+# early (no more seeds); x = the finger at the goal: the same for every state and action of a goal
 ACSF_STDIN_DROPC_STATE_BASE = _stdin_dropc("_state_base", "network.psi_baseline=state")
 ACSF_STDIN_DROPC_GOAL_BASE = _stdin_dropc("_goal_base", "network.psi_baseline=goal")
+# and with eq. 8's constant learned from its exact psi (learned from 0: the best curve to 55k)
+GOAL_BASE = (*ACSF_STDIN.overrides, "network.psi_baseline=goal")
+ACSF_STDIN_GOAL_BASE = replace(ACSF_STDIN, name=f"{ACSF_STDIN.name}_goal_base", overrides=GOAL_BASE)
 ACSF_LEARNED_ONLINE_STDIN = learned_metric_acsf(  # and phi regressed online (w fixed)
     "acsf_learned_large_online_metric_ln_stdin",
     "reacher_large",
@@ -209,12 +211,8 @@ SAC_LN_OFFSET, SAC_LN_STDIN = (
 )
 
 # SAC with the same faster target: the comparison the _tau row needs
-SAC_LN_STDIN_TAU = Method(
-    "sac_ln_stdin_tau",
-    REACHER_RECIPE,
-    "sac",
-    (*SAC_LN_STDIN.overrides, *FAST_TARGET),
-    group="metric",
+SAC_LN_STDIN_TAU = replace(
+    SAC_LN_STDIN, name="sac_ln_stdin_tau", overrides=(*SAC_LN_STDIN.overrides, *FAST_TARGET)
 )
 # the recipe default since 2026-12-21 (stage 12), and SAC with the same inputs
 RECIPE_DEFAULT, RECIPE_SAC = ACSF_STDIN_DROPC, SAC_LN_STDIN
@@ -243,6 +241,7 @@ INPUT_VARIANTS = (
     ACSF_STDIN_DROPC_RELABEL,
     ACSF_STDIN_DROPC_STATE_BASE,
     ACSF_STDIN_DROPC_GOAL_BASE,
+    ACSF_STDIN_GOAL_BASE,
 )
 
 
@@ -496,4 +495,5 @@ def plan() -> list[Run]:
     # stage 17: psi on a baseline, the current state's (seed 0 only), then the goal's
     runs += [Run(ACSF_STDIN_DROPC_STATE_BASE, 0, 100_000)]
     runs += [Run(ACSF_STDIN_DROPC_GOAL_BASE, seed, 100_000) for seed in (0, 1, 2)]
+    runs += [Run(ACSF_STDIN_GOAL_BASE, 0, 100_000)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

@@ -78,6 +78,8 @@ def input_lines(results, report_frames: list[int]) -> list[str]:
         "`_state_base` / `_goal_base` = the default ACSF with psi on a baseline, psi's MLP",
         "learning `psi - phi'(x) / (1 - gamma)` (`network.psi_baseline=state` / `goal`,",
         "`SuccessorBaseline`): `x` the current state, or the finger at the goal;",
+        "`acsf_metric_ln_stdin_goal_base` = the goal's baseline with eq. 8's constant feature's",
+        "successor learned from its exact value (`feature_scaling.method=none`);",
         "`acsf_learned_large_metric_ln_stdin` = `acsf_learned_large_metric_ln` (learned phi / w,",
         "D = 8, nothing constant to drop) with standardised inputs, `_online` the same with phi",
         "regressed on the replay's rewards during RL (w fixed). Held-out success from 10",
