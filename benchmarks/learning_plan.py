@@ -194,7 +194,7 @@ SPACE_RELABEL = ("replay_buffer.relabel_goals=0.25", "replay_buffer.relabel_from
 ACSF_STDIN_DROPC_RELABEL = _stdin_dropc("_relabel", *SPACE_RELABEL)
 # psi on a baseline (network.psi_baseline): its MLP learns psi - phi'(x) / (1 - gamma). x = the
 # current state: seed 0 decayed from 5k frames, its one-step changes 1 / (1 - gamma) too loud
-# early (no more seeds); x = the finger at the goal: the same for every state and action of a goal
+# early (no more seeds); x = the finger at the goal (3 seeds: a smaller critic error, less success)
 ACSF_STDIN_DROPC_STATE_BASE = _stdin_dropc("_state_base", "network.psi_baseline=state")
 ACSF_STDIN_DROPC_GOAL_BASE = _stdin_dropc("_goal_base", "network.psi_baseline=goal")
 # and with eq. 8's constant learned from its exact psi (learned from 0: the best curve to 55k)
@@ -495,5 +495,5 @@ def plan() -> list[Run]:
     # stage 17: psi on a baseline, the current state's (seed 0 only), then the goal's
     runs += [Run(ACSF_STDIN_DROPC_STATE_BASE, 0, 100_000)]
     runs += [Run(ACSF_STDIN_DROPC_GOAL_BASE, seed, 100_000) for seed in (0, 1, 2)]
-    runs += [Run(ACSF_STDIN_GOAL_BASE, 0, 100_000)]
+    runs += [Run(ACSF_STDIN_GOAL_BASE, seed, 100_000) for seed in (0, 1, 2)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
