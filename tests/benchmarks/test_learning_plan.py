@@ -102,6 +102,10 @@ class TestPlan:
             (tau,) = [c for c in cmd if c.startswith("optim.tau=")]
             fast = "_tau" in run.method.name
             assert tau == ("optim.tau=0.02" if fast else "optim.tau=0.005"), run.method.name
+            # one psi baseline each: none unless the name says _goal_base or _state_base
+            (base,) = [c for c in cmd if c.startswith("network.psi_baseline=")]
+            kind = next((k for k in ("goal", "state") if f"_{k}_base" in run.method.name), "none")
+            assert base == f"network.psi_baseline={kind}", run.method.name
 
 
 class TestDone:
