@@ -428,7 +428,7 @@ def write_results(
 Written by `recipes/transfer_reacher.py` (do not edit by hand). Agents: ACSF from `{cfg.run_dir}`
 (trained {state["frames"]} frames on the 8 train goals with hand-crafted eq. 8 features,
 `psi_loss={sizes.get("psi_loss", "per_feature")}`, `feature_scaling={sizes.get("feature_scaling", "none")}`,
-`layer_norm={sizes.get("layer_norm", False)}`,
+`layer_norm={sizes.get("layer_norm", False)}`, `psi_baseline={checkpoint_sizes(state)["psi_baseline"]}`,
 `entropy_in={sizes["entropy_in"]}`, `twin_rule={sizes["twin_rule"]}`, hidden {list(sizes["num_cells"])},
 training seed {training_seed(cfg.run_dir)}); SAC from `{cfg.sac_run_dir}` (the same sizes, {sac_critic},
 training seed {training_seed(cfg.sac_run_dir)}). Transfer seed {cfg.seed}; evaluation poses seeded from
