@@ -197,7 +197,7 @@ ACSF_STDIN_DROPC_RELABEL = _stdin_dropc("_relabel", *SPACE_RELABEL)
 # early (no more seeds); x = the finger at the goal (3 seeds: a smaller critic error, less success)
 ACSF_STDIN_DROPC_STATE_BASE = _stdin_dropc("_state_base", "network.psi_baseline=state")
 ACSF_STDIN_DROPC_GOAL_BASE = _stdin_dropc("_goal_base", "network.psi_baseline=goal")
-# and with eq. 8's constant learned from its exact psi (learned from 0: the best curve to 55k)
+# and with eq. 8's constant learned from its exact psi (from 0: the best curve to 55k): the default
 GOAL_BASE = (*ACSF_STDIN.overrides, "network.psi_baseline=goal")
 ACSF_STDIN_GOAL_BASE = replace(ACSF_STDIN, name=f"{ACSF_STDIN.name}_goal_base", overrides=GOAL_BASE)
 ACSF_LEARNED_ONLINE_STDIN = learned_metric_acsf(  # and phi regressed online (w fixed)
@@ -214,8 +214,8 @@ SAC_LN_OFFSET, SAC_LN_STDIN = (
 SAC_LN_STDIN_TAU = replace(
     SAC_LN_STDIN, name="sac_ln_stdin_tau", overrides=(*SAC_LN_STDIN.overrides, *FAST_TARGET)
 )
-# the recipe default since 2026-12-21 (stage 12), and SAC with the same inputs
-RECIPE_DEFAULT, RECIPE_SAC = ACSF_STDIN_DROPC, SAC_LN_STDIN
+# the recipe default since 2026-12-23 (stage 17; ACSF_STDIN_DROPC from stage 12), SAC its match
+RECIPE_DEFAULT, RECIPE_SAC = ACSF_STDIN_GOAL_BASE, SAC_LN_STDIN
 # Fig. 7 with the reacher default's standardised inputs: the best Meta-World ACSF (the residual
 # feature) and SAC, both reading standardised inputs
 MW_ACSF_RESIDUAL_STDIN = learned_metric_acsf(

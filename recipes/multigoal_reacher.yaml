@@ -15,9 +15,10 @@ feature_dim: 8              # D of the learned features; must match features_che
 features_residual: false    # features=learned: append r - phi . w(g) as a feature with weight 1, so phi . w = r exactly where the agent goes (ResidualFeatures)
 features_online: false      # features=learned: keep regressing phi on the replay's rewards during RL (w fixed), so phi . w fits where the agent goes (docs/results/reward_fit.md)
 feature_scaling:            # ACSF only (FeatureStandardizer): phi' = (phi - mean) / std, w' = std * w,
-  method: drop_constant     # drop_constant (constant features dropped, their psi in closed form, the rest
-                            # raw; raw where phi or w is trained) | standardize (that, the rest
-                            # standardised) | none (the paper)
+  method: none              # none (the raw features: eq. 8's constant learned, from its exact psi with
+                            # network.psi_baseline) | drop_constant (constant features dropped, their psi
+                            # in closed form, the rest raw; raw where phi or w is trained) | standardize
+                            # (that, the rest standardised)
   frames: 2000              # uniformly random transitions the statistics are calibrated on
 seed: 0                     # seeds torch, numpy, the envs and the evaluation poses
 device: cpu                 # cpu | cuda | auto (cuda when available): networks, updates, the memory replay;
@@ -83,7 +84,7 @@ network:
   standardize_inputs: true  # actor and critic standardise their inputs entry by entry (InputMLP; both
                             # agents), with fixed statistics of input_frames random transitions
   input_frames: 2000        # of a fresh training env seeded by seed; saved in the checkpoint
-  psi_baseline: none        # ACSF only: none | goal | state | auto (goal for handcrafted features, else none):
+  psi_baseline: auto        # ACSF only: auto (goal for handcrafted features, else none) | none | goal | state:
                             # psi = phi'(x) / (1 - gamma) + its MLP, psi starting at the successor features of
                             # staying at x: the finger at the goal, or the current state (SuccessorBaseline)
 

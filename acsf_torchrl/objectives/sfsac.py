@@ -56,8 +56,8 @@ class SFSACLoss(SACLossProtocol, LossModule):
 
     Which configuration to use: ``psi_loss="task_metric"``, ``twin_rule="q"``,
     ``entropy_in="separate"`` and a psi with ``layer_norm=True``, the recipe default. Around the
-    loss, the recipe also drops constant features, whose successor feature is known in closed
-    form (``FeatureStandardizer.from_features(..., standardize=False)``), and standardises the
+    loss, the recipe also starts psi at the successor features of resting on the goal
+    (``SuccessorFeatureNet(baseline=SuccessorBaseline(..., reads="goal"))``) and standardises the
     inputs of psi and the actor (``standardize_inputs=True``, ``calibrate_inputs``). The class
     defaults are the paper's critic (``psi_loss="per_feature"``, ``twin_rule="feature_mean"``),
     kept exactly. For GPI, score the soft ``Q`` or train with ``entropy_loss="own"``. Why the

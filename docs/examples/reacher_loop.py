@@ -1,9 +1,9 @@
 """The recipe's default ACSF agent in a TorchRL loop on our multi-goal reacher.
 
 The env, phi (eq. 8), w and the agent come from acsf_torchrl: ``make_agent_and_loss`` is the
-recipe's factory (its default critic, standardised network inputs), ``FeatureStandardizer``
-drops eq. 8's constant feature as the recipe does. The collector, replay buffer and
-``SoftUpdate`` are TorchRL's. ``tests/docs/test_examples.py`` runs this file.
+recipe's factory (its default critic, standardised network inputs, psi starting at the
+successor features of resting on the goal). The collector, replay buffer and ``SoftUpdate`` are
+TorchRL's. ``tests/docs/test_examples.py`` runs this file.
 """
 
 import torch
@@ -13,7 +13,6 @@ from torchrl.envs import TransformedEnv
 from torchrl.objectives import SoftUpdate
 
 from acsf_torchrl import (
-    FeatureStandardizer,
     FeatureTransform,
     ReacherL2Features,
     ReacherL2TaskWeights,
@@ -24,19 +23,19 @@ from acsf_torchrl.modules.feature_scaling import random_transitions
 from acsf_torchrl.training.agent import make_agent_and_loss
 
 env = make_multigoal_reacher("train", seed=0)
-# eq. 8's constant feature is dropped: its successor feature, 1 / (1 - gamma), is known exactly
-scaler = FeatureStandardizer.calibrate(env, ReacherL2Features(), frames=200, standardize=False)
-phi, w = scaler.features(ReacherL2Features()), scaler.task_weights(ReacherL2TaskWeights())
+phi, w = ReacherL2Features(), ReacherL2TaskWeights()
 actor, loss = make_agent_and_loss(  # SFSACLoss(psi_loss="task_metric", twin_rule="q", ...)
     "acsf",
     observation_dim=8,
     goal_dim=2,
     action_spec=env.action_spec,
-    feature_dim=scaler.feature_dim,
+    feature_dim=phi.feature_dim,
     task_weights=w,
     num_cells=(64, 64),
     standardize_inputs=True,  # with the statistics of these random transitions
     input_batch=random_transitions(env, 200, seed=0),
+    psi_baseline="goal",  # psi = phi(finger at the goal) / (1 - gamma) + its MLP
+    phi=phi,
 )
 env = TransformedEnv(env, FeatureTransform(phi))  # the env writes ("next", "features")
 target_update = SoftUpdate(loss, tau=0.005)

@@ -145,10 +145,15 @@ def test_default_method_is_the_recipe_default():
     # the runs reported as "the recipe default" must be what a user gets without overrides
     from omegaconf import OmegaConf
 
+    from acsf_torchrl.training.agent import psi_baseline_for
+
     cfg = OmegaConf.load(lp.REACHER_RECIPE.with_name("multigoal_reacher.yaml"))
     for override in (*lp.RECIPE_DEFAULT.overrides, *lp.RECIPE_SAC.overrides):
         key, value = override.split("=", 1)
-        assert str(OmegaConf.select(cfg, key)).lower() == value, override
+        default = str(OmegaConf.select(cfg, key)).lower()
+        if key == "network.psi_baseline":  # auto: what it gives ACSF on hand-crafted features
+            default = psi_baseline_for(default, "acsf", "handcrafted")
+        assert default == value, override
     assert "network.standardize_inputs=true" in lp.RECIPE_SAC.overrides  # the same inputs
     # and the paper's critic is what loss=paper gives
     paper = OmegaConf.merge(cfg, OmegaConf.load(lp.REACHER_RECIPE.parent / "loss" / "paper.yaml"))

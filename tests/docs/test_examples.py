@@ -8,6 +8,8 @@ from pathlib import Path
 
 import torch
 
+from acsf_torchrl.modules import BaselinedMLP
+
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
 TESTED = {"docs/examples/own_agent.py", "docs/examples/reacher_loop.py"}
@@ -46,8 +48,9 @@ class TestIncludedExamples:
         ]
         assert all(torch.isfinite(v).all() for k, v in losses.items() if k.startswith("loss_"))
         assert len(buffer) == 300  # every collected frame went in
-        # as the recipe: eq. 8's constant dropped (D' = 3), the actor's inputs standardised
-        assert namespace["scaler"].kept.tolist() == [False, True, True, True]
-        assert buffer[:]["next", "features"].shape[-1] == 3
+        # as the recipe: eq. 8's four features, psi on the goal's baseline, the actor's inputs
+        # standardised
+        assert buffer[:]["next", "features"].shape[-1] == 4
+        assert isinstance(namespace["loss"].psi_network.module, BaselinedMLP)
         scales = [b for n, b in namespace["actor"].named_buffers() if n.endswith("input_scale")]
         assert scales and not torch.equal(scales[0], torch.ones_like(scales[0]))

@@ -109,7 +109,7 @@ class TestMultiGoalReacherRecipe:
         assert scaler["kept"].tolist() == [False, True, True, True]  # eq. 8's constant dropped
         assert first["sizes"]["feature_dim"] == 3
         assert first["sizes"]["feature_scaling"] == "standardize"
-        bad = run_recipe(run_dir, *TINY, "resume=true", fails=True)  # the default: drop_constant
+        bad = run_recipe(run_dir, *TINY, "resume=true", fails=True)  # the default: none
         assert "feature_scaling='standardize'" in bad.stderr
         run_recipe(run_dir, *scaled, "resume=true", "feature_scaling.frames=50")  # not recalibrated
         last = load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")
