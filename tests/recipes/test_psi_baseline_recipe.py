@@ -47,7 +47,9 @@ class TestPsiBaselineRecipe:
         for name, value in last["loss"].items():
             assert torch.equal(loss.state_dict()[name], value), name
         weight = loss.psi_network_params.get(("module", "baseline", "weight"))[0]
-        assert weight[1:, :3].diag().tolist() == [100.0] * 3  # 1 / (1 - 0.99), the constant dropped
+        # the default's raw eq. 8 features (the constant kept): 1 / (1 - 0.99) each, psi_H's 0
+        assert weight.shape == (4, 5) and weight[:, :4].diag().tolist() == [100.0] * 4
+        assert weight[:, 4].abs().max() == 0
 
     def test_refused_for_features_it_cannot_read(self, tmp_path):
         goal = "network.psi_baseline=goal"
