@@ -139,8 +139,11 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
         _, w_net, _ = load_features(lp.RUNS / "features" / name, dim, "cpu")
         if residual:  # w' = (w, 1): Q = psi . w' counts the residual's successor too
             w_net = ResidualTaskWeights(w_net)
-    phi = ReacherL2Features() if features == "handcrafted" else None  # psi's baseline reads it
-    actor, loss, state = load_agent(ckpt, action_spec=env.action_spec, task_weights=w_net, phi=phi)
+    phi_net = ReacherL2Features()  # the Monte Carlo features below, and psi's baseline
+    baseline_phi = phi_net if features == "handcrafted" else None
+    actor, loss, state = load_agent(
+        ckpt, action_spec=env.action_spec, task_weights=w_net, phi=baseline_phi
+    )
     gamma = float(state["sizes"]["gamma"])
     # standardised features: Q = psi' . w' + the constant part's closed-form value (no
     # termination in the reacher); psi' has no per-feature Monte Carlo table here
@@ -149,7 +152,6 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
     entropy_in = state["sizes"].get("entropy_in") if agent == "acsf" else None
     eq5 = entropy_in == "features"  # every psi_d carries the bonus, so Q carries it times sum(w)
     alpha = float(loss.log_alpha.exp())
-    phi_net = ReacherL2Features()
     out = {"agent": agent, "frames": state["frames"], "updates": state["updates"], "splits": {}}
     out["twin_rule"] = state["sizes"].get("twin_rule") if agent == "acsf" else "min (SAC)"
     scaling = sizes.get("feature_scaling", "standardize")  # older runs: only standardize existed

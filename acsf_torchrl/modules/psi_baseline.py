@@ -125,16 +125,15 @@ class SuccessorBaseline(nn.Module):
                 f"the scaler standardises {scaler.loc.numel()} features, the baseline has "
                 f"feature_dim={feature_dim}: expected the same D."
             )
-        loc = scaler.loc if scaler is not None else torch.zeros(feature_dim)
-        scale = scaler.scale if scaler is not None else torch.ones(feature_dim)
-        kept = scaler.kept if scaler is not None else torch.ones(feature_dim, dtype=torch.bool)
-        # phi' = ((phi - loc) / scale)[kept], then / (1 - gamma), then the extra zero columns
-        weight = torch.diag(1.0 / scale)[:, kept] / (1.0 - gamma)
-        bias = -(loc / scale)[kept] / (1.0 - gamma)
+        # the scaler's map phi -> phi' is affine: its matrix and offset, read off the scaler's own
+        # standardize_features, then / (1 - gamma), then the extra zero columns
+        standardize = scaler.standardize_features if scaler is not None else (lambda x: x)
+        bias = standardize(torch.zeros(feature_dim))
+        weight = standardize(torch.eye(feature_dim)) - bias
         self.features = features
-        self.register_buffer("weight", nn.functional.pad(weight, (0, extra)))
-        self.register_buffer("bias", nn.functional.pad(bias, (0, extra)))
-        self.feature_dim, self.out_features = feature_dim, int(kept.sum()) + extra
+        self.register_buffer("weight", nn.functional.pad(weight / (1.0 - gamma), (0, extra)))
+        self.register_buffer("bias", nn.functional.pad(bias / (1.0 - gamma), (0, extra)))
+        self.feature_dim, self.out_features = feature_dim, bias.numel() + extra
         self.reads = reads
 
     def forward(self, x: Tensor) -> Tensor:

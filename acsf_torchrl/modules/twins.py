@@ -126,7 +126,8 @@ def stacked_forward(network: TensorDictModuleBase) -> StackedForward | None:
     ]
 
     def forward(tensordict: TensorDictBase, params: TensorDictBase) -> TensorDictBase:
-        x = raw_inputs([tensordict.get(key) for key in in_keys])
+        inputs = [tensordict.get(key) for key in in_keys]
+        x = raw_inputs(inputs)
         n, batch = params.batch_size[0], x.shape[:-1]
         h = x.reshape(1, -1, x.shape[-1]).expand(n, -1, -1)  # [n, N, in], no copy
         if standardize:
@@ -149,7 +150,7 @@ def stacked_forward(network: TensorDictModuleBase) -> StackedForward | None:
             else:
                 h = layer(h)
         if baseline is not None:  # [1, N, D] @ [n, D, out]: each set's copy of the buffers
-            phi = baseline.features(baseline.pick([tensordict.get(key) for key in in_keys]))
+            phi = baseline.features(baseline.pick(inputs))
             weight, bias = (params.get(("module", "baseline", b)) for b in ("weight", "bias"))
             h = h + torch.baddbmm(
                 bias.unsqueeze(1), phi.reshape(1, -1, phi.shape[-1]).expand(n, -1, -1), weight
