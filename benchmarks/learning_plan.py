@@ -33,22 +33,13 @@ REPORT_FRAMES = (10_000, 20_000, 30_000, 50_000, 100_000)
 
 @dataclass(frozen=True)
 class Method:
-    """One configuration compared in the benchmark (seeds vary, nothing else does).
+    """One configuration compared in the benchmark (seeds vary, nothing else does)."""
 
-    Attributes:
-        name: label in tables and plots (also the run folder prefix).
-        recipe: the recipe script.
-        agent: the recipe's ``agent`` (the subfolder the recipe writes ``eval.csv`` into).
-        overrides: extra Hydra overrides.
-        group: ``main`` (paper comparison), ``ablation`` (twin rule x entropy) or ``metaworld``.
-        learned: the env family (``reacher`` / ``metaworld``) whose pretrained features it uses.
-    """
-
-    name: str
-    recipe: Path
-    agent: str
-    overrides: tuple[str, ...] = ()
-    group: str = "main"
+    name: str  # label in tables and plots, and the run folder's prefix
+    recipe: Path  # the recipe script
+    agent: str  # the recipe's ``agent``: the subfolder it writes ``eval.csv`` into
+    overrides: tuple[str, ...] = ()  # extra Hydra overrides
+    group: str = "main"  # main (the paper's comparison), ablation, metric, metaworld, ...
     learned: str | None = None  # env family whose pretrained phi / w the run loads
 
 
@@ -210,9 +201,15 @@ SAC_LN_OFFSET, SAC_LN_STDIN = (
     for name, extra in INPUTS.items()
 )
 
-# SAC with the same faster target: the comparison the _tau row needs
+# SAC with the same faster target: the comparison the _tau rows need (stronger than sac_ln_stdin)
 SAC_LN_STDIN_TAU = replace(
     SAC_LN_STDIN, name="sac_ln_stdin_tau", overrides=(*SAC_LN_STDIN.overrides, *FAST_TARGET)
+)
+# the default with it: the goal's baseline leaves psi no slow per-goal level for the lag to hold
+ACSF_STDIN_GOAL_BASE_TAU = replace(
+    ACSF_STDIN_GOAL_BASE,
+    name="acsf_metric_ln_stdin_goal_base_tau",
+    overrides=(*GOAL_BASE, *FAST_TARGET),
 )
 # the recipe default since 2026-12-23 (stage 17; ACSF_STDIN_DROPC from stage 12), SAC its match
 RECIPE_DEFAULT, RECIPE_SAC = ACSF_STDIN_GOAL_BASE, SAC_LN_STDIN
@@ -242,6 +239,7 @@ INPUT_VARIANTS = (
     ACSF_STDIN_DROPC_STATE_BASE,
     ACSF_STDIN_DROPC_GOAL_BASE,
     ACSF_STDIN_GOAL_BASE,
+    ACSF_STDIN_GOAL_BASE_TAU,
 )
 
 
@@ -490,10 +488,11 @@ def plan() -> list[Run]:
     runs += [Run(ACSF_STDIN_DROPC_HOWN_TAU, 0, 100_000)]
     # stage 15: learned features read with standardised inputs and phi regressed online
     runs += [Run(ACSF_LEARNED_ONLINE_STDIN, seed, 100_000) for seed in (0, 1, 2)]
-    # stage 16: seed 0 learned faster to 20k, then stayed below the default to 70k: no more
-    runs += [Run(ACSF_STDIN_DROPC_RELABEL, 0, 100_000)]
+    # stage 16: seed 0 learned faster to 20k, then stayed below the default to 70k: no more;
     # stage 17: psi on a baseline, the current state's (seed 0 only), then the goal's
-    runs += [Run(ACSF_STDIN_DROPC_STATE_BASE, 0, 100_000)]
+    runs += [Run(m, 0, 100_000) for m in (ACSF_STDIN_DROPC_RELABEL, ACSF_STDIN_DROPC_STATE_BASE)]
     runs += [Run(ACSF_STDIN_DROPC_GOAL_BASE, seed, 100_000) for seed in (0, 1, 2)]
     runs += [Run(ACSF_STDIN_GOAL_BASE, seed, 100_000) for seed in (0, 1, 2)]
+    # stage 18: the default with the faster target, against SAC with it (sac_ln_stdin_tau)
+    runs += [Run(ACSF_STDIN_GOAL_BASE_TAU, seed, 100_000) for seed in (0, 1, 2)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

@@ -47,7 +47,7 @@ from learning_plots import plot
 from learning_results import collect_results, frames_done, unavailable
 from learning_tables import agreement, mean_at, table, tables, window_mean
 from learning_targets import at_least, targets
-from learning_variants import input_lines, speed_settings_lines
+from learning_variants import RECIPE_FIGURE, input_lines, speed_settings_lines
 
 
 def _features_note() -> list[str]:
@@ -164,6 +164,12 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
             results,
             default_names,
             results_dir / "learning_reacher_default.png",
+            "Multi-goal reacher: the critic trained in the actor's metric, raw inputs",
+        ),
+        "recipe_default": plot(
+            results,
+            [m.name for m in RECIPE_FIGURE],
+            results_dir / "learning_reacher_recipe_default.png",
             "Multi-goal reacher: the recipe default",
         ),
         "metric_ablation": plot(
@@ -247,7 +253,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         "",
     ]
     if figures["default"]:
-        lines += ["![default learning curves](learning_reacher_default.png)", ""]
+        lines += ["![metric critic learning curves](learning_reacher_default.png)", ""]
     for sac in (SAC_LN.name, SAC.name):
         lines += [f"Targets against `{sac}`:", ""]
         learned = (ACSF_LEARNED_DEFAULT.name, ACSF_LEARNED_ONLINE.name, ACSF_LEARNED_RESIDUAL.name)
@@ -272,7 +278,8 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         lines += ["![ablation learning curves](learning_reacher_metric_ablation.png)", ""]
     lines += tables(results, metric_ablation_names, report_frames)
     lines += speed_settings_lines(results, [f for f in report_frames if f <= 30_000])
-    lines += input_lines(results, report_frames)
+    recipe_figure = figures["recipe_default"]
+    lines += input_lines(results, report_frames, recipe_figure and recipe_figure.name)
     lines += ["## Multi-goal reacher: the paper's critic (ACSF) vs SAC", ""]
     if figures["main"]:
         lines += ["![reacher learning curves](learning_reacher.png)", ""]

@@ -12,6 +12,7 @@ from learning_plan import (
     ACSF_LEARNED_DEFAULT,
     ACSF_LEARNED_ONLINE_STDIN,
     ACSF_LEARNED_STDIN,
+    ACSF_STDIN_DROPC,
     INPUT_VARIANTS,
     RECIPE_DEFAULT,
     RECIPE_SAC,
@@ -52,8 +53,19 @@ def speed_settings_lines(results, report_frames: list[int]) -> list[str]:
     return lines + tables(results, names, report_frames)
 
 
-def input_lines(results, report_frames: list[int]) -> list[str]:
-    """The section on what actor and critic read (``InputMLP``), once a run exists."""
+#: the curves of the recipe default's figure: it, its SAC, the default before it, learned features
+RECIPE_FIGURE = (
+    RECIPE_DEFAULT,
+    RECIPE_SAC,
+    ACSF_STDIN_DROPC,
+    ACSF_LEARNED_STDIN,
+    ACSF_LEARNED_ONLINE_STDIN,
+)
+
+
+def input_lines(results, report_frames: list[int], figure: str | None = None) -> list[str]:
+    """The section on what actor and critic read (``InputMLP``), once a run exists; ``figure``
+    (a PNG beside the page, of :data:`RECIPE_FIGURE`) shown under its targets."""
     learned = (ACSF_LEARNED_DEFAULT, ACSF_LEARNED_STDIN, ACSF_LEARNED_ONLINE_STDIN)
     if not any(results.get(m.name) for m in (*INPUT_VARIANTS, *learned[1:])):
         return []
@@ -95,6 +107,7 @@ def input_lines(results, report_frames: list[int]) -> list[str]:
             (ACSF_LEARNED_STDIN.name, ACSF_LEARNED_ONLINE_STDIN.name),
         ),
         "",
+        *([f"![recipe default learning curves]({figure})", ""] if figure else []),
     ]
     names = [m.name for m in (ACSF_DEFAULT, SAC_LN, *INPUT_VARIANTS, *learned)]
     return lines + tables(results, names, report_frames)

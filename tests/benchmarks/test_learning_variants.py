@@ -32,3 +32,14 @@ def test_inputs_section():
     assert text.startswith("## What the networks read")
     assert "| acsf_metric_ln_stdin | 2 (0,1) | -0.5 ± 0.4 | 0.50 ± 0.35 |" in text
     assert text.index("| acsf_metric_ln |") < text.index("| acsf_metric_ln_stdin |")
+
+
+def test_inputs_section_shows_the_recipe_default_figure_under_its_targets():
+    results = {"acsf_metric_ln_stdin": {0: rows(0.75)}}
+    text = "\n".join(learning_variants.input_lines(results, [10_000]))
+    assert "![recipe default" not in text
+    text = "\n".join(learning_variants.input_lines(results, [10_000], "curves.png"))
+    assert text.index("Targets of `acsf_metric_ln_stdin_goal_base`") < text.index("(curves.png)")
+    assert text.index("(curves.png)") < text.index("### 10k frames")
+    figure = [m.name for m in learning_variants.RECIPE_FIGURE]
+    assert figure[:2] == [learning_plan.RECIPE_DEFAULT.name, learning_plan.RECIPE_SAC.name]
