@@ -85,7 +85,7 @@ nav:
       - Decomposition: results/decomposition.md
       - Decomposition (large pretraining): results/decomposition_reacher_large.md
       - Transfer: results/transfer.md
-      - Transfer, the recipe default (psi on the goal's baseline): results/transfer_goal_base.md
+      - Transfer, the previous default: results/transfer_stdin_dropc.md
       - Transfer, the critic on raw inputs: results/transfer_raw_inputs.md
       - Transfer, raw inputs, a second ACSF seed: results/transfer_s1.md
       - Transfer, GPI without psi_H: results/transfer_entropy0.md

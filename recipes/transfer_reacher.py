@@ -17,42 +17,7 @@ rewards that are not a goal, both linear in eq. 8's ``phi = (1, mu, ||mu||^2)``:
 
 Config: ``transfer_reacher.yaml`` beside this file.
 
-The pages in ``docs/results/``: ``transfer.md`` from the recipe default's critic and SAC at 100k
-frames, reruns of the learning benchmark's seed 0 (its checkpoints were not kept), and
-``transfer_entropy0.md`` the same with GPI reading ``psi[:D] . w`` alone; ``transfer_relabel.md`` from the default trained with
-goal relabelling (``replay_buffer.relabel_goals=0.5``), ``transfer_qloss.md`` from the default
-without the task-metric term (``loss.psi_loss=q``), ``transfer_dropc.md`` from the default with eq.
-8's constant feature in closed form (``feature_scaling.method=drop_constant``; no SAC checkpoint
-was left beside it), ``transfer_dropc_entropy0.md`` the same with GPI reading ``psi[:D] . w``
-alone (``gpi.entropy_weight=0``), ``transfer_hown_entropy0.md`` that with the critic trained
-with ``loss.entropy_loss=own``, ``transfer_paper_critic.md`` from those with the
-paper's critic (``loss=paper``), ``transfer_10k.md`` from paper-critic agents at 10k frames,
-where that critic is at its best (``docs/results/learning.md``)::
-
-    # the two agents: benchmarks/learning.py's commands for acsf_metric_ln / sac_ln seed 0 with
-    # run_dir=benchmarks/runs/transfer_agents/<method>_s0
-    python recipes/transfer_reacher.py run_dir=benchmarks/runs/transfer_agents/acsf_metric_ln_s0 \
-        sac_run_dir=benchmarks/runs/transfer_agents/sac_ln_s0
-    python recipes/transfer_reacher.py run_dir=benchmarks/runs/transfer_agents/acsf_metric_ln_s0 \
-        sac_run_dir=benchmarks/runs/transfer_agents/sac_ln_s0 gpi.entropy_weight=0 \
-        'inference.num_transitions=[100]' results=docs/results/transfer_entropy0.md
-    python recipes/transfer_reacher.py run_dir=benchmarks/runs/acsf_metric_ln_relabel_s0 \
-        sac_run_dir=benchmarks/runs/sac_ln_s0 results=docs/results/transfer_relabel.md
-    python recipes/transfer_reacher.py run_dir=benchmarks/runs/acsf_qloss_ln_s0 \
-        sac_run_dir=benchmarks/runs/sac_ln_s0 results=docs/results/transfer_qloss.md \
-        'inference.num_transitions=[100]'
-    python recipes/transfer_reacher.py run_dir=benchmarks/runs/acsf_metric_ln_dropc_s0 \
-        results=docs/results/transfer_dropc.md 'inference.num_transitions=[100]'
-    python recipes/transfer_reacher.py run_dir=benchmarks/runs/acsf_metric_ln_dropc_s0 \
-        results=docs/results/transfer_dropc_entropy0.md gpi.entropy_weight=0
-    python recipes/transfer_reacher.py run_dir=benchmarks/runs/acsf_metric_ln_hown_s0 \
-        results=docs/results/transfer_hown_entropy0.md gpi.entropy_weight=0 \
-        'inference.num_transitions=[100]'
-    python recipes/transfer_reacher.py run_dir=benchmarks/runs/acsf_handcrafted_s2 \
-        sac_run_dir=benchmarks/runs/sac_s2 results=docs/results/transfer_paper_critic.md
-    python recipes/multigoal_reacher.py agent=both loss=paper collector.total_frames=10000 \
-        run_dir=runs/xfer10k
-    python recipes/transfer_reacher.py run_dir=runs/xfer10k results=docs/results/transfer_10k.md
+The pages it wrote and the command of each: ``docs/recipes/transfer_reacher.md``, Results.
 """
 
 from __future__ import annotations
