@@ -13,6 +13,7 @@ from learning_plan import (
     ACSF_LEARNED_ONLINE_STDIN,
     ACSF_LEARNED_STDIN,
     ACSF_STDIN_DROPC,
+    ACSF_STDIN_GOAL_BASE_TAU,
     INPUT_VARIANTS,
     RECIPE_DEFAULT,
     RECIPE_SAC,
@@ -20,6 +21,7 @@ from learning_plan import (
     SAC_LN_BATCHED,
     SAC_LN_FASTLOOP,
     SAC_LN_FUSED,
+    SAC_LN_STDIN_TAU,
 )
 from learning_tables import tables
 from learning_targets import targets
@@ -92,7 +94,8 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
         "`SuccessorBaseline`): `x` the current state, or the finger at the goal;",
         "`acsf_metric_ln_stdin_goal_base` = the goal's baseline with eq. 8's constant feature's",
         "successor learned from its exact value (`feature_scaling.method=none`): the recipe",
-        "default since 2026-12-23;",
+        "default since 2026-12-23; `acsf_metric_ln_stdin_goal_base_tau` = it with the 4x",
+        "faster target, `sac_ln_stdin_tau` its SAC;",
         "`acsf_learned_large_metric_ln_stdin` = `acsf_learned_large_metric_ln` (learned phi / w,",
         "D = 8, nothing constant to drop) with standardised inputs, `_online` the same with phi",
         "regressed on the replay's rewards during RL (w fixed). Held-out success from 10",
@@ -107,7 +110,11 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
             (ACSF_LEARNED_STDIN.name, ACSF_LEARNED_ONLINE_STDIN.name),
         ),
         "",
-        *([f"![recipe default learning curves]({figure})", ""] if figure else []),
     ]
+    if results.get(SAC_LN_STDIN_TAU.name):  # the strongest SAC measured: its faster target
+        for acsf in (RECIPE_DEFAULT, ACSF_STDIN_GOAL_BASE_TAU):
+            lines += [f"`{acsf.name}` against `{SAC_LN_STDIN_TAU.name}`, beside the targets:", ""]
+            lines += [*targets(results, acsf.name, SAC_LN_STDIN_TAU.name, ()), ""]
+    lines += [f"![recipe default learning curves]({figure})", ""] if figure else []
     names = [m.name for m in (ACSF_DEFAULT, SAC_LN, *INPUT_VARIANTS, *learned)]
     return lines + tables(results, names, report_frames)

@@ -43,3 +43,16 @@ def test_inputs_section_shows_the_recipe_default_figure_under_its_targets():
     assert text.index("(curves.png)") < text.index("### 10k frames")
     figure = [m.name for m in learning_variants.RECIPE_FIGURE]
     assert figure[:2] == [learning_plan.RECIPE_DEFAULT.name, learning_plan.RECIPE_SAC.name]
+
+
+def test_inputs_section_sets_the_defaults_beside_the_faster_target_sac_once_it_ran():
+    results = {"acsf_metric_ln_stdin_goal_base": {0: rows(0.75)}}
+    assert "against `sac_ln_stdin_tau`" not in "\n".join(
+        learning_variants.input_lines(results, [10_000])
+    )
+    results["sac_ln_stdin_tau"] = {0: rows(1.0)}
+    text = "\n".join(learning_variants.input_lines(results, [10_000]))
+    block = text[text.index("`acsf_metric_ln_stdin_goal_base` against `sac_ln_stdin_tau`") :]
+    # the default is below this SAC at every evaluation: the block says so
+    assert "held-out success >= `sac_ln_stdin_tau`'s at every evaluation" in block
+    assert "**missed**" in block.split("\n\n")[1]
