@@ -23,7 +23,13 @@ def documented_commands() -> list[tuple[str, str, tuple[str, ...]]]:
     """(where, recipe, overrides) of every recipe command in README.md and docs/**/*.md."""
     found = []
     for page in [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]:
-        for number, line in enumerate(page.read_text().splitlines(), 1):
+        lines = page.read_text().splitlines()
+        for number, line in enumerate(lines, 1):
+            if number > 1 and lines[number - 2].endswith("\\"):
+                continue  # read with the line it continues
+            following = iter(lines[number:])
+            while line.endswith("\\"):  # a shell command continued on the next line
+                line = line[:-1] + next(following, "")
             for match in COMMAND.finditer(line):
                 words = tuple(shlex.split(match.group(2)))
                 found.append((f"{page.relative_to(ROOT)}:{number}", match.group(1), words))
