@@ -205,7 +205,7 @@ SAC_LN_OFFSET, SAC_LN_STDIN = (
 SAC_LN_STDIN_TAU = replace(
     SAC_LN_STDIN, name="sac_ln_stdin_tau", overrides=(*SAC_LN_STDIN.overrides, *FAST_TARGET)
 )
-# the default with it: the goal's baseline leaves psi no slow per-goal level for the lag to hold
+# the default with it (3 seeds: the fastest to 10k, lower than the default at 100k: not the default)
 ACSF_STDIN_GOAL_BASE_TAU = replace(
     ACSF_STDIN_GOAL_BASE,
     name="acsf_metric_ln_stdin_goal_base_tau",
