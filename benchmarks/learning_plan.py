@@ -137,12 +137,8 @@ ACSF_LEARNED_SMALL = learned_metric_acsf("acsf_learned_metric_ln", "reacher")
 # annulus, which no episode trained on (relabel_from=goal_space)
 RELABEL = ("replay_buffer.relabel_goals=0.5",)
 ACSF_RELABEL = metric_acsf("acsf_metric_ln_relabel", scaling="none", group="metric", extra=RELABEL)
-ACSF_RELABEL_SPACE = metric_acsf(
-    "acsf_metric_ln_relabel_space",
-    scaling="none",
-    group="metric",
-    extra=(*RELABEL, "replay_buffer.relabel_from=goal_space"),
-)
+SPACE = (*RELABEL, "replay_buffer.relabel_from=goal_space")
+ACSF_RELABEL_SPACE = metric_acsf("acsf_metric_ln_relabel_space", scaling="none", extra=SPACE)
 # what actor and critic of both agents read (InputMLP): held-out goals stopped short, by the
 # most on the ring beyond the train goals (per_goal.md). `offset`: also goal - finger;
 # `stdin`: every input standardised (positions vary ~20x less than velocities)
@@ -205,12 +201,17 @@ SAC_LN_OFFSET, SAC_LN_STDIN = (
 SAC_LN_STDIN_TAU = replace(
     SAC_LN_STDIN, name="sac_ln_stdin_tau", overrides=(*SAC_LN_STDIN.overrides, *FAST_TARGET)
 )
+
+
+def _goal_base(suffix: str, *extra: str) -> Method:
+    name = f"{ACSF_STDIN_GOAL_BASE.name}{suffix}"
+    return replace(ACSF_STDIN_GOAL_BASE, name=name, overrides=(*GOAL_BASE, *extra))
+
+
 # the default with it (3 seeds: the fastest to 10k, lower than the default at 100k: not the default)
-ACSF_STDIN_GOAL_BASE_TAU = replace(
-    ACSF_STDIN_GOAL_BASE,
-    name="acsf_metric_ln_stdin_goal_base_tau",
-    overrides=(*GOAL_BASE, *FAST_TARGET),
-)
+ACSF_STDIN_GOAL_BASE_TAU = _goal_base("_tau", *FAST_TARGET)
+# with a quarter of each batch relabelled with another train goal (SAC's stored rewards cannot)
+ACSF_STDIN_GOAL_BASE_RELABEL = _goal_base("_relabel_train", "replay_buffer.relabel_goals=0.25")
 # the recipe default since 2026-12-23 (stage 17; ACSF_STDIN_DROPC from stage 12), SAC its match
 RECIPE_DEFAULT, RECIPE_SAC = ACSF_STDIN_GOAL_BASE, SAC_LN_STDIN
 # Fig. 7 with the reacher default's standardised inputs: the best Meta-World ACSF (the residual
@@ -240,6 +241,7 @@ INPUT_VARIANTS = (
     ACSF_STDIN_DROPC_GOAL_BASE,
     ACSF_STDIN_GOAL_BASE,
     ACSF_STDIN_GOAL_BASE_TAU,
+    ACSF_STDIN_GOAL_BASE_RELABEL,
 )
 
 
@@ -410,18 +412,15 @@ def plan() -> list[Run]:
     runs += [Run(ACSF_LEARNED_DEFAULT, seed, 100_000) for seed in (0, 1, 2)]
     runs += [Run(m, 0, 100_000) for m in METRIC_ABLATIONS[2:4]]
     # Meta-World (Fig. 7) seed 0, layer norm's ablation, Meta-World on the pretraining that fits
-    # reach better and with phi regressed online, gradient clipping's ablation, then Meta-World
-    # seed 1
+    # reach better and with phi regressed online, gradient clipping's ablation, then seed 1
     runs += [Run(m, 0, 100_000) for m in (MW_ACSF_DEFAULT, MW_SAC_LN, METRIC_ABLATIONS[4])]
     runs += [Run(m, 0, 100_000) for m in (MW_ACSF_NOISY, MW_ACSF_ONLINE, METRIC_ABLATIONS[5])]
-    # Meta-World seed 1: first the configuration that solved reach on seed 0 (phi regressed
-    # online), with SAC's seed 1 beside it
+    # Meta-World seed 1: first what solved reach on seed 0 (phi regressed online), SAC beside it
     runs += [Run(m, 1, 100_000) for m in (MW_ACSF_ONLINE, MW_SAC_LN)]
     # the residual feature on Meta-World (reach was missed with phi frozen and online), 2 seeds
     runs += [Run(MW_ACSF_RESIDUAL, seed, 100_000) for seed in (0, 1)]
-    # the reacher's learned features with the residual, and with phi regressed online (seeds 1
-    # and 2 first for the one whose seed 0 met the learned-feature target); then Meta-World's
-    # frozen phi s1
+    # the reacher's learned features with the residual, and with phi regressed online (seeds 1-2
+    # first for the one whose seed 0 met the learned-feature target); then Meta-World's frozen s1
     runs += [Run(m, 0, 100_000) for m in (ACSF_LEARNED_RESIDUAL, ACSF_LEARNED_ONLINE)]
     runs += [Run(ACSF_LEARNED_ONLINE, seed, 100_000) for seed in (1, 2)]
     runs += [Run(ACSF_LEARNED_RESIDUAL, seed, 100_000) for seed in (1, 2)]
@@ -429,10 +428,10 @@ def plan() -> list[Run]:
     # psi's lag behind its bootstrapped target: the default with a faster target
     runs += [Run(m, 0, 100_000) for m in METRIC_ABLATIONS[6:9]]
     runs += [Run(METRIC_ABLATIONS[8], 1, 100_000)]  # psi_H on its own: a second seed
-    # stage 1: the paper's comparison at 30k frames, seeds interleaved across methods. The
-    # twin rule "q" comes early: with eq. 8's signed w (-1 on ||mu||^2) the paper's
-    # feature-mean rule need not pick the pessimistic twin (seed 0's value estimate was far
-    # above what rewards <= 0 allow, and its success decayed after 10k frames)
+    # stage 1: the paper's comparison at 30k frames, seeds interleaved across methods. The twin
+    # rule "q" comes early: with eq. 8's signed w (-1 on ||mu||^2) the paper's feature-mean rule
+    # need not pick the pessimistic twin (seed 0's value estimate was far above what rewards
+    # <= 0 allow, and its success decayed after 10k frames)
     runs += [Run(m, 0, 30_000) for m in main]
     runs += [Run(q_rule, 0, 30_000)]
     for seed in (1, 2):
@@ -443,9 +442,9 @@ def plan() -> list[Run]:
     # stage 3: the rest of twin rule x entropy placement, one seed, same budget
     runs += [Run(m, 0, 30_000) for m in ABLATIONS]
     runs += [Run(MW_ACSF_REWARD, 0, 30_000)]
-    # stage 4: the issue's budget (SAC converged on train goals): the main comparison at
-    # 100k, 3 seeds, with the q rule's seed 0; then every twin rule x entropy placement at
-    # 100k on seed 0 (the same budget); then the q rule's other seeds
+    # stage 4: the issue's budget (SAC converged on train goals): the main comparison at 100k,
+    # 3 seeds, with the q rule's seed 0; then every twin rule x entropy placement at 100k on
+    # seed 0 (the same budget); then the q rule's other seeds
     runs += [Run(m, 0, 100_000) for m in (*main, q_rule)]
     runs += [Run(m, seed, 100_000) for seed in (1, 2) for m in main]
     runs += [Run(m, 0, 100_000) for m in ABLATIONS]
@@ -457,16 +456,16 @@ def plan() -> list[Run]:
     runs += [Run(m, seed, 100_000) for seed in (0, 1, 2) for m in MW_METHODS]
     # stage 6: the Tanh-critic SAC runs (done here before `sac` had ReLU), rerun last elsewhere
     runs += [Run(SAC_TANH, seed, 100_000) for seed in (0, 1, 2)] + [Run(MW_SAC_TANH, 0, 30_000)]
-    # stage 7 (issue 17, appended so that every run above keeps its place): batched envs'
-    # learning per frame, against acsf_metric_ln / sac_ln's seeds at 30k
+    # stage 7 (issue 17, appended: every run above keeps its place): batched envs' learning per
+    # frame, against acsf_metric_ln / sac_ln's seeds at 30k
     runs += [Run(m, seed, 30_000) for seed in (0, 1, 2) for m in (ACSF_BATCHED, SAC_LN_BATCHED)]
     runs += [Run(m, seed, 30_000) for seed in (0, 1, 2) for m in (ACSF_FUSED, SAC_LN_FUSED)]
     runs += [Run(m, seed, 30_000) for seed in (0, 1, 2) for m in (ACSF_FASTLOOP, SAC_LN_FASTLOOP)]
-    # stage 8: a third Meta-World seed of the residual feature and of SAC (reach's success at
-    # one evaluation is 5 episodes: 2 seeds left the target to the noise)
+    # stage 8: a third Meta-World seed of the residual feature and of SAC (reach's success at one
+    # evaluation is 5 episodes: 2 seeds left the target to the noise)
     runs += [Run(m, 2, 100_000) for m in (MW_ACSF_RESIDUAL, MW_SAC_LN)]
-    # stage 9: relabelling with goals over the whole goal space (the held-out critic error),
-    # then a second seed of the constant in closed form with the faster target
+    # stage 9: relabelling over the whole goal space (the held-out critic error), then a second
+    # seed of the constant in closed form with the faster target
     runs += [Run(ACSF_RELABEL_SPACE, 0, 100_000), Run(METRIC_ABLATIONS[7], 1, 100_000)]
     runs += [Run(METRIC_ABLATIONS[8], 2, 100_000)]  # psi_H on its own: a third seed
     runs += [Run(ACSF_RELABEL_SPACE, 1, 100_000)]
@@ -495,4 +494,6 @@ def plan() -> list[Run]:
     runs += [Run(ACSF_STDIN_GOAL_BASE, seed, 100_000) for seed in (0, 1, 2)]
     # stage 18: the default with the faster target, against SAC with it (sac_ln_stdin_tau)
     runs += [Run(ACSF_STDIN_GOAL_BASE_TAU, seed, 100_000) for seed in (0, 1, 2)]
+    # stage 19: the default with train-goal relabelling (SAC's stored rewards cannot be relabelled)
+    runs += [Run(ACSF_STDIN_GOAL_BASE_RELABEL, seed, 100_000) for seed in (0, 1, 2)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
