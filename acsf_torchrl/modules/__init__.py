@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
-from acsf_torchrl.modules.actor import GaussianHead, SamplingPolicy, make_actor, sampling_policy
+from acsf_torchrl.modules.actor import (
+    GaussianHead,
+    SamplingPolicy,
+    actor_rsample_log_prob,
+    make_actor,
+    sampling_policy,
+)
 from acsf_torchrl.modules.feature_scaling import FeatureStandardizer
 from acsf_torchrl.modules.fixed_task_weights import FixedTaskWeights
 from acsf_torchrl.modules.input_mlp import InputMLP, calibrate_inputs
@@ -36,6 +42,7 @@ __all__ = [
     "SuccessorBaseline",
     "SuccessorFeatureNet",
     "TaskWeightNet",
+    "actor_rsample_log_prob",
     "calibrate_inputs",
     "make_actor",
     "sampling_policy",

@@ -3,6 +3,8 @@ the policy a collector runs it as (:func:`sampling_policy`)."""
 
 from __future__ import annotations
 
+import math
+import weakref
 from collections.abc import Sequence
 
 import torch
@@ -15,14 +17,24 @@ from tensordict.nn import (
     interaction_type,
 )
 from tensordict.utils import NestedKey
-from torch import nn
+from torch import Tensor, nn
+from torch.nn import functional as F
 from torchrl.data import Bounded, Composite
+from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import ProbabilisticActor, TanhNormal
+from torchrl.modules.distributions.utils import safetanh_noeps
+from torchrl.objectives.sac import compute_rsample_log_prob
 
 from acsf_torchrl import keys
 from acsf_torchrl.modules.input_mlp import check_goal_offset, make_mlp
 
-__all__ = ["GaussianHead", "SamplingPolicy", "make_actor", "sampling_policy"]
+__all__ = [
+    "GaussianHead",
+    "SamplingPolicy",
+    "actor_rsample_log_prob",
+    "make_actor",
+    "sampling_policy",
+]
 
 
 class GaussianHead(nn.Module):
@@ -237,17 +249,87 @@ def sampling_policy(actor: TensorDictModuleBase) -> TensorDictModuleBase:
         >>> torch.equal(out["action"], a), "action_log_prob" in out.keys()
         (True, False)
     """
+    return SamplingPolicy(actor) if _gaussian_head_actor(actor) else actor
+
+
+def _gaussian_head_actor(actor: TensorDictModuleBase) -> bool:
+    """Whether ``actor`` is a :class:`GaussianHead` under a ``TanhNormal`` with at most
+    ``low`` / ``high`` arguments (what :func:`make_actor` builds)."""
     modules = getattr(actor, "module", None)
     if not isinstance(actor, ProbabilisticActor) or len(modules) != 2:
-        return actor
+        return False
     head, prob = modules[0], modules[1]
-    if (
+    return (
         type(head) is TensorDictModule
         and isinstance(head.module, GaussianHead)
         and list(head.out_keys) == ["loc", "scale"]
         and list(prob.in_keys) == ["loc", "scale"]
         and prob.distribution_class is TanhNormal
         and set(prob.distribution_kwargs) <= {"low", "high"}
-    ):
-        return SamplingPolicy(actor)
-    return actor
+    )
+
+
+_LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
+
+
+def actor_rsample_log_prob(
+    actor: TensorDictModuleBase, tensordict: TensorDictBase
+) -> tuple[Tensor, Tensor]:
+    """An action drawn from ``actor`` at ``tensordict`` with pathwise gradients, and its log-prob.
+
+    The numbers, gradients and RNG draws of TorchRL's
+    ``compute_rsample_log_prob(actor.get_dist(tensordict))`` under ``ExplorationType.RANDOM``
+    (what ``SACLoss`` does twice per update). For a :func:`make_actor` actor on the
+    ``(-1, 1)`` action box it computes them from the head's ``(loc, scale)`` directly, the same
+    operations in the same order, without building the ``TanhNormal`` (on a CPU at batch 256 its
+    construction and the transforms' bookkeeping cost about as much as the arithmetic:
+    ``docs/results/profile.md``); any other actor, and any call under ``torch.compile``, goes
+    through TorchRL. Nothing is written into ``tensordict``.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from torchrl.envs.utils import ExplorationType, set_exploration_type
+        >>> from torchrl.objectives.sac import compute_rsample_log_prob
+        >>> actor = make_actor(3, 2, action_dim=2, num_cells=(16,))
+        >>> td = TensorDict({"observation": torch.randn(5, 3), "goal": torch.randn(5, 2)}, [5])
+        >>> _ = torch.manual_seed(0)
+        >>> action, log_prob = actor_rsample_log_prob(actor, td)
+        >>> _ = torch.manual_seed(0)
+        >>> with set_exploration_type(ExplorationType.RANDOM):
+        ...     ref_action, ref_log_prob = compute_rsample_log_prob(actor.get_dist(td))
+        >>> torch.equal(action, ref_action), torch.equal(log_prob, ref_log_prob)
+        (True, True)
+    """
+    # compiled: TorchRL's path, traced (the check below reads tensors and keys a dict by module)
+    if torch.compiler.is_compiling() or not _unit_box_gaussian_head(actor):
+        with set_exploration_type(ExplorationType.RANDOM):
+            return compute_rsample_log_prob(actor.get_dist(tensordict.select(*actor.in_keys)))
+    head = actor.module[0]
+    loc, scale = head.module(*(tensordict.get(key) for key in head.in_keys))
+    # TanhNormal.rsample_and_log_prob: Normal's rsample, TorchRL's safe tanh, then Normal's
+    # log_prob (summed over the action: Independent) minus tanh's log|det J| (torch's formula)
+    eps = torch.empty(loc.shape, dtype=loc.dtype, device=loc.device).normal_()
+    preimage = loc + eps * scale
+    action = safetanh_noeps(preimage)
+    var = scale**2
+    log_prob = (-((preimage - loc) ** 2) / (2 * var) - scale.log() - _LOG_SQRT_2PI).sum(-1)
+    log_det = 2.0 * (math.log(2.0) - preimage - F.softplus(-2.0 * preimage))
+    return action, log_prob - log_det.sum(-1)
+
+
+def _unit_box_gaussian_head(actor: TensorDictModuleBase) -> bool:
+    # decided once per actor: a loss asks twice per update
+    found = _UNIT_BOX.get(actor)
+    if found is None:
+        found = _gaussian_head_actor(actor)
+        if found:
+            kwargs = actor.module[-1].distribution_kwargs
+            low = torch.as_tensor(kwargs.get("low", -1.0))
+            high = torch.as_tensor(kwargs.get("high", 1.0))
+            found = bool((low == -1.0).all() and (high == 1.0).all())
+        _UNIT_BOX[actor] = found
+    return found
+
+
+_UNIT_BOX: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()

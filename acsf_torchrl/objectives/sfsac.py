@@ -11,14 +11,13 @@ from tensordict.nn import ProbabilisticTensorDictSequential, TensorDictModule, d
 from tensordict.utils import NestedKey
 from torch import Tensor
 from torchrl.data import TensorSpec
-from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.objectives import LossModule
-from torchrl.objectives.sac import compute_rsample_log_prob
 from torchrl.objectives.utils import (
     _vmap_func,  # private in TorchRL (SACLoss uses it): pinned by tests/test_private_names.py
 )
 
 from acsf_torchrl import keys
+from acsf_torchrl.modules.actor import actor_rsample_log_prob
 from acsf_torchrl.modules.twins import stacked_forward
 from acsf_torchrl.objectives._bound import BoundModule
 from acsf_torchrl.objectives._checks import (
@@ -390,13 +389,8 @@ class SFSACLoss(SACLossProtocol, LossModule):
     def _next_value(self, next_td: TensorDictBase, phi: Tensor) -> Tensor:
         """``[n, *B, D']`` psi_target(s', a') plus the entropy bonus, with ``a' ~ pi(.|s')``."""
         k = self.tensor_keys
-        with (
-            set_exploration_type(ExplorationType.RANDOM),
-            self._bound_actor(self.actor_network, self.actor_network_params) as actor,
-        ):
-            next_action, next_log_prob = compute_rsample_log_prob(
-                actor.get_dist(next_td.select(*actor.in_keys))
-            )
+        with self._bound_actor(self.actor_network, self.actor_network_params) as actor:
+            next_action, next_log_prob = actor_rsample_log_prob(actor, next_td)
         next_td.set(k.action, next_action)
         next_td = next_td.select(*self.psi_network.in_keys)
         next_psi = self._vmap_psi(next_td, self.target_psi_network_params).get(k.successor_features)
@@ -450,12 +444,8 @@ class SFSACLoss(SACLossProtocol, LossModule):
         return self._reduce(loss.sum(0), tensordict), td_error
 
     def _actor_loss(self, tensordict: TensorDictBase, w: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        with (
-            set_exploration_type(ExplorationType.RANDOM),
-            self._bound_actor(self.actor_network, self.actor_network_params) as actor,
-        ):
-            dist = actor.get_dist(tensordict.select(*actor.in_keys))
-            action, log_prob = compute_rsample_log_prob(dist)
+        with self._bound_actor(self.actor_network, self.actor_network_params) as actor:
+            action, log_prob = actor_rsample_log_prob(actor, tensordict)
         td_q = tensordict.select(*self.psi_network.in_keys, strict=False)
         td_q.set(self.tensor_keys.action, action)
         # Algorithm 1 evaluates the actor's Q with psi_target; like SAC and pytorch_sac (which

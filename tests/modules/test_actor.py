@@ -9,9 +9,10 @@ from tensordict.nn import TensorDictModule
 from torchrl.data import Bounded
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import ProbabilisticActor, TanhNormal
+from torchrl.objectives.sac import compute_rsample_log_prob
 
 from acsf_torchrl import keys
-from acsf_torchrl.modules import SamplingPolicy, make_actor, sampling_policy
+from acsf_torchrl.modules import SamplingPolicy, actor_rsample_log_prob, make_actor, sampling_policy
 
 OBS, GOAL, B = 3, 2, 64
 
@@ -134,3 +135,59 @@ class TestSamplingPolicy:
         mlp = torch.nn.Linear(OBS, 2)
         plain = TensorDictModule(mlp, in_keys=[keys.OBSERVATION], out_keys=[keys.ACTION])
         assert sampling_policy(plain) is plain
+
+
+def _reference_rsample(actor, td) -> tuple[torch.Tensor, torch.Tensor]:
+    with set_exploration_type(ExplorationType.RANDOM):
+        return compute_rsample_log_prob(actor.get_dist(td.select(*actor.in_keys)))
+
+
+def _draw_with_grads(draw, actor, td) -> tuple[torch.Tensor, torch.Tensor, list[torch.Tensor]]:
+    torch.manual_seed(7)
+    action, log_prob = draw(actor, td)
+    # a loss of both outputs, with a saturating term: grads through tanh and the log-det alike
+    (action.pow(3).sum() + 0.3 * log_prob.sum()).backward()
+    grads = [p.grad.clone() for p in actor.parameters()]
+    actor.zero_grad(set_to_none=True)
+    return action, log_prob, grads
+
+
+class TestRsampleAndLogProb:
+    @pytest.mark.parametrize("goal_offset", [None, (1, 3)], ids=["goal", "goal_offset"])
+    @pytest.mark.parametrize("loc_scale", [1.0, 40.0], ids=["moderate", "saturating"])
+    def test_torchrls_numbers_gradients_and_draws(self, goal_offset, loc_scale) -> None:
+        actor = make_actor(OBS, GOAL, action_dim=2, num_cells=(8,), goal_offset=goal_offset)
+        with torch.no_grad():  # a saturating head: tanh clamped to 1 - resolution
+            actor.module[0].module.mlp[-1].weight.mul_(loc_scale)
+        td = _batch()
+        ours = _draw_with_grads(actor_rsample_log_prob, actor, td)
+        ref = _draw_with_grads(_reference_rsample, actor, td)
+        assert torch.equal(ours[0], ref[0])
+        assert torch.equal(ours[1], ref[1])
+        assert all(torch.equal(a, b) for a, b in zip(ours[2], ref[2], strict=True))
+        # the same RNG draws: what comes next is the same number
+        torch.manual_seed(7)
+        actor_rsample_log_prob(actor, td)
+        after_ours = torch.rand(())
+        torch.manual_seed(7)
+        _reference_rsample(actor, td)
+        assert torch.equal(after_ours, torch.rand(()))
+        assert set(td.keys()) == {keys.OBSERVATION, keys.GOAL}  # nothing written
+
+    def test_bounded_and_other_actors_go_through_torchrl(self) -> None:
+        spec = Bounded(low=torch.tensor([-2.0, 0.0]), high=torch.tensor([3.0, 0.5]), shape=(2,))
+        bounded = make_actor(OBS, GOAL, action_spec=spec, num_cells=(8,))
+        plain = make_actor(OBS, GOAL, action_dim=2, num_cells=(8,))
+        tanh_loc = ProbabilisticActor(
+            plain.module[0],
+            in_keys=["loc", "scale"],
+            out_keys=[keys.ACTION],
+            distribution_class=TanhNormal,
+            distribution_kwargs={"low": -1.0, "high": 1.0, "tanh_loc": True},
+        )
+        for actor in (bounded, tanh_loc):
+            ours = _draw_with_grads(actor_rsample_log_prob, actor, _batch())
+            ref = _draw_with_grads(_reference_rsample, actor, _batch())
+            assert torch.equal(ours[0], ref[0]) and torch.equal(ours[1], ref[1])
+        action = _draw_with_grads(actor_rsample_log_prob, bounded, _batch())[0]
+        assert bool(((action > spec.space.low) & (action < spec.space.high)).all())
