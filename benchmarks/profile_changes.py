@@ -22,10 +22,23 @@ class _Swapped:
             yield network
 
 
-def acsf_updates(action_spec) -> tuple[Callable[[], None], Callable[[], None]]:
-    """One ACSF update (loss, backward, Adam step) with the swap and with ``BoundModule``."""
+def _torchrl_rsample(actor: nn.Module, tensordict: TensorDictBase):
+    """What :func:`~acsf_torchrl.modules.actor_rsample_log_prob` replaced: TorchRL's ``TanhNormal``
+    built by the actor, then drawn from and scored."""
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+    from torchrl.objectives.sac import compute_rsample_log_prob
+
+    with set_exploration_type(ExplorationType.RANDOM):
+        return compute_rsample_log_prob(actor.get_dist(tensordict.select(*actor.in_keys)))
+
+
+def acsf_updates(action_spec) -> tuple[Callable[[], None], ...]:
+    """One ACSF update (loss, backward, Adam step): with the swap, with ``BoundModule`` (and
+    the actor sampled by ``actor_rsample_log_prob``), and with ``BoundModule`` but the actor
+    sampled through TorchRL's ``TanhNormal``."""
     from throughput_updates import make_batch
 
+    from acsf_torchrl.objectives import sfsac
     from acsf_torchrl.training.agent import make_agent_and_loss
 
     # eq. 8's w(g) = (-||g||^2, 2g, -1) without its constant feature: D' = 3, buffers to bind
@@ -42,19 +55,25 @@ def acsf_updates(action_spec) -> tuple[Callable[[], None], Callable[[], None]]:
     batch = make_batch(8, 2, 2, scaler.feature_dim)
     adam = torch.optim.Adam(loss.parameters(), lr=3e-4)
 
-    def update(bound) -> Callable[[], None]:
+    lean = sfsac.actor_rsample_log_prob
+
+    def update(bound, sample=lean) -> Callable[[], None]:
         actor, w = bound(), bound()  # bound once: a BoundModule copies the module on first use
 
         def step() -> None:
             loss._bound_actor, loss._bound_task_weights = actor, w
-            out = loss(batch.copy())
+            sfsac.actor_rsample_log_prob = sample  # the loss's sampler, for this call only
+            try:
+                out = loss(batch.copy())
+            finally:
+                sfsac.actor_rsample_log_prob = lean
             adam.zero_grad(set_to_none=True)
             sum(v for k, v in out.items() if k.startswith("loss_")).backward()
             adam.step()
 
         return step
 
-    return update(_Swapped), update(BoundModule)
+    return update(_Swapped), update(BoundModule), update(BoundModule, _torchrl_rsample)
 
 
 def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
@@ -68,7 +87,9 @@ def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
     vs the default; ``SamplingPolicy`` vs the actor), 64 replay batches of 256 from 5000 frames;
     and the recipe's ACSF update (eq. 8's task weights with the constant feature dropped, as
     ``feature_scaling.method=drop_constant`` builds them): the actor and ``w`` swapped into the
-    loss's meta-device copies per call vs :class:`~acsf_torchrl.objectives._bound.BoundModule`.
+    loss's meta-device copies per call vs :class:`~acsf_torchrl.objectives._bound.BoundModule`,
+    and the actor sampled through TorchRL's ``TanhNormal`` vs
+    :func:`~acsf_torchrl.modules.actor_rsample_log_prob`.
     """
     from throughput import interleaved, summary
     from throughput_updates import make_batch
@@ -119,7 +140,7 @@ def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
         )
         return lambda: next(batches)
 
-    swap_update, bound_update = acsf_updates(env.action_spec)
+    swap_update, bound_update, torchrl_sampled_update = acsf_updates(env.action_spec)
     replay = make_replay_buffer(10_000, 256, torch.device("cpu"))
     [replay.extend(collector(False)()) for _ in range(25)]
     groups = {
@@ -152,6 +173,10 @@ def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
         "ACSF update (loss, backward, Adam)": {
             "before: parameters swapped in per call": swap_update,
             "after: BoundModule": bound_update,
+        },
+        "ACSF update (loss, backward, Adam), actor sampled": {
+            "before: TorchRL's TanhNormal": torchrl_sampled_update,
+            "after: actor_rsample_log_prob": bound_update,
         },
         "64 replay batches of 256": {
             "before: sample() per batch": lambda: [replay.sample() for _ in range(64)],
