@@ -494,6 +494,6 @@ def plan() -> list[Run]:
     runs += [Run(ACSF_STDIN_GOAL_BASE, seed, 100_000) for seed in (0, 1, 2)]
     # stage 18: the default with the faster target, against SAC with it (sac_ln_stdin_tau)
     runs += [Run(ACSF_STDIN_GOAL_BASE_TAU, seed, 100_000) for seed in (0, 1, 2)]
-    # stage 19: the default with train-goal relabelling (SAC's stored rewards cannot be relabelled)
-    runs += [Run(ACSF_STDIN_GOAL_BASE_RELABEL, seed, 100_000) for seed in (0, 1, 2)]
+    # stage 19: the default with train-goal relabelling; seed 0 below it from 60k: no more seeds
+    runs += [Run(ACSF_STDIN_GOAL_BASE_RELABEL, 0, 100_000)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
