@@ -24,6 +24,18 @@ def _batch() -> TensorDict:
     )
 
 
+def _tanh_loc_actor() -> ProbabilisticActor:
+    """make_actor's head under a TanhNormal with tanh_loc: not the actor the fast paths know."""
+    actor = make_actor(OBS, GOAL, action_dim=2, num_cells=(8,))
+    return ProbabilisticActor(
+        actor.module[0],
+        in_keys=["loc", "scale"],
+        out_keys=[keys.ACTION],
+        distribution_class=TanhNormal,
+        distribution_kwargs={"low": -1.0, "high": 1.0, "tanh_loc": True},
+    )
+
+
 class TestMakeActor:
     def test_tanh_normal_over_observation_and_goal(self) -> None:
         actor = make_actor(OBS, GOAL, action_dim=2, num_cells=(8,))
@@ -123,14 +135,7 @@ class TestSamplingPolicy:
         assert list(policy.spec.keys()) == [keys.ACTION]
 
     def test_any_other_actor_is_returned_as_it_is(self) -> None:
-        actor = make_actor(OBS, GOAL, action_dim=2, num_cells=(8,))
-        other = ProbabilisticActor(
-            actor.module[0],
-            in_keys=["loc", "scale"],
-            out_keys=[keys.ACTION],
-            distribution_class=TanhNormal,
-            distribution_kwargs={"low": -1.0, "high": 1.0, "tanh_loc": True},
-        )
+        other = _tanh_loc_actor()
         assert sampling_policy(other) is other
         mlp = torch.nn.Linear(OBS, 2)
         plain = TensorDictModule(mlp, in_keys=[keys.OBSERVATION], out_keys=[keys.ACTION])
@@ -177,15 +182,7 @@ class TestRsampleAndLogProb:
     def test_bounded_and_other_actors_go_through_torchrl(self) -> None:
         spec = Bounded(low=torch.tensor([-2.0, 0.0]), high=torch.tensor([3.0, 0.5]), shape=(2,))
         bounded = make_actor(OBS, GOAL, action_spec=spec, num_cells=(8,))
-        plain = make_actor(OBS, GOAL, action_dim=2, num_cells=(8,))
-        tanh_loc = ProbabilisticActor(
-            plain.module[0],
-            in_keys=["loc", "scale"],
-            out_keys=[keys.ACTION],
-            distribution_class=TanhNormal,
-            distribution_kwargs={"low": -1.0, "high": 1.0, "tanh_loc": True},
-        )
-        for actor in (bounded, tanh_loc):
+        for actor in (bounded, _tanh_loc_actor()):
             ours = _draw_with_grads(actor_rsample_log_prob, actor, _batch())
             ref = _draw_with_grads(_reference_rsample, actor, _batch())
             assert torch.equal(ours[0], ref[0]) and torch.equal(ours[1], ref[1])
