@@ -420,12 +420,14 @@ def loop_lines(loop: dict) -> list[str]:
         }
         single = {n: r for n, r in ratio.items() if "num_envs" not in n}
         batched = {n: r for n, r in ratio.items() if "num_envs" in n}
-        best_single = max(single.values(), default=float("nan"))
+        # judged on the recipe as a user runs it: the overridden rows are context (their
+        # ratios move with this machine's noise as much as the default's)
+        default = single.get("", float("nan"))
         best = max(batched.values(), default=float("nan"))
         lines.append(
             f"- {agent}: one env "
             + ", ".join(f"{(n.lstrip(', ') or 'the default')} {r:.2f}x" for n, r in single.items())
-            + f" ({'met' if best_single >= 1.0 else 'not met'}: >= 1.0x); batched "
+            + f" ({'met' if default >= 1.0 else 'not met'} by the default: >= 1.0x); batched "
             + ", ".join(f"{n.lstrip(', ')} {r:.2f}x" for n, r in batched.items())
             + f" ({'met' if best >= 1.2 else 'not met'}: goal 1.2x)"
         )
