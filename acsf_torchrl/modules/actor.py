@@ -318,6 +318,10 @@ def actor_rsample_log_prob(
     return action, log_prob - log_det.sum(-1)
 
 
+# per actor: whether actor_rsample_log_prob may skip TorchRL's TanhNormal
+_UNIT_BOX: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
 def _unit_box_gaussian_head(actor: TensorDictModuleBase) -> bool:
     # decided once per actor: a loss asks twice per update
     found = _UNIT_BOX.get(actor)
@@ -330,6 +334,3 @@ def _unit_box_gaussian_head(actor: TensorDictModuleBase) -> bool:
             found = bool((low == -1.0).all() and (high == 1.0).all())
         _UNIT_BOX[actor] = found
     return found
-
-
-_UNIT_BOX: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()

@@ -167,6 +167,8 @@ class TestRsampleAndLogProb:
         td = _batch()
         ours = _draw_with_grads(actor_rsample_log_prob, actor, td)
         ref = _draw_with_grads(_reference_rsample, actor, td)
+        if loc_scale > 1:  # the case is what it says: some actions at the safe tanh's clamp
+            assert bool((ours[0].abs() >= 1 - torch.finfo(ours[0].dtype).resolution).any())
         assert torch.equal(ours[0], ref[0])
         assert torch.equal(ours[1], ref[1])
         assert all(torch.equal(a, b) for a, b in zip(ours[2], ref[2], strict=True))
