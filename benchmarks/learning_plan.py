@@ -124,9 +124,8 @@ ONLINE_PHI = ("features_online=true",)
 RESIDUAL_FEATURE = ("features_residual=true",)
 
 
-# the recipe default's critic on raw features and raw inputs (the default until 2026-12-21).
-# Standardising the features (``acsf_metric_ln_std``) learned slower on the held-out goals on
-# seed 0, see learning.md
+# the recipe default's critic on raw features and raw inputs (the default until 2026-12-21);
+# standardised features (``acsf_metric_ln_std``) learned slower on held-out goals (seed 0)
 ACSF_DEFAULT = metric_acsf("acsf_metric_ln", scaling="none")
 SAC_LN = Method("sac_ln", REACHER_RECIPE, "sac", LAYER_NORM, group="metric")
 ACSF_LEARNED_DEFAULT = learned_metric_acsf("acsf_learned_large_metric_ln", "reacher_large")
@@ -162,26 +161,21 @@ ACSF_STDIN_DROPC = _stdin_dropc("")
 # the goal psi_mu ~ g / (1 - gamma), whose lag shows as a Q bias per goal (critic_accuracy.md)
 FAST_TARGET = ("optim.tau=0.02",)
 ACSF_STDIN_DROPC_TAU = _stdin_dropc("_tau", *FAST_TARGET)
-# psi_H regressed on its own: does Q's held-out bias come from psi_H and psi_{||mu||^2}
-# drifting by opposite amounts (their weights, 1 and -1, are the same for every goal, so the
-# in-Q loss sees only their difference)? Seed 0: the drift goes, most of the bias stays
+# psi_H regressed on its own: with weights 1 and -1 in every goal, the in-Q loss sees only
+# psi_H - psi_||mu||^2, whose parts may drift by opposite amounts (a held-out Q bias?)
 ACSF_STDIN_DROPC_HOWN = _stdin_dropc("_hown", "loss.entropy_loss=own")
-# both at once: the faster target (psi's learned parts no longer lag the closed-form constant:
-# critic_accuracy.md, "The closed form against the learned parts' lag") and psi_H on its own
-# (no drift of psi_H against psi_||mu||^2). Seed 0: the critic's error fell, success too
+# both at once: the faster target (no lag behind the closed-form constant) and psi_H on its own
 ACSF_STDIN_DROPC_HOWN_TAU = _stdin_dropc("_hown_tau", "loss.entropy_loss=own", *FAST_TARGET)
 # the learned-feature default with standardised inputs (no constant feature to drop)
 ACSF_LEARNED_STDIN = learned_metric_acsf(
     "acsf_learned_large_metric_ln_stdin", "reacher_large", extra=INPUTS["stdin"]
 )
 # relabelling on the recipe default: a quarter of each batch given a goal drawn over the goal
-# space (the held-out goals' region included), exact for SF. On raw inputs, half of each
-# batch so relabelled learned faster to 20k and ended lower (acsf_metric_ln_relabel_space)
+# space (the held-out goals' region included), exact for SF
 SPACE_RELABEL = ("replay_buffer.relabel_goals=0.25", "replay_buffer.relabel_from=goal_space")
 ACSF_STDIN_DROPC_RELABEL = _stdin_dropc("_relabel", *SPACE_RELABEL)
-# psi on a baseline (network.psi_baseline): its MLP learns psi - phi'(x) / (1 - gamma). x = the
-# current state: seed 0 decayed from 5k frames, its one-step changes 1 / (1 - gamma) too loud
-# early (no more seeds); x = the finger at the goal (3 seeds: a smaller critic error, less success)
+# psi on a baseline (network.psi_baseline): its MLP learns psi - phi'(x) / (1 - gamma), x the
+# current state (its one-step changes 1 / (1 - gamma) too loud early) or the finger at the goal
 ACSF_STDIN_DROPC_STATE_BASE = _stdin_dropc("_state_base", "network.psi_baseline=state")
 ACSF_STDIN_DROPC_GOAL_BASE = _stdin_dropc("_goal_base", "network.psi_baseline=goal")
 # and with eq. 8's constant learned from its exact psi (from 0: the best curve to 55k): the default
@@ -212,6 +206,13 @@ def _goal_base(suffix: str, *extra: str) -> Method:
 ACSF_STDIN_GOAL_BASE_TAU = _goal_base("_tau", *FAST_TARGET)
 # with a quarter of each batch relabelled with another train goal (SAC's stored rewards cannot)
 ACSF_STDIN_GOAL_BASE_RELABEL = _goal_base("_relabel_train", "replay_buffer.relabel_goals=0.25")
+# the default pair evaluated from 3 start poses per goal, the first the one-pose curve's (the
+# same training): with one, a 3-seed mean moves in steps of 1/36, the size of the misses
+POSES = ("eval.episodes_per_goal=3",)
+ACSF_STDIN_GOAL_BASE_POSES = _goal_base("_poses3", *POSES)
+SAC_LN_STDIN_POSES = replace(
+    SAC_LN_STDIN, name="sac_ln_stdin_poses3", overrides=(*SAC_LN_STDIN.overrides, *POSES)
+)
 # the recipe default since 2026-12-23 (stage 17; ACSF_STDIN_DROPC from stage 12), SAC its match
 RECIPE_DEFAULT, RECIPE_SAC = ACSF_STDIN_GOAL_BASE, SAC_LN_STDIN
 # Fig. 7 with the reacher default's standardised inputs: the best Meta-World ACSF (the residual
@@ -242,6 +243,8 @@ INPUT_VARIANTS = (
     ACSF_STDIN_GOAL_BASE,
     ACSF_STDIN_GOAL_BASE_TAU,
     ACSF_STDIN_GOAL_BASE_RELABEL,
+    ACSF_STDIN_GOAL_BASE_POSES,
+    SAC_LN_STDIN_POSES,
 )
 
 
@@ -334,12 +337,9 @@ ACSF_LEARNED_ONLINE = learned_metric_acsf(
 ACSF_LEARNED_RESIDUAL = learned_metric_acsf(
     "acsf_learned_large_residual_metric_ln", "reacher_large", extra=RESIDUAL_FEATURE
 )
-# issue 17's speed settings, each against the one-env default rows (learning per frame, 3
-# seeds at 30k): 8 envs stepped as one batch (`envs8`, the recipe's fast path); torch's fused
-# Adam (`fused`, the recipe's default; every other row steps Adam parameter by parameter); and
-# the fused rows with replay batches drawn 64 updates at a time (`fastloop`, `sample_batches`,
-# the recipe's default: each batch distributed as before, the draws in another order). Rows run
-# after `SamplingPolicy` came collect the same actions bit for bit as before it.
+# issue 17's speed settings, each against the one-env default rows (3 seeds at 30k): 8 envs
+# stepped as one batch (`envs8`), torch's fused Adam (`fused`), and that with replay batches
+# drawn 64 updates at a time (`fastloop`, `sample_batches`: each batch as before, another order)
 FUSED_ADAM = ("optim.fused=true",)
 SPEED_SETTINGS = {
     "envs8": ("env.num_envs=8",),
@@ -428,10 +428,8 @@ def plan() -> list[Run]:
     # psi's lag behind its bootstrapped target: the default with a faster target
     runs += [Run(m, 0, 100_000) for m in METRIC_ABLATIONS[6:9]]
     runs += [Run(METRIC_ABLATIONS[8], 1, 100_000)]  # psi_H on its own: a second seed
-    # stage 1: the paper's comparison at 30k frames, seeds interleaved across methods. The twin
-    # rule "q" comes early: with eq. 8's signed w (-1 on ||mu||^2) the paper's feature-mean rule
-    # need not pick the pessimistic twin (seed 0's value estimate was far above what rewards
-    # <= 0 allow, and its success decayed after 10k frames)
+    # stage 1: the paper's comparison at 30k frames, seeds interleaved; the twin rule "q" early:
+    # with eq. 8's signed w (-1 on ||mu||^2) the feature-mean rule need not pick the lower twin
     runs += [Run(m, 0, 30_000) for m in main]
     runs += [Run(q_rule, 0, 30_000)]
     for seed in (1, 2):
@@ -487,8 +485,7 @@ def plan() -> list[Run]:
     runs += [Run(ACSF_STDIN_DROPC_HOWN_TAU, 0, 100_000)]
     # stage 15: learned features read with standardised inputs and phi regressed online
     runs += [Run(ACSF_LEARNED_ONLINE_STDIN, seed, 100_000) for seed in (0, 1, 2)]
-    # stage 16: seed 0 learned faster to 20k, then stayed below the default to 70k: no more;
-    # stage 17: psi on a baseline, the current state's (seed 0 only), then the goal's
+    # stage 16 (seed 0 only: below the default to 70k); 17: psi on the state's baseline, the goal's
     runs += [Run(m, 0, 100_000) for m in (ACSF_STDIN_DROPC_RELABEL, ACSF_STDIN_DROPC_STATE_BASE)]
     runs += [Run(ACSF_STDIN_DROPC_GOAL_BASE, seed, 100_000) for seed in (0, 1, 2)]
     runs += [Run(ACSF_STDIN_GOAL_BASE, seed, 100_000) for seed in (0, 1, 2)]
@@ -496,4 +493,7 @@ def plan() -> list[Run]:
     runs += [Run(ACSF_STDIN_GOAL_BASE_TAU, seed, 100_000) for seed in (0, 1, 2)]
     # stage 19: the default with train-goal relabelling; seed 0 below it from 60k: no more seeds
     runs += [Run(ACSF_STDIN_GOAL_BASE_RELABEL, 0, 100_000)]
+    # stage 20: the default pair from 3 poses per goal, seeds interleaved
+    pair = (ACSF_STDIN_GOAL_BASE_POSES, SAC_LN_STDIN_POSES)
+    runs += [Run(m, s, 100_000) for s in (0, 1, 2) for m in pair]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

@@ -88,7 +88,15 @@ def reacher_setup(cfg: DictConfig, device: torch.device) -> TaskSetup:
         )
 
     eval_envs = {split: make_env(split, None) for split in ("train", "test")}
-    eval_goals = {"train": REACHER_TRAIN_GOALS, "test": REACHER_TEST_GOALS}
+    poses = cfg.eval.get("episodes_per_goal", 1)
+    if isinstance(poses, bool) or not isinstance(poses, int) or poses < 1:
+        raise ValueError(f"eval.episodes_per_goal must be an integer >= 1, got {poses!r}.")
+    # the goals tiled, not interleaved: episode i is goal i % N from seed + i, so the first N
+    # episodes are the one-pose evaluation's and more poses only add episodes after them
+    eval_goals = {
+        split: goals.repeat(poses, 1)
+        for split, goals in (("train", REACHER_TRAIN_GOALS), ("test", REACHER_TEST_GOALS))
+    }
 
     def evaluate(actor) -> dict[str, dict[str, float]]:
         return {

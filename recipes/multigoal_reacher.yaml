@@ -106,7 +106,9 @@ compile:                    # as TorchRL's SAC recipe: torch.compile the loss (f
 
 eval:
   every_frames: 5000        # evaluate after every this many frames (and at the end)
-  seed: 1000                # seeds of the evaluation poses (one per goal)
+  seed: 1000                # seed of the first evaluation pose: pose j of goal i (of N) is seed + j N + i
+  episodes_per_goal: 1      # start poses per goal and evaluation (1: one episode per goal; more: the same
+                            # first pose and more after it, a finer curve; training is unchanged)
 
 checkpoint:
   every_frames: 10000       # write run_dir/<agent>/checkpoint every this many frames (and at the end); at a
