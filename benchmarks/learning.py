@@ -175,7 +175,10 @@ def main() -> None:
     )
     parser.add_argument("--max-frames", type=int, default=None, help="skip runs longer than this")
     parser.add_argument(
-        "--only", default=None, help="run only methods whose name starts with this (e.g. mw_)"
+        "--only",
+        nargs="+",
+        default=None,
+        help="run only methods whose name starts with one of these (e.g. mw_)",
     )
     parser.add_argument(
         "--seeds", type=int, nargs="+", default=None, help="run only these seeds (e.g. 1 2)"
@@ -201,7 +204,7 @@ def main() -> None:
         )
         runs = [Run(m, 0, n) for m in (ACSF, SAC, ACSF_LEARNED, ABLATIONS[0], *MW_METHODS)]
     if args.only:
-        runs = [r for r in runs if r.method.name.startswith(args.only)]
+        runs = [r for r in runs if r.method.name.startswith(tuple(args.only))]
     if args.seeds is not None:
         runs = [r for r in runs if r.seed in args.seeds]
     if args.list:
