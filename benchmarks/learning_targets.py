@@ -7,8 +7,8 @@ from learning_critic import critic_error
 from learning_plan import REACHER_SPLITS, SPLIT_LABEL
 from learning_tables import mean_at
 
-# success means over seeds are sums of 1/12ths: ties come out of another summation order a few
-# ulps apart, and are ties
+# success means over seeds are sums of 1/(12 k)ths (k poses per goal): ties come out of another
+# summation order a few ulps apart, and are ties
 TIE = 1e-9
 
 
