@@ -31,6 +31,7 @@ import time
 
 # the plan and the report live beside this script (benchmarks/ is sys.path[0] when it runs)
 import learning_plan
+from learning_order import plan
 from learning_plan import (
     ABLATIONS,
     ACSF,
@@ -43,7 +44,6 @@ from learning_plan import (
     SAC,
     Run,
     features_ckpt,
-    plan,
 )
 from learning_report import write_report
 from learning_results import FAILED_PRETRAIN, frames_done, unavailable

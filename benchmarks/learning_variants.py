@@ -11,7 +11,9 @@ from learning_plan import (
     ACSF_FUSED,
     ACSF_LEARNED_DEFAULT,
     ACSF_LEARNED_ONLINE_STDIN,
+    ACSF_LEARNED_ONLINE_STDIN_POSES,
     ACSF_LEARNED_STDIN,
+    ACSF_LEARNED_STDIN_POSES,
     ACSF_STDIN_DROPC,
     ACSF_STDIN_GOAL_BASE_POSES,
     ACSF_STDIN_GOAL_BASE_TAU,
@@ -71,6 +73,8 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
     """The section on what actor and critic read (``InputMLP``), once a run exists; ``figure``
     (a PNG beside the page, of :data:`RECIPE_FIGURE`) shown under its targets."""
     learned = (ACSF_LEARNED_DEFAULT, ACSF_LEARNED_STDIN, ACSF_LEARNED_ONLINE_STDIN)
+    learned_poses = (ACSF_LEARNED_STDIN_POSES, ACSF_LEARNED_ONLINE_STDIN_POSES)
+    learned += learned_poses
     if not any(results.get(m.name) for m in (*INPUT_VARIANTS, *learned[1:])):
         return []
     lines = [
@@ -102,9 +106,9 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
         "beyond the train goals; SAC has no counterpart: its stored rewards are its goal's);",
         "`acsf_learned_large_metric_ln_stdin` = `acsf_learned_large_metric_ln` (learned phi / w,",
         "D = 8, nothing constant to drop) with standardised inputs, `_online` the same with phi",
-        "regressed on the replay's rewards during RL (w fixed); `_poses3` = the default pair",
-        "evaluated from 3 start poses per goal at every evaluation (`eval.episodes_per_goal=3`:",
-        "the first pose is the one-pose rows', the training is the same, its losses bit for bit).",
+        "regressed on the replay's rewards during RL (w fixed); `_poses3` = a row evaluated from",
+        "3 start poses per goal at every evaluation (`eval.episodes_per_goal=3`: the first pose",
+        "is the one-pose row's, the training is the same, its losses bit for bit).",
         "Held-out success from 10 start poses per goal at 100k: `per_goal.md`.",
         "",
         f"Targets of `{RECIPE_DEFAULT.name}` against `{RECIPE_SAC.name}` (the same inputs):",
@@ -120,7 +124,7 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
     acsf, sac = ACSF_STDIN_GOAL_BASE_POSES.name, SAC_LN_STDIN_POSES.name
     if results.get(acsf):  # the same pair's curves with 3x the evaluation episodes
         lines += [f"The same targets of `{acsf}` against `{sac}` (3 poses per goal):", ""]
-        lines += [*targets(results, acsf, sac, ()), ""]
+        lines += [*targets(results, acsf, sac, tuple(m.name for m in learned_poses)), ""]
     if results.get(SAC_LN_STDIN_TAU.name):  # the strongest SAC measured: its faster target
         for acsf in (RECIPE_DEFAULT, ACSF_STDIN_GOAL_BASE_TAU):
             lines += [f"`{acsf.name}` against `{SAC_LN_STDIN_TAU.name}`, beside the targets:", ""]

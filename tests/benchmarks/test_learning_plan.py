@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import learning_order as lo
 import learning_plan as lp
 import learning_results as lr
 import pytest
@@ -25,7 +26,7 @@ def write_eval(path: Path, rows: list[tuple[int, str, float]]) -> None:
 
 class TestPlan:
     def test_every_run_once_and_budgets_grow_per_run(self):
-        runs = lp.plan()
+        runs = lo.plan()
         assert len(runs) == len(set(runs))
         budgets: dict[tuple[str, int], list[int]] = {}
         for run in runs:
@@ -34,13 +35,13 @@ class TestPlan:
         assert all(b == sorted(b) for b in budgets.values())
 
     def test_issue_budget_for_the_main_comparison(self):
-        runs = lp.plan()
+        runs = lo.plan()
         for method in (lp.ACSF, lp.SAC, lp.ACSF_LEARNED):
             seeds = {r.seed for r in runs if r.method == method and r.frames == 100_000}
             assert seeds == {0, 1, 2}, method.name
 
     def test_seed_zero_of_every_main_method_before_any_seed_one(self):
-        runs = lp.plan()
+        runs = lo.plan()
         main = (lp.ACSF, lp.SAC, lp.ACSF_LEARNED)
         for frames in (30_000, 100_000):
             order = [r for r in runs if r.method in main and r.frames == frames]
@@ -49,7 +50,7 @@ class TestPlan:
 
     def test_batched_env_runs_come_last(self):
         # issue 17's runs were appended: the runs planned before them keep their order
-        runs = lp.plan()
+        runs = lo.plan()
         batched = [r for r in runs if r.method.group == "batched"]
         start = runs.index(batched[0])
         assert runs[start : start + len(batched)] == batched
@@ -79,7 +80,7 @@ class TestPlan:
     def test_every_run_vectorises_the_twins_and_all_but_fast_rows_step_as_recorded(self):
         import learning
 
-        for run in lp.plan():
+        for run in lo.plan():
             cmd = learning.command(run, resume=False)
             fused = "true" if run.method.name.endswith(("_fused", "_fastloop")) else "false"
             per_call = "64" if run.method.name.endswith("_fastloop") else "1"
