@@ -9,7 +9,7 @@ import torch
 from tensordict import TensorDictBase
 from torch import nn
 
-from acsf_torchrl.modules import FeatureStandardizer, ReacherL2TaskWeights
+from acsf_torchrl.modules import FeatureStandardizer, LazyTanhNormal, ReacherL2TaskWeights
 from acsf_torchrl.objectives._bound import BoundModule
 
 
@@ -24,12 +24,17 @@ class _Swapped:
 
 def _torchrl_rsample(actor: nn.Module, tensordict: TensorDictBase):
     """What :func:`~acsf_torchrl.modules.actor_rsample_log_prob` replaced: TorchRL's ``TanhNormal``
-    built by the actor, then drawn from and scored."""
+    built by the actor (as ``get_dist`` built it before ``make_actor`` took ``LazyTanhNormal``),
+    then drawn from and scored."""
     from torchrl.envs.utils import ExplorationType, set_exploration_type
+    from torchrl.modules import TanhNormal
     from torchrl.objectives.sac import compute_rsample_log_prob
 
+    prob = actor.module[-1]
     with set_exploration_type(ExplorationType.RANDOM):
-        return compute_rsample_log_prob(actor.get_dist(tensordict.select(*actor.in_keys)))
+        params = actor.module[0](tensordict.select(*actor.in_keys))
+        dist = TanhNormal(params["loc"], params["scale"], **prob.distribution_kwargs)
+        return compute_rsample_log_prob(dist)
 
 
 def acsf_updates(action_spec) -> tuple[Callable[[], None], ...]:
@@ -76,6 +81,37 @@ def acsf_updates(action_spec) -> tuple[Callable[[], None], ...]:
     return update(_Swapped), update(BoundModule), update(BoundModule, _torchrl_rsample)
 
 
+def sac_updates(action_spec) -> tuple[Callable[[], None], Callable[[], None]]:
+    """One recipe SAC update (TorchRL's ``SACLoss``, backward, Adam step) with the actor's
+    distribution TorchRL's ``TanhNormal``, and with ``make_actor``'s ``LazyTanhNormal``."""
+    from throughput_updates import make_batch
+    from torchrl.modules import TanhNormal
+
+    from acsf_torchrl.training.agent import make_agent_and_loss
+
+    def update(distribution_class) -> Callable[[], None]:
+        _, loss = make_agent_and_loss(
+            "sac",
+            observation_dim=8,
+            goal_dim=2,
+            action_spec=action_spec,
+            feature_dim=1,
+            layer_norm=False,
+        )
+        loss.actor_network.module[-1].distribution_class = distribution_class
+        batch, adam = make_batch(8, 2, 2, 4), torch.optim.Adam(loss.parameters(), lr=3e-4)
+
+        def step() -> None:
+            out = loss(batch.copy())
+            adam.zero_grad(set_to_none=True)
+            sum(v for k, v in out.items() if k.startswith("loss_")).backward()
+            adam.step()
+
+        return step
+
+    return update(TanhNormal), update(LazyTanhNormal)
+
+
 def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
     """Each change of the speed work against what it replaced, interleaved in this process
     (calls/s medians): end-to-end runs are too noisy here to resolve a few percent.
@@ -89,7 +125,8 @@ def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
     ``feature_scaling.method=drop_constant`` builds them): the actor and ``w`` swapped into the
     loss's meta-device copies per call vs :class:`~acsf_torchrl.objectives._bound.BoundModule`,
     and the actor sampled through TorchRL's ``TanhNormal`` vs
-    :func:`~acsf_torchrl.modules.actor_rsample_log_prob`.
+    :func:`~acsf_torchrl.modules.actor_rsample_log_prob`; the recipe's SAC update with the
+    actor's distribution TorchRL's ``TanhNormal`` vs :class:`~acsf_torchrl.modules.LazyTanhNormal`.
     """
     from throughput import interleaved, summary
     from throughput_updates import make_batch
@@ -141,6 +178,7 @@ def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
         return lambda: next(batches)
 
     swap_update, bound_update, torchrl_sampled_update = acsf_updates(env.action_spec)
+    sac_tanh_normal_update, sac_lazy_update = sac_updates(env.action_spec)
     replay = make_replay_buffer(10_000, 256, torch.device("cpu"))
     [replay.extend(collector(False)()) for _ in range(25)]
     groups = {
@@ -177,6 +215,10 @@ def changes_one_by_one(repeats: int) -> dict[str, dict[str, float]]:
         "ACSF update (loss, backward, Adam), actor sampled": {
             "before: TorchRL's TanhNormal": torchrl_sampled_update,
             "after: actor_rsample_log_prob": bound_update,
+        },
+        "SAC update (loss, backward, Adam), actor distribution": {
+            "before: TorchRL's TanhNormal": sac_tanh_normal_update,
+            "after: LazyTanhNormal": sac_lazy_update,
         },
         "64 replay batches of 256": {
             "before: sample() per batch": lambda: [replay.sample() for _ in range(64)],

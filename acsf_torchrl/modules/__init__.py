@@ -21,6 +21,7 @@ from acsf_torchrl.modules.reacher_features import (
 )
 from acsf_torchrl.modules.residual import ResidualFeatures, ResidualTaskWeights
 from acsf_torchrl.modules.reward_models import JointRewardMLP, LinearReward, MultiHeadReward
+from acsf_torchrl.modules.tanh_normal import LazyTanhNormal
 from acsf_torchrl.modules.twins import stacked_forward
 
 __all__ = [
@@ -32,6 +33,7 @@ __all__ = [
     "GaussianHead",
     "InputMLP",
     "JointRewardMLP",
+    "LazyTanhNormal",
     "LinearReward",
     "MultiHeadReward",
     "ReacherL2Features",

@@ -3,7 +3,6 @@ the policy a collector runs it as (:func:`sampling_policy`)."""
 
 from __future__ import annotations
 
-import math
 import weakref
 from collections.abc import Sequence
 
@@ -18,15 +17,14 @@ from tensordict.nn import (
 )
 from tensordict.utils import NestedKey
 from torch import Tensor, nn
-from torch.nn import functional as F
 from torchrl.data import Bounded, Composite
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import ProbabilisticActor, TanhNormal
-from torchrl.modules.distributions.utils import safetanh_noeps
 from torchrl.objectives.sac import compute_rsample_log_prob
 
 from acsf_torchrl import keys
 from acsf_torchrl.modules.input_mlp import check_goal_offset, make_mlp
+from acsf_torchrl.modules.tanh_normal import LazyTanhNormal, tanh_normal_rsample_log_prob
 
 __all__ = [
     "GaussianHead",
@@ -176,12 +174,13 @@ def make_actor(
     )
     in_keys = [observation_key, goal_key] if goal_dim else [observation_key]
     module = TensorDictModule(head, in_keys=in_keys, out_keys=["loc", "scale"])
+    unit_box = bool((action_spec.space.low == -1).all() and (action_spec.space.high == 1).all())
     return ProbabilisticActor(
         module,
         in_keys=["loc", "scale"],
         out_keys=[action_key],
         spec=action_spec,
-        distribution_class=TanhNormal,
+        distribution_class=LazyTanhNormal if unit_box else TanhNormal,
         distribution_kwargs={"low": action_spec.space.low, "high": action_spec.space.high},
         return_log_prob=True,
     )
@@ -264,12 +263,9 @@ def _gaussian_head_actor(actor: TensorDictModuleBase) -> bool:
         and isinstance(head.module, GaussianHead)
         and list(head.out_keys) == ["loc", "scale"]
         and list(prob.in_keys) == ["loc", "scale"]
-        and prob.distribution_class is TanhNormal
+        and prob.distribution_class in (TanhNormal, LazyTanhNormal)
         and set(prob.distribution_kwargs) <= {"low", "high"}
     )
-
-
-_LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
 
 
 def actor_rsample_log_prob(
@@ -280,11 +276,11 @@ def actor_rsample_log_prob(
     The numbers, gradients and RNG draws of TorchRL's
     ``compute_rsample_log_prob(actor.get_dist(tensordict))`` under ``ExplorationType.RANDOM``
     (what ``SACLoss`` does twice per update). For a :func:`make_actor` actor on the
-    ``(-1, 1)`` action box it computes them from the head's ``(loc, scale)`` directly, the same
-    operations in the same order, without building the ``TanhNormal`` (on a CPU at batch 256 its
-    construction and the transforms' bookkeeping cost about as much as the arithmetic:
-    ``docs/results/profile.md``); any other actor, and any call under ``torch.compile``, goes
-    through TorchRL. Nothing is written into ``tensordict``.
+    ``(-1, 1)`` action box it computes them from the head's ``(loc, scale)`` directly
+    (:func:`~acsf_torchrl.modules.tanh_normal.tanh_normal_rsample_log_prob`), without the
+    actor's ``get_dist`` and its distribution (``docs/results/profile.md``); any other actor,
+    and any call under ``torch.compile``, goes through TorchRL. Nothing is written into
+    ``tensordict``.
 
     Examples:
         >>> import torch
@@ -306,16 +302,7 @@ def actor_rsample_log_prob(
         with set_exploration_type(ExplorationType.RANDOM):
             return compute_rsample_log_prob(actor.get_dist(tensordict.select(*actor.in_keys)))
     head = actor.module[0]
-    loc, scale = head.module(*(tensordict.get(key) for key in head.in_keys))
-    # TanhNormal.rsample_and_log_prob: Normal's rsample, TorchRL's safe tanh, then Normal's
-    # log_prob (summed over the action: Independent) minus tanh's log|det J| (torch's formula)
-    eps = torch.empty(loc.shape, dtype=loc.dtype, device=loc.device).normal_()
-    preimage = loc + eps * scale
-    action = safetanh_noeps(preimage)
-    var = scale**2
-    log_prob = (-((preimage - loc) ** 2) / (2 * var) - scale.log() - _LOG_SQRT_2PI).sum(-1)
-    log_det = 2.0 * (math.log(2.0) - preimage - F.softplus(-2.0 * preimage))
-    return action, log_prob - log_det.sum(-1)
+    return tanh_normal_rsample_log_prob(*head.module(*(tensordict.get(k) for k in head.in_keys)))
 
 
 # per actor: whether actor_rsample_log_prob may skip TorchRL's TanhNormal

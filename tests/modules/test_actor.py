@@ -143,8 +143,11 @@ class TestSamplingPolicy:
 
 
 def _reference_rsample(actor, td) -> tuple[torch.Tensor, torch.Tensor]:
-    with set_exploration_type(ExplorationType.RANDOM):
-        return compute_rsample_log_prob(actor.get_dist(td.select(*actor.in_keys)))
+    """TorchRL's own TanhNormal at the actor's head (make_actor's LazyTanhNormal skips it)."""
+    head, prob = actor.module[0], actor.module[-1]
+    params = head(td.select(*actor.in_keys))
+    dist = TanhNormal(params["loc"], params["scale"], **prob.distribution_kwargs)
+    return compute_rsample_log_prob(dist)
 
 
 def _draw_with_grads(draw, actor, td) -> tuple[torch.Tensor, torch.Tensor, list[torch.Tensor]]:
