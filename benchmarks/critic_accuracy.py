@@ -40,6 +40,8 @@ from pathlib import Path
 import learning_plan as lp
 import torch
 from tensordict import TensorDict
+from tensordict.nn import TensorDictModule
+from torch import nn
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from acsf_torchrl import keys
@@ -114,6 +116,29 @@ def run_checkpoint(run_dir: Path) -> tuple[str, Path, Path | None]:
     return agent, ckpt, find_checkpoint(ckpt)
 
 
+def run_task_weights(state: dict, agent: str) -> tuple[TensorDictModule | None, nn.Module | None]:
+    """The ``w(g)`` a reacher run's ACSF trained with and the raw phi its psi's baseline reads
+    (``load_agent``'s ``task_weights`` and ``phi``), from its checkpoint ``state``: eq. 8's for
+    hand-crafted features, the frozen pretrained ``w`` for learned ones (with the residual's
+    weight 1 where the run had it); ``(None, None)`` for SAC. ``ValueError`` for anything else
+    (Figure 2's regressed variants)."""
+    if agent != "acsf":
+        return None, None
+    sizes = state["sizes"]
+    features = sizes["features"]
+    if features == "handcrafted":
+        return ReacherL2TaskWeights(), ReacherL2Features()
+    if features != "learned":
+        raise ValueError(f"features={features!r}: expected handcrafted or learned (or SAC).")
+    # the run names its phi / w file; benchmark files live in RUNS/features, wherever it ran
+    name = Path(state.get("features_checkpoint") or lp.features_ckpt("reacher")).name
+    residual = state.get("settings", {}).get("features_residual", False)
+    dim = sizes["feature_dim"] - int(residual)  # the residual is one feature past phi's
+    _, w_net, _ = load_features(lp.RUNS / "features" / name, dim, "cpu")
+    # w' = (w, 1): Q = psi . w' counts the residual's successor too
+    return (ResidualTaskWeights(w_net) if residual else w_net), None
+
+
 @torch.no_grad()
 def critic_vs_returns(run_dir: Path) -> dict | None:
     """Per split: the critic's Q against the Monte Carlo soft return (and psi per feature)."""
@@ -126,21 +151,11 @@ def critic_vs_returns(run_dir: Path) -> dict | None:
     saved = load_state(found)
     sizes = saved["sizes"]
     features = sizes["features"] if agent == "acsf" else None
-    if features not in (None, "handcrafted", "learned"):
+    try:
+        w_net, baseline_phi = run_task_weights(saved, agent)
+    except ValueError:
         return None  # Figure 2's regressed variants: not in the benchmark
-    w_net = None
-    if features == "handcrafted":
-        w_net = ReacherL2TaskWeights()
-    elif features == "learned":  # the frozen w(g) the run trained with; its psi has no exact sums
-        # the run names its phi / w file; benchmark files live in RUNS/features, wherever it ran
-        name = Path(saved.get("features_checkpoint") or lp.features_ckpt("reacher")).name
-        residual = saved.get("settings", {}).get("features_residual", False)
-        dim = sizes["feature_dim"] - int(residual)  # the residual is one feature past phi's
-        _, w_net, _ = load_features(lp.RUNS / "features" / name, dim, "cpu")
-        if residual:  # w' = (w, 1): Q = psi . w' counts the residual's successor too
-            w_net = ResidualTaskWeights(w_net)
-    phi_net = ReacherL2Features()  # the Monte Carlo features below, and psi's baseline
-    baseline_phi = phi_net if features == "handcrafted" else None
+    phi_net = ReacherL2Features()  # the Monte Carlo features below
     actor, loss, state = load_agent(
         ckpt, action_spec=env.action_spec, task_weights=w_net, phi=baseline_phi
     )

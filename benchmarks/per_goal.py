@@ -5,8 +5,8 @@
 
 ``learning.md`` evaluates one deterministic episode per goal at each point of a curve, so a
 seed's held-out success moves in steps of 1/12 and the mean of 3 seeds in steps of 1/36. This
-evaluates a trained checkpoint (``RUN_DIR/<agent>/checkpoint``, hand-crafted features or
-SAC) on every train and held-out goal from ``POSES`` start poses each (episode ``i`` of a
+evaluates a trained checkpoint (``RUN_DIR/<agent>/checkpoint``: hand-crafted or learned
+features, or SAC) on every train and held-out goal from ``POSES`` start poses each (episode ``i`` of a
 goal after ``env.set_seed(EVAL_SEED + i)``: poses no learning-curve evaluation starts from),
 with the deterministic policy, the run's episode length and the recipe's success rule and
 final distance. It also reads the critic (Q, ACSF's ``psi . w``, the smaller twin): the
@@ -34,7 +34,7 @@ import statistics
 from pathlib import Path
 
 import torch
-from critic_accuracy import critic_q
+from critic_accuracy import critic_q, run_task_weights
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
@@ -48,7 +48,7 @@ from acsf_torchrl.envs import (
     reacher_final_distance,
 )
 from acsf_torchrl.evaluation import evaluate_episodes
-from acsf_torchrl.modules import FeatureStandardizer, ReacherL2Features, ReacherL2TaskWeights
+from acsf_torchrl.modules import FeatureStandardizer
 from acsf_torchrl.training.run_state import find_checkpoint, load_agent, load_state
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -126,18 +126,15 @@ def measure(run_dir: Path, *, poses: int = POSES) -> dict:
     if found is None:
         raise FileNotFoundError(f"no checkpoint in {ckpt}")
     state = load_state(found)
-    features = state["sizes"]["features"]
-    if agent == "acsf" and features != "handcrafted":
-        raise ValueError(
-            f"run {run_dir.name}: features={features!r}; expected handcrafted (or SAC)."
-        )
+    try:
+        w_net, phi = run_task_weights(state, agent)
+    except ValueError as err:
+        raise ValueError(f"run {run_dir.name}: {err}") from None
     settings = state["settings"]
     steps = int(settings["env.max_episode_steps"])
     env = make_multigoal_reacher(
         max_episode_steps=steps, frame_skip=int(settings["env.frame_skip"])
     )
-    w_net = ReacherL2TaskWeights() if agent == "acsf" else None
-    phi = ReacherL2Features() if agent == "acsf" else None  # psi's baseline reads it
     actor, loss, _ = load_agent(ckpt, action_spec=env.action_spec, task_weights=w_net, phi=phi)
     scaler = state.get("feature_scaler")
     scaler = None if scaler is None else FeatureStandardizer.from_state_dict(scaler)

@@ -188,8 +188,8 @@ def pickle_in_dataset(ws: Workspace) -> Outcome:
 
 def garbled_features(ws: Workspace) -> Outcome:
     """256 garbled bytes in the middle of a ``phi`` / ``w`` checkpoint (``features_checkpoint=``)."""
+    from acsf_torchrl.checkpoint.features import build_module
     from acsf_torchrl.objectives import load_decomposition, save_decomposition
-    from acsf_torchrl.objectives.feature_checkpoint import build_module
 
     spec = {"class": "FeatureNet", "args": [8, 2, 4], "kwargs": {"num_cells": [64, 64]}}
     torch.manual_seed(0)

@@ -14,7 +14,7 @@ stage-wise model, which has no goal input, borrows the head of the nearest train
 goal), ``unseen_refit`` infers each unseen goal's ``w`` by eq. 9 from its first episodes
 with the learned phi (few-shot) and scores the remaining episodes.
 
-Checkpoint (``checkpoint=`` path; format in :mod:`acsf_torchrl.objectives.feature_checkpoint`):
+Checkpoint (``checkpoint=`` path; format in :mod:`acsf_torchrl.checkpoint.features`):
 a dict with ``feature_dim``, ``phi_class`` / ``phi_args`` / ``phi_kwargs`` / ``phi`` (state
 dict), the same four ``w_*`` entries (None for methods without a ``w(g)`` network),
 ``heads`` (stage-wise only), ``method`` and ``metrics``. The RL recipes rebuild phi with
@@ -36,6 +36,7 @@ from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDict, TensorDictBase
 
 from acsf_torchrl import keys
+from acsf_torchrl.checkpoint.features import build_module
 from acsf_torchrl.data import (
     cat_datasets,
     collect_mixture,
@@ -59,7 +60,6 @@ from acsf_torchrl.objectives import (
     reward_metrics,
     save_decomposition,
 )
-from acsf_torchrl.objectives.feature_checkpoint import build_module
 from acsf_torchrl.training.agent import get_device
 
 METHODS = ("joint", "stagewise", "mlp_goal", "mlp_no_goal", "fixed_phi", "fixed_w")

@@ -23,8 +23,9 @@ Nothing here unpickles code: every file is read with ``torch.load(weights_only=T
 Modules: :mod:`~acsf_torchrl.checkpoint.files` (the state and tensordict files),
 :mod:`~acsf_torchrl.checkpoint.chunked` (the chunked tensordict files),
 :mod:`~acsf_torchrl.checkpoint.run` (run checkpoint folders),
-:mod:`~acsf_torchrl.checkpoint.rng` (RNG state). The phi / w checkpoint format, built on
-:func:`save_checkpoint`, is :mod:`acsf_torchrl.objectives.feature_checkpoint`.
+:mod:`~acsf_torchrl.checkpoint.rng` (RNG state), :mod:`~acsf_torchrl.checkpoint.features` (the
+phi / w checkpoint of a reward decomposition, built on :func:`save_checkpoint`:
+:func:`save_decomposition`, :func:`load_decomposition`).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from acsf_torchrl.checkpoint.chunked import (
     TensorDictChunks,
     save_tensordict_chunked,
 )
+from acsf_torchrl.checkpoint.features import load_decomposition, save_decomposition
 from acsf_torchrl.checkpoint.files import (
     CheckpointError,
     load_checkpoint,
@@ -60,11 +62,13 @@ __all__ = [
     "find_run_checkpoint",
     "get_rng_state",
     "load_checkpoint",
+    "load_decomposition",
     "load_replay",
     "load_run_checkpoint",
     "load_tensordict",
     "read_memmap_tensors",
     "save_checkpoint",
+    "save_decomposition",
     "save_run_checkpoint",
     "save_tensordict",
     "save_tensordict_chunked",

@@ -2,11 +2,12 @@
 
 Also re-exported here, where they were first published: the reward models (now in
 :mod:`acsf_torchrl.modules`), the eq. 9 functions (in :mod:`acsf_torchrl.task_inference`)
-and the phi / w checkpoint functions.
+and the phi / w checkpoint functions (in :mod:`acsf_torchrl.checkpoint`).
 """
 
 from __future__ import annotations
 
+from acsf_torchrl.checkpoint.features import load_decomposition, save_decomposition
 from acsf_torchrl.modules.reward_models import JointRewardMLP, LinearReward, MultiHeadReward
 from acsf_torchrl.objectives.batched_sac import BatchedSACLoss
 from acsf_torchrl.objectives.decomposition import (
@@ -15,7 +16,6 @@ from acsf_torchrl.objectives.decomposition import (
     reward_metrics,
     solve_task_weights,
 )
-from acsf_torchrl.objectives.feature_checkpoint import load_decomposition, save_decomposition
 from acsf_torchrl.objectives.schedule import UpdateSchedule
 from acsf_torchrl.objectives.sfsac import SFSACLoss
 

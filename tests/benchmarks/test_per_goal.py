@@ -2,28 +2,32 @@
 
 from __future__ import annotations
 
+import learning_plan as lp
 import per_goal as pg
 import pytest
 import torch
 from tensordict import TensorDict
 
 from acsf_torchrl.checkpoint import save_run_checkpoint
+from acsf_torchrl.checkpoint.features import save_decomposition
 from acsf_torchrl.envs import REACHER_TEST_GOALS, REACHER_TRAIN_GOALS, make_multigoal_reacher
-from acsf_torchrl.modules import ReacherL2TaskWeights
+from acsf_torchrl.modules import FeatureNet, ReacherL2TaskWeights, TaskWeightNet
 from acsf_torchrl.training.agent import make_agent_and_loss
 
 
-def tiny_run(root, name: str, agent: str):
+def tiny_run(root, name: str, agent: str, *, features: str = "handcrafted", **extra):
     spec = make_multigoal_reacher().action_spec
     sizes = dict(observation_dim=8, goal_dim=2, feature_dim=4 if agent == "acsf" else 1)
     sizes.update(num_cells=[8], psi_loss="task_metric", layer_norm=True, gamma=0.99)
-    _, loss = make_agent_and_loss(agent, action_spec=spec, **sizes)
+    _, loss = make_agent_and_loss(agent, action_spec=spec, **sizes, **extra)
     state = {
-        "sizes": {**sizes, "agent": agent, "features": "handcrafted"},
+        "sizes": {**sizes, "agent": agent, "features": features},
         "loss": loss.state_dict(),
         "settings": {"env.max_episode_steps": 4, "env.frame_skip": 2},
         "frames": 7,
     }
+    if features == "learned":
+        state["features_checkpoint"] = "/elsewhere/runs/features/tiny_joint_s0.pt"
     save_run_checkpoint(root / name / agent / "checkpoint", state)
     return root / name
 
@@ -45,11 +49,35 @@ def test_measure_evaluates_every_goal_from_the_same_poses(tmp_path, agent):
     assert pg.measure(run, poses=2) == first  # seeded poses, deterministic policy
 
 
+def test_measure_rebuilds_a_learned_feature_run_with_its_frozen_w(tmp_path, monkeypatch):
+    monkeypatch.setattr(lp, "RUNS", tmp_path)  # the run's phi / w file is looked up by name here
+    torch.manual_seed(0)
+    phi, w = FeatureNet(8, 2, 4, num_cells=(8,)), TaskWeightNet(2, 4, num_cells=(8,))
+    specs = {
+        "phi_spec": {"class": "FeatureNet", "args": [8, 2, 4], "kwargs": {"num_cells": (8,)}},
+        "task_weights_spec": {
+            "class": "TaskWeightNet",
+            "args": [2, 4],
+            "kwargs": {"num_cells": (8,)},
+        },
+    }
+    path = tmp_path / "features" / "tiny_joint_s0.pt"
+    path.parent.mkdir()
+    save_decomposition(path, method="joint", phi=phi, task_weights=w, **specs)
+    run = tiny_run(tmp_path, "acsf_learned_tiny_s0", "acsf", features="learned", task_weights=w)
+    out = pg.measure(run, poses=2)
+    assert [len(out["splits"][s]) for s in ("train", "held-out")] == [8, 12]
+    assert all(row["q_gap"] >= 0.0 for row in out["splits"]["held-out"])
+
+
 def test_measure_refuses_what_it_cannot_rebuild(tmp_path):
     with pytest.raises(ValueError, match=r"'not-a-run'.*<method>_s<seed>"):
         pg.measure(tmp_path / "not-a-run")
     with pytest.raises(FileNotFoundError, match="no checkpoint"):
         pg.measure(tmp_path / "acsf_x_s0")
+    run = tiny_run(tmp_path, "acsf_regressed_s0", "acsf", features="phi_fixed_w_regressed")
+    with pytest.raises(ValueError, match=r"acsf_regressed_s0: features='phi_fixed_w_regressed'"):
+        pg.measure(run)
 
 
 def result(success: list[float], *, frames: int = 100_000) -> dict:

@@ -32,12 +32,8 @@ from typing import Any
 import torch
 from tensordict.nn import TensorDictModuleBase
 
-from acsf_torchrl.checkpoint import (
-    CheckpointError,
-    check_feature_dim,
-    load_checkpoint,
-    save_checkpoint,
-)
+from acsf_torchrl.checkpoint.files import CheckpointError, load_checkpoint, save_checkpoint
+from acsf_torchrl.checkpoint.run import check_feature_dim
 from acsf_torchrl.modules import FeatureNet, ReacherL2Features, ReacherL2TaskWeights, TaskWeightNet
 
 __all__ = ["MODULE_CLASSES", "build_module", "load_decomposition", "save_decomposition"]
