@@ -88,9 +88,7 @@ def reacher_setup(cfg: DictConfig, device: torch.device) -> TaskSetup:
         )
 
     eval_envs = {split: make_env(split, None) for split in ("train", "test")}
-    poses = cfg.eval.get("episodes_per_goal", 1)
-    if isinstance(poses, bool) or not isinstance(poses, int) or poses < 1:
-        raise ValueError(f"eval.episodes_per_goal must be an integer >= 1, got {poses!r}.")
+    poses = cfg.eval.get("episodes_per_goal", 1)  # checked by validate_config
     # the goals tiled, not interleaved: episode i is goal i % N from seed + i, so the first N
     # episodes are the one-pose evaluation's and more poses only add episodes after them
     eval_goals = {

@@ -72,6 +72,8 @@ TRAIN_CONFIG_RULES = (
     ConfigRule("collector.num_workers", "an integer >= 1", _integer(1)),
     ConfigRule("collector.backend", f"one of {BACKENDS}", lambda v: v in BACKENDS),
     ConfigRule("eval.every_frames", "an integer >= 1", _integer(1)),
+    ConfigRule("eval.episodes_per_goal", "an integer >= 1", _integer(1)),
+    ConfigRule("eval.episodes_per_task", "an integer >= 1", _integer(1)),
     ConfigRule("checkpoint.every_frames", "an integer >= 1", _integer(1)),
     ConfigRule("replay_buffer.size", "an integer >= 1", _integer(1)),
     ConfigRule("replay_buffer.relabel_goals", "a fraction in [0, 1]", _number(0, 1)),

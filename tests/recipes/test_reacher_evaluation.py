@@ -13,6 +13,7 @@ from recipe_runner import TINY, read_rows, run_recipe
 
 from acsf_torchrl.envs import REACHER_TEST_GOALS, REACHER_TRAIN_GOALS
 from acsf_torchrl.modules import make_actor
+from acsf_torchrl.training.config import validate_config
 
 ROOT = Path(__file__).resolve().parents[2]
 SHORT = ("env.max_episode_steps=10",)
@@ -46,9 +47,15 @@ class TestEvaluationPoses:
                 assert two[split][metric] == pytest.approx(expected, rel=1e-12, abs=1e-12)
 
     @pytest.mark.parametrize("bad", [0, -1, 1.5, "two", True])
-    def test_bad_pose_count_names_the_setting(self, tmp_path, bad):
-        with pytest.raises(ValueError, match=r"eval.episodes_per_goal must be an integer >= 1"):
-            _setup(tmp_path, f"eval.episodes_per_goal={bad}")
+    def test_bad_pose_count_is_refused_by_name(self, tmp_path, bad):
+        with initialize_config_dir(str(ROOT / "recipes"), version_base="1.3"):
+            cfg = compose(
+                "multigoal_reacher", [f"run_dir={tmp_path}", f"eval.episodes_per_goal={bad}"]
+            )
+        with pytest.raises(
+            ValueError, match=r"^eval.episodes_per_goal=.*: expected an integer >= 1"
+        ):
+            validate_config(cfg)
 
     def test_more_poses_change_nothing_the_run_learns(self, tmp_path):
         logs = Path("acsf") / "logs" / "multigoal_reacher_acsf" / "scalars" / "train"
