@@ -218,6 +218,14 @@ POSES = ("eval.episodes_per_goal=3",)
     replace(m, name=f"{m.name}_poses3", overrides=(*m.overrides, *POSES))
     for m in (ACSF_STDIN_GOAL_BASE, SAC_LN_STDIN, ACSF_LEARNED_STDIN, ACSF_LEARNED_ONLINE_STDIN)
 )
+# the default (3 poses) with psi's MLP outputs read in the goal's Q frame (QAlignedHead): the
+# own task's Q one output, as SAC's (the plain head's Q, a sum of outputs that cancel, ran 0.2-0.4
+# above SAC's value estimates from 10k to 50k: learning.md's critic diagnostics)
+ACSF_QHEAD_POSES = replace(
+    ACSF_STDIN_GOAL_BASE_POSES,
+    name="acsf_metric_ln_stdin_goal_base_qhead_poses3",
+    overrides=(*ACSF_STDIN_GOAL_BASE_POSES.overrides, "network.psi_head=q_aligned"),
+)
 # the recipe default since 2026-12-23 (stage 17; ACSF_STDIN_DROPC from stage 12), SAC its match
 RECIPE_DEFAULT, RECIPE_SAC = ACSF_STDIN_GOAL_BASE, SAC_LN_STDIN
 # Fig. 7 with the reacher default's standardised inputs: the best Meta-World ACSF (the residual
@@ -250,6 +258,7 @@ INPUT_VARIANTS = (
     ACSF_STDIN_GOAL_BASE_RELABEL,
     ACSF_STDIN_GOAL_BASE_POSES,
     SAC_LN_STDIN_POSES,
+    ACSF_QHEAD_POSES,
 )
 
 

@@ -36,6 +36,8 @@ from learning_plan import (
     MW_SAC_LN_STDIN,
     MW_SAC_TANH,
     MW_SPLITS,
+    RECIPE_DEFAULT,
+    RECIPE_SAC,
     REPORT_FRAMES,
     SAC,
     SAC_LN,
@@ -318,7 +320,8 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
     lines += mw_targets(results)
     # at the first budget and at the (30k, 100k), where logs of the runs exist
     for diag_frames in [f for f in report_frames if f in (30_000, 100_000)]:
-        values = critic_values([*main_names, *ablation_names[1:]], diag_frames)
+        recipe = [RECIPE_DEFAULT.name, RECIPE_SAC.name]  # the recipe's pair: what users run
+        values = critic_values([*main_names, *ablation_names[1:], *recipe], diag_frames)
         diag = critic_diagnostics(values)
         if not diag:
             continue

@@ -14,6 +14,7 @@ from learning_plan import (
     ACSF_LEARNED_ONLINE_STDIN_POSES,
     ACSF_LEARNED_STDIN,
     ACSF_LEARNED_STDIN_POSES,
+    ACSF_QHEAD_POSES,
     ACSF_STDIN_DROPC,
     ACSF_STDIN_GOAL_BASE_POSES,
     ACSF_STDIN_GOAL_BASE_TAU,
@@ -108,7 +109,9 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
         "D = 8, nothing constant to drop) with standardised inputs, `_online` the same with phi",
         "regressed on the replay's rewards during RL (w fixed); `_poses3` = a row evaluated from",
         "3 start poses per goal at every evaluation (`eval.episodes_per_goal=3`: the first pose",
-        "is the one-pose row's, the training is the same, its losses bit for bit).",
+        "is the one-pose row's, the training is the same, its losses bit for bit);",
+        f"`{ACSF_QHEAD_POSES.name}` = the default (3 poses) with psi's MLP outputs read in the",
+        "goal's Q frame (`network.psi_head=q_aligned`, `QAlignedHead`: `Q = ||w|| o_1`).",
         "Held-out success from 10 start poses per goal at 100k: `per_goal.md`.",
         "",
         f"Targets of `{RECIPE_DEFAULT.name}` against `{RECIPE_SAC.name}` (the same inputs):",
@@ -125,6 +128,9 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
     if results.get(acsf):  # the same pair's curves with 3x the evaluation episodes
         lines += [f"The same targets of `{acsf}` against `{sac}` (3 poses per goal):", ""]
         lines += [*targets(results, acsf, sac, tuple(m.name for m in learned_poses)), ""]
+    if results.get(ACSF_QHEAD_POSES.name):  # the Q-aligned head against the same SAC curves
+        lines += [f"The same targets of `{ACSF_QHEAD_POSES.name}` against `{sac}`:", ""]
+        lines += [*targets(results, ACSF_QHEAD_POSES.name, sac, ()), ""]
     if results.get(SAC_LN_STDIN_TAU.name):  # the strongest SAC measured: its faster target
         for acsf in (RECIPE_DEFAULT, ACSF_STDIN_GOAL_BASE_TAU):
             lines += [f"`{acsf.name}` against `{SAC_LN_STDIN_TAU.name}`, beside the targets:", ""]

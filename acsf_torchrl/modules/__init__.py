@@ -1,4 +1,4 @@
-"""TensorDictModules: phi, w, psi (and its baseline), the actor builder, hand-crafted reacher phi / w, feature scale, reward models."""
+"""TensorDictModules: phi, w, psi (its baseline and head), the actor builder, hand-crafted reacher phi / w, feature scale, reward models."""
 
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ from acsf_torchrl.modules.fixed_task_weights import FixedTaskWeights
 from acsf_torchrl.modules.input_mlp import InputMLP, calibrate_inputs
 from acsf_torchrl.modules.networks import FeatureNet, SuccessorFeatureNet, TaskWeightNet
 from acsf_torchrl.modules.psi_baseline import BaselinedMLP, SuccessorBaseline, state_features
+from acsf_torchrl.modules.psi_head import PSI_HEADS, QAlignedHead
 from acsf_torchrl.modules.reacher_features import (
     REACHER_L2_DIM,
     ReacherL2Features,
@@ -25,6 +26,7 @@ from acsf_torchrl.modules.tanh_normal import LazyTanhNormal
 from acsf_torchrl.modules.twins import stacked_forward
 
 __all__ = [
+    "PSI_HEADS",
     "REACHER_L2_DIM",
     "BaselinedMLP",
     "FeatureNet",
@@ -36,6 +38,7 @@ __all__ = [
     "LazyTanhNormal",
     "LinearReward",
     "MultiHeadReward",
+    "QAlignedHead",
     "ReacherL2Features",
     "ReacherL2TaskWeights",
     "ResidualFeatures",

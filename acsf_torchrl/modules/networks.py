@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import torch
 from tensordict.nn import TensorDictModule
 from tensordict.utils import NestedKey
 from torch import nn
@@ -23,6 +24,7 @@ from torch.nn.utils.parametrizations import weight_norm as _weight_norm
 from acsf_torchrl import keys
 from acsf_torchrl.modules.input_mlp import make_mlp
 from acsf_torchrl.modules.psi_baseline import BaselinedMLP, SuccessorBaseline
+from acsf_torchrl.modules.psi_head import QAlignedHead
 
 __all__ = ["FeatureNet", "SuccessorFeatureNet", "TaskWeightNet"]
 
@@ -166,6 +168,9 @@ class SuccessorFeatureNet(TensorDictModule):
             (:class:`~acsf_torchrl.modules.psi_baseline.SuccessorBaseline`, whose outputs must
             be psi's); the module is then a
             :class:`~acsf_torchrl.modules.psi_baseline.BaselinedMLP`.
+        head: the MLP's outputs read in the goal's Q frame
+            (:class:`~acsf_torchrl.modules.psi_head.QAlignedHead`, whose ``D + extra`` must be
+            psi's outputs; it needs the goal), also in a ``BaselinedMLP``; None: as they are.
         observation_key: key of ``s``.
         action_key: key of ``a``.
         goal_key: key of ``g``.
@@ -213,6 +218,7 @@ class SuccessorFeatureNet(TensorDictModule):
         goal_offset: Sequence[int] | None = None,
         standardize_inputs: bool = False,
         baseline: SuccessorBaseline | None = None,
+        head: QAlignedHead | None = None,
         observation_key: NestedKey = keys.OBSERVATION,
         action_key: NestedKey = keys.ACTION,
         goal_key: NestedKey = keys.GOAL,
@@ -227,6 +233,16 @@ class SuccessorFeatureNet(TensorDictModule):
                 f"(feature_dim={feature_dim}, entropy_component={entropy_component}): expected "
                 "the same."
             )
+        if head is not None and goal_dim == 0:
+            raise ValueError("a QAlignedHead reads the goal's task weights: it needs goal_dim > 0.")
+        if head is not None and (size := head.weights(torch.zeros(goal_dim)).shape[-1]) != (
+            feature_dim + int(entropy_component)
+        ):
+            raise ValueError(
+                f"the head's w has {size} entries, psi {feature_dim + int(entropy_component)} "
+                f"outputs (feature_dim={feature_dim}, entropy_component={entropy_component}): "
+                "expected the same (extra=1 for the entropy component)."
+            )
         in_features = observation_dim + action_dim + goal_dim
         if goal_dim < 0:
             raise ValueError(f"goal_dim must be >= 0 (0: goal-free), got {goal_dim}.")
@@ -240,8 +256,8 @@ class SuccessorFeatureNet(TensorDictModule):
             goal_dim=goal_dim,
             standardize=standardize_inputs,
         )
-        if baseline is not None:
-            module = BaselinedMLP(module, baseline)
+        if baseline is not None or head is not None:
+            module = BaselinedMLP(module, baseline, head)
         in_keys = [observation_key, action_key] + ([goal_key] if goal_dim else [])
         super().__init__(module, in_keys=in_keys, out_keys=[out_key])
         self.feature_dim = feature_dim

@@ -58,6 +58,7 @@ from torch import Tensor, nn
 
 from acsf_torchrl import keys
 from acsf_torchrl.modules.feature_scaling import FeatureStandardizer
+from acsf_torchrl.modules.psi_head import QAlignedHead
 
 __all__ = ["BASELINE_INPUTS", "BaselinedMLP", "SuccessorBaseline", "state_features"]
 
@@ -145,16 +146,29 @@ class SuccessorBaseline(nn.Module):
 
 
 class BaselinedMLP(nn.Module):
-    """``mlp(*inputs) + baseline(x)``: psi's MLP (``delta``) on its baseline.
+    """``head(mlp(*inputs), g) + baseline(x)``: psi's MLP (``delta``) on its baseline.
 
     ``x`` is the first input (the observation) or the last (the goal), as
-    :meth:`SuccessorBaseline.pick` says. The batched twin pass
-    (:func:`~acsf_torchrl.modules.twins.stacked_forward`) runs ``mlp`` and adds the baseline.
+    :meth:`SuccessorBaseline.pick` says; ``baseline=None`` adds nothing. ``head`` (a
+    :class:`~acsf_torchrl.modules.psi_head.QAlignedHead`, or None for the MLP's outputs as
+    they are) reads the MLP's outputs in the goal ``g``'s Q frame (``g`` the last input). The
+    batched twin pass (:func:`~acsf_torchrl.modules.twins.stacked_forward`) runs ``mlp``, then
+    the head, then adds the baseline.
     """
 
-    def __init__(self, mlp: nn.Module, baseline: SuccessorBaseline) -> None:
+    def __init__(
+        self,
+        mlp: nn.Module,
+        baseline: SuccessorBaseline | None = None,
+        head: QAlignedHead | None = None,
+    ) -> None:
         super().__init__()
-        self.mlp, self.baseline = mlp, baseline
+        self.mlp, self.baseline, self.head = mlp, baseline, head
 
     def forward(self, *inputs: Tensor) -> Tensor:
-        return self.mlp(*inputs) + self.baseline(self.baseline.pick(inputs))
+        out = self.mlp(*inputs)
+        if self.head is not None:
+            out = self.head(out, inputs[-1])
+        if self.baseline is None:
+            return out
+        return out + self.baseline(self.baseline.pick(inputs))

@@ -99,9 +99,10 @@ def stacked_forward(network: TensorDictModuleBase) -> StackedForward | None:
         return None
     if type(network).forward is not TensorDictModule.forward:
         return None
-    module, baseline, prefix = network.module, None, ("module",)
-    if isinstance(module, BaselinedMLP):  # the MLP's pass, then its baseline added
-        module, baseline, prefix = module.mlp, module.baseline, ("module", "mlp")
+    module, baseline, head, prefix = network.module, None, None, ("module",)
+    if isinstance(module, BaselinedMLP):  # the MLP's pass, its head, then its baseline added
+        module, baseline, head = module.mlp, module.baseline, module.head
+        prefix = ("module", "mlp")
     if not _supported_layers(module):
         return None
     if len(network.in_keys) > 1 and not isinstance(module, MLP):
@@ -149,6 +150,8 @@ def stacked_forward(network: TensorDictModuleBase) -> StackedForward | None:
                     h = torch.addcmul(bias.unsqueeze(1), h, weight.unsqueeze(1))
             else:
                 h = layer(h)
+        if head is not None:  # [n, N, out] against the goals' [N, out] frames
+            h = head(h, inputs[-1].reshape(-1, inputs[-1].shape[-1]))
         if baseline is not None:  # [1, N, D] @ [n, D, out]: each set's copy of the buffers
             phi = baseline.features(baseline.pick(inputs))
             weight, bias = (params.get(("module", "baseline", b)) for b in ("weight", "bias"))

@@ -25,6 +25,7 @@ from acsf_torchrl import keys
 from acsf_torchrl.modules import SuccessorFeatureNet, calibrate_inputs, make_actor
 from acsf_torchrl.modules.feature_scaling import FeatureStandardizer, random_transitions
 from acsf_torchrl.modules.psi_baseline import SuccessorBaseline, state_features
+from acsf_torchrl.modules.psi_head import PSI_HEADS, QAlignedHead
 from acsf_torchrl.objectives import BatchedSACLoss, SFSACLoss
 
 __all__ = [
@@ -145,6 +146,34 @@ def get_device(name: str | None) -> torch.device:
     return device
 
 
+def _psi_head(
+    name: str,
+    task_weights: TensorDictModule | None,
+    train_task_weights: bool,
+    feature_scaler: FeatureStandardizer | None,
+    entropy_in: str,
+) -> QAlignedHead | None:
+    """``make_agent_and_loss``'s ``psi_head``: None for ``"plain"``, else the head on the
+    closed-form ``w(g)`` the loss uses (refused, by name, where the loss's ``w`` is another)."""
+    if name not in PSI_HEADS:
+        raise ValueError(f"psi_head must be one of {PSI_HEADS}, got {name!r}.")
+    if name == "plain":
+        return None
+    if task_weights is None or train_task_weights or feature_scaler is not None:
+        raise ValueError(
+            f"psi_head={name!r} reads the loss's w(g) in psi: it needs fixed task weights of the "
+            f"goal (task_weights given, train_task_weights=False) and raw features "
+            f"(feature_scaler=None); got task_weights={type(task_weights).__name__}, "
+            f"train_task_weights={train_task_weights}, feature_scaler={feature_scaler!r}."
+        )
+    if list(task_weights.in_keys) != [keys.GOAL]:
+        raise ValueError(
+            f"psi_head={name!r} needs task weights of the goal alone; these read "
+            f"{list(task_weights.in_keys)}."
+        )
+    return QAlignedHead(task_weights.module, extra=int(entropy_in == "separate"))
+
+
 def make_agent_and_loss(
     agent: str,
     *,
@@ -170,6 +199,7 @@ def make_agent_and_loss(
     input_batch: TensorDictBase | None = None,
     deactivate_vmap: bool = False,
     psi_baseline: str = "none",
+    psi_head: str = "plain",
     phi: TensorDictModule | None = None,
     feature_scaler: FeatureStandardizer | None = None,
 ) -> tuple[TensorDictModule, LossModule]:
@@ -194,7 +224,10 @@ def make_agent_and_loss(
     (``"goal"``) or where the agent is (``"state"``), ``phi'(x) / (1 - gamma)``
     (:class:`~acsf_torchrl.modules.psi_baseline.SuccessorBaseline`), from ``phi`` (the run's
     raw features, of the next observation alone) and ``feature_scaler`` (the loss's, if any).
-    Returns the actor and the loss module.
+    ``psi_head`` (ACSF only, :data:`~acsf_torchrl.modules.psi_head.PSI_HEADS`): ``"q_aligned"``
+    reads psi's MLP outputs in the goal's Q frame
+    (:class:`~acsf_torchrl.modules.psi_head.QAlignedHead`, from ``task_weights`` in closed
+    form: eq. 8's). Returns the actor and the loss module.
     """
     if agent not in AGENTS:
         raise ValueError(f"unknown agent {agent!r}: expected one of {AGENTS}.")
@@ -257,6 +290,7 @@ def make_agent_and_loss(
             feature_dim,
             entropy_component=entropy_in == "separate",
             baseline=baseline,
+            head=_psi_head(psi_head, task_weights, train_task_weights, feature_scaler, entropy_in),
             **critic_options,
         )
         loss = SFSACLoss(

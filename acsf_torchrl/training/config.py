@@ -15,6 +15,7 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
+from acsf_torchrl.modules.psi_head import PSI_HEADS
 from acsf_torchrl.training.agent import (
     BASELINE_FEATURES,
     PSI_BASELINES,
@@ -105,6 +106,7 @@ TRAIN_CONFIG_RULES = (
         f"one of {('auto', *PSI_BASELINES)}",
         lambda v: v == "auto" or v in PSI_BASELINES,
     ),
+    ConfigRule("network.psi_head", f"one of {PSI_HEADS}", lambda v: v in PSI_HEADS),
     ConfigRule("env.max_episode_steps", "an integer >= 1", _integer(1)),
     ConfigRule("env.frame_skip", "an integer >= 1", _integer(1)),
     ConfigRule("env.num_envs", "null or an integer >= 1", _optional(_integer(1))),
@@ -136,6 +138,14 @@ def validate_config(cfg: Any, rules: Iterable[ConfigRule] = TRAIN_CONFIG_RULES) 
             f"network.psi_baseline={baseline} computes phi of the state it starts psi at: it "
             f"needs features of the next observation alone, features in {BASELINE_FEATURES}, got "
             f"features={features!r} (network.psi_baseline=auto: one where it can be built)."
+        )
+    head = OmegaConf.select(cfg, "network.psi_head", default="plain")
+    scaling = OmegaConf.select(cfg, "feature_scaling.method", default="none")
+    if head != "plain" and (features not in BASELINE_FEATURES or scaling != "none"):
+        raise ValueError(
+            f"network.psi_head={head} reads the loss's w(g) in closed form: it needs features in "
+            f"{BASELINE_FEATURES} and feature_scaling.method=none, got features={features!r}, "
+            f"feature_scaling.method={scaling!r}."
         )
     if OmegaConf.select(cfg, "features_residual"):
         features = OmegaConf.select(cfg, "features")

@@ -203,8 +203,7 @@ def train(
 
     # --- features (scaled for ACSF unless feature_scaling.method=none)
     phi, task_weights, feature_dim = setup.phi, setup.task_weights, setup.feature_dim
-    scaling = cfg.feature_scaling
-    scaler = None
+    scaling, scaler = cfg.feature_scaling, None
     if agent == "acsf":
         scaler = feature_scaler(
             scaling.method, setup, frames=scaling.frames, seed=cfg.seed, checkpoint=found
@@ -233,6 +232,7 @@ def train(
         "entropy_loss": cfg.loss.entropy_loss,
         "layer_norm": cfg.network.layer_norm,
         "psi_baseline": psi_baseline_for(cfg.network.get("psi_baseline"), agent, cfg.features),
+        "psi_head": cfg.network.get("psi_head", "plain") if agent == "acsf" else "plain",
         **setup.input_options(cfg.network),
         "alpha_init": cfg.loss.alpha_init,
         "gamma": cfg.optim.gamma,

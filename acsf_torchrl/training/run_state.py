@@ -74,7 +74,8 @@ def checkpoint_sizes(state: Mapping[str, Any]) -> dict[str, Any]:
     networks were ReLU but SAC's Q, which had TorchRL ``MLP``'s default Tanh. Those written
     before ``loss.psi_loss`` and ``network.layer_norm`` used eq. 12's loss, no layer norm;
     before ``loss.entropy_loss``, ``"in_q"``; before ``network.goal_offset`` and
-    ``network.standardize_inputs``, neither; before ``network.psi_baseline``, none.
+    ``network.standardize_inputs``, neither; before ``network.psi_baseline``, none; before
+    ``network.psi_head``, the plain head.
     """
     sizes = dict(state["sizes"])
     sizes.setdefault("activation", "relu")
@@ -89,6 +90,7 @@ def checkpoint_sizes(state: Mapping[str, Any]) -> dict[str, Any]:
     sizes["psi_baseline"] = {True: "state", False: "none"}.get(baseline, baseline)
     sizes.setdefault("feature_scaling", "none")
     sizes.setdefault("relabel_goals", 0.0)
+    sizes.setdefault("psi_head", "plain")
     return sizes
 
 

@@ -100,7 +100,8 @@ class TestCheckpointSizes:
             filled["goal_offset"],
             filled["standardize_inputs"],
             filled["psi_baseline"],
-        ) == ("per_feature", False, "none", 0.0, "in_q", None, False, "none")
+            filled["psi_head"],
+        ) == ("per_feature", False, "none", 0.0, "in_q", None, False, "none", "plain")
         # psi_baseline was a bool for one day: true was the state's baseline
         assert checkpoint_sizes({"sizes": {**old, "psi_baseline": True}})["psi_baseline"] == "state"
         new = {
@@ -115,5 +116,6 @@ class TestCheckpointSizes:
             "goal_offset": [6, 8],
             "standardize_inputs": True,
             "psi_baseline": "goal",
+            "psi_head": "q_aligned",
         }
         assert checkpoint_sizes({"sizes": new}) == new

@@ -1,0 +1,58 @@
+"""``network.psi_head`` in the reacher recipe: saved, rebuilt, kept on resume, refused where the
+loss's ``w`` is not eq. 8's closed form."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from omegaconf import OmegaConf
+from recipe_runner import TINY, run_recipe
+
+from acsf_torchrl.checkpoint import load_checkpoint
+from acsf_torchrl.envs import make_multigoal_reacher
+from acsf_torchrl.modules import QAlignedHead, ReacherL2Features, ReacherL2TaskWeights
+from acsf_torchrl.training.config import validate_config
+from acsf_torchrl.training.run_state import load_agent
+
+HEAD = "network.psi_head=q_aligned"
+
+
+class TestPsiHeadRecipe:
+    def test_saved_rebuilt_and_kept_on_resume(self, tmp_path):
+        run_dir = tmp_path / "run"
+        run_recipe(run_dir, "agent=acsf", *TINY, HEAD, "stop_after_frames=300")
+        ckpt = run_dir / "acsf" / "checkpoint"
+        state = load_checkpoint(ckpt / "state.pt")
+        assert state["sizes"]["psi_head"] == "q_aligned" and state["updates"] > 0
+        # a resume with the plain head would train another psi: refused by name
+        bad = run_recipe(run_dir, *TINY, "agent=acsf", "resume=true", fails=True)
+        assert "psi_head='q_aligned'" in bad.stderr
+        spec = make_multigoal_reacher("train").action_spec
+        _, loss, _ = load_agent(
+            ckpt, action_spec=spec, task_weights=ReacherL2TaskWeights(), phi=ReacherL2Features()
+        )
+        assert isinstance(loss.psi_network.module.head, QAlignedHead)
+        for name, value in state["loss"].items():
+            assert torch.equal(loss.state_dict()[name], value), name
+
+    @pytest.mark.parametrize(
+        ("overrides", "message"),
+        [
+            ({"network": {"psi_head": "aligned"}}, r"network\.psi_head='aligned': expected one of"),
+            (
+                {"network": {"psi_head": "q_aligned"}, "features": "learned"},
+                r"features in \('handcrafted',\).*got features='learned'",
+            ),
+            (
+                {
+                    "network": {"psi_head": "q_aligned"},
+                    "features": "handcrafted",
+                    "feature_scaling": {"method": "standardize"},
+                },
+                r"feature_scaling\.method=none.*'standardize'",
+            ),
+        ],
+    )
+    def test_refused_where_it_cannot_read_w(self, overrides, message):
+        with pytest.raises(ValueError, match=message):
+            validate_config(OmegaConf.create(overrides))
