@@ -134,6 +134,7 @@ def plan() -> list[lp.Run]:
     runs += [lp.Run(m, s, 100_000) for s in (0, 1, 2) for m in pair]
     learned = (lp.ACSF_LEARNED_STDIN_POSES, lp.ACSF_LEARNED_ONLINE_STDIN_POSES)
     runs += [lp.Run(m, s, 100_000) for m in learned for s in (0, 1, 2)]
-    # stage 21: the default with psi's outputs in the goal's Q frame, 3 poses (against stage 20's)
-    runs += [lp.Run(lp.ACSF_QHEAD_POSES, s, 100_000) for s in (0, 1, 2)]
+    # stage 21: the default with psi's outputs in the goal's Q frame, 3 poses (against stage 20's);
+    # seed 0 below the default's held-out curve at 17 of 19 evaluations: no more seeds
+    runs += [lp.Run(lp.ACSF_QHEAD_POSES, 0, 100_000)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

@@ -88,7 +88,8 @@ network:
                             # psi = phi'(x) / (1 - gamma) + its MLP, psi starting at the successor features of
                             # staying at x: the finger at the goal, or the current state (SuccessorBaseline)
   psi_head: plain           # ACSF only, hand-crafted features: plain (psi's MLP outputs its components) | q_aligned
-                            # (its outputs read in the goal's Q frame, Q = ||w|| times one output: QAlignedHead)
+                            # (its outputs read in the goal's Q frame, Q = ||w|| times one output: QAlignedHead;
+                            # it learned less: docs/concepts.md, which output carries Q)
 
 loss:                       # see SFSACLoss; loss=paper restores the paper's critic
   psi_loss: task_metric     # task_metric (Q error on the own task and on E_g[w w^T]) | q | per_feature (paper eq. 12)

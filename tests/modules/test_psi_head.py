@@ -53,21 +53,13 @@ def head_psi(*, baseline: bool) -> SuccessorFeatureNet:
 
 
 def batch(n: int = 16) -> TensorDict:
+    """Random transitions toward goals in the reacher's range, eq. 8's raw features attached."""
     g = torch.Generator().manual_seed(1)
     obs, next_obs = torch.randn(n, OBS, generator=g) * 0.1, torch.randn(n, OBS, generator=g) * 0.1
+    flags = {k: torch.zeros(n, 1, dtype=torch.bool) for k in (keys.TERMINATED, keys.DONE)}
+    now = {keys.OBSERVATION: obs, keys.ACTION: torch.rand(n, ACT, generator=g) * 2 - 1}
     td = TensorDict(
-        {
-            keys.OBSERVATION: obs,
-            keys.ACTION: torch.rand(n, ACT, generator=g) * 2 - 1,
-            keys.GOAL: goals(n),
-            "next": {
-                keys.OBSERVATION: next_obs,
-                keys.TERMINATED: torch.zeros(n, 1, dtype=torch.bool),
-                keys.TRUNCATED: torch.zeros(n, 1, dtype=torch.bool),
-                keys.DONE: torch.zeros(n, 1, dtype=torch.bool),
-            },
-        },
-        [n],
+        {**now, keys.GOAL: goals(n), "next": {keys.OBSERVATION: next_obs, **flags}}, [n]
     )
     return ReacherL2Features()(td)
 
@@ -147,7 +139,7 @@ class TestPsiWithTheHead:
         loss._test_updater = SoftUpdate(loss, tau=0.1)  # silences the target-net warning
         td = batch()
         got = loss._vmap_psi(td.select(*psi.in_keys), loss.psi_network_params)
-        q = (got[keys.SUCCESSOR_FEATURES] * loss.psi_network.module.head.weights(td[keys.GOAL]))
+        q = got[keys.SUCCESSOR_FEATURES] * loss.psi_network.module.head.weights(td[keys.GOAL])
         with loss.psi_network_params[0].to_module(psi):  # the loss's first twin
             mlp_out = psi.module.mlp(td[keys.OBSERVATION], td[keys.ACTION], td[keys.GOAL])
         w = psi.module.head.weights(td[keys.GOAL])
