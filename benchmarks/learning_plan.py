@@ -219,8 +219,8 @@ POSES = ("eval.episodes_per_goal=3",)
     for m in (ACSF_STDIN_GOAL_BASE, SAC_LN_STDIN, ACSF_LEARNED_STDIN, ACSF_LEARNED_ONLINE_STDIN)
 )
 # the default (3 poses) with psi's MLP outputs read in the goal's Q frame (QAlignedHead): the
-# own task's Q one output, as SAC's (the plain head's Q, a sum of outputs that cancel, ran 0.2-0.4
-# above SAC's value estimates from 10k to 50k: learning.md's critic diagnostics)
+# own task's Q one output, as SAC's (the plain head's Q, a sum of outputs that cancel, runs above
+# SAC's value estimates: learning.md's critic diagnostics)
 ACSF_QHEAD_POSES = replace(
     ACSF_STDIN_GOAL_BASE_POSES,
     name="acsf_metric_ln_stdin_goal_base_qhead_poses3",

@@ -20,6 +20,7 @@ from learning_plan import (
     ACSF_LEARNED_ONLINE,
     ACSF_LEARNED_RESIDUAL,
     ACSF_LEARNED_SMALL,
+    ACSF_QHEAD_POSES,
     ACSF_RELABEL,
     ACSF_RELABEL_SPACE,
     FEATURE_DIM,
@@ -320,7 +321,8 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
     lines += mw_targets(results)
     # at the first budget and at the (30k, 100k), where logs of the runs exist
     for diag_frames in [f for f in report_frames if f in (30_000, 100_000)]:
-        recipe = [RECIPE_DEFAULT.name, RECIPE_SAC.name]  # the recipe's pair: what users run
+        # the recipe's pair (what users run) and its Q-aligned head
+        recipe = [RECIPE_DEFAULT.name, RECIPE_SAC.name, ACSF_QHEAD_POSES.name]
         values = critic_values([*main_names, *ablation_names[1:], *recipe], diag_frames)
         diag = critic_diagnostics(values)
         if not diag:
