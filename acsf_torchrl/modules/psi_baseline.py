@@ -58,7 +58,7 @@ from torch import Tensor, nn
 
 from acsf_torchrl import keys
 from acsf_torchrl.modules.feature_scaling import FeatureStandardizer
-from acsf_torchrl.modules.psi_head import QAlignedHead
+from acsf_torchrl.modules.psi_head import QAlignedHead, held_state
 
 __all__ = ["BASELINE_INPUTS", "BaselinedMLP", "SuccessorBaseline", "state_features"]
 
@@ -76,9 +76,7 @@ def state_features(phi: TensorDictModule) -> nn.Module:
             f"{keys.NEXT_OBSERVATION}; this phi reads {list(phi.in_keys)} (learned features read "
             "s, a and s'): use psi without a baseline for it."
         )
-    held = [name for name, _ in phi.module.named_parameters()]
-    held += [name for name, _ in phi.module.named_buffers()]
-    if held:
+    if held := held_state(phi.module):
         raise ValueError(
             f"psi's baseline needs fixed features without parameters or buffers; this phi has {held}."
         )

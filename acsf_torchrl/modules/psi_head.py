@@ -42,6 +42,12 @@ __all__ = ["PSI_HEADS", "QAlignedHead"]
 PSI_HEADS = ("plain", "q_aligned")
 
 
+def held_state(module: nn.Module) -> list[str]:
+    """The names of ``module``'s parameters and buffers: empty for a fixed closed form, which
+    every twin and target copy of psi then computes alike."""
+    return [n for n, _ in module.named_parameters()] + [n for n, _ in module.named_buffers()]
+
+
 class QAlignedHead(nn.Module):
     """``(o, g) -> H(w) o`` with ``w = (w(g), 1 * extra)``: see the module docstring.
 
@@ -56,9 +62,7 @@ class QAlignedHead(nn.Module):
 
     def __init__(self, task_weights: nn.Module, *, extra: int = 0) -> None:
         super().__init__()
-        held = [n for n, _ in task_weights.named_parameters()]
-        held += [n for n, _ in task_weights.named_buffers()]
-        if held:
+        if held := held_state(task_weights):
             raise ValueError(
                 f"QAlignedHead needs task weights in closed form, without parameters or "
                 f"buffers; these have {held} (learned w): use psi_head='plain' with them."
