@@ -137,4 +137,9 @@ def plan() -> list[lp.Run]:
     # stage 21: the default with psi's outputs in the goal's Q frame, 3 poses (against stage 20's);
     # seed 0 below the default's held-out curve at 17 of 19 evaluations: no more seeds
     runs += [lp.Run(lp.ACSF_QHEAD_POSES, 0, 100_000)]
+    # stage 22: the default pair with reached goals relabelled (HER), both agents, seeds
+    # interleaved (screening at 20k, seed 0: held-out 0.97 ACSF, 0.92 SAC; without: 0.86, 0.81)
+    runs += [
+        lp.Run(m, s, 100_000) for s in (0, 1, 2) for m in (lp.ACSF_HER_POSES, lp.SAC_HER_POSES)
+    ]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

@@ -226,6 +226,13 @@ ACSF_QHEAD_POSES = replace(
     name="acsf_metric_ln_stdin_goal_base_qhead_poses3",
     overrides=(*ACSF_STDIN_GOAL_BASE_POSES.overrides, "network.psi_head=q_aligned"),
 )
+# the default pair (3 poses) with half of each batch relabelled with a goal the finger reached
+# later in the episode (HER: HERReplayBuffer, the reward recomputed), in both agents
+HINDSIGHT = ("replay_buffer.relabel_goals=0.5", "replay_buffer.relabel_from=future")
+ACSF_HER_POSES, SAC_HER_POSES = (
+    replace(m, name=m.name.replace("_poses3", "_her_poses3"), overrides=(*m.overrides, *HINDSIGHT))
+    for m in (ACSF_STDIN_GOAL_BASE_POSES, SAC_LN_STDIN_POSES)
+)
 # the recipe default since 2026-12-23 (stage 17; ACSF_STDIN_DROPC from stage 12), SAC its match
 RECIPE_DEFAULT, RECIPE_SAC = ACSF_STDIN_GOAL_BASE, SAC_LN_STDIN
 # Fig. 7 with the reacher default's standardised inputs: the best Meta-World ACSF (the residual
@@ -259,6 +266,8 @@ INPUT_VARIANTS = (
     ACSF_STDIN_GOAL_BASE_POSES,
     SAC_LN_STDIN_POSES,
     ACSF_QHEAD_POSES,
+    ACSF_HER_POSES,
+    SAC_HER_POSES,
 )
 
 

@@ -9,6 +9,7 @@ from learning_plan import (
     ACSF_DEFAULT,
     ACSF_FASTLOOP,
     ACSF_FUSED,
+    ACSF_HER_POSES,
     ACSF_LEARNED_DEFAULT,
     ACSF_LEARNED_ONLINE_STDIN,
     ACSF_LEARNED_ONLINE_STDIN_POSES,
@@ -21,6 +22,7 @@ from learning_plan import (
     INPUT_VARIANTS,
     RECIPE_DEFAULT,
     RECIPE_SAC,
+    SAC_HER_POSES,
     SAC_LN,
     SAC_LN_BATCHED,
     SAC_LN_FASTLOOP,
@@ -111,7 +113,12 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
         "3 start poses per goal at every evaluation (`eval.episodes_per_goal=3`: the first pose",
         "is the one-pose row's, the training is the same, its losses bit for bit);",
         f"`{ACSF_QHEAD_POSES.name}` = the default (3 poses) with psi's MLP outputs read in the",
-        "goal's Q frame (`network.psi_head=q_aligned`, `QAlignedHead`: `Q = ||w|| o_1`).",
+        "goal's Q frame (`network.psi_head=q_aligned`, `QAlignedHead`: `Q = ||w|| o_1`);",
+        f"`{ACSF_HER_POSES.name}` / `{SAC_HER_POSES.name}` = the default pair (3 poses) with",
+        "half of each batch relabelled with a position the finger reached later in the same",
+        "episode (`replay_buffer.relabel_goals=0.5`, `replay_buffer.relabel_from=future`:",
+        "Hindsight Experience Replay, TorchRL's `HERReplayBuffer`, the reward recomputed for",
+        "the new goal, so SAC relabels too).",
         "Held-out success from 10 start poses per goal at 100k: `per_goal.md`.",
         "",
         f"Targets of `{RECIPE_DEFAULT.name}` against `{RECIPE_SAC.name}` (the same inputs):",
@@ -131,6 +138,12 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
     if results.get(ACSF_QHEAD_POSES.name):  # the Q-aligned head against the same SAC curves
         lines += [f"The same targets of `{ACSF_QHEAD_POSES.name}` against `{sac}`:", ""]
         lines += [*targets(results, ACSF_QHEAD_POSES.name, sac, ()), ""]
+    if results.get(ACSF_HER_POSES.name):  # relabelled with reached goals, both agents
+        her, her_sac = ACSF_HER_POSES.name, SAC_HER_POSES.name
+        lines += [f"The same targets of `{her}` against `{her_sac}` (both relabel):", ""]
+        lines += [*targets(results, her, her_sac, ()), ""]
+        lines += [f"`{her}` against `{sac}` (SAC without relabelling), beside the targets:", ""]
+        lines += [*targets(results, her, sac, ()), ""]
     if results.get(SAC_LN_STDIN_TAU.name):  # the strongest SAC measured: its faster target
         for acsf in (RECIPE_DEFAULT, ACSF_STDIN_GOAL_BASE_TAU):
             lines += [f"`{acsf.name}` against `{SAC_LN_STDIN_TAU.name}`, beside the targets:", ""]

@@ -27,6 +27,7 @@ from acsf_torchrl.envs import (
     reacher_annulus_goals,
     reacher_episode_success,
     reacher_final_distance,
+    reacher_goal_reward,
 )
 from acsf_torchrl.evaluation import evaluate_episodes
 from acsf_torchrl.modules import (
@@ -124,6 +125,7 @@ def reacher_setup(cfg: DictConfig, device: torch.device) -> TaskSetup:
         train_goals=REACHER_TRAIN_GOALS,
         goal_space=lambda n, seed: reacher_annulus_goals(n, seed=seed),
         goal_offset=(OBS_DIM - GOAL_DIM, OBS_DIM),  # the finger's xy ends the observation
+        goal_reward=reacher_goal_reward,
     )
 
 

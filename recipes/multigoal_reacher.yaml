@@ -53,11 +53,13 @@ replay_buffer:
   storage: memory           # memory (LazyTensorStorage on device) | memmap (LazyMemmapStorage: files in
                             # run_dir/<agent>/replay_memmap, for buffers larger than RAM; started afresh by
                             # every process of the run, a resume refills them from the checkpoint)
-  relabel_goals: 0.0        # ACSF only: fraction of each batch given another goal (GoalRelabel;
-                            # exact for successor features, whose phi does not depend on the goal)
-  relabel_from: train_goals # where those goals come from: train_goals | goal_space (4096 goals drawn
-                            # over the env's whole goal space, seeded by the run's seed: goals no
-                            # episode trained on, the held-out ones' region included)
+  relabel_goals: 0.0        # fraction of each batch given another goal (acsf_torchrl.training.relabel)
+  relabel_from: train_goals # where those goals come from. ACSF only (GoalRelabel; exact for successor
+                            # features, whose phi does not read the goal): train_goals | goal_space (4096
+                            # goals drawn over the env's whole goal space, seeded by the run's seed, the
+                            # held-out ones' region included). Both agents (HER, TorchRL's HERReplayBuffer,
+                            # the reward recomputed for the new goal): future | episode | final | random, a
+                            # position the finger reached later in the episode, in it, at its end, anywhere
   batches_per_call: 64      # updates whose batches one buffer.sample() draws (then split): one gather
                             # over the stored entries instead of one per update, the same distribution,
                             # the draws in another order than 1 (a sample() per update, as before)

@@ -52,6 +52,7 @@ _LAZY = {
             "reacher_annulus_goals",
             "reacher_episode_success",
             "reacher_final_distance",
+            "reacher_goal_reward",
         ],
         "reacher",
     ),
@@ -88,4 +89,5 @@ __all__ = [
     "reacher_annulus_goals",
     "reacher_episode_success",
     "reacher_final_distance",
+    "reacher_goal_reward",
 ]

@@ -34,6 +34,7 @@ __all__ = [
     "reacher_annulus_goals",
     "reacher_episode_success",
     "reacher_final_distance",
+    "reacher_goal_reward",
 ]
 
 #: Shoulder-to-wrist and wrist-to-finger lengths of dm_control's reacher (reacher.xml).
@@ -226,7 +227,7 @@ class MultiGoalReacherEnv(EnvBase):
         obs = torch.from_numpy(
             np.concatenate([np.cos(qpos), np.sin(qpos), state[:, 2:]], axis=1).astype(np.float32)
         )  # [n, 8]
-        dist2 = ((obs[:, -2:] - self._goal) ** 2).sum(-1, keepdim=True)  # [n, 1]
+        dist2 = _finger_dist2(obs, self._goal)  # [n, 1]
         fields = {
             keys.OBSERVATION: obs,
             keys.GOAL: self._goal.clone(),
@@ -419,3 +420,26 @@ def reacher_final_distance(rollout: TensorDictBase) -> torch.Tensor:
     """
     finger = rollout["next", keys.OBSERVATION][-1, -2:]
     return (finger - rollout["next", keys.GOAL][-1]).norm()
+
+
+def _finger_dist2(observation: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+    # the observation's last two entries are the finger's xy: its squared distance to the goal
+    return ((observation[..., -2:] - goal) ** 2).sum(-1, keepdim=True)
+
+
+def reacher_goal_reward(transitions: TensorDictBase) -> torch.Tensor:
+    """The env's reward ``-||finger' - g||^2`` of transitions ``[*B]`` for the goal each carries.
+
+    What :class:`MultiGoalReacherEnv` writes as ``("next", "reward")``, recomputed from the
+    next observation and the root ``"goal"``: the reward of a transition given another goal
+    (hindsight relabelling, :mod:`acsf_torchrl.training.relabel`). Returns ``[*B, 1]``.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> obs = torch.zeros(2, 8)
+        >>> obs[:, -2:] = torch.tensor([[0.1, 0.0], [0.0, 0.2]])
+        >>> td = TensorDict({"goal": torch.zeros(2, 2), "next": {"observation": obs}}, [2])
+        >>> reacher_goal_reward(td).squeeze(-1)
+        tensor([-0.0100, -0.0400])
+    """
+    return -_finger_dist2(transitions["next", keys.OBSERVATION], transitions[keys.GOAL])

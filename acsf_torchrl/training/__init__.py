@@ -14,6 +14,8 @@ Modules:
   ``collector.num_workers`` worker processes (``MultiSyncCollector``), and its devices;
 - :mod:`~acsf_torchrl.training.agent`: ``TaskSetup`` (what an env family gives the loop),
   ``make_agent_and_loss`` (SF-SAC or SAC), the replay buffer, ``get_device``;
+- :mod:`~acsf_torchrl.training.relabel`: goal relabelling of replay batches (a goal set, or
+  goals the agent reached: TorchRL's ``HERReplayBuffer``);
 - :mod:`~acsf_torchrl.training.features`: phi / w pretrained, loaded and scaled for a run;
 - :mod:`~acsf_torchrl.training.run_state`: a run's checkpoint and the agent it rebuilds;
 - :mod:`~acsf_torchrl.training.config`: config checks, the run record, the resume check;

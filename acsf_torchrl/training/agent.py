@@ -17,7 +17,12 @@ from typing import Any
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule
-from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data import (
+    HERReplayBuffer,
+    LazyMemmapStorage,
+    LazyTensorStorage,
+    TensorDictReplayBuffer,
+)
 from torchrl.envs import EnvBase
 from torchrl.objectives import LossModule
 
@@ -27,13 +32,13 @@ from acsf_torchrl.modules.feature_scaling import FeatureStandardizer, random_tra
 from acsf_torchrl.modules.psi_baseline import SuccessorBaseline, state_features
 from acsf_torchrl.modules.psi_head import PSI_HEADS, QAlignedHead
 from acsf_torchrl.objectives import BatchedSACLoss, SFSACLoss
+from acsf_torchrl.training.relabel import Hindsight
 
 __all__ = [
     "ACTIVATIONS",
     "AGENTS",
     "BASELINE_FEATURES",
     "PSI_BASELINES",
-    "RELABEL_SOURCES",
     "STORAGES",
     "TaskSetup",
     "activation_class",
@@ -41,15 +46,12 @@ __all__ = [
     "make_agent_and_loss",
     "make_replay_buffer",
     "psi_baseline_for",
-    "relabel_goal_set",
     "sample_batches",
 ]
 
 AGENTS = ("acsf", "sac")
 # where make_replay_buffer keeps the transitions: on the device, or in memory-mapped files
 STORAGES = ("memory", "memmap")
-# where goal relabelling draws its goals: the train goals, or the family's whole goal space
-RELABEL_SOURCES = ("train_goals", "goal_space")
 # `network.psi_baseline`: which of psi's inputs its baseline's state is read from (SuccessorBaseline)
 PSI_BASELINES = {"none": None, "goal": "goal", "state": "observation"}
 # the features a baseline can be built from: phi of the next observation alone (eq. 8's)
@@ -75,7 +77,9 @@ class TaskSetup:
         goal_space: ``(n, seed) -> [n, goal_dim]`` goals drawn from the family's whole goal
             space, for relabelling with goals no episode trained on (None: not offered).
         goal_offset: ``(start, stop)`` of the observation's entries the goal is for, for
-            ``network.goal_offset`` (None: not offered).
+            ``network.goal_offset`` and for the goal a step reached (None: not offered).
+        goal_reward: the env's reward of a transition for the goal it carries, ``[*B, 1]``, for
+            relabelling with reached goals (:mod:`~acsf_torchrl.training.relabel`; None: not offered).
     """
 
     observation_dim: int
@@ -90,6 +94,7 @@ class TaskSetup:
     train_goals: torch.Tensor | None = None
     goal_space: Callable[[int, int], torch.Tensor] | None = None
     goal_offset: tuple[int, int] | None = None
+    goal_reward: Callable[[TensorDictBase], torch.Tensor] | None = None
 
     def input_options(self, network: Any) -> dict[str, Any]:
         """``make_agent_and_loss``'s input options from a ``network`` config section:
@@ -339,6 +344,7 @@ def make_replay_buffer(
     transform: Any = None,
     storage: str = "memory",
     scratch_dir: str | os.PathLike | None = None,
+    hindsight: Hindsight | None = None,
 ) -> TensorDictReplayBuffer:
     """TorchRL's replay buffer of ``size`` transitions; ``transform`` applies to samples.
 
@@ -346,7 +352,10 @@ def make_replay_buffer(
     (``LazyTensorStorage``); ``"memmap"`` in files under ``scratch_dir``
     (``LazyMemmapStorage``, on CPU: a buffer larger than RAM), its samples moved to
     ``device`` after ``transform``. The memmap files are created at the first ``extend``;
-    TorchRL refuses to write over files already in ``scratch_dir``.
+    TorchRL refuses to write over files already in ``scratch_dir``. With ``hindsight``
+    (:class:`~acsf_torchrl.training.relabel.Hindsight`, not with ``transform``) it is an
+    ``HERReplayBuffer``: every extended transition gets the goal it reached, and that share
+    of each sample a reached goal and its reward.
 
     Examples:
         >>> import tempfile
@@ -358,45 +367,25 @@ def make_replay_buffer(
         >>> type(rb.storage).__name__, rb.sample().batch_size
         ('LazyMemmapStorage', torch.Size([4]))
     """
-    if storage == "memory":
-        return TensorDictReplayBuffer(
-            storage=LazyTensorStorage(size, device=device),
-            batch_size=batch_size,
-            transform=transform,
-        )
-    if storage != "memmap":
+    if storage not in STORAGES:
         raise ValueError(f"unknown replay storage {storage!r}: expected one of {STORAGES}.")
-    if scratch_dir is None:
+    if storage == "memmap" and scratch_dir is None:
         raise ValueError("storage='memmap' needs a scratch_dir for its files.")
-    buffer = TensorDictReplayBuffer(
-        storage=LazyMemmapStorage(size, scratch_dir=scratch_dir, device="cpu"),
-        batch_size=batch_size,
-        transform=transform,
-    )
+    options: dict[str, Any] = {"batch_size": batch_size, "transform": transform}
+    kind = TensorDictReplayBuffer
+    if hindsight is not None:
+        if transform is not None:
+            raise ValueError(
+                "make_replay_buffer: hindsight relabels on its own: expected no transform."
+            )
+        options.update(hindsight.buffer_options(), transform=hindsight.achieved_goal_transform())
+        kind = HERReplayBuffer
+    if storage == "memory":
+        return kind(storage=LazyTensorStorage(size, device=device), **options)
+    buffer = kind(storage=LazyMemmapStorage(size, scratch_dir=scratch_dir, device="cpu"), **options)
     if device.type != "cpu":  # as TorchRL's SAC recipe: samples go to the device
         buffer.append_transform(functools.partial(_to_device, device=device))
     return buffer
-
-
-def relabel_goal_set(setup: TaskSetup, source: str, *, seed: int, n: int = 4096) -> torch.Tensor:
-    """The goals relabelling draws from: ``setup.train_goals``, or ``n`` of ``setup.goal_space``.
-
-    ``source`` is one of :data:`RELABEL_SOURCES`; ``seed`` seeds the goal-space draw (its own
-    generator: the run's random streams are untouched).
-    """
-    if source not in RELABEL_SOURCES:
-        raise ValueError(
-            f"replay_buffer.relabel_from={source!r}: expected one of {RELABEL_SOURCES}."
-        )
-    goals = setup.train_goals
-    if source == "goal_space":
-        goals = None if setup.goal_space is None else setup.goal_space(n, seed)
-    if goals is None:
-        raise ValueError(
-            f"replay_buffer.relabel_from={source!r}, but this env family gives no such goals to "
-            "relabel with: set replay_buffer.relabel_goals=0 or another relabel_from."
-        )
-    return goals
 
 
 def sample_batches(
@@ -409,8 +398,9 @@ def sample_batches(
     default ``RandomSampler`` (indices drawn with replacement) each batch is distributed as
     one ``buffer.sample()`` of the same buffer: the buffer must not change between the
     batches of one call (the training loop extends it only before its updates); its transform
-    runs on the ``k`` batches together. Not for a sampler whose state the updates change
-    (priorities updated between batches).
+    runs on the ``k`` batches together. An ``HERReplayBuffer`` relabels the first rows of what
+    it draws: those are shuffled before the split, so each batch holds its share. Not for a
+    sampler whose state the updates change (priorities updated between batches).
 
     Examples:
         >>> from tensordict import TensorDict
@@ -429,6 +419,8 @@ def sample_batches(
         with warnings.catch_warnings():  # TorchRL warns once that k * size is not its batch size
             warnings.filterwarnings("ignore", "Got conflicting batch_sizes", UserWarning)
             samples = buffer.sample(k * size)
+        if k > 1 and isinstance(buffer, HERReplayBuffer):  # it relabels the first rows it draws
+            samples = samples[torch.randperm(k * size, device=samples.device)]
         yield from samples.split(size)
         count -= k
 

@@ -16,13 +16,9 @@ from typing import Any
 from omegaconf import OmegaConf
 
 from acsf_torchrl.modules.psi_head import PSI_HEADS
-from acsf_torchrl.training.agent import (
-    BASELINE_FEATURES,
-    PSI_BASELINES,
-    RELABEL_SOURCES,
-    STORAGES,
-)
+from acsf_torchrl.training.agent import BASELINE_FEATURES, PSI_BASELINES, STORAGES
 from acsf_torchrl.training.collection import BACKENDS
+from acsf_torchrl.training.relabel import RELABEL_SOURCES
 
 __all__ = [
     "TRAIN_CONFIG_RULES",

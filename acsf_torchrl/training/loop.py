@@ -32,7 +32,6 @@ from torch.profiler import record_function
 from torchrl.envs import TransformedEnv
 
 from acsf_torchrl import keys
-from acsf_torchrl.envs.transforms import GoalRelabel
 from acsf_torchrl.modules import LinearReward
 from acsf_torchrl.objectives import DecompositionLoss, UpdateSchedule
 from acsf_torchrl.training import guards, records, run_state
@@ -43,7 +42,6 @@ from acsf_torchrl.training.agent import (
     make_agent_and_loss,
     make_replay_buffer,
     psi_baseline_for,
-    relabel_goal_set,
     sample_batches,
 )
 from acsf_torchrl.training.collection import (
@@ -59,6 +57,7 @@ from acsf_torchrl.training.config import (
     write_run_record,
 )
 from acsf_torchrl.training.features import feature_scaler
+from acsf_torchrl.training.relabel import relabelling
 from acsf_torchrl.training.soft_update import FastSoftUpdate
 
 __all__ = ["PHASES", "RUN_SETTINGS", "SETTING_DEFAULTS", "LoopTimes", "crossed", "run", "train"]
@@ -262,13 +261,12 @@ def train(
     schedule = UpdateSchedule(
         actor_every=cfg.optim.actor_every, target_every=cfg.optim.target_every
     )
-    # goal relabelling (ACSF only: SAC's stored reward belongs to the goal it was collected for)
-    relabel = float(cfg.replay_buffer.relabel_goals) if agent == "acsf" else 0.0
-    source = (
-        config_value(cfg, "replay_buffer.relabel_from")
-        or SETTING_DEFAULTS["replay_buffer.relabel_from"]
+    # goal relabelling: of a fixed goal set (ACSF only), or with reached goals (HER, both)
+    setting = "replay_buffer.relabel_from"
+    source = config_value(cfg, setting) or SETTING_DEFAULTS[setting]
+    relabel, relabel_transform, hindsight = relabelling(
+        setup, agent, float(cfg.replay_buffer.relabel_goals), source, seed=cfg.seed
     )
-    goals = relabel_goal_set(setup, source, seed=cfg.seed) if relabel else None
     scratch_dir = out / "replay_memmap"
     if cfg.replay_buffer.storage == "memmap":
         # files of an earlier process of this run: a resume refills the buffer from its checkpoint
@@ -277,9 +275,10 @@ def train(
         cfg.replay_buffer.size,
         cfg.optim.batch_size,
         device,
-        transform=GoalRelabel(goals, fraction=relabel) if relabel else None,
+        transform=relabel_transform,
         storage=cfg.replay_buffer.storage,
         scratch_dir=scratch_dir,
+        hindsight=hindsight,
     )
     # what a checkpoint must agree on to be resumed, and what rebuilds the agent from it
     sizes = {

@@ -10,15 +10,11 @@ from tensordict import TensorDict
 from torchrl.data import LazyMemmapStorage
 
 from acsf_torchrl.envs import (
-    REACHER_MAX_GOAL_RADIUS,
-    REACHER_MIN_GOAL_RADIUS,
     REACHER_TRAIN_GOALS,
     make_multigoal_reacher,
-    reacher_annulus_goals,
 )
 from acsf_torchrl.envs.transforms import GoalRelabel
 from acsf_torchrl.modules import InputMLP
-from acsf_torchrl.training import agent as agent_module
 from acsf_torchrl.training.agent import (
     TaskSetup,
     get_device,
@@ -224,42 +220,3 @@ class TestSampleBatches:
         with pytest.raises(ValueError, match="per_call must be >= 1, got 0"):
             next(sample_batches(self.buffer(), 1, per_call=0))
         assert list(sample_batches(self.buffer(), 0)) == []
-
-
-class TestRelabelGoalSet:
-    @staticmethod
-    def setup(**kw) -> agent_module.TaskSetup:
-        return agent_module.TaskSetup(
-            2, 2, 4, make_train_env=None, evaluate=None, phi=None, task_weights=None, **kw
-        )
-
-    def test_train_goals_or_a_seeded_draw_over_the_goal_space(self):
-        setup = self.setup(
-            train_goals=REACHER_TRAIN_GOALS,
-            goal_space=lambda n, seed: reacher_annulus_goals(n, seed=seed),
-        )
-        assert agent_module.relabel_goal_set(setup, "train_goals", seed=0) is REACHER_TRAIN_GOALS
-        space = agent_module.relabel_goal_set(setup, "goal_space", seed=3, n=2000)
-        assert space.shape == (2000, 2)
-        assert torch.equal(
-            space, agent_module.relabel_goal_set(setup, "goal_space", seed=3, n=2000)
-        )
-        assert not torch.equal(
-            space, agent_module.relabel_goal_set(setup, "goal_space", seed=4, n=2000)
-        )
-        radius = space.norm(dim=-1)
-        assert float(radius.min()) >= REACHER_MIN_GOAL_RADIUS
-        assert float(radius.max()) <= REACHER_MAX_GOAL_RADIUS
-        # uniform in area: half of the goals lie beyond the radius that halves the annulus
-        half = ((REACHER_MIN_GOAL_RADIUS**2 + REACHER_MAX_GOAL_RADIUS**2) / 2) ** 0.5
-        assert float((radius > half).float().mean()) == pytest.approx(0.5, abs=0.04)
-
-    def test_a_source_the_family_lacks_or_an_unknown_one_is_refused(self):
-        with pytest.raises(ValueError, match="relabel_from='goal_space', but this env family"):
-            agent_module.relabel_goal_set(
-                self.setup(train_goals=REACHER_TRAIN_GOALS), "goal_space", seed=0
-            )
-        with pytest.raises(ValueError, match="relabel_from='train_goals', but this env family"):
-            agent_module.relabel_goal_set(self.setup(), "train_goals", seed=0)
-        with pytest.raises(ValueError, match="relabel_from='test_goals': expected one of"):
-            agent_module.relabel_goal_set(self.setup(), "test_goals", seed=0)
