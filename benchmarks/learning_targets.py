@@ -3,6 +3,8 @@ seeds and on ``critic_accuracy.md``'s critic error: one list per pair of ACSF an
 
 from __future__ import annotations
 
+import statistics
+
 from learning_critic import critic_error
 from learning_plan import REACHER_SPLITS, SPLIT_LABEL
 from learning_tables import mean_at
@@ -15,6 +17,24 @@ TIE = 1e-9
 def at_least(a: float, b: float) -> bool:
     """``a >= b`` with equal means (within :data:`TIE`) counted as ties."""
     return a >= b - TIE
+
+
+def gap_in_se(results, acsf: str, sac: str, frames: int, split: str = "test") -> float | None:
+    """``acsf``'s mean minus ``sac``'s at ``frames``, in standard errors of that difference (the
+    seeds' sample variances); None with fewer than 2 seeds or no spread in either."""
+    a, b = (
+        [r[(frames, split)]["success"] for r in results.get(n, {}).values() if (frames, split) in r]
+        for n in (acsf, sac)
+    )
+    if len(a) < 2 or len(b) < 2:
+        return None
+    se2 = sum(statistics.variance(v) / len(v) for v in (a, b))
+    return (statistics.fmean(a) - statistics.fmean(b)) / se2**0.5 if se2 > 0 else None
+
+
+def _below(results, acsf: str, sac: str, f: int, a: float, b: float) -> str:
+    gap = gap_in_se(results, acsf, sac, f)
+    return f"{f // 1000}k ({a:.2f} vs {b:.2f}" + ("" if gap is None else f", {-gap:.1f} SE") + ")"
 
 
 def targets(results, acsf: str, sac: str, learned: tuple[str, ...]) -> list[str]:
@@ -51,7 +71,7 @@ def targets(results, acsf: str, sac: str, learned: tuple[str, ...]) -> list[str]
         f"held-out success >= `{sac}`'s at every evaluation from 10k to 100k",
         None if not evals or evals[-1] < 100_000 else not worse,
         f"{len(evals)} evaluations, up to {evals[-1] // 1000}k; below at "
-        + (", ".join(f"{f // 1000}k ({a:.2f} vs {b:.2f})" for f, a, b in worse) or "none")
+        + (", ".join(_below(results, acsf, sac, f, a, b) for f, a, b in worse) or "none")
         + rest
         if evals
         else "",

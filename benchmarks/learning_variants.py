@@ -121,7 +121,9 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
         "the new goal, so SAC relabels too).",
         "Held-out success from 10 start poses per goal at 100k: `per_goal.md`.",
         "",
-        f"Targets of `{RECIPE_DEFAULT.name}` against `{RECIPE_SAC.name}` (the same inputs):",
+        f"Targets of `{RECIPE_DEFAULT.name}` against `{RECIPE_SAC.name}` (the same inputs;",
+        "`SE` after a miss: its gap in standard errors of the difference of the seed means,",
+        "from the seeds' spread):",
         "",
         *targets(
             results,

@@ -73,5 +73,8 @@ class TestHeldOutTarget:
         line = next(
             x for x in targets({"a": acsf, "s": sac}, "a", "s", ()) if "every evaluation" in x
         )
-        assert "**missed** (19 evaluations, up to 100k; below at 90k (0.94 vs 1.00);" in line
+        # 0.056 below, the standard error of the difference 0.028 (ACSF's seeds vary, SAC's not)
+        assert (
+            "**missed** (19 evaluations, up to 100k; below at 90k (0.94 vs 1.00, 2.0 SE);" in line
+        )
         assert "above at 1, equal at 17;" in line
