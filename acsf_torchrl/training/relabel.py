@@ -29,6 +29,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs.transforms import UnaryTransform
 
+from acsf_torchrl import keys
 from acsf_torchrl.envs.transforms import GoalRelabel
 
 __all__ = [
@@ -64,7 +65,7 @@ class Hindsight:
     fraction: float
     strategy: str = "future"
 
-    def achieved_goal_transform(self, observation_key: Any = "observation") -> UnaryTransform:
+    def achieved_goal_transform(self, observation_key: Any = keys.OBSERVATION) -> UnaryTransform:
         """A replay-buffer transform that writes ``"achieved_goal"`` into what is extended
         (its inverse: TorchRL runs it on ``extend``); samples pass unchanged."""
         start, stop = self.achieved
@@ -79,8 +80,6 @@ class Hindsight:
 
     def buffer_options(self) -> dict[str, Any]:
         """``HERReplayBuffer``'s keyword arguments, the transform aside."""
-        from acsf_torchrl import keys
-
         return {
             "reward_fn": self.reward_fn,
             "her_ratio": self.fraction,
