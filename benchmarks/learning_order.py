@@ -142,4 +142,6 @@ def plan() -> list[lp.Run]:
     runs += [
         lp.Run(m, s, 100_000) for s in (0, 1, 2) for m in (lp.ACSF_HER_POSES, lp.SAC_HER_POSES)
     ]
+    # stage 23: HER with the own-task Q loss (no e^T M e), against stage 22's pair
+    runs += [lp.Run(lp.ACSF_HER_QLOSS_POSES, 0, 100_000)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

@@ -233,6 +233,17 @@ ACSF_HER_POSES, SAC_HER_POSES = (
     replace(m, name=m.name.replace("_poses3", "_her_poses3"), overrides=(*m.overrides, *HINDSIGHT))
     for m in (ACSF_STDIN_GOAL_BASE_POSES, SAC_LN_STDIN_POSES)
 )
+# ACSF with HER and psi trained on its own task's Q error alone (per_goal.md: with the task
+# metric's e^T M e, ACSF's critic-greedy actions miss goals SAC's reach; HER's goals already
+# spread each batch's tasks)
+ACSF_HER_QLOSS_POSES = replace(
+    ACSF_HER_POSES,
+    name=ACSF_HER_POSES.name.replace("_metric_", "_qloss_"),
+    overrides=tuple(
+        "loss.psi_loss=q" if o == "loss.psi_loss=task_metric" else o
+        for o in ACSF_HER_POSES.overrides
+    ),
+)
 # the recipe default since 2026-12-23 (stage 17; ACSF_STDIN_DROPC from stage 12), SAC its match
 RECIPE_DEFAULT, RECIPE_SAC = ACSF_STDIN_GOAL_BASE, SAC_LN_STDIN
 # Fig. 7 with the reacher default's standardised inputs: the best Meta-World ACSF (the residual
@@ -268,6 +279,7 @@ INPUT_VARIANTS = (
     ACSF_QHEAD_POSES,
     ACSF_HER_POSES,
     SAC_HER_POSES,
+    ACSF_HER_QLOSS_POSES,
 )
 
 

@@ -10,6 +10,7 @@ from learning_plan import (
     ACSF_FASTLOOP,
     ACSF_FUSED,
     ACSF_HER_POSES,
+    ACSF_HER_QLOSS_POSES,
     ACSF_LEARNED_DEFAULT,
     ACSF_LEARNED_ONLINE_STDIN,
     ACSF_LEARNED_ONLINE_STDIN_POSES,
@@ -118,7 +119,9 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
         "half of each batch relabelled with a position the finger reached later in the same",
         "episode (`replay_buffer.relabel_goals=0.5`, `replay_buffer.relabel_from=future`:",
         "Hindsight Experience Replay, TorchRL's `HERReplayBuffer`, the reward recomputed for",
-        "the new goal, so SAC relabels too).",
+        "the new goal, so SAC relabels too);",
+        f"`{ACSF_HER_QLOSS_POSES.name}` = that ACSF with psi trained on its own task's Q error",
+        "alone (`loss.psi_loss=q`, no `e^T M e`).",
         "Held-out success from 10 start poses per goal at 100k: `per_goal.md`.",
         "",
         f"Targets of `{RECIPE_DEFAULT.name}` against `{RECIPE_SAC.name}` (the same inputs;",
@@ -146,6 +149,10 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
         lines += [*targets(results, her, her_sac, ()), ""]
         lines += [f"`{her}` against `{sac}` (SAC without relabelling), beside the targets:", ""]
         lines += [*targets(results, her, sac, ()), ""]
+    if results.get(ACSF_HER_QLOSS_POSES.name):  # HER with the own-task Q loss
+        qloss, her_sac = ACSF_HER_QLOSS_POSES.name, SAC_HER_POSES.name
+        lines += [f"The same targets of `{qloss}` against `{her_sac}`:", ""]
+        lines += [*targets(results, qloss, her_sac, ()), ""]
     if results.get(SAC_LN_STDIN_TAU.name):  # the strongest SAC measured: its faster target
         for acsf in (RECIPE_DEFAULT, ACSF_STDIN_GOAL_BASE_TAU):
             lines += [f"`{acsf.name}` against `{SAC_LN_STDIN_TAU.name}`, beside the targets:", ""]
