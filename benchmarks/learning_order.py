@@ -144,4 +144,6 @@ def plan() -> list[lp.Run]:
     ]
     # stage 23: HER with the own-task Q loss (no e^T M e), against stage 22's pair
     runs += [lp.Run(lp.ACSF_HER_QLOSS_POSES, 0, 100_000)]
+    # stage 24: the default with psi's outputs in eq. 8's frame moved to the goal, 3 poses
+    runs += [lp.Run(lp.ACSF_CENTRED_POSES, 0, 100_000)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

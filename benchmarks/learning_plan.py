@@ -226,6 +226,14 @@ ACSF_QHEAD_POSES = replace(
     name="acsf_metric_ln_stdin_goal_base_qhead_poses3",
     overrides=(*ACSF_STDIN_GOAL_BASE_POSES.overrides, "network.psi_head=q_aligned"),
 )
+# the default (3 poses) with psi's MLP outputs read as eq. 8's psi of the finger's offset from
+# the goal (GoalCentredHead: Q = -o_q); per_goal.md: ACSF stops farther from the goal than SAC
+# (its Q's quadratic term is the small difference of psi_mu's and psi_{||mu||^2}'s linear ones)
+ACSF_CENTRED_POSES = replace(
+    ACSF_STDIN_GOAL_BASE_POSES,
+    name="acsf_metric_ln_stdin_goal_base_centred_poses3",
+    overrides=(*ACSF_STDIN_GOAL_BASE_POSES.overrides, "network.psi_head=goal_centred"),
+)
 # the default pair (3 poses) with half of each batch relabelled with a goal the finger reached
 # later in the episode (HER: HERReplayBuffer, the reward recomputed), in both agents
 HINDSIGHT = ("replay_buffer.relabel_goals=0.5", "replay_buffer.relabel_from=future")
@@ -280,6 +288,7 @@ INPUT_VARIANTS = (
     ACSF_HER_POSES,
     SAC_HER_POSES,
     ACSF_HER_QLOSS_POSES,
+    ACSF_CENTRED_POSES,
 )
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from learning_plan import (
     ACSF_BATCHED,
+    ACSF_CENTRED_POSES,
     ACSF_DEFAULT,
     ACSF_FASTLOOP,
     ACSF_FUSED,
@@ -115,6 +116,9 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
         "is the one-pose row's, the training is the same, its losses bit for bit);",
         f"`{ACSF_QHEAD_POSES.name}` = the default (3 poses) with psi's MLP outputs read in the",
         "goal's Q frame (`network.psi_head=q_aligned`, `QAlignedHead`: `Q = ||w|| o_1`);",
+        f"`{ACSF_CENTRED_POSES.name}` = the default (3 poses) with psi's MLP outputs read as",
+        "eq. 8's successor features of the finger's offset from the goal",
+        "(`network.psi_head=goal_centred`, `GoalCentredHead`: `Q = -o_q + psi_H`);",
         f"`{ACSF_HER_POSES.name}` / `{SAC_HER_POSES.name}` = the default pair (3 poses) with",
         "half of each batch relabelled with a position the finger reached later in the same",
         "episode (`replay_buffer.relabel_goals=0.5`, `replay_buffer.relabel_from=future`:",
@@ -143,6 +147,9 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
     if results.get(ACSF_QHEAD_POSES.name):  # the Q-aligned head against the same SAC curves
         lines += [f"The same targets of `{ACSF_QHEAD_POSES.name}` against `{sac}`:", ""]
         lines += [*targets(results, ACSF_QHEAD_POSES.name, sac, ()), ""]
+    if results.get(ACSF_CENTRED_POSES.name):  # the goal-centred head against the same SAC
+        lines += [f"The same targets of `{ACSF_CENTRED_POSES.name}` against `{sac}`:", ""]
+        lines += [*targets(results, ACSF_CENTRED_POSES.name, sac, ()), ""]
     if results.get(ACSF_HER_POSES.name):  # relabelled with reached goals, both agents
         her, her_sac = ACSF_HER_POSES.name, SAC_HER_POSES.name
         lines += [f"The same targets of `{her}` against `{her_sac}` (both relabel):", ""]

@@ -91,7 +91,8 @@ network:
                             # staying at x: the finger at the goal, or the current state (SuccessorBaseline)
   psi_head: plain           # ACSF only, hand-crafted features: plain (psi's MLP outputs its components) | q_aligned
                             # (its outputs read in the goal's Q frame, Q = ||w|| times one output: QAlignedHead;
-                            # it learned less: docs/concepts.md, which output carries Q)
+                            # it learned less: docs/concepts.md, which output carries Q) | goal_centred (read
+                            # as eq. 8's psi of the finger's offset from the goal, Q = -one output: GoalCentredHead)
 
 loss:                       # see SFSACLoss; loss=paper restores the paper's critic
   psi_loss: task_metric     # task_metric (Q error on the own task and on E_g[w w^T]) | q | per_feature (paper eq. 12)

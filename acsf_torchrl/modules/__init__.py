@@ -14,7 +14,7 @@ from acsf_torchrl.modules.fixed_task_weights import FixedTaskWeights
 from acsf_torchrl.modules.input_mlp import InputMLP, calibrate_inputs
 from acsf_torchrl.modules.networks import FeatureNet, SuccessorFeatureNet, TaskWeightNet
 from acsf_torchrl.modules.psi_baseline import BaselinedMLP, SuccessorBaseline, state_features
-from acsf_torchrl.modules.psi_head import PSI_HEADS, QAlignedHead
+from acsf_torchrl.modules.psi_head import PSI_HEADS, GoalCentredHead, QAlignedHead
 from acsf_torchrl.modules.reacher_features import (
     REACHER_L2_DIM,
     ReacherL2Features,
@@ -33,6 +33,7 @@ __all__ = [
     "FeatureStandardizer",
     "FixedTaskWeights",
     "GaussianHead",
+    "GoalCentredHead",
     "InputMLP",
     "JointRewardMLP",
     "LazyTanhNormal",

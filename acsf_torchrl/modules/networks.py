@@ -24,7 +24,7 @@ from torch.nn.utils.parametrizations import weight_norm as _weight_norm
 from acsf_torchrl import keys
 from acsf_torchrl.modules.input_mlp import make_mlp
 from acsf_torchrl.modules.psi_baseline import BaselinedMLP, SuccessorBaseline
-from acsf_torchrl.modules.psi_head import QAlignedHead
+from acsf_torchrl.modules.psi_head import GoalCentredHead, QAlignedHead
 
 __all__ = ["FeatureNet", "SuccessorFeatureNet", "TaskWeightNet"]
 
@@ -168,8 +168,9 @@ class SuccessorFeatureNet(TensorDictModule):
             (:class:`~acsf_torchrl.modules.psi_baseline.SuccessorBaseline`, whose outputs must
             be psi's); the module is then a
             :class:`~acsf_torchrl.modules.psi_baseline.BaselinedMLP`.
-        head: the MLP's outputs read in the goal's Q frame
-            (:class:`~acsf_torchrl.modules.psi_head.QAlignedHead`, whose ``D + extra`` must be
+        head: the MLP's outputs read in a frame of the goal's
+            (:class:`~acsf_torchrl.modules.psi_head.QAlignedHead` or
+            :class:`~acsf_torchrl.modules.psi_head.GoalCentredHead`, whose ``D + extra`` must be
             psi's outputs; it needs the goal), also in a ``BaselinedMLP``; None: as they are.
         observation_key: key of ``s``.
         action_key: key of ``a``.
@@ -218,7 +219,7 @@ class SuccessorFeatureNet(TensorDictModule):
         goal_offset: Sequence[int] | None = None,
         standardize_inputs: bool = False,
         baseline: SuccessorBaseline | None = None,
-        head: QAlignedHead | None = None,
+        head: QAlignedHead | GoalCentredHead | None = None,
         observation_key: NestedKey = keys.OBSERVATION,
         action_key: NestedKey = keys.ACTION,
         goal_key: NestedKey = keys.GOAL,
@@ -234,7 +235,9 @@ class SuccessorFeatureNet(TensorDictModule):
                 "the same."
             )
         if head is not None and goal_dim == 0:
-            raise ValueError("a QAlignedHead reads the goal's task weights: it needs goal_dim > 0.")
+            raise ValueError(
+                f"a {type(head).__name__} reads the goal's task weights: it needs goal_dim > 0."
+            )
         if head is not None and (size := head.weights(torch.zeros(goal_dim)).shape[-1]) != (
             feature_dim + int(entropy_component)
         ):

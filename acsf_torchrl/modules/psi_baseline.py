@@ -58,7 +58,7 @@ from torch import Tensor, nn
 
 from acsf_torchrl import keys
 from acsf_torchrl.modules.feature_scaling import FeatureStandardizer
-from acsf_torchrl.modules.psi_head import QAlignedHead, held_state
+from acsf_torchrl.modules.psi_head import GoalCentredHead, QAlignedHead, held_state
 
 __all__ = ["BASELINE_INPUTS", "BaselinedMLP", "SuccessorBaseline", "state_features"]
 
@@ -148,8 +148,9 @@ class BaselinedMLP(nn.Module):
 
     ``x`` is the first input (the observation) or the last (the goal), as
     :meth:`SuccessorBaseline.pick` says; ``baseline=None`` adds nothing. ``head`` (a
-    :class:`~acsf_torchrl.modules.psi_head.QAlignedHead`, or None for the MLP's outputs as
-    they are) reads the MLP's outputs in the goal ``g``'s Q frame (``g`` the last input). The
+    :class:`~acsf_torchrl.modules.psi_head.QAlignedHead` or
+    :class:`~acsf_torchrl.modules.psi_head.GoalCentredHead`, or None for the MLP's outputs as
+    they are) reads the MLP's outputs in a frame of the goal ``g`` (``g`` the last input). The
     batched twin pass (:func:`~acsf_torchrl.modules.twins.stacked_forward`) runs ``mlp``, then
     the head, then adds the baseline.
     """
@@ -158,7 +159,7 @@ class BaselinedMLP(nn.Module):
         self,
         mlp: nn.Module,
         baseline: SuccessorBaseline | None = None,
-        head: QAlignedHead | None = None,
+        head: QAlignedHead | GoalCentredHead | None = None,
     ) -> None:
         super().__init__()
         self.mlp, self.baseline, self.head = mlp, baseline, head

@@ -30,7 +30,7 @@ from acsf_torchrl import keys
 from acsf_torchrl.modules import SuccessorFeatureNet, calibrate_inputs, make_actor
 from acsf_torchrl.modules.feature_scaling import FeatureStandardizer, random_transitions
 from acsf_torchrl.modules.psi_baseline import SuccessorBaseline, state_features
-from acsf_torchrl.modules.psi_head import PSI_HEADS, QAlignedHead
+from acsf_torchrl.modules.psi_head import PSI_HEADS, GoalCentredHead, QAlignedHead
 from acsf_torchrl.objectives import BatchedSACLoss, SFSACLoss
 from acsf_torchrl.training.relabel import Hindsight
 
@@ -157,7 +157,7 @@ def _psi_head(
     train_task_weights: bool,
     feature_scaler: FeatureStandardizer | None,
     entropy_in: str,
-) -> QAlignedHead | None:
+) -> QAlignedHead | GoalCentredHead | None:
     """``make_agent_and_loss``'s ``psi_head``: None for ``"plain"``, else the head on the
     closed-form ``w(g)`` the loss uses (refused, by name, where the loss's ``w`` is another)."""
     if name not in PSI_HEADS:
@@ -176,7 +176,8 @@ def _psi_head(
             f"psi_head={name!r} needs task weights of the goal alone; these read "
             f"{list(task_weights.in_keys)}."
         )
-    return QAlignedHead(task_weights.module, extra=int(entropy_in == "separate"))
+    head = QAlignedHead if name == "q_aligned" else GoalCentredHead
+    return head(task_weights.module, extra=int(entropy_in == "separate"))
 
 
 def make_agent_and_loss(
@@ -231,8 +232,9 @@ def make_agent_and_loss(
     raw features, of the next observation alone) and ``feature_scaler`` (the loss's, if any).
     ``psi_head`` (ACSF only, :data:`~acsf_torchrl.modules.psi_head.PSI_HEADS`): ``"q_aligned"``
     reads psi's MLP outputs in the goal's Q frame
-    (:class:`~acsf_torchrl.modules.psi_head.QAlignedHead`, from ``task_weights`` in closed
-    form: eq. 8's). Returns the actor and the loss module.
+    (:class:`~acsf_torchrl.modules.psi_head.QAlignedHead`), ``"goal_centred"`` in eq. 8's frame
+    moved to the goal (:class:`~acsf_torchrl.modules.psi_head.GoalCentredHead`), both from
+    ``task_weights`` in closed form (eq. 8's). Returns the actor and the loss module.
     """
     if agent not in AGENTS:
         raise ValueError(f"unknown agent {agent!r}: expected one of {AGENTS}.")

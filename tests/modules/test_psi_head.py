@@ -1,4 +1,5 @@
-"""psi's Q-aligned head: psi = H(w) o, so that Q = psi . w = ||w|| o_1, in every path psi runs."""
+"""psi's heads: the Q-aligned one, psi = H(w) o, so that Q = psi . w = ||w|| o_1, and the
+goal-centred one, psi = C(g)^-1 o, so that Q = -o_q (+ psi_H), in every path psi runs."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from torchrl.objectives import SoftUpdate
 
 from acsf_torchrl import keys
 from acsf_torchrl.modules import (
+    GoalCentredHead,
     QAlignedHead,
     ReacherL2Features,
     ReacherL2TaskWeights,
@@ -39,14 +41,14 @@ def goals(n: int = 32) -> torch.Tensor:
     return torch.rand(n, GOAL, generator=torch.Generator().manual_seed(0)) * 0.4 - 0.2
 
 
-def head_psi(*, baseline: bool) -> SuccessorFeatureNet:
+def head_psi(*, baseline: bool, head_class=QAlignedHead) -> SuccessorFeatureNet:
     torch.manual_seed(0)
     b = None
     if baseline:
         b = SuccessorBaseline(
             state_features(ReacherL2Features()), 4, gamma=GAMMA, extra=1, reads="goal"
         )
-    head = QAlignedHead(ReacherL2TaskWeights().module, extra=1)
+    head = head_class(ReacherL2TaskWeights().module, extra=1)
     return SuccessorFeatureNet(
         OBS, ACT, GOAL, 4, num_cells=(16,), entropy_component=True, baseline=b, head=head
     )
@@ -108,12 +110,56 @@ class TestQAlignedHead:
             SuccessorFeatureNet(OBS, ACT, 0, 4, head=head)
 
 
+class TestGoalCentredHead:
+    @pytest.mark.parametrize("extra", [0, 1])
+    def test_q_is_minus_the_offset_output(self, extra: int) -> None:
+        head = GoalCentredHead(ReacherL2TaskWeights().module, extra=extra)
+        g = goals()
+        o = torch.randn(3, len(g), 4 + extra)  # three twins' outputs against one goal each
+        psi = head(o, g)
+        q = (psi * head.weights(g)).sum(-1)
+        torch.testing.assert_close(q, -o[..., 3] + (o[..., 4] if extra else 0.0))
+        moved = o.clone()
+        moved[..., :3] += 1.0  # the constant's and the offset's outputs: Q stays, psi moves
+        torch.testing.assert_close((head(moved, g) * head.weights(g)).sum(-1), q)
+        assert (head(moved, g) - psi).abs().max() > 0.5
+        torch.testing.assert_close(head.centre(psi, g), o)
+
+    def test_is_eq8s_psi_of_the_offset_from_the_goal(self) -> None:
+        """On one fixed trajectory, C(g) of eq. 8's discounted feature sum is the discounted sum
+        of the features of mu - g; their Q is minus the discounted squared distance."""
+        g = goals(4)
+        mu = torch.randn(10, 1, GOAL) * 0.1  # 10 steps, the same path for every goal
+        disc = GAMMA ** torch.arange(10.0).view(10, 1, 1)
+
+        def features(x):
+            return torch.cat([torch.ones_like(x[..., :1]), x, (x * x).sum(-1, keepdim=True)], -1)
+
+        psi = (disc * features(mu.expand(10, len(g), GOAL))).sum(0)
+        centred = (disc * features(mu - g)).sum(0)
+        head = GoalCentredHead(ReacherL2TaskWeights().module)
+        torch.testing.assert_close(head.centre(psi, g), centred)
+        torch.testing.assert_close(head(centred, g), psi)
+        dist2 = (disc[..., 0] * ((mu - g) ** 2).sum(-1)).sum(0)
+        torch.testing.assert_close((psi * head.weights(g)).sum(-1), -dist2)
+
+    def test_refuses_other_task_weights(self) -> None:
+        with pytest.raises(ValueError, match=r"needs eq\. 8's task weights"):
+            GoalCentredHead(_Fixed([1.0, 0.0, 0.0, -1.0]))
+        with pytest.raises(ValueError, match=r"closed form.*\['weight', 'bias'\]"):
+            GoalCentredHead(torch.nn.Linear(GOAL, 4))
+
+
+HEADS = [QAlignedHead, GoalCentredHead]
+
+
 class TestPsiWithTheHead:
+    @pytest.mark.parametrize("head_class", HEADS)
     @pytest.mark.parametrize("baseline", [False, True])
-    def test_module_and_batched_twins_agree(self, baseline: bool) -> None:
-        psi = head_psi(baseline=baseline)
+    def test_module_and_batched_twins_agree(self, baseline: bool, head_class) -> None:
+        psi = head_psi(baseline=baseline, head_class=head_class)
         assert isinstance(psi.module, BaselinedMLP) and psi.module.head is not None
-        other = head_psi(baseline=baseline)
+        other = head_psi(baseline=baseline, head_class=head_class)
         for p in other.parameters():
             p.data.normal_()
         twins = TensorDict.from_modules(psi, other, as_module=False)
@@ -122,9 +168,10 @@ class TestPsiWithTheHead:
         for i, module in enumerate((psi, other)):
             torch.testing.assert_close(out[i], module(td.clone())[keys.SUCCESSOR_FEATURES])
 
+    @pytest.mark.parametrize("head_class", HEADS)
     @pytest.mark.parametrize("deactivate_vmap", [False, True])
-    def test_the_loss_q_is_the_first_output_times_the_weights_norm(self, deactivate_vmap) -> None:
-        psi = head_psi(baseline=True)
+    def test_the_loss_q_is_the_heads_q_output(self, deactivate_vmap, head_class) -> None:
+        psi = head_psi(baseline=True, head_class=head_class)
         actor = make_actor(OBS, GOAL, action_dim=ACT, num_cells=(16,))
         loss = SFSACLoss(
             actor,
@@ -143,8 +190,12 @@ class TestPsiWithTheHead:
         with loss.psi_network_params[0].to_module(psi):  # the loss's first twin
             mlp_out = psi.module.mlp(td[keys.OBSERVATION], td[keys.ACTION], td[keys.GOAL])
         w = psi.module.head.weights(td[keys.GOAL])
-        # the goal's baseline is worth 0 in Q (phi(g) . w(g) = 0): Q = ||w|| o_1
-        torch.testing.assert_close(q.sum(-1)[0], w.norm(dim=-1) * mlp_out[:, 0])
+        # the goal's baseline is worth 0 in Q (phi(g) . w(g) = 0): Q = ||w|| o_1, or -o_q + psi_H
+        if head_class is QAlignedHead:
+            expected = w.norm(dim=-1) * mlp_out[:, 0]
+        else:
+            expected = -mlp_out[:, 3] + mlp_out[:, 4]
+        torch.testing.assert_close(q.sum(-1)[0], expected)
         out = loss(td)
         (out["loss_psi"] + out["loss_actor"]).backward()
         grads = [p.grad for p in loss.psi_network_params.values(True, True) if p.requires_grad]
@@ -164,11 +215,22 @@ class TestAgentOption:
             **common,
         )
         assert isinstance(loss.psi_network.module.head, QAlignedHead)
+        _, centred = make_agent_and_loss(
+            "acsf",
+            action_spec=action_spec,
+            task_weights=ReacherL2TaskWeights(),
+            psi_head="goal_centred",
+            num_cells=(16,),
+            **common,
+        )
+        assert isinstance(centred.psi_network.module.head, GoalCentredHead)
         _, plain = make_agent_and_loss(
             "acsf", action_spec=action_spec, task_weights=ReacherL2TaskWeights(), **common
         )
         assert getattr(plain.psi_network.module, "head", None) is None
-        with pytest.raises(ValueError, match=r"psi_head must be one of \('plain', 'q_aligned'\)"):
+        with pytest.raises(
+            ValueError, match=r"psi_head must be one of \('plain', 'q_aligned', 'goal_centred'\)"
+        ):
             make_agent_and_loss("acsf", action_spec=action_spec, psi_head="aligned", **common)
         with pytest.raises(ValueError, match="fixed task weights of the goal"):
             make_agent_and_loss("acsf", action_spec=action_spec, psi_head="q_aligned", **common)
