@@ -146,4 +146,6 @@ def plan() -> list[lp.Run]:
     runs += [lp.Run(lp.ACSF_HER_QLOSS_POSES, 0, 100_000)]
     # stage 24: the default with psi's outputs in eq. 8's frame moved to the goal, 3 poses
     runs += [lp.Run(lp.ACSF_CENTRED_POSES, 0, 100_000)]
+    # stage 25: stage 23's seeds 1 and 2 (seed 0 held-out 1.00 at every evaluation 30k-70k)
+    runs += [lp.Run(lp.ACSF_HER_QLOSS_POSES, seed, 100_000) for seed in (1, 2)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
