@@ -94,6 +94,7 @@ nav:
       - Transfer, the paper's critic: results/transfer_paper_critic.md
       - Transfer without the task metric: results/transfer_qloss.md
       - Transfer with goal relabelling: results/transfer_relabel.md
+      - Transfer with HER and the own-task Q loss: results/transfer_her_qloss.md
       - Transfer, constant feature in closed form: results/transfer_dropc.md
       - Transfer, the same, GPI without psi_H: results/transfer_dropc_entropy0.md
       - Transfer on Meta-World: results/transfer_metaworld.md
