@@ -138,10 +138,8 @@ class GoalCentredHead(_ClosedFormHead):
         """``C(goal)^-1 out``; ``out`` may carry leading dimensions before ``goal``'s."""
         k = goal.shape[-1]
         one, mu, q = out[..., :1], out[..., 1 : 1 + k], out[..., 1 + k : 2 + k]
-        mu = mu + goal * one
-        q = q + 2 * (goal * out[..., 1 : 1 + k]).sum(-1, keepdim=True)
-        q = q + (goal * goal).sum(-1, keepdim=True) * one
-        return torch.cat([one, mu, q, out[..., 2 + k :]], -1)
+        q = q + 2 * (goal * mu).sum(-1, keepdim=True) + (goal * goal).sum(-1, keepdim=True) * one
+        return torch.cat([one, mu + goal * one, q, out[..., 2 + k :]], -1)
 
     def centre(self, psi: Tensor, goal: Tensor) -> Tensor:
         """``C(goal) psi``: the inverse of :meth:`forward`, eq. 8's psi in the goal's frame."""

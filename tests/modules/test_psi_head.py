@@ -206,24 +206,16 @@ class TestAgentOption:
     def test_builds_the_head_on_eq8_and_refuses_other_weights(self) -> None:
         action_spec = Bounded(-1.0, 1.0, shape=(ACT,))
         common = {"observation_dim": OBS, "goal_dim": GOAL, "feature_dim": 4}
-        _, loss = make_agent_and_loss(
-            "acsf",
-            action_spec=action_spec,
-            task_weights=ReacherL2TaskWeights(),
-            psi_head="q_aligned",
-            num_cells=(16,),
-            **common,
-        )
-        assert isinstance(loss.psi_network.module.head, QAlignedHead)
-        _, centred = make_agent_and_loss(
-            "acsf",
-            action_spec=action_spec,
-            task_weights=ReacherL2TaskWeights(),
-            psi_head="goal_centred",
-            num_cells=(16,),
-            **common,
-        )
-        assert isinstance(centred.psi_network.module.head, GoalCentredHead)
+        for name, head_class in (("q_aligned", QAlignedHead), ("goal_centred", GoalCentredHead)):
+            _, loss = make_agent_and_loss(
+                "acsf",
+                action_spec=action_spec,
+                task_weights=ReacherL2TaskWeights(),
+                psi_head=name,
+                num_cells=(16,),
+                **common,
+            )
+            assert isinstance(loss.psi_network.module.head, head_class)
         _, plain = make_agent_and_loss(
             "acsf", action_spec=action_spec, task_weights=ReacherL2TaskWeights(), **common
         )
