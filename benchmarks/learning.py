@@ -98,8 +98,9 @@ def command(run: Run, *, resume: bool) -> list[str]:
     # drew a replay sample per update: kept so that rows compare (the recipe's defaults fused
     # Adam and 64 batches per sample: the *_fused and *_fastloop rows measure them), with raw
     # network inputs and features (the recipe's default standardises the inputs and drops eq. 8's
-    # constant feature: the *_stdin rows), tau 0.005 and psi without a baseline, whatever the
-    # recipe's default (the *_tau and *_base rows)
+    # constant feature: the *_stdin rows), tau 0.005, psi without a baseline and no goal
+    # relabelling, whatever the recipe's default (the *_tau, *_base and *_relabel / *_her rows;
+    # every ACSF row names its psi_loss)
     recorded = [
         f"{name}={value}"
         for name, value in (
@@ -110,6 +111,8 @@ def command(run: Run, *, resume: bool) -> list[str]:
             ("feature_scaling.method", "none"),
             ("optim.tau", "0.005"),
             ("network.psi_baseline", "none"),
+            ("replay_buffer.relabel_goals", "0"),
+            ("replay_buffer.relabel_from", "train_goals"),
         )
         if not any(o.startswith(f"{name}=") for o in run.method.overrides)
     ]

@@ -252,8 +252,10 @@ ACSF_HER_QLOSS_POSES = replace(
         for o in ACSF_HER_POSES.overrides
     ),
 )
-# the recipe default since 2026-12-23 (stage 17; ACSF_STDIN_DROPC from stage 12), SAC its match
-RECIPE_DEFAULT, RECIPE_SAC = ACSF_STDIN_GOAL_BASE, SAC_LN_STDIN
+# the recipe default since 2026-12-24 (stage 23/25; 3 poses per goal: evaluation only), SAC its
+# match (stage 22); ACSF_STDIN_GOAL_BASE / SAC_LN_STDIN before it (stage 17), ACSF_STDIN_DROPC
+# before that (stage 12)
+RECIPE_DEFAULT, RECIPE_SAC = ACSF_HER_QLOSS_POSES, SAC_HER_POSES
 # Fig. 7 with the reacher default's standardised inputs: the best Meta-World ACSF (the residual
 # feature) and SAC, both reading standardised inputs
 MW_ACSF_RESIDUAL_STDIN = learned_metric_acsf(

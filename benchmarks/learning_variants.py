@@ -11,14 +11,13 @@ from learning_plan import (
     ACSF_FASTLOOP,
     ACSF_FUSED,
     ACSF_HER_POSES,
-    ACSF_HER_QLOSS_POSES,
     ACSF_LEARNED_DEFAULT,
     ACSF_LEARNED_ONLINE_STDIN,
     ACSF_LEARNED_ONLINE_STDIN_POSES,
     ACSF_LEARNED_STDIN,
     ACSF_LEARNED_STDIN_POSES,
     ACSF_QHEAD_POSES,
-    ACSF_STDIN_DROPC,
+    ACSF_STDIN_GOAL_BASE,
     ACSF_STDIN_GOAL_BASE_POSES,
     ACSF_STDIN_GOAL_BASE_TAU,
     INPUT_VARIANTS,
@@ -29,6 +28,7 @@ from learning_plan import (
     SAC_LN_BATCHED,
     SAC_LN_FASTLOOP,
     SAC_LN_FUSED,
+    SAC_LN_STDIN,
     SAC_LN_STDIN_POSES,
     SAC_LN_STDIN_TAU,
 )
@@ -64,13 +64,13 @@ def speed_settings_lines(results, report_frames: list[int]) -> list[str]:
     return lines + tables(results, names, report_frames)
 
 
-#: the curves of the recipe default's figure: it, its SAC, the default before it, learned features
+#: the curves of the recipe default's figure: it, its SAC, the pair before it, learned features
 RECIPE_FIGURE = (
     RECIPE_DEFAULT,
     RECIPE_SAC,
-    ACSF_STDIN_DROPC,
-    ACSF_LEARNED_STDIN,
-    ACSF_LEARNED_ONLINE_STDIN,
+    ACSF_STDIN_GOAL_BASE_POSES,
+    SAC_LN_STDIN_POSES,
+    ACSF_LEARNED_ONLINE_STDIN_POSES,
 )
 
 
@@ -105,7 +105,7 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
         "`SuccessorBaseline`): `x` the current state, or the finger at the goal;",
         "`acsf_metric_ln_stdin_goal_base` = the goal's baseline with eq. 8's constant feature's",
         "successor learned from its exact value (`feature_scaling.method=none`): the recipe",
-        "default since 2026-12-23; `acsf_metric_ln_stdin_goal_base_tau` = it with the 4x",
+        "default from 2026-12-23 to 2026-12-24; `acsf_metric_ln_stdin_goal_base_tau` = it with the 4x",
         "faster target, `sac_ln_stdin_tau` its SAC; `_relabel_train` = it with a quarter of each",
         "batch relabelled with another train goal (`replay_buffer.relabel_goals=0.25`, no goal",
         "beyond the train goals; SAC has no counterpart: its stored rewards are its goal's);",
@@ -124,22 +124,27 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
         "episode (`replay_buffer.relabel_goals=0.5`, `replay_buffer.relabel_from=future`:",
         "Hindsight Experience Replay, TorchRL's `HERReplayBuffer`, the reward recomputed for",
         "the new goal, so SAC relabels too);",
-        f"`{ACSF_HER_QLOSS_POSES.name}` = that ACSF with psi trained on its own task's Q error",
-        "alone (`loss.psi_loss=q`, no `e^T M e`).",
+        f"`{RECIPE_DEFAULT.name}` = that ACSF with psi trained on its own task's Q error",
+        "alone (`loss.psi_loss=q`, no `e^T M e`): the recipe default since 2026-12-24, with",
+        f"`{RECIPE_SAC.name}` its SAC.",
         "Held-out success from 10 start poses per goal at 100k: `per_goal.md`.",
         "",
-        f"Targets of `{RECIPE_DEFAULT.name}` against `{RECIPE_SAC.name}` (the same inputs;",
-        "`SE` after a miss: its gap in standard errors of the difference of the seed means,",
-        "from the seeds' spread):",
+        f"Targets of the recipe default `{RECIPE_DEFAULT.name}` against `{RECIPE_SAC.name}`",
+        "(both relabel with HER, the same inputs; `SE` after a miss: its gap in standard errors",
+        "of the difference of the seed means, from the seeds' spread):",
         "",
-        *targets(
-            results,
-            RECIPE_DEFAULT.name,
-            RECIPE_SAC.name,
-            (ACSF_LEARNED_STDIN.name, ACSF_LEARNED_ONLINE_STDIN.name),
-        ),
+        *targets(results, RECIPE_DEFAULT.name, RECIPE_SAC.name, ()),
         "",
     ]
+    if results.get(RECIPE_DEFAULT.name):  # against SAC without relabelling, not like for like
+        head = f"`{RECIPE_DEFAULT.name}` against `{SAC_LN_STDIN_POSES.name}`"
+        lines += [f"{head} (SAC without relabelling), beside the targets:", ""]
+        lines += [*targets(results, RECIPE_DEFAULT.name, SAC_LN_STDIN_POSES.name, ()), ""]
+    # the default before it (no relabelling), with the learned-feature rows against its SAC
+    before, sac = ACSF_STDIN_GOAL_BASE.name, SAC_LN_STDIN.name
+    learned_stdin = (ACSF_LEARNED_STDIN.name, ACSF_LEARNED_ONLINE_STDIN.name)
+    lines += [f"The same targets of `{before}` (the default until 2026-12-24) against `{sac}`:"]
+    lines += ["", *targets(results, before, sac, learned_stdin), ""]
     acsf, sac = ACSF_STDIN_GOAL_BASE_POSES.name, SAC_LN_STDIN_POSES.name
     if results.get(acsf):  # the same pair's curves with 3x the evaluation episodes
         lines += [f"The same targets of `{acsf}` against `{sac}` (3 poses per goal):", ""]
@@ -156,12 +161,8 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
         lines += [*targets(results, her, her_sac, ()), ""]
         lines += [f"`{her}` against `{sac}` (SAC without relabelling), beside the targets:", ""]
         lines += [*targets(results, her, sac, ()), ""]
-    if results.get(ACSF_HER_QLOSS_POSES.name):  # HER with the own-task Q loss
-        qloss, her_sac = ACSF_HER_QLOSS_POSES.name, SAC_HER_POSES.name
-        lines += [f"The same targets of `{qloss}` against `{her_sac}`:", ""]
-        lines += [*targets(results, qloss, her_sac, ()), ""]
     if results.get(SAC_LN_STDIN_TAU.name):  # the strongest SAC measured: its faster target
-        for acsf in (RECIPE_DEFAULT, ACSF_STDIN_GOAL_BASE_TAU):
+        for acsf in (ACSF_STDIN_GOAL_BASE, ACSF_STDIN_GOAL_BASE_TAU):
             lines += [f"`{acsf.name}` against `{SAC_LN_STDIN_TAU.name}`, beside the targets:", ""]
             lines += [*targets(results, acsf.name, SAC_LN_STDIN_TAU.name, ()), ""]
     lines += [f"![recipe default learning curves]({figure})", ""] if figure else []

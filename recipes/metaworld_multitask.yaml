@@ -31,3 +31,10 @@ logger:
 # phi = r have no constant to drop
 feature_scaling:
   method: none
+# no goal relabelling: HER recomputes a reached goal's reward, and Meta-World's tasks give no
+# goal_reward; psi trained in the task metric, the loss its measured ACSF used
+replay_buffer:
+  relabel_goals: 0.0
+  relabel_from: train_goals
+loss:
+  psi_loss: task_metric

@@ -12,7 +12,7 @@ features: handcrafted       # handcrafted (eq. 8) | learned (phi, w from feature
 features_checkpoint: null   # phi / w checkpoint written by recipes/pretrain_features.py (features=learned); null: pretrain them first, in this run
 pretrain: {}                # overrides of pretrain_features.yaml for that in-run pretraining, e.g. +pretrain.optim.steps=2000
 feature_dim: 8              # D of the learned features; must match features_checkpoint (hand-crafted: 4, eq. 8)
-features_residual: false    # features=learned: append r - phi . w(g) as a feature with weight 1, so phi . w = r exactly where the agent goes (ResidualFeatures)
+features_residual: false    # features=learned: append r - phi . w(g) as a feature with weight 1, so phi . w = r exactly where the agent goes (ResidualFeatures; with replay_buffer.relabel_goals=0: the residual is the stored goal's)
 features_online: false      # features=learned: keep regressing phi on the replay's rewards during RL (w fixed), so phi . w fits where the agent goes (docs/results/reward_fit.md)
 feature_scaling:            # ACSF only (FeatureStandardizer): phi' = (phi - mean) / std, w' = std * w,
   method: none              # none (the raw features: eq. 8's constant learned, from its exact psi with
@@ -53,8 +53,9 @@ replay_buffer:
   storage: memory           # memory (LazyTensorStorage on device) | memmap (LazyMemmapStorage: files in
                             # run_dir/<agent>/replay_memmap, for buffers larger than RAM; started afresh by
                             # every process of the run, a resume refills them from the checkpoint)
-  relabel_goals: 0.0        # fraction of each batch given another goal (acsf_torchrl.training.relabel)
-  relabel_from: train_goals # where those goals come from. ACSF only (GoalRelabel; exact for successor
+  relabel_goals: 0.5        # fraction of each batch given another goal (acsf_torchrl.training.relabel);
+                            # 0: none, as the paper (loss=paper sets it)
+  relabel_from: future      # where those goals come from. ACSF only (GoalRelabel; exact for successor
                             # features, whose phi does not read the goal): train_goals | goal_space (4096
                             # goals drawn over the env's whole goal space, seeded by the run's seed, the
                             # held-out ones' region included). Both agents (HER, TorchRL's HERReplayBuffer,
@@ -95,7 +96,8 @@ network:
                             # as eq. 8's psi of the finger's offset from the goal, Q = -one output: GoalCentredHead)
 
 loss:                       # see SFSACLoss; loss=paper restores the paper's critic
-  psi_loss: task_metric     # task_metric (Q error on the own task and on E_g[w w^T]) | q | per_feature (paper eq. 12)
+  psi_loss: q               # q (Q error on the own task: with HER the batch's goals are already spread) |
+                            # task_metric (and on E_g[w w^T]: without HER) | per_feature (paper eq. 12)
   twin_rule: q              # q (lower psi . w) | feature_mean (paper) | elementwise
   entropy_in: separate      # separate (psi_H with weight 1) | features (paper eq. 5)
   entropy_loss: in_q        # separate psi_H: in_q (its error counted in Q's) | own (regressed on its own)

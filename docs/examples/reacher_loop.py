@@ -24,7 +24,7 @@ from acsf_torchrl.training.agent import make_agent_and_loss
 
 env = make_multigoal_reacher("train", seed=0)
 phi, w = ReacherL2Features(), ReacherL2TaskWeights()
-actor, loss = make_agent_and_loss(  # SFSACLoss(psi_loss="task_metric", twin_rule="q", ...)
+actor, loss = make_agent_and_loss(  # SFSACLoss(psi_loss="task_metric", ...): no relabelling
     "acsf",
     observation_dim=8,
     goal_dim=2,

@@ -11,3 +11,5 @@ network:
   standardize_inputs: false
 feature_scaling:
   method: none
+replay_buffer:
+  relabel_goals: 0.0        # the paper relabels no goals

@@ -107,6 +107,14 @@ class TestPlan:
             (base,) = [c for c in cmd if c.startswith("network.psi_baseline=")]
             kind = next((k for k in ("goal", "state") if f"_{k}_base" in run.method.name), "none")
             assert base == f"network.psi_baseline={kind}", run.method.name
+            # one relabelling each: none unless the name says _relabel or _her (the recipe's
+            # default relabels: HER), and an ACSF row names its psi loss
+            (relabel,) = [c for c in cmd if c.startswith("replay_buffer.relabel_goals=")]
+            relabels = ("_relabel" in run.method.name) or ("_her" in run.method.name)
+            assert (relabel != "replay_buffer.relabel_goals=0") == relabels, run.method.name
+            assert len([c for c in cmd if c.startswith("replay_buffer.relabel_from=")]) == 1
+            if run.method.agent == "acsf":
+                assert len([c for c in cmd if c.startswith("loss.psi_loss=")]) == 1
 
 
 class TestDone:
@@ -151,6 +159,8 @@ def test_default_method_is_the_recipe_default():
     cfg = OmegaConf.load(lp.REACHER_RECIPE.with_name("multigoal_reacher.yaml"))
     for override in (*lp.RECIPE_DEFAULT.overrides, *lp.RECIPE_SAC.overrides):
         key, value = override.split("=", 1)
+        if key == "eval.episodes_per_goal":  # more evaluation episodes: the same training
+            continue
         default = str(OmegaConf.select(cfg, key)).lower()
         if key == "network.psi_baseline":  # auto: what it gives ACSF on hand-crafted features
             default = psi_baseline_for(default, "acsf", "handcrafted")

@@ -39,7 +39,9 @@ def test_inputs_section_shows_the_recipe_default_figure_under_its_targets():
     text = "\n".join(learning_variants.input_lines(results, [10_000]))
     assert "![recipe default" not in text
     text = "\n".join(learning_variants.input_lines(results, [10_000], "curves.png"))
-    assert text.index("Targets of `acsf_metric_ln_stdin_goal_base`") < text.index("(curves.png)")
+    default = f"Targets of the recipe default `{learning_plan.RECIPE_DEFAULT.name}`"
+    before = "The same targets of `acsf_metric_ln_stdin_goal_base` (the default until"
+    assert text.index(default) < text.index(before) < text.index("(curves.png)")
     assert text.index("(curves.png)") < text.index("### 10k frames")
     figure = [m.name for m in learning_variants.RECIPE_FIGURE]
     assert figure[:2] == [learning_plan.RECIPE_DEFAULT.name, learning_plan.RECIPE_SAC.name]

@@ -30,17 +30,17 @@ def test_both_agents_relabel_and_a_resumed_run_is_the_run_it_continues(tmp_path)
         rows = read_rows(whole / agent / "eval.csv")
         assert rows == read_rows(resumed / agent / "eval.csv")
     # relabelling is part of the run: a resume without it is refused by name
-    bad = run_recipe(whole, *TINY, "resume=true", fails=True)
+    off = ("replay_buffer.relabel_goals=0", "replay_buffer.relabel_from=train_goals")
+    bad = run_recipe(whole, *TINY, *off, "resume=true", fails=True)
     assert "replay_buffer.relabel_from='future'" in bad.stderr
 
 
 def test_without_relabelling_sac_learns_what_it_learned_before(tmp_path):
     # a hindsight source at fraction 0 builds the plain buffer: the same run as no source
     plain, zero = tmp_path / "plain", tmp_path / "zero"
-    run_recipe(plain, "agent=sac", *TINY, "stop_after_frames=400")
-    run_recipe(
-        zero, "agent=sac", *TINY, "replay_buffer.relabel_from=future", "stop_after_frames=400"
-    )
+    off, stop = "replay_buffer.relabel_goals=0", "stop_after_frames=400"
+    run_recipe(plain, "agent=sac", *TINY, off, "replay_buffer.relabel_from=train_goals", stop)
+    run_recipe(zero, "agent=sac", *TINY, off, "replay_buffer.relabel_from=future", stop)
     a, b = (load_checkpoint(run / "sac" / "checkpoint" / "state.pt") for run in (plain, zero))
     assert a["updates"] == b["updates"] > 0
     for name, value in a["loss"].items():

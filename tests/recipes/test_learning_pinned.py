@@ -27,8 +27,8 @@ PINNED = json.loads(Path(__file__).with_name("pinned_learning.json").read_text()
 # the default 64 batches per replay sample (its learning per frame: benchmarks/learning_plan.py's
 # fast-loop rows); both runs here draw a sample per update, as the recording did, and read raw
 # inputs and features (the defaults since standardise the inputs and drop eq. 8's constant
-# feature: that changes what is learned, on purpose; the tau of the recording is pinned too, and
-# psi without a baseline)
+# feature: that changes what is learned, on purpose; the tau of the recording is pinned too,
+# psi without a baseline, and its loss and replay: the task metric, no goal relabelling)
 @pytest.fixture(
     scope="module",
     params=[
@@ -45,6 +45,8 @@ def run_dir(request, tmp_path_factory) -> Path:
         "feature_scaling.method=none",
         "optim.tau=0.005",
         "network.psi_baseline=none",
+        "loss.psi_loss=task_metric",
+        "replay_buffer.relabel_goals=0",
     )
     run_recipe(run_dir, *PINNED["overrides"], *recorded, *request.param)
     return run_dir

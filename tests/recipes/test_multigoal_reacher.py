@@ -139,9 +139,10 @@ class TestMultiGoalReacherRecipe:
         sac = load_checkpoint(run_dir / "sac" / "checkpoint" / "state.pt")
         assert sac["sizes"]["relabel_goals"] == 0.0
         # a resume that stops relabelling is refused by name: the settings first, then the sizes
-        bad = run_recipe(run_dir, *TINY, "resume=true", fails=True)
+        off = ("replay_buffer.relabel_goals=0", "replay_buffer.relabel_from=train_goals")
+        bad = run_recipe(run_dir, *TINY, *off, "resume=true", fails=True)
         assert "replay_buffer.relabel_from='goal_space'" in bad.stderr
-        bad = run_recipe(run_dir, *TINY, relabel[1], "resume=true", fails=True)
+        bad = run_recipe(run_dir, *TINY, off[0], relabel[1], "resume=true", fails=True)
         assert "relabel_goals=0.5" in bad.stderr
 
     def test_resume_continues_the_wandb_run(self, tmp_path):
@@ -261,6 +262,10 @@ class TestMultiGoalReacherRecipe:
         pretrain = TINY_PRETRAIN
         run_dir = tmp_path / "run"
         short = (*TINY, "agent=acsf", "features=learned", "collector.total_frames=400", *pretrain)
+        # the residual is the stored goal's: the default's HER would relabel it away
+        with_her = run_recipe(tmp_path / "her", *short, "features_residual=true", fails=True)
+        assert "replay_buffer.relabel_goals=0, got" in with_her.stderr
+        short = (*short, "replay_buffer.relabel_goals=0")
         run_recipe(run_dir, *short, "features_residual=true")
         found = run_dir / "acsf" / "checkpoint"
         assert load_checkpoint(found / "state.pt")["sizes"]["feature_dim"] == 8 + 1
