@@ -148,4 +148,6 @@ def plan() -> list[lp.Run]:
     runs += [lp.Run(lp.ACSF_CENTRED_POSES, 0, 100_000)]
     # stage 25: stage 23's seeds 1 and 2 (seed 0 held-out 1.00 at every evaluation 30k-70k)
     runs += [lp.Run(lp.ACSF_HER_QLOSS_POSES, seed, 100_000) for seed in (1, 2)]
+    # stage 26: learned features (phi regressed online) on the new default's HER and psi loss
+    runs += [lp.Run(lp.ACSF_LEARNED_ONLINE_HER_QLOSS_POSES, s, 100_000) for s in (0, 1, 2)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

@@ -252,6 +252,16 @@ ACSF_HER_QLOSS_POSES = replace(
         for o in ACSF_HER_POSES.overrides
     ),
 )
+# the learned-feature row (phi regressed online, 3 poses) on the recipe default's HER and psi loss,
+# against SAC with HER
+ACSF_LEARNED_ONLINE_HER_QLOSS_POSES = metric_acsf(
+    "acsf_learned_large_online_qloss_ln_stdin_her_poses3",
+    features="learned",
+    psi_loss="q",
+    scaling="none",
+    family="reacher_large",
+    extra=(*ONLINE_PHI, *INPUTS["stdin"], *POSES, *HINDSIGHT),
+)
 # the recipe default since 2026-12-24 (stage 23/25; 3 poses per goal: evaluation only), SAC its
 # match (stage 22); ACSF_STDIN_GOAL_BASE / SAC_LN_STDIN before it (stage 17), ACSF_STDIN_DROPC
 # before that (stage 12)
@@ -291,6 +301,7 @@ INPUT_VARIANTS = (
     SAC_HER_POSES,
     ACSF_HER_QLOSS_POSES,
     ACSF_CENTRED_POSES,
+    ACSF_LEARNED_ONLINE_HER_QLOSS_POSES,
 )
 
 
