@@ -85,7 +85,8 @@ nav:
       - Decomposition: results/decomposition.md
       - Decomposition (large pretraining): results/decomposition_reacher_large.md
       - Transfer: results/transfer.md
-      - Transfer, the previous default: results/transfer_stdin_dropc.md
+      - Transfer, the default before it: results/transfer_goal_base.md
+      - Transfer, the default before that: results/transfer_stdin_dropc.md
       - Transfer, the critic on raw inputs: results/transfer_raw_inputs.md
       - Transfer, raw inputs, a second ACSF seed: results/transfer_s1.md
       - Transfer, GPI without psi_H: results/transfer_entropy0.md
@@ -94,7 +95,6 @@ nav:
       - Transfer, the paper's critic: results/transfer_paper_critic.md
       - Transfer without the task metric: results/transfer_qloss.md
       - Transfer with goal relabelling: results/transfer_relabel.md
-      - Transfer with HER and the own-task Q loss: results/transfer_her_qloss.md
       - Transfer, constant feature in closed form: results/transfer_dropc.md
       - Transfer, the same, GPI without psi_H: results/transfer_dropc_entropy0.md
       - Transfer on Meta-World: results/transfer_metaworld.md
