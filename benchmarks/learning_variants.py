@@ -75,6 +75,11 @@ RECIPE_FIGURE = (
 )
 
 
+def _block(results, title: str, acsf: str, sac: str, learned: tuple[str, ...] = ()) -> list[str]:
+    """``title`` over the targets of ``acsf`` against ``sac`` (:func:`targets`)."""
+    return [title, "", *targets(results, acsf, sac, learned), ""]
+
+
 def input_lines(results, report_frames: list[int], figure: str | None = None) -> list[str]:
     """The section on what actor and critic read (``InputMLP``), once a run exists; ``figure``
     (a PNG beside the page, of :data:`RECIPE_FIGURE`) shown under its targets."""
@@ -144,35 +149,36 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
         ),
         "",
     ]
+    same = "The same targets of"
+    beside = "beside the targets:"
     if results.get(RECIPE_DEFAULT.name):  # against SAC without relabelling, not like for like
-        head = f"`{RECIPE_DEFAULT.name}` against `{SAC_LN_STDIN_POSES.name}`"
-        lines += [f"{head} (SAC without relabelling), beside the targets:", ""]
-        lines += [*targets(results, RECIPE_DEFAULT.name, SAC_LN_STDIN_POSES.name, ()), ""]
+        acsf, sac = RECIPE_DEFAULT.name, SAC_LN_STDIN_POSES.name
+        title = f"`{acsf}` against `{sac}` (SAC without relabelling), {beside}"
+        lines += _block(results, title, acsf, sac)
     # the default before it (no relabelling), with the learned-feature rows against its SAC
     before, sac = ACSF_STDIN_GOAL_BASE.name, SAC_LN_STDIN.name
     learned_stdin = (ACSF_LEARNED_STDIN.name, ACSF_LEARNED_ONLINE_STDIN.name)
-    lines += [f"The same targets of `{before}` (the default until 2026-12-24) against `{sac}`:"]
-    lines += ["", *targets(results, before, sac, learned_stdin), ""]
+    title = f"{same} `{before}` (the default until 2026-12-24) against `{sac}`:"
+    lines += _block(results, title, before, sac, learned_stdin)
     acsf, sac = ACSF_STDIN_GOAL_BASE_POSES.name, SAC_LN_STDIN_POSES.name
     if results.get(acsf):  # the same pair's curves with 3x the evaluation episodes
-        lines += [f"The same targets of `{acsf}` against `{sac}` (3 poses per goal):", ""]
-        lines += [*targets(results, acsf, sac, tuple(m.name for m in learned_poses)), ""]
-    if results.get(ACSF_QHEAD_POSES.name):  # the Q-aligned head against the same SAC curves
-        lines += [f"The same targets of `{ACSF_QHEAD_POSES.name}` against `{sac}`:", ""]
-        lines += [*targets(results, ACSF_QHEAD_POSES.name, sac, ()), ""]
-    if results.get(ACSF_CENTRED_POSES.name):  # the goal-centred head against the same SAC
-        lines += [f"The same targets of `{ACSF_CENTRED_POSES.name}` against `{sac}`:", ""]
-        lines += [*targets(results, ACSF_CENTRED_POSES.name, sac, ()), ""]
+        title = f"{same} `{acsf}` against `{sac}` (3 poses per goal):"
+        lines += _block(results, title, acsf, sac, tuple(m.name for m in learned_poses))
+    # the Q-aligned and the goal-centred heads against the same SAC curves
+    for head in (ACSF_QHEAD_POSES.name, ACSF_CENTRED_POSES.name):
+        if results.get(head):
+            lines += _block(results, f"{same} `{head}` against `{sac}`:", head, sac)
     if results.get(ACSF_HER_POSES.name):  # relabelled with reached goals, both agents
         her, her_sac = ACSF_HER_POSES.name, SAC_HER_POSES.name
-        lines += [f"The same targets of `{her}` against `{her_sac}` (both relabel):", ""]
-        lines += [*targets(results, her, her_sac, ()), ""]
-        lines += [f"`{her}` against `{sac}` (SAC without relabelling), beside the targets:", ""]
-        lines += [*targets(results, her, sac, ()), ""]
+        lines += _block(
+            results, f"{same} `{her}` against `{her_sac}` (both relabel):", her, her_sac
+        )
+        title = f"`{her}` against `{sac}` (SAC without relabelling), {beside}"
+        lines += _block(results, title, her, sac)
     if results.get(SAC_LN_STDIN_TAU.name):  # the strongest SAC measured: its faster target
-        for acsf in (ACSF_STDIN_GOAL_BASE, ACSF_STDIN_GOAL_BASE_TAU):
-            lines += [f"`{acsf.name}` against `{SAC_LN_STDIN_TAU.name}`, beside the targets:", ""]
-            lines += [*targets(results, acsf.name, SAC_LN_STDIN_TAU.name, ()), ""]
+        tau_sac = SAC_LN_STDIN_TAU.name
+        for acsf in (ACSF_STDIN_GOAL_BASE.name, ACSF_STDIN_GOAL_BASE_TAU.name):
+            lines += _block(results, f"`{acsf}` against `{tau_sac}`, {beside}", acsf, tau_sac)
     lines += [f"![recipe default learning curves]({figure})", ""] if figure else []
     names = [m.name for m in (ACSF_DEFAULT, SAC_LN, *INPUT_VARIANTS, *learned)]
     return lines + tables(results, names, report_frames)

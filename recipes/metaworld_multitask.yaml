@@ -35,6 +35,6 @@ feature_scaling:
 # goal_reward; psi trained in the task metric, the loss its measured ACSF used
 replay_buffer:
   relabel_goals: 0.0
-  relabel_from: train_goals
+  relabel_from: train_goals # what runs before 2026-12-24 recorded: their checkpoints resume
 loss:
   psi_loss: task_metric
