@@ -150,4 +150,6 @@ def plan() -> list[lp.Run]:
     runs += [lp.Run(lp.ACSF_HER_QLOSS_POSES, seed, 100_000) for seed in (1, 2)]
     # stage 26: learned features (phi regressed online) on the new default's HER and psi loss
     runs += [lp.Run(lp.ACSF_LEARNED_ONLINE_HER_QLOSS_POSES, s, 100_000) for s in (0, 1, 2)]
+    # stage 27: the same with the pretrained phi kept fixed
+    runs += [lp.Run(lp.ACSF_LEARNED_HER_QLOSS_POSES, s, 100_000) for s in (0, 1, 2)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

@@ -262,6 +262,15 @@ ACSF_LEARNED_ONLINE_HER_QLOSS_POSES = metric_acsf(
     family="reacher_large",
     extra=(*ONLINE_PHI, *INPUTS["stdin"], *POSES, *HINDSIGHT),
 )
+# the same with the pretrained phi kept fixed (eq. 11's protocol)
+ACSF_LEARNED_HER_QLOSS_POSES = metric_acsf(
+    "acsf_learned_large_qloss_ln_stdin_her_poses3",
+    features="learned",
+    psi_loss="q",
+    scaling="none",
+    family="reacher_large",
+    extra=(*INPUTS["stdin"], *POSES, *HINDSIGHT),
+)
 # the recipe default since 2026-12-24 (stage 23/25; 3 poses per goal: evaluation only), SAC its
 # match (stage 22); ACSF_STDIN_GOAL_BASE / SAC_LN_STDIN before it (stage 17), ACSF_STDIN_DROPC
 # before that (stage 12)
@@ -302,6 +311,7 @@ INPUT_VARIANTS = (
     ACSF_HER_QLOSS_POSES,
     ACSF_CENTRED_POSES,
     ACSF_LEARNED_ONLINE_HER_QLOSS_POSES,
+    ACSF_LEARNED_HER_QLOSS_POSES,
 )
 
 
