@@ -152,4 +152,6 @@ def plan() -> list[lp.Run]:
     runs += [lp.Run(lp.ACSF_LEARNED_ONLINE_HER_QLOSS_POSES, s, 100_000) for s in (0, 1, 2)]
     # stage 27: the same with the pretrained phi kept fixed
     runs += [lp.Run(lp.ACSF_LEARNED_HER_QLOSS_POSES, s, 100_000) for s in (0, 1, 2)]
+    # stage 28: what each part of the recipe default contributes, one change each (seed 0)
+    runs += [lp.Run(m, 0, 100_000) for m in lp.RECIPE_ABLATIONS]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

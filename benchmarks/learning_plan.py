@@ -275,6 +275,31 @@ ACSF_LEARNED_HER_QLOSS_POSES = metric_acsf(
 # match (stage 22); ACSF_STDIN_GOAL_BASE / SAC_LN_STDIN before it (stage 17), ACSF_STDIN_DROPC
 # before that (stage 12)
 RECIPE_DEFAULT, RECIPE_SAC = ACSF_HER_QLOSS_POSES, SAC_HER_POSES
+
+
+def _one_change(name: str, setting: str, value: str | None) -> Method:
+    """The recipe default with ``setting`` set to ``value`` (``None``: HER's two dropped)."""
+    kept = tuple(o for o in RECIPE_DEFAULT.overrides if not o.startswith(f"{setting}="))
+    if value is None:
+        kept = tuple(o for o in kept if o not in HINDSIGHT)
+    return replace(
+        RECIPE_DEFAULT,
+        name=name,
+        group="recipe_ablation",
+        overrides=kept if value is None else (*kept, f"{setting}={value}"),
+    )
+
+
+# what each part of the recipe default contributes (1 seed; its task-metric change is ACSF_HER_POSES)
+RECIPE_ABLATIONS = (
+    _one_change("acsf_perfeature_ln_stdin_goal_base_her_poses3", "loss.psi_loss", "per_feature"),
+    _one_change("acsf_qloss_ln_stdin_goal_base_poses3", "replay_buffer.relabel_goals", None),
+    _one_change("acsf_qloss_stdin_goal_base_her_poses3", "network.layer_norm", "false"),
+    _one_change("acsf_qloss_ln_stdin_her_poses3", "network.psi_baseline", "none"),
+    _one_change(
+        "acsf_qloss_ln_stdin_goal_base_her_poses3_std", "feature_scaling.method", "standardize"
+    ),
+)
 # Fig. 7 with the reacher default's standardised inputs: the best Meta-World ACSF (the residual
 # feature) and SAC, both reading standardised inputs
 MW_ACSF_RESIDUAL_STDIN = learned_metric_acsf(
@@ -459,6 +484,7 @@ METHODS = {
         ACSF_LEARNED_ONLINE_STDIN_POSES,
         MW_ACSF_RESIDUAL_STDIN,
         MW_SAC_LN_STDIN,
+        *RECIPE_ABLATIONS,
     )
 }
 MW_SPLITS = ("reach-v3", "door-close-v3")  # the Meta-World recipe's eval.csv "split" column

@@ -52,7 +52,13 @@ from learning_plots import plot
 from learning_results import collect_results, frames_done, unavailable
 from learning_tables import agreement, mean_at, table, tables, window_mean
 from learning_targets import at_least, targets
-from learning_variants import RECIPE_FIGURE, input_lines, speed_settings_lines
+from learning_variants import (
+    RECIPE_FIGURE,
+    input_lines,
+    recipe_ablation_lines,
+    recipe_ablation_names,
+    speed_settings_lines,
+)
 
 
 def _features_note() -> list[str]:
@@ -177,6 +183,12 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
             results_dir / "learning_reacher_recipe_default.png",
             "Multi-goal reacher: the recipe default",
         ),
+        "recipe_ablation": plot(
+            results,
+            recipe_ablation_names(results),
+            results_dir / "learning_reacher_recipe_ablation.png",
+            "Multi-goal reacher: one change of the recipe default each",
+        ),
         "metric_ablation": plot(
             results,
             metric_ablation_names,
@@ -288,6 +300,8 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
     lines += speed_settings_lines(results, [f for f in report_frames if f <= 30_000])
     recipe_figure = figures["recipe_default"]
     lines += input_lines(results, report_frames, recipe_figure and recipe_figure.name)
+    ablation_figure = figures["recipe_ablation"]
+    lines += recipe_ablation_lines(results, report_frames, ablation_figure and ablation_figure.name)
     lines += ["## Multi-goal reacher: the paper's critic (ACSF) vs SAC", ""]
     if figures["main"]:
         lines += ["![reacher learning curves](learning_reacher.png)", ""]

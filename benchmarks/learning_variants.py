@@ -23,6 +23,7 @@ from learning_plan import (
     ACSF_STDIN_GOAL_BASE_POSES,
     ACSF_STDIN_GOAL_BASE_TAU,
     INPUT_VARIANTS,
+    RECIPE_ABLATIONS,
     RECIPE_DEFAULT,
     RECIPE_SAC,
     SAC_HER_POSES,
@@ -183,4 +184,35 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
             lines += _block(results, f"`{acsf}` against `{tau_sac}`, {beside}", acsf, tau_sac)
     lines += [f"![recipe default learning curves]({figure})", ""] if figure else []
     names = [m.name for m in (ACSF_DEFAULT, SAC_LN, *INPUT_VARIANTS, *learned)]
+    return lines + tables(results, names, report_frames)
+
+
+def recipe_ablation_names(results) -> list[str]:
+    """The recipe default, its SAC and one change of it each; none before an ablation run."""
+    if not any(results.get(m.name) for m in RECIPE_ABLATIONS):
+        return []
+    return [m.name for m in (RECIPE_DEFAULT, RECIPE_SAC, ACSF_HER_POSES, *RECIPE_ABLATIONS)]
+
+
+def recipe_ablation_lines(
+    results, report_frames: list[int], figure: str | None = None
+) -> list[str]:
+    """The section on what each part of the recipe default contributes, once a run exists."""
+    if not (names := recipe_ablation_names(results)):
+        return []
+    perfeature, no_her, no_ln, no_base, std = (m.name for m in RECIPE_ABLATIONS)
+    lines = [
+        "### What each part of the recipe default contributes (one change each)",
+        "",
+        f"Each row is `{RECIPE_DEFAULT.name}` with one setting changed (seed 0 unless n says",
+        f"more; `{RECIPE_SAC.name}` for reference): `{ACSF_HER_POSES.name}` = psi trained in the",
+        "task metric (`loss.psi_loss=task_metric`, own task plus `e^T M e`, 3 seeds);",
+        f"`{perfeature}` = the paper's per-feature loss (eq. 12, `loss.psi_loss=per_feature`);",
+        f"`{no_her}` = no goal relabelling (`replay_buffer.relabel_goals=0`);",
+        f"`{no_ln}` = no LayerNorm in psi (`network.layer_norm=false`);",
+        f"`{no_base}` = psi's MLP alone, not on the goal's baseline (`network.psi_baseline=none`);",
+        f"`{std}` = features standardised (`feature_scaling.method=standardize`).",
+        "",
+    ]
+    lines += [f"![recipe default ablation learning curves]({figure})", ""] if figure else []
     return lines + tables(results, names, report_frames)
