@@ -153,5 +153,9 @@ def plan() -> list[lp.Run]:
     # stage 27: the same with the pretrained phi kept fixed
     runs += [lp.Run(lp.ACSF_LEARNED_HER_QLOSS_POSES, s, 100_000) for s in (0, 1, 2)]
     # stage 28: what each part of the recipe default contributes, one change each (seed 0)
-    runs += [lp.Run(m, 0, 100_000) for m in lp.RECIPE_ABLATIONS]
+    runs += [lp.Run(m, 0, 100_000) for m in lp.RECIPE_ABLATIONS[:3]]
+    # stage 29: SAC with HER without LayerNorm in Q, the pair of the no-LayerNorm row (seed 0:
+    # held-out 1.00 from 20k, the default's 0.89)
+    runs += [lp.Run(lp.SAC_HER_NO_LN_POSES, 0, 100_000)]
+    runs += [lp.Run(m, 0, 100_000) for m in lp.RECIPE_ABLATIONS[3:]]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

@@ -277,13 +277,13 @@ ACSF_LEARNED_HER_QLOSS_POSES = metric_acsf(
 RECIPE_DEFAULT, RECIPE_SAC = ACSF_HER_QLOSS_POSES, SAC_HER_POSES
 
 
-def _one_change(name: str, setting: str, value: str | None) -> Method:
-    """The recipe default with ``setting`` set to ``value`` (``None``: HER's two dropped)."""
-    kept = tuple(o for o in RECIPE_DEFAULT.overrides if not o.startswith(f"{setting}="))
+def _one_change(name: str, setting: str, value: str | None, base=RECIPE_DEFAULT) -> Method:
+    """``base`` with ``setting`` set to ``value`` (``None``: HER's two dropped)."""
+    kept = tuple(o for o in base.overrides if not o.startswith(f"{setting}="))
     if value is None:
         kept = tuple(o for o in kept if o not in HINDSIGHT)
     return replace(
-        RECIPE_DEFAULT,
+        base,
         name=name,
         group="recipe_ablation",
         overrides=kept if value is None else (*kept, f"{setting}={value}"),
@@ -299,6 +299,10 @@ RECIPE_ABLATIONS = (
     _one_change(
         "acsf_qloss_ln_stdin_goal_base_her_poses3_std", "feature_scaling.method", "standardize"
     ),
+)
+# the recipe default's SAC without LayerNorm in Q: the like-for-like pair of the no-LayerNorm row
+SAC_HER_NO_LN_POSES = _one_change(
+    "sac_stdin_her_poses3", "network.layer_norm", "false", base=RECIPE_SAC
 )
 # Fig. 7 with the reacher default's standardised inputs: the best Meta-World ACSF (the residual
 # feature) and SAC, both reading standardised inputs
@@ -485,6 +489,7 @@ METHODS = {
         MW_ACSF_RESIDUAL_STDIN,
         MW_SAC_LN_STDIN,
         *RECIPE_ABLATIONS,
+        SAC_HER_NO_LN_POSES,
     )
 }
 MW_SPLITS = ("reach-v3", "door-close-v3")  # the Meta-World recipe's eval.csv "split" column

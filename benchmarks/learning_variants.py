@@ -26,6 +26,7 @@ from learning_plan import (
     RECIPE_ABLATIONS,
     RECIPE_DEFAULT,
     RECIPE_SAC,
+    SAC_HER_NO_LN_POSES,
     SAC_HER_POSES,
     SAC_LN,
     SAC_LN_BATCHED,
@@ -191,7 +192,8 @@ def recipe_ablation_names(results) -> list[str]:
     """The recipe default, its SAC and one change of it each; none before an ablation run."""
     if not any(results.get(m.name) for m in RECIPE_ABLATIONS):
         return []
-    return [m.name for m in (RECIPE_DEFAULT, RECIPE_SAC, ACSF_HER_POSES, *RECIPE_ABLATIONS)]
+    methods = (RECIPE_DEFAULT, RECIPE_SAC, ACSF_HER_POSES, *RECIPE_ABLATIONS, SAC_HER_NO_LN_POSES)
+    return [m.name for m in methods]
 
 
 def recipe_ablation_lines(
@@ -209,7 +211,8 @@ def recipe_ablation_lines(
         "task metric (`loss.psi_loss=task_metric`, own task plus `e^T M e`, 3 seeds);",
         f"`{perfeature}` = the paper's per-feature loss (eq. 12, `loss.psi_loss=per_feature`);",
         f"`{no_her}` = no goal relabelling (`replay_buffer.relabel_goals=0`);",
-        f"`{no_ln}` = no LayerNorm in psi (`network.layer_norm=false`);",
+        f"`{no_ln}` = no LayerNorm in psi (`network.layer_norm=false`), `{SAC_HER_NO_LN_POSES.name}`",
+        "its SAC (none in Q either);",
         f"`{no_base}` = psi's MLP alone, not on the goal's baseline (`network.psi_baseline=none`);",
         f"`{std}` = features standardised (`feature_scaling.method=standardize`).",
         "",
