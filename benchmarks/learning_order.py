@@ -157,5 +157,7 @@ def plan() -> list[lp.Run]:
     # stage 29: SAC with HER without LayerNorm in Q, the pair of the no-LayerNorm row (seed 0:
     # held-out 1.00 from 20k, the default's 0.89)
     runs += [lp.Run(lp.SAC_HER_NO_LN_POSES, 0, 100_000)]
+    # stage 30: the no-LayerNorm row's second seed (its seed 0: held-out 1.00 from 20k)
+    runs += [lp.Run(lp.RECIPE_ABLATIONS[2], 1, 100_000)]
     runs += [lp.Run(m, 0, 100_000) for m in lp.RECIPE_ABLATIONS[3:]]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
