@@ -153,11 +153,11 @@ def plan() -> list[lp.Run]:
     # stage 27: the same with the pretrained phi kept fixed
     runs += [lp.Run(lp.ACSF_LEARNED_HER_QLOSS_POSES, s, 100_000) for s in (0, 1, 2)]
     # stage 28: what each part of the recipe default contributes, one change each (seed 0)
-    runs += [lp.Run(m, 0, 100_000) for m in lp.RECIPE_ABLATIONS[:3]]
+    ablations, no_ln = lp.RECIPE_ABLATIONS, lp.METHODS["acsf_qloss_stdin_goal_base_her_poses3"]
+    first = ablations.index(no_ln) + 1  # up to the no-LayerNorm row; the others after stage 30
+    runs += [lp.Run(m, 0, 100_000) for m in ablations[:first]]
     # stage 29: SAC with HER without LayerNorm in Q, the pair of the no-LayerNorm row (seed 0:
-    # held-out 1.00 from 20k, the default's 0.89)
-    runs += [lp.Run(lp.SAC_HER_NO_LN_POSES, 0, 100_000)]
-    # stage 30: the no-LayerNorm row's second seed (its seed 0: held-out 1.00 from 20k)
-    runs += [lp.Run(lp.RECIPE_ABLATIONS[2], 1, 100_000)]
-    runs += [lp.Run(m, 0, 100_000) for m in lp.RECIPE_ABLATIONS[3:]]
+    # held-out 1.00 from 20k, the default's 0.89); stage 30: that row's second seed
+    runs += [lp.Run(lp.SAC_HER_NO_LN_POSES, 0, 100_000), lp.Run(no_ln, 1, 100_000)]
+    runs += [lp.Run(m, 0, 100_000) for m in ablations[first:]]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

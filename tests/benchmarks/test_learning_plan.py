@@ -173,6 +173,36 @@ def test_default_method_is_the_recipe_default():
         assert str(OmegaConf.select(paper, key)).lower() == value, override
 
 
+@pytest.mark.parametrize(
+    ("method", "base", "changed"),
+    [
+        *zip(
+            lp.RECIPE_ABLATIONS,
+            [lp.RECIPE_DEFAULT] * len(lp.RECIPE_ABLATIONS),
+            [
+                "loss.psi_loss=per_feature",
+                None,  # no HER
+                "network.layer_norm=false",
+                "network.psi_baseline=none",
+                "feature_scaling.method=standardize",
+            ],
+            strict=True,
+        ),
+        (lp.SAC_HER_NO_LN_POSES, lp.RECIPE_SAC, "network.layer_norm=false"),
+    ],
+    ids=lambda v: getattr(v, "name", None) if not isinstance(v, str) else None,
+)
+def test_a_recipe_ablation_changes_one_setting(method, base, changed):
+    """Each one-change row differs from its base in its one setting (no HER: the two of HER)."""
+    ours, theirs = set(method.overrides), set(base.overrides)
+    if changed is None:  # no HER: both of HER's settings go, nothing else changes
+        assert theirs - ours == set(lp.HINDSIGHT) and ours <= theirs
+    else:
+        assert ours - theirs == {changed}
+        assert {o.split("=")[0] for o in theirs - ours} <= {changed.split("=")[0]}
+    assert method.agent == base.agent and method.group == "recipe_ablation"
+
+
 def test_a_method_does_not_collect_another_methods_runs(runs_dir):
     # acsf_metric_ln_std_s0 is not seed 0 of acsf_metric_ln
     write_eval(runs_dir / "acsf_metric_ln_s1" / "acsf" / "eval.csv", [(10_000, "train", -1.0)])
