@@ -159,5 +159,8 @@ def plan() -> list[lp.Run]:
     # stage 29: SAC with HER without LayerNorm in Q, the pair of the no-LayerNorm row (seed 0:
     # held-out 1.00 from 20k, the default's 0.89); stage 30: that row's second seed
     runs += [lp.Run(lp.SAC_HER_NO_LN_POSES, 0, 100_000), lp.Run(no_ln, 1, 100_000)]
+    # stage 31: seeds 1-2 of that pair, interleaved (a recipe default without LayerNorm needs 3)
+    runs += [lp.Run(lp.SAC_HER_NO_LN_POSES, 1, 100_000), lp.Run(no_ln, 2, 100_000)]
+    runs += [lp.Run(lp.SAC_HER_NO_LN_POSES, 2, 100_000)]
     runs += [lp.Run(m, 0, 100_000) for m in ablations[first:]]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
