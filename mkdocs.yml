@@ -85,10 +85,12 @@ nav:
       - Decomposition: results/decomposition.md
       - Decomposition (large pretraining): results/decomposition_reacher_large.md
       - Transfer: results/transfer.md
-      - Transfer, the default before it: results/transfer_goal_base.md
+      - Transfer, the default's seed 1: results/transfer_seed1.md
+      - Transfer, with LayerNorm in the critic: results/transfer_her_ln.md
+      - Transfer, with LayerNorm, seed 1: results/transfer_her_ln_seed1.md
+      - Transfer, without HER: results/transfer_goal_base.md
       - Transfer, the default before that: results/transfer_stdin_dropc.md
       - Transfer, GPI with 32 sampled actions: results/transfer_samples32.md
-      - Transfer, the default's seed 1: results/transfer_seed1.md
       - Transfer, the critic on raw inputs: results/transfer_raw_inputs.md
       - Transfer, raw inputs, a second ACSF seed: results/transfer_s1.md
       - Transfer, GPI without psi_H: results/transfer_entropy0.md

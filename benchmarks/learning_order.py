@@ -153,7 +153,7 @@ def plan() -> list[lp.Run]:
     # stage 27: the same with the pretrained phi kept fixed
     runs += [lp.Run(lp.ACSF_LEARNED_HER_QLOSS_POSES, s, 100_000) for s in (0, 1, 2)]
     # stage 28: what each part of the recipe default contributes, one change each (seed 0)
-    ablations, no_ln = lp.RECIPE_ABLATIONS, lp.METHODS["acsf_qloss_stdin_goal_base_her_poses3"]
+    ablations, no_ln = lp.RECIPE_ABLATIONS, lp.ACSF_HER_NO_LN_POSES
     first = ablations.index(no_ln) + 1  # up to the no-LayerNorm row; the others after stage 30
     runs += [lp.Run(m, 0, 100_000) for m in ablations[:first]]
     # stage 29: SAC with HER without LayerNorm in Q, the pair of the no-LayerNorm row (seed 0:
@@ -162,5 +162,7 @@ def plan() -> list[lp.Run]:
     # stage 31: seeds 1-2 of that pair, interleaved (a recipe default without LayerNorm needs 3)
     runs += [lp.Run(lp.SAC_HER_NO_LN_POSES, 1, 100_000), lp.Run(no_ln, 2, 100_000)]
     runs += [lp.Run(lp.SAC_HER_NO_LN_POSES, 2, 100_000)]
+    # stage 32: the learned-feature rows on that default (phi regressed online, phi fixed)
+    runs += [lp.Run(m, 0, 100_000) for m in lp.RECIPE_LEARNED]
     runs += [lp.Run(m, 0, 100_000) for m in ablations[first:]]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

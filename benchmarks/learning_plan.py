@@ -271,38 +271,38 @@ ACSF_LEARNED_HER_QLOSS_POSES = metric_acsf(
     family="reacher_large",
     extra=(*INPUTS["stdin"], *POSES, *HINDSIGHT),
 )
-# the recipe default since 2026-12-24 (stage 23/25; 3 poses per goal: evaluation only), SAC its
-# match (stage 22); ACSF_STDIN_GOAL_BASE / SAC_LN_STDIN before it (stage 17), ACSF_STDIN_DROPC
-# before that (stage 12)
-RECIPE_DEFAULT, RECIPE_SAC = ACSF_HER_QLOSS_POSES, SAC_HER_POSES
+# the recipe default before stage 31 (stage 23/25; 3 poses: evaluation only), SAC its match (stage
+# 22); before it ACSF_STDIN_GOAL_BASE / SAC_LN_STDIN (stage 17), ACSF_STDIN_DROPC (stage 12)
+LN_DEFAULT, LN_SAC = ACSF_HER_QLOSS_POSES, SAC_HER_POSES
 
 
-def _one_change(name: str, setting: str, value: str | None, base=RECIPE_DEFAULT) -> Method:
+def _one_change(name: str, setting: str, value: str | None, base=LN_DEFAULT) -> Method:
     """``base`` with ``setting`` set to ``value`` (``None``: HER's two dropped)."""
     kept = tuple(o for o in base.overrides if not o.startswith(f"{setting}="))
     if value is None:
-        kept = tuple(o for o in kept if o not in HINDSIGHT)
-    return replace(
-        base,
-        name=name,
-        group="recipe_ablation",
-        overrides=kept if value is None else (*kept, f"{setting}={value}"),
-    )
+        return replace(base, name=name, overrides=tuple(o for o in kept if o not in HINDSIGHT))
+    return replace(base, name=name, overrides=(*kept, f"{setting}={value}"))
 
 
-# what each part of the recipe default contributes (1 seed; its task-metric change is ACSF_HER_POSES)
+# LN_DEFAULT without LayerNorm in psi and LN_SAC without it in Q: the recipe default since stage 31
+_NO_LN = ("network.layer_norm", "false")
+ACSF_HER_NO_LN_POSES = _one_change("acsf_qloss_stdin_goal_base_her_poses3", *_NO_LN)
+SAC_HER_NO_LN_POSES = _one_change("sac_stdin_her_poses3", *_NO_LN, base=LN_SAC)
+RECIPE_DEFAULT, RECIPE_SAC = ACSF_HER_NO_LN_POSES, SAC_HER_NO_LN_POSES
+# the learned-feature rows on it: phi regressed online, phi kept fixed
+RECIPE_LEARNED = tuple(
+    _one_change(m.name.replace("_ln_", "_"), *_NO_LN, base=m)
+    for m in (ACSF_LEARNED_ONLINE_HER_QLOSS_POSES, ACSF_LEARNED_HER_QLOSS_POSES)
+)
+# what each part of LN_DEFAULT contributes (1 seed; its task-metric change is ACSF_HER_POSES)
 RECIPE_ABLATIONS = (
     _one_change("acsf_perfeature_ln_stdin_goal_base_her_poses3", "loss.psi_loss", "per_feature"),
     _one_change("acsf_qloss_ln_stdin_goal_base_poses3", "replay_buffer.relabel_goals", None),
-    _one_change("acsf_qloss_stdin_goal_base_her_poses3", "network.layer_norm", "false"),
+    ACSF_HER_NO_LN_POSES,
     _one_change("acsf_qloss_ln_stdin_her_poses3", "network.psi_baseline", "none"),
     _one_change(
         "acsf_qloss_ln_stdin_goal_base_her_poses3_std", "feature_scaling.method", "standardize"
     ),
-)
-# the recipe default's SAC without LayerNorm in Q: the like-for-like pair of the no-LayerNorm row
-SAC_HER_NO_LN_POSES = _one_change(
-    "sac_stdin_her_poses3", "network.layer_norm", "false", base=RECIPE_SAC
 )
 # Fig. 7 with the reacher default's standardised inputs: the best Meta-World ACSF (the residual
 # feature) and SAC, both reading standardised inputs
@@ -490,6 +490,7 @@ METHODS = {
         MW_SAC_LN_STDIN,
         *RECIPE_ABLATIONS,
         SAC_HER_NO_LN_POSES,
+        *RECIPE_LEARNED,
     )
 }
 MW_SPLITS = ("reach-v3", "door-close-v3")  # the Meta-World recipe's eval.csv "split" column

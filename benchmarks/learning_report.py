@@ -25,6 +25,8 @@ from learning_plan import (
     ACSF_RELABEL_SPACE,
     ACSF_STDIN_GOAL_BASE,
     FEATURE_DIM,
+    LN_DEFAULT,
+    LN_SAC,
     METRIC_ABLATIONS,
     MW_ACSF,
     MW_ACSF_DEFAULT,
@@ -340,8 +342,16 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
     lines += mw_targets(results)
     # at the first budget and at the (30k, 100k), where logs of the runs exist
     for diag_frames in [f for f in report_frames if f in (30_000, 100_000)]:
-        # the recipe's pair (what users run), the pair before it and its Q-aligned head
-        recipe = [RECIPE_DEFAULT, RECIPE_SAC, ACSF_STDIN_GOAL_BASE, SAC_LN_STDIN, ACSF_QHEAD_POSES]
+        # the recipe's pair (what users run), the pairs before it and a Q-aligned head
+        recipe = [
+            RECIPE_DEFAULT,
+            RECIPE_SAC,
+            LN_DEFAULT,
+            LN_SAC,
+            ACSF_STDIN_GOAL_BASE,
+            SAC_LN_STDIN,
+        ]
+        recipe += [ACSF_QHEAD_POSES]
         recipe = [m.name for m in recipe]
         values = critic_values([*main_names, *ablation_names[1:], *recipe], diag_frames)
         diag = critic_diagnostics(values)

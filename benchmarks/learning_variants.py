@@ -23,11 +23,13 @@ from learning_plan import (
     ACSF_STDIN_GOAL_BASE_POSES,
     ACSF_STDIN_GOAL_BASE_TAU,
     INPUT_VARIANTS,
+    LN_DEFAULT,
+    LN_SAC,
     RECIPE_ABLATIONS,
     RECIPE_DEFAULT,
+    RECIPE_LEARNED,
     RECIPE_SAC,
     SAC_HER_NO_LN_POSES,
-    SAC_HER_POSES,
     SAC_LN,
     SAC_LN_BATCHED,
     SAC_LN_FASTLOOP,
@@ -72,9 +74,9 @@ def speed_settings_lines(results, report_frames: list[int]) -> list[str]:
 RECIPE_FIGURE = (
     RECIPE_DEFAULT,
     RECIPE_SAC,
-    ACSF_STDIN_GOAL_BASE_POSES,
-    SAC_LN_STDIN_POSES,
-    ACSF_LEARNED_ONLINE_STDIN_POSES,
+    LN_DEFAULT,
+    LN_SAC,
+    ACSF_LEARNED_ONLINE_HER_QLOSS_POSES,
 )
 
 
@@ -128,35 +130,42 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
         f"`{ACSF_CENTRED_POSES.name}` = the default (3 poses) with psi's MLP outputs read as",
         "eq. 8's successor features of the finger's offset from the goal",
         "(`network.psi_head=goal_centred`, `GoalCentredHead`: `Q = -o_q + psi_H`);",
-        f"`{ACSF_HER_POSES.name}` / `{SAC_HER_POSES.name}` = the default pair (3 poses) with",
+        f"`{ACSF_HER_POSES.name}` / `{LN_SAC.name}` = the default pair (3 poses) with",
         "half of each batch relabelled with a position the finger reached later in the same",
         "episode (`replay_buffer.relabel_goals=0.5`, `replay_buffer.relabel_from=future`:",
         "Hindsight Experience Replay, TorchRL's `HERReplayBuffer`, the reward recomputed for",
         "the new goal, so SAC relabels too);",
-        f"`{RECIPE_DEFAULT.name}` = that ACSF with psi trained on its own task's Q error",
-        "alone (`loss.psi_loss=q`, no `e^T M e`): the recipe default since 2026-12-24, with",
-        f"`{RECIPE_SAC.name}` its SAC; `{ACSF_LEARNED_ONLINE_HER_QLOSS_POSES.name}` = the",
+        f"`{LN_DEFAULT.name}` = that ACSF with psi trained on its own task's Q error",
+        "alone (`loss.psi_loss=q`, no `e^T M e`): the recipe default from 2026-12-24 to stage 31,",
+        f"with `{LN_SAC.name}` its SAC; `{ACSF_LEARNED_ONLINE_HER_QLOSS_POSES.name}` = the",
         "learned-feature row with phi regressed online (`_online`) on that default's HER and psi",
         f"loss, `{ACSF_LEARNED_HER_QLOSS_POSES.name}` the same with the pretrained phi kept",
-        "fixed.",
+        f"fixed; `{RECIPE_DEFAULT.name}` / `{RECIPE_SAC.name}` = that pair without LayerNorm in",
+        "the critic (`network.layer_norm=false`, psi's or Q's hidden layers): the recipe default",
+        "since stage 31 (it learned faster than with LayerNorm, section below).",
         "Held-out success from 10 start poses per goal at 100k: `per_goal.md`.",
         "",
         f"Targets of the recipe default `{RECIPE_DEFAULT.name}` against `{RECIPE_SAC.name}`",
-        "(both relabel with HER, the same inputs; `SE` after a miss: its gap in standard errors",
-        "of the difference of the seed means, from the seeds' spread):",
+        "(both relabel with HER, the same inputs, neither has LayerNorm; `SE` after a miss: its",
+        "gap in standard errors of the difference of the seed means, from the seeds' spread):",
         "",
         *targets(
-            results,
-            RECIPE_DEFAULT.name,
-            RECIPE_SAC.name,
-            (ACSF_LEARNED_HER_QLOSS_POSES.name, ACSF_LEARNED_ONLINE_HER_QLOSS_POSES.name),
+            results, RECIPE_DEFAULT.name, RECIPE_SAC.name, tuple(m.name for m in RECIPE_LEARNED)
         ),
         "",
     ]
     same = "The same targets of"
     beside = "beside the targets:"
-    if results.get(RECIPE_DEFAULT.name):  # against SAC without relabelling, not like for like
-        acsf, sac = RECIPE_DEFAULT.name, SAC_LN_STDIN_POSES.name
+    if results.get(RECIPE_DEFAULT.name):  # against SAC with LayerNorm in Q
+        acsf, sac = RECIPE_DEFAULT.name, LN_SAC.name
+        title = f"`{acsf}` against `{sac}` (SAC with LayerNorm in Q), {beside}"
+        lines += _block(results, title, acsf, sac)
+    ln_learned = (ACSF_LEARNED_HER_QLOSS_POSES.name, ACSF_LEARNED_ONLINE_HER_QLOSS_POSES.name)
+    acsf, sac = LN_DEFAULT.name, LN_SAC.name
+    title = f"{same} `{acsf}` (the default until stage 31) against `{sac}` (both with LayerNorm):"
+    lines += _block(results, title, acsf, sac, ln_learned)
+    if results.get(acsf):  # against SAC without relabelling, not like for like
+        sac = SAC_LN_STDIN_POSES.name
         title = f"`{acsf}` against `{sac}` (SAC without relabelling), {beside}"
         lines += _block(results, title, acsf, sac)
     # the default before it (no relabelling), with the learned-feature rows against its SAC
@@ -173,7 +182,7 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
         if results.get(head):
             lines += _block(results, f"{same} `{head}` against `{sac}`:", head, sac)
     if results.get(ACSF_HER_POSES.name):  # relabelled with reached goals, both agents
-        her, her_sac = ACSF_HER_POSES.name, SAC_HER_POSES.name
+        her, her_sac = ACSF_HER_POSES.name, LN_SAC.name
         lines += _block(
             results, f"{same} `{her}` against `{her_sac}` (both relabel):", her, her_sac
         )
@@ -189,30 +198,32 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
 
 
 def recipe_ablation_names(results) -> list[str]:
-    """The recipe default, its SAC and one change of it each; none before an ablation run."""
+    """The default before stage 31, its SAC and one change of it each; none before a run."""
     if not any(results.get(m.name) for m in RECIPE_ABLATIONS):
         return []
-    methods = (RECIPE_DEFAULT, RECIPE_SAC, ACSF_HER_POSES, *RECIPE_ABLATIONS, SAC_HER_NO_LN_POSES)
+    methods = (LN_DEFAULT, LN_SAC, ACSF_HER_POSES, *RECIPE_ABLATIONS, SAC_HER_NO_LN_POSES)
     return [m.name for m in methods]
 
 
 def recipe_ablation_lines(
     results, report_frames: list[int], figure: str | None = None
 ) -> list[str]:
-    """The section on what each part of the recipe default contributes, once a run exists."""
+    """The section on what each part of the default before stage 31 contributes, once a run
+    exists."""
     if not (names := recipe_ablation_names(results)):
         return []
     perfeature, no_her, no_ln, no_base, std = (m.name for m in RECIPE_ABLATIONS)
     lines = [
         "### What each part of the recipe default contributes (one change each)",
         "",
-        f"Each row is `{RECIPE_DEFAULT.name}` with one setting changed (seed 0 unless n says",
-        f"more; `{RECIPE_SAC.name}` for reference): `{ACSF_HER_POSES.name}` = psi trained in the",
+        f"Each row is `{LN_DEFAULT.name}` (the default until stage 31) with one setting changed",
+        f"(seed 0 unless n says more; `{LN_SAC.name}` for reference): `{ACSF_HER_POSES.name}` =",
+        "psi trained in the",
         "task metric (`loss.psi_loss=task_metric`, own task plus `e^T M e`, 3 seeds);",
         f"`{perfeature}` = the paper's per-feature loss (eq. 12, `loss.psi_loss=per_feature`);",
         f"`{no_her}` = no goal relabelling (`replay_buffer.relabel_goals=0`);",
         f"`{no_ln}` = no LayerNorm in psi (`network.layer_norm=false`), `{SAC_HER_NO_LN_POSES.name}`",
-        "its SAC (none in Q either);",
+        "its SAC (none in Q either): the recipe default since stage 31;",
         f"`{no_base}` = psi's MLP alone, not on the goal's baseline (`network.psi_baseline=none`);",
         f"`{std}` = features standardised (`feature_scaling.method=standardize`).",
         "",

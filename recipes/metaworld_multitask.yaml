@@ -26,6 +26,9 @@ eval:
 logger:
   exp_name: metaworld_multitask
 
+network:
+  layer_norm: true          # the critic its measured runs used (the reacher dropped it later, with HER)
+
 # inputs standardised as on the reacher (inherited: with them ACSF learned reach better and SAC
 # door-close, docs/results/learning.md); the features kept as they are: the learned ones and
 # phi = r have no constant to drop

@@ -82,7 +82,8 @@ network:
   activation: relu          # relu | tanh | elu, between layers of actor and critic (TorchRL's SAC recipe: relu)
   critic_activation: null   # null: activation; tanh gives SAC's Q the Tanh of TorchRL MLP's default,
                             # as before 2026-12-15 (benchmarks: sac_tanh_critic)
-  layer_norm: true          # LayerNorm after every hidden layer of the critic (psi or SAC's Q; both agents)
+  layer_norm: false         # LayerNorm after every hidden layer of the critic (psi or SAC's Q; both agents);
+                            # off: with HER and psi's goal baseline both learned faster without (learning.md)
   goal_offset: false        # actor and critic also read goal - finger xy (InputMLP; both agents)
   standardize_inputs: true  # actor and critic standardise their inputs entry by entry (InputMLP; both
                             # agents), with fixed statistics of input_frames random transitions

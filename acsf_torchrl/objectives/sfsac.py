@@ -53,13 +53,15 @@ class SFSACLoss(SACLossProtocol, LossModule):
     ``phi = r``, ``w = 1``, ``entropy_in="features"`` and ``twin_rule="elementwise"`` every
     loss and gradient equals :class:`torchrl.objectives.SACLoss` with ``loss_function="l2"``.
 
-    Which configuration to use: ``twin_rule="q"``, ``entropy_in="separate"`` and a psi with
-    ``layer_norm=True``; ``psi_loss="q"`` when the replay relabels goals with reached ones
-    (HER: each batch's goals are already spread, the recipe default), else
-    ``psi_loss="task_metric"``, which keeps psi right for the task distribution's other goals
-    too. Around the loss, the recipe also starts psi at the successor features of resting on the
-    goal (``SuccessorFeatureNet(baseline=SuccessorBaseline(..., reads="goal"))``) and standardises
-    the inputs of psi and the actor (``standardize_inputs=True``, ``calibrate_inputs``). The class
+    Which configuration to use: ``twin_rule="q"`` and ``entropy_in="separate"``;
+    ``psi_loss="q"`` when the replay relabels goals with reached ones (HER: each batch's goals
+    are already spread, the recipe default), else ``psi_loss="task_metric"``, which keeps psi
+    right for the task distribution's other goals too. Around the loss, the recipe also starts
+    psi at the successor features of resting on the goal
+    (``SuccessorFeatureNet(baseline=SuccessorBaseline(..., reads="goal"))``), standardises the
+    inputs of psi and the actor (``standardize_inputs=True``, ``calibrate_inputs``) and, with
+    HER, keeps LayerNorm out of psi (``layer_norm=False``: it learned faster without; on raw
+    inputs without HER ``layer_norm=True`` helped). The class
     defaults are the paper's critic (``psi_loss="per_feature"``, ``twin_rule="feature_mean"``),
     kept exactly. For GPI, score the soft ``Q`` or train with ``entropy_loss="own"``. Why the
     options differ and what each measured: ``docs/concepts.md`` (numbers in ``docs/results/``).

@@ -199,7 +199,7 @@ def make_agent_and_loss(
     critic_activation: str | None = None,
     psi_loss: str = "task_metric",
     entropy_loss: str = "in_q",
-    layer_norm: bool = True,
+    layer_norm: bool = False,
     goal_offset: Sequence[int] | None = None,
     standardize_inputs: bool = False,
     input_batch: TensorDictBase | None = None,

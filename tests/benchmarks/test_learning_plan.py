@@ -178,7 +178,7 @@ def test_default_method_is_the_recipe_default():
     [
         *zip(
             lp.RECIPE_ABLATIONS,
-            [lp.RECIPE_DEFAULT] * len(lp.RECIPE_ABLATIONS),
+            [lp.LN_DEFAULT] * len(lp.RECIPE_ABLATIONS),
             [
                 "loss.psi_loss=per_feature",
                 None,  # no HER
@@ -188,7 +188,13 @@ def test_default_method_is_the_recipe_default():
             ],
             strict=True,
         ),
-        (lp.SAC_HER_NO_LN_POSES, lp.RECIPE_SAC, "network.layer_norm=false"),
+        (lp.SAC_HER_NO_LN_POSES, lp.LN_SAC, "network.layer_norm=false"),
+        *zip(
+            lp.RECIPE_LEARNED,
+            (lp.ACSF_LEARNED_ONLINE_HER_QLOSS_POSES, lp.ACSF_LEARNED_HER_QLOSS_POSES),
+            ["network.layer_norm=false"] * 2,
+            strict=True,
+        ),
     ],
     ids=lambda v: getattr(v, "name", None) if not isinstance(v, str) else None,
 )
@@ -200,7 +206,7 @@ def test_a_recipe_ablation_changes_one_setting(method, base, changed):
     else:
         assert ours - theirs == {changed}
         assert {o.split("=")[0] for o in theirs - ours} <= {changed.split("=")[0]}
-    assert method.agent == base.agent and method.group == "recipe_ablation"
+    assert method.agent == base.agent and method.group == base.group
 
 
 def test_a_method_does_not_collect_another_methods_runs(runs_dir):

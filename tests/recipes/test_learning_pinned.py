@@ -28,7 +28,8 @@ PINNED = json.loads(Path(__file__).with_name("pinned_learning.json").read_text()
 # fast-loop rows); both runs here draw a sample per update, as the recording did, and read raw
 # inputs and features (the defaults since standardise the inputs and drop eq. 8's constant
 # feature: that changes what is learned, on purpose; the tau of the recording is pinned too,
-# psi without a baseline, and its loss and replay: the task metric, no goal relabelling)
+# psi without a baseline, and its loss and replay: the task metric, no goal relabelling; and the
+# critic's LayerNorm)
 @pytest.fixture(
     scope="module",
     params=[
@@ -47,6 +48,7 @@ def run_dir(request, tmp_path_factory) -> Path:
         "network.psi_baseline=none",
         "loss.psi_loss=task_metric",
         "replay_buffer.relabel_goals=0",
+        "network.layer_norm=true",
     )
     run_recipe(run_dir, *PINNED["overrides"], *recorded, *request.param)
     return run_dir
