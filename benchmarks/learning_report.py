@@ -350,8 +350,8 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
             LN_SAC,
             ACSF_STDIN_GOAL_BASE,
             SAC_LN_STDIN,
+            ACSF_QHEAD_POSES,
         ]
-        recipe += [ACSF_QHEAD_POSES]
         recipe = [m.name for m in recipe]
         values = critic_values([*main_names, *ablation_names[1:], *recipe], diag_frames)
         diag = critic_diagnostics(values)

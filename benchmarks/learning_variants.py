@@ -142,7 +142,9 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
         f"loss, `{ACSF_LEARNED_HER_QLOSS_POSES.name}` the same with the pretrained phi kept",
         f"fixed; `{RECIPE_DEFAULT.name}` / `{RECIPE_SAC.name}` = that pair without LayerNorm in",
         "the critic (`network.layer_norm=false`, psi's or Q's hidden layers): the recipe default",
-        "since stage 31 (it learned faster than with LayerNorm, section below).",
+        "since stage 31 (it learned faster than with LayerNorm, section below);",
+        f"`{RECIPE_LEARNED[0].name}` / `{RECIPE_LEARNED[1].name}` = the two learned-feature",
+        "rows on it (phi regressed online / kept fixed, no LayerNorm).",
         "Held-out success from 10 start poses per goal at 100k: `per_goal.md`.",
         "",
         f"Targets of the recipe default `{RECIPE_DEFAULT.name}` against `{RECIPE_SAC.name}`",
@@ -193,7 +195,8 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
         for acsf in (ACSF_STDIN_GOAL_BASE.name, ACSF_STDIN_GOAL_BASE_TAU.name):
             lines += _block(results, f"`{acsf}` against `{tau_sac}`, {beside}", acsf, tau_sac)
     lines += [f"![recipe default learning curves]({figure})", ""] if figure else []
-    names = [m.name for m in (ACSF_DEFAULT, SAC_LN, *INPUT_VARIANTS, *learned)]
+    recipe = (RECIPE_DEFAULT, RECIPE_SAC, *RECIPE_LEARNED)
+    names = [m.name for m in (ACSF_DEFAULT, SAC_LN, *INPUT_VARIANTS, *learned, *recipe)]
     return lines + tables(results, names, report_frames)
 
 
@@ -218,8 +221,8 @@ def recipe_ablation_lines(
         "",
         f"Each row is `{LN_DEFAULT.name}` (the default until stage 31) with one setting changed",
         f"(seed 0 unless n says more; `{LN_SAC.name}` for reference): `{ACSF_HER_POSES.name}` =",
-        "psi trained in the",
-        "task metric (`loss.psi_loss=task_metric`, own task plus `e^T M e`, 3 seeds);",
+        "psi trained in the task metric (`loss.psi_loss=task_metric`, own task plus `e^T M e`,",
+        "3 seeds);",
         f"`{perfeature}` = the paper's per-feature loss (eq. 12, `loss.psi_loss=per_feature`);",
         f"`{no_her}` = no goal relabelling (`replay_buffer.relabel_goals=0`);",
         f"`{no_ln}` = no LayerNorm in psi (`network.layer_norm=false`), `{SAC_HER_NO_LN_POSES.name}`",
