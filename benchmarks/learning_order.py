@@ -164,5 +164,6 @@ def plan() -> list[lp.Run]:
     runs += [lp.Run(lp.SAC_HER_NO_LN_POSES, 2, 100_000)]
     # stage 32: the learned-feature rows on that default (phi regressed online, phi fixed)
     runs += [lp.Run(m, 0, 100_000) for m in lp.RECIPE_LEARNED]
+    runs += [lp.Run(lp.RECIPE_LEARNED[0], 1, 100_000)]  # phi online: what the README recommends
     runs += [lp.Run(m, 0, 100_000) for m in ablations[first:]]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

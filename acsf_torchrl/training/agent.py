@@ -212,8 +212,10 @@ def make_agent_and_loss(
     """Actor and loss for ``agent``: SF-SAC on the features, or SAC on the true reward.
 
     The defaults are ``recipes/multigoal_reacher.yaml``'s (the recommended critic), but for
-    ``standardize_inputs``, which needs the ``input_batch`` the recipe calibrates on; the
-    arguments of a loss option are :class:`~acsf_torchrl.objectives.SFSACLoss`'s.
+    what needs the recipe around it: ``standardize_inputs`` (the ``input_batch`` it calibrates
+    on), ``psi_baseline`` (``phi``) and ``psi_loss`` (``"task_metric"``: the recipe's ``"q"``
+    relies on its goal relabelling); the arguments of a loss option are
+    :class:`~acsf_torchrl.objectives.SFSACLoss`'s.
 
     Both use the same actor and critic sizes, activations (``critic_activation``, default
     ``activation``, is the critic's: psi or Q) and ``layer_norm`` (the critic's hidden layers,
