@@ -166,4 +166,7 @@ def plan() -> list[lp.Run]:
     runs += [lp.Run(m, 0, 100_000) for m in lp.RECIPE_LEARNED]
     runs += [lp.Run(lp.RECIPE_LEARNED[0], 1, 100_000)]  # phi online: what the README recommends
     runs += [lp.Run(m, 0, 100_000) for m in ablations[first:]]
+    # stage 33: the default's early held-out gap (10k: 0.83 against SAC's 0.91): two changes of
+    # it screened to 20k on 3 seeds, interleaved (the better one then runs on to 100k)
+    runs += [lp.Run(m, s, 20_000) for s in (0, 1, 2) for m in lp.RECIPE_SCREENS]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

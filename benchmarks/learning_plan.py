@@ -218,17 +218,15 @@ POSES = ("eval.episodes_per_goal=3",)
     replace(m, name=f"{m.name}_poses3", overrides=(*m.overrides, *POSES))
     for m in (ACSF_STDIN_GOAL_BASE, SAC_LN_STDIN, ACSF_LEARNED_STDIN, ACSF_LEARNED_ONLINE_STDIN)
 )
-# the default (3 poses) with psi's MLP outputs read in the goal's Q frame (QAlignedHead): the
-# own task's Q one output, as SAC's (the plain head's Q, a sum of outputs that cancel, runs above
-# SAC's value estimates: learning.md's critic diagnostics)
+# the default (3 poses), psi's MLP outputs read in the goal's Q frame (QAlignedHead): Q one output,
+# as SAC's (the plain head's Q, a sum of outputs that cancel, runs above SAC's value estimates)
 ACSF_QHEAD_POSES = replace(
     ACSF_STDIN_GOAL_BASE_POSES,
     name="acsf_metric_ln_stdin_goal_base_qhead_poses3",
     overrides=(*ACSF_STDIN_GOAL_BASE_POSES.overrides, "network.psi_head=q_aligned"),
 )
-# the default (3 poses) with psi's MLP outputs read as eq. 8's psi of the finger's offset from
-# the goal (GoalCentredHead: Q = -o_q); per_goal.md: ACSF stops farther from the goal than SAC
-# (its Q's quadratic term is the small difference of psi_mu's and psi_{||mu||^2}'s linear ones)
+# the default (3 poses), psi's outputs read as eq. 8's psi of the offset from the goal (Q = -o_q,
+# GoalCentredHead): ACSF stopped short of SAC (per_goal.md), its Q's quadratic a difference
 ACSF_CENTRED_POSES = replace(
     ACSF_STDIN_GOAL_BASE_POSES,
     name="acsf_metric_ln_stdin_goal_base_centred_poses3",
@@ -252,24 +250,18 @@ ACSF_HER_QLOSS_POSES = replace(
         for o in ACSF_HER_POSES.overrides
     ),
 )
-# the learned-feature row (phi regressed online, 3 poses) on the recipe default's HER and psi loss,
-# against SAC with HER
-ACSF_LEARNED_ONLINE_HER_QLOSS_POSES = metric_acsf(
-    "acsf_learned_large_online_qloss_ln_stdin_her_poses3",
-    features="learned",
-    psi_loss="q",
-    scaling="none",
-    family="reacher_large",
-    extra=(*ONLINE_PHI, *INPUTS["stdin"], *POSES, *HINDSIGHT),
-)
-# the same with the pretrained phi kept fixed (eq. 11's protocol)
-ACSF_LEARNED_HER_QLOSS_POSES = metric_acsf(
-    "acsf_learned_large_qloss_ln_stdin_her_poses3",
-    features="learned",
-    psi_loss="q",
-    scaling="none",
-    family="reacher_large",
-    extra=(*INPUTS["stdin"], *POSES, *HINDSIGHT),
+# the learned-feature rows (3 poses) on the recipe default's HER and psi loss, against SAC with
+# HER: phi regressed online, and the pretrained phi kept fixed (eq. 11's protocol)
+ACSF_LEARNED_ONLINE_HER_QLOSS_POSES, ACSF_LEARNED_HER_QLOSS_POSES = (
+    metric_acsf(
+        f"acsf_learned_large{kind}_qloss_ln_stdin_her_poses3",
+        features="learned",
+        psi_loss="q",
+        scaling="none",
+        family="reacher_large",
+        extra=(*phi, *INPUTS["stdin"], *POSES, *HINDSIGHT),
+    )
+    for kind, phi in (("_online", ONLINE_PHI), ("", ()))
 )
 # the recipe default before stage 31 (stage 23/25; 3 poses: evaluation only), SAC its match (stage
 # 22); before it ACSF_STDIN_GOAL_BASE / SAC_LN_STDIN (stage 17), ACSF_STDIN_DROPC (stage 12)
@@ -293,6 +285,15 @@ RECIPE_DEFAULT, RECIPE_SAC = ACSF_HER_NO_LN_POSES, SAC_HER_NO_LN_POSES
 RECIPE_LEARNED = tuple(
     _one_change(m.name.replace("_ln_", "_"), *_NO_LN, base=m)
     for m in (ACSF_LEARNED_ONLINE_HER_QLOSS_POSES, ACSF_LEARNED_HER_QLOSS_POSES)
+)
+# stage 33: the default's Q = psi_H - psi_||mu||^2 + ... (two outputs of weight 1: init Q noise 1.6x
+# SAC's); psi_H regressed on its own, or features standardised (|w'| ~ 0.03; learned |w| ~ 0.1)
+RECIPE_HOWN, RECIPE_STD = RECIPE_SCREENS = tuple(
+    _one_change(n, setting, v, base=RECIPE_DEFAULT)
+    for n, setting, v in (
+        ("acsf_qloss_hown_stdin_goal_base_her_poses3", "loss.entropy_loss", "own"),
+        ("acsf_qloss_stdin_goal_base_her_poses3_std", "feature_scaling.method", "standardize"),
+    )
 )
 # what each part of LN_DEFAULT contributes (1 seed; its task-metric change is ACSF_HER_POSES)
 RECIPE_ABLATIONS = (
@@ -358,8 +359,7 @@ METRIC_ABLATIONS = (
     _ablation("acsf_metric", layer_norm=False),
     # gradient-norm clipping on top of the default (TorchRL's SAC recipe does not clip)
     _ablation("acsf_metric_ln_clip", "optim.max_grad_norm=1.0"),
-    # the faster critic target (psi_1 against its exact value: critic_accuracy.md); then with
-    # the constant feature dropped
+    # the faster critic target (psi_1 against its exact value), then with the constant dropped
     _ablation("acsf_metric_ln_tau", *FAST_TARGET),
     _ablation("acsf_metric_ln_dropc_tau", *FAST_TARGET, scaling="drop_constant"),
     # psi_H regressed on its own (loss.entropy_loss=own): with its error inside Q's, only
@@ -491,6 +491,7 @@ METHODS = {
         *RECIPE_ABLATIONS,
         SAC_HER_NO_LN_POSES,
         *RECIPE_LEARNED,
+        *RECIPE_SCREENS,
     )
 }
 MW_SPLITS = ("reach-v3", "door-close-v3")  # the Meta-World recipe's eval.csv "split" column
