@@ -169,4 +169,8 @@ def plan() -> list[lp.Run]:
     # stage 33: the default's early held-out gap (10k: 0.83 against SAC's 0.91): two changes of
     # it screened to 20k on 3 seeds, interleaved (the better one then runs on to 100k)
     runs += [lp.Run(m, s, 20_000) for s in (0, 1, 2) for m in lp.RECIPE_SCREENS]
+    # standardised features held SAC's held-out success from 10k to 20k: on to 100k, then phi
+    # online's third seed
+    runs += [lp.Run(lp.RECIPE_STD, s, 100_000) for s in (0, 1, 2)]
+    runs += [lp.Run(lp.RECIPE_LEARNED[0], 2, 100_000)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
