@@ -168,9 +168,11 @@ def plan() -> list[lp.Run]:
     runs += [lp.Run(m, 0, 100_000) for m in ablations[first:]]
     # stage 33: the default's early held-out gap (10k: 0.83 against SAC's 0.91): two changes of
     # it screened to 20k on 3 seeds, interleaved (the better one then runs on to 100k)
-    runs += [lp.Run(m, s, 20_000) for s in (0, 1, 2) for m in lp.RECIPE_SCREENS]
-    # standardised features held SAC's held-out success from 10k to 20k: on to 100k, then phi
-    # online's third seed
-    runs += [lp.Run(lp.RECIPE_STD, s, 100_000) for s in (0, 1, 2)]
+    runs += [lp.Run(m, s, 20_000) for s in (0, 1, 2) for m in lp.RECIPE_SCREENS[:2]]
+    # standardised features held SAC's held-out success from 10k to 20k: seed 0 on to 100k (0.94
+    # at 30k-40k, SAC 0.96-1.00 on 3 seeds: no 3-seed row can meet the target there), then eq. 8's
+    # w rescaled to the learned w's norm, then phi online's third seed
+    runs += [lp.Run(lp.RECIPE_STD, 0, 100_000)]
+    runs += [lp.Run(lp.RECIPE_WL1, s, 20_000) for s in (0, 1, 2)]
     runs += [lp.Run(lp.RECIPE_LEARNED[0], 2, 100_000)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

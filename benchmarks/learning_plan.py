@@ -286,13 +286,14 @@ RECIPE_LEARNED = tuple(
     _one_change(m.name.replace("_ln_", "_"), *_NO_LN, base=m)
     for m in (ACSF_LEARNED_ONLINE_HER_QLOSS_POSES, ACSF_LEARNED_HER_QLOSS_POSES)
 )
-# stage 33: the default's Q = psi_H - psi_||mu||^2 + ... (two outputs of weight 1: init Q noise 1.6x
-# SAC's); psi_H regressed on its own, or features standardised (|w'| ~ 0.03; learned |w| ~ 0.1)
-RECIPE_HOWN, RECIPE_STD = RECIPE_SCREENS = tuple(
+# stage 33: the default's Q = psi_H - psi_||mu||^2 + ... (its w's ||.||_1 1.35 + psi_H's 1: init Q noise
+# 1.6x SAC's); psi_H on its own, features standardised, or w rescaled to the learned w's ||.||_1 0.21
+RECIPE_HOWN, RECIPE_STD, RECIPE_WL1 = RECIPE_SCREENS = tuple(
     _one_change(n, setting, v, base=RECIPE_DEFAULT)
     for n, setting, v in (
         ("acsf_qloss_hown_stdin_goal_base_her_poses3", "loss.entropy_loss", "own"),
         ("acsf_qloss_stdin_goal_base_her_poses3_std", "feature_scaling.method", "standardize"),
+        ("acsf_qloss_stdin_goal_base_her_poses3_wl02", "feature_scaling.weight_l1", "0.2"),
     )
 )
 # what each part of LN_DEFAULT contributes (1 seed; its task-metric change is ACSF_HER_POSES)
@@ -495,5 +496,4 @@ METHODS = {
     )
 }
 MW_SPLITS = ("reach-v3", "door-close-v3")  # the Meta-World recipe's eval.csv "split" column
-REACHER_SPLITS = ("train", "test")
-SPLIT_LABEL = {"train": "train", "test": "held-out"}
+REACHER_SPLITS, SPLIT_LABEL = ("train", "test"), {"train": "train", "test": "held-out"}

@@ -37,6 +37,8 @@ Examples:
 
 from __future__ import annotations
 
+import math
+
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
@@ -118,6 +120,29 @@ class FeatureStandardizer(nn.Module):
             loc = torch.where(constant, loc, torch.zeros_like(loc))
             scale = torch.where(constant, torch.zeros_like(scale), torch.ones_like(scale))
         return cls(loc, scale, constant_tol=constant_tol)
+
+    @classmethod
+    def identity(cls, feature_dim: int) -> FeatureStandardizer:
+        """``phi' = phi``, ``w' = w``: every feature kept raw (a start for :meth:`rescaled`)."""
+        return cls(torch.zeros(feature_dim), torch.ones(feature_dim))
+
+    def rescaled(self, factor: float) -> FeatureStandardizer:
+        """This map with every kept feature multiplied by ``factor`` and ``w'`` divided by it.
+
+        ``phi' . w'`` and the offset are unchanged; what changes is how much of ``Q`` each unit
+        of ``psi'`` moves. Under Adam a parameter moves by about the learning rate whatever
+        its gradient's size, so ``Q = psi' . w'`` learns its reward part about ``||w'||_1``
+        times as fast as a critic with one output of weight 1 learns ``Q``.
+
+        Examples:
+            >>> scaler = FeatureStandardizer.identity(2).rescaled(4.0)
+            >>> scaler.standardize_features(torch.ones(2)), scaler.standardize_weights(torch.ones(2))
+            (tensor([4., 4.]), tensor([0.2500, 0.2500]))
+        """
+        if not (math.isfinite(factor) and factor > 0):
+            raise ValueError(f"factor must be a finite number > 0, got {factor}.")
+        scale = torch.where(self.kept, self.scale / factor, torch.zeros_like(self.scale))
+        return type(self)(self.loc, scale)
 
     @classmethod
     def from_state_dict(cls, state: dict[str, Tensor]) -> FeatureStandardizer:

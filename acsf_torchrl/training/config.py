@@ -107,6 +107,11 @@ TRAIN_CONFIG_RULES = (
     ConfigRule("env.frame_skip", "an integer >= 1", _integer(1)),
     ConfigRule("env.num_envs", "null or an integer >= 1", _optional(_integer(1))),
     ConfigRule("feature_scaling.frames", "an integer >= 1", _integer(1)),
+    ConfigRule(
+        "feature_scaling.weight_l1",
+        "null or a number > 0",
+        _optional(_number(0, math.inf, low_open=True, high_open=True)),
+    ),
     ConfigRule("logger.exp_name", "a plain name (no path: logs stay in run_dir)", _plain_name),
 )
 _ABSENT = object()

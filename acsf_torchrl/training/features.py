@@ -12,6 +12,7 @@ from typing import Any
 import torch
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import ConfigKeyError
+from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 
 from acsf_torchrl.modules import FeatureStandardizer, ResidualFeatures, ResidualTaskWeights
@@ -139,40 +140,60 @@ def feature_scaler(
     frames: int,
     seed: int,
     checkpoint: Path | None,
+    weight_l1: float | None = None,
 ) -> FeatureStandardizer | None:
     """The run's :class:`FeatureStandardizer` (``feature_scaling.method``), or None for ``"none"``.
 
     ``"standardize"``: every feature standardised, constant ones dropped; ``"drop_constant"``:
     only the constant features dropped, the others raw (the recipe's default, so it also means
     raw features, None, in a run that trains phi or w: no feature of theirs is known constant).
+    ``weight_l1``: then every kept feature multiplied by one factor (``w`` divided by it) so
+    that the train goals' mean ``||w'(g)||_1`` is ``weight_l1``
+    (:meth:`FeatureStandardizer.rescaled`); with ``"none"`` the raw features, constant ones
+    kept, rescaled alike.
 
     A resumed run reads the statistics it was calibrated with from ``checkpoint``; a new one
     (or a checkpoint without them) calibrates them on ``frames`` random transitions of a fresh
-    training env (the global RNG untouched). Standardising needs phi and w both fixed:
-    Figure 2's regressed variants and ``features_online`` train one of them.
+    training env (the global RNG untouched). Standardising and rescaling need phi and w both
+    fixed: Figure 2's regressed variants and ``features_online`` train one of them.
     """
     if method not in FEATURE_SCALINGS:
         raise ValueError(
             f"unknown feature_scaling.method {method!r}: expected one of {FEATURE_SCALINGS}."
         )
     trained = setup.phi is None or setup.task_weights is None or setup.train_task_weights
-    if method == "none" or (method == "drop_constant" and trained):
+    if weight_l1 is None and (method == "none" or (method == "drop_constant" and trained)):
         return None
     if trained:
+        what = "standardize" if weight_l1 is None else f"{method} with weight_l1={weight_l1}"
         raise ValueError(
-            "feature_scaling.method=standardize needs fixed phi and w; this run trains one of "
-            "them (Figure 2's regressed variants, features_online): set feature_scaling.method=none."
+            f"feature_scaling.method={what} needs fixed phi and w; this run trains one of them "
+            "(Figure 2's regressed variants, features_online): set feature_scaling.method=none"
+            " and feature_scaling.weight_l1=null."
         )
+    if weight_l1 is not None and setup.train_goals is None:
+        raise ValueError("feature_scaling.weight_l1 needs the task setup's train_goals.")
     saved = None if checkpoint is None else load_state(checkpoint).get("feature_scaler")
     if saved is not None:
         return FeatureStandardizer.from_state_dict(saved)
     # a checkpoint written without scaling is calibrated anew here, and refused by the run's
     # check of its sizes (feature_scaling), which names the setting it was written with
-    env = setup.make_train_env()  # phi runs on its transitions, on its device (CPU)
-    return FeatureStandardizer.calibrate(
-        env,
-        on_device(setup.phi, env.device),
-        frames=frames,
-        seed=seed,
-        standardize=method == "standardize",
-    )
+    if method == "none":
+        scaler = FeatureStandardizer.identity(setup.feature_dim)
+    else:
+        env = setup.make_train_env()  # phi runs on its transitions, on its device (CPU)
+        scaler = FeatureStandardizer.calibrate(
+            env,
+            on_device(setup.phi, env.device),
+            frames=frames,
+            seed=seed,
+            standardize=method == "standardize",
+        )
+    if weight_l1 is None:
+        return scaler
+    w = setup.task_weights
+    goals = TensorDict({w.in_keys[0]: setup.train_goals.cpu()}, [len(setup.train_goals)])
+    with torch.no_grad():
+        weights = on_device(w, torch.device("cpu"))(goals).get(w.out_keys[0])
+    l1 = scaler.standardize_weights(weights)
+    return scaler.rescaled(float(l1.abs().sum(-1).mean()) / weight_l1)

@@ -131,6 +131,7 @@ RUN_SETTINGS = (
     "features_checkpoint",
     "features_online",
     "features_residual",
+    "feature_scaling.weight_l1",
     "env.max_episode_steps",
     "env.frame_skip",
     "env.num_envs",
@@ -205,7 +206,12 @@ def train(
     scaling, scaler = cfg.feature_scaling, None
     if agent == "acsf":
         scaler = feature_scaler(
-            scaling.method, setup, frames=scaling.frames, seed=cfg.seed, checkpoint=found
+            scaling.method,
+            setup,
+            frames=scaling.frames,
+            seed=cfg.seed,
+            checkpoint=found,
+            weight_l1=scaling.get("weight_l1"),
         )
     if scaler is not None:
         phi, task_weights = scaler.features(phi), scaler.task_weights(task_weights)

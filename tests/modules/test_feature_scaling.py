@@ -139,3 +139,26 @@ def test_drop_constant_only_keeps_the_other_features_raw():
     w = torch.tensor([[2.0, -1.0, 0.5]])
     torch.testing.assert_close(scaler.standardize_weights(w), w[:, 1:])
     torch.testing.assert_close(scaler.reward_offset(w), torch.tensor([2.0]))
+
+
+def test_rescaled_keeps_the_dropped_features_dropped_and_the_reward_exact():
+    finger = torch.rand(64, 2) * 0.4 - 0.2
+    td = TensorDict({"next": {"observation": torch.cat([torch.zeros(64, 6), finger], -1)}}, [64])
+    td["goal"] = torch.full((64, 2), 0.1)
+    scaler = FeatureStandardizer.from_features(ReacherL2Features()(td.clone())["next", "features"])
+    rescaled = scaler.rescaled(3.0)
+    assert torch.equal(rescaled.kept, scaler.kept) and torch.equal(rescaled.loc, scaler.loc)
+    w = ReacherL2TaskWeights()(td.clone())["task_weights"]
+    assert torch.allclose(rescaled.standardize_weights(w), scaler.standardize_weights(w) / 3.0)
+    phi, w_net = (
+        rescaled.features(ReacherL2Features()),
+        rescaled.task_weights(ReacherL2TaskWeights()),
+    )
+    reward = _reward(phi, w_net, td) + rescaled.reward_offset(w)
+    assert torch.allclose(reward, -((finger - 0.1) ** 2).sum(-1), atol=1e-6)
+
+
+@pytest.mark.parametrize("factor", [0.0, -1.0, float("inf"), float("nan")])
+def test_rescaled_refuses_a_factor_that_is_not_positive_and_finite(factor):
+    with pytest.raises(ValueError, match=f"factor must be a finite number > 0, got {factor}"):
+        FeatureStandardizer.identity(3).rescaled(factor)

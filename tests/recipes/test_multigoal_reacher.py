@@ -17,7 +17,7 @@ from torchrl.envs import TransformedEnv
 
 from acsf_torchrl.checkpoint import load_checkpoint, load_replay, load_run_checkpoint
 from acsf_torchrl.envs import REACHER_TRAIN_GOALS, make_multigoal_reacher
-from acsf_torchrl.modules import ResidualTaskWeights
+from acsf_torchrl.modules import FeatureStandardizer, ReacherL2TaskWeights, ResidualTaskWeights
 from acsf_torchrl.training.agent import make_replay_buffer
 from acsf_torchrl.training.config import validate_config
 from acsf_torchrl.training.features import load_features, pretrain_features
@@ -99,6 +99,21 @@ class TestMultiGoalReacherRecipe:
         assert a["replay"]["size"] == b["replay"]["size"] == 600
         assert b["updates"] == a["updates"]
         assert read_rows(cut / "acsf" / "eval.csv")[-1]["frames"] == "600"
+
+    def test_weight_l1_rescales_the_raw_features_and_a_resume_keeps_it(self, tmp_path):
+        run_dir = tmp_path / "run"
+        scaled = (*TINY, "feature_scaling.weight_l1=0.25")
+        run_recipe(run_dir, *scaled, "stop_after_frames=300")
+        state = load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")
+        scaler = FeatureStandardizer.from_state_dict(state["feature_scaler"])
+        assert scaler.kept.all() and state["sizes"]["feature_dim"] == 4  # method=none: all kept
+        goals = TensorDict({"goal": REACHER_TRAIN_GOALS}, [len(REACHER_TRAIN_GOALS)])
+        w = ReacherL2TaskWeights()(goals)["task_weights"]
+        assert scaler.standardize_weights(w).abs().sum(-1).mean().item() == pytest.approx(0.25)
+        bad = run_recipe(run_dir, *TINY, "resume=true", fails=True)  # weight_l1 left out
+        assert "feature_scaling.weight_l1=0.25" in bad.stderr
+        run_recipe(run_dir, *scaled, "resume=true")
+        assert load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")["frames"] == 600
 
     def test_feature_scaling_is_saved_and_resumed(self, tmp_path):
         run_dir = tmp_path / "run"

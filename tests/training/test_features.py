@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 import torch
+from tensordict import TensorDict
 
 from acsf_torchrl.envs import make_multigoal_reacher
 from acsf_torchrl.modules import ReacherL2Features, ReacherL2TaskWeights
@@ -61,3 +62,36 @@ def test_a_run_training_phi_or_w_drops_nothing_and_refuses_to_standardize(traine
     assert feature_scaler("drop_constant", setup, **kwargs) is None  # the default: raw features
     with pytest.raises(ValueError, match=r"set feature_scaling\.method=none"):
         feature_scaler("standardize", setup, **kwargs)
+
+
+@pytest.mark.parametrize("method", ["none", "drop_constant", "standardize"])
+def test_weight_l1_rescales_w_to_that_norm_and_keeps_the_reward(method):
+    setup = reacher_setup()
+    setup.train_goals = torch.tensor([[0.1, 0.0], [0.0, -0.18], [-0.05, 0.07]])
+    kwargs = {"frames": 40, "seed": 0, "checkpoint": None}
+    scaled = feature_scaler(method, setup, weight_l1=0.2, **kwargs)
+    # the constant feature stays a learned feature only without a method that drops it
+    assert scaled.kept.tolist() == [method == "none", True, True, True]
+    td = TensorDict({"goal": setup.train_goals}, [3])
+    w = ReacherL2TaskWeights()(td)["task_weights"]
+    assert scaled.standardize_weights(w).abs().sum(-1).mean().item() == pytest.approx(0.2)
+    phi = ReacherL2Features()(TensorDict({"next": {"observation": torch.rand(3, 8)}}, [3]))
+    phi = phi["next", "features"]
+    r = (phi * w).sum(-1)
+    r_scaled = (scaled.standardize_features(phi) * scaled.standardize_weights(w)).sum(-1)
+    assert torch.allclose(r_scaled + scaled.reward_offset(w), r, atol=1e-5)
+    unscaled = feature_scaler(method, setup, **kwargs)  # the same map but for one factor
+    if unscaled is not None:
+        ratio = unscaled.scale[unscaled.kept] / scaled.scale[scaled.kept]
+        assert torch.allclose(ratio, ratio[0].expand_as(ratio))
+        assert torch.equal(unscaled.loc, scaled.loc)
+
+
+def test_weight_l1_needs_fixed_phi_and_w_and_the_train_goals():
+    setup = reacher_setup()
+    kwargs = {"frames": 40, "seed": 0, "checkpoint": None, "weight_l1": 0.2}
+    with pytest.raises(ValueError, match="train_goals"):
+        feature_scaler("none", setup, **kwargs)
+    setup.train_goals, setup.train_task_weights = torch.zeros(1, 2), True
+    with pytest.raises(ValueError, match=r"method=none with weight_l1=0\.2 needs fixed phi and w"):
+        feature_scaler("none", setup, **kwargs)
