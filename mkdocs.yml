@@ -86,6 +86,7 @@ nav:
       - Decomposition (large pretraining): results/decomposition_reacher_large.md
       - Transfer: results/transfer.md
       - Transfer, the default's seed 1: results/transfer_seed1.md
+      - Transfer, standardised features: results/transfer_std.md
       - Transfer, with LayerNorm in the critic: results/transfer_her_ln.md
       - Transfer, with LayerNorm, seed 1: results/transfer_her_ln_seed1.md
       - Transfer, without HER: results/transfer_goal_base.md

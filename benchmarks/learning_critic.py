@@ -94,12 +94,14 @@ def overestimation_note(values: dict[str, dict[str, list[float]]]) -> list[str]:
     ]
 
 
-def critic_error(name: str) -> float | None:
-    """Mean ``|Q - MC|`` over splits and seeds of ``name`` (``critic_accuracy.json`` files)."""
+def critic_error(name: str, frames: int = 100_000) -> float | None:
+    """Mean ``|Q - MC|`` over splits and seeds of ``name`` (``critic_accuracy.json`` files),
+    of the agents measured after ``frames`` (a seed stopped earlier is left out)."""
     errs = []
     for _, run_dir in learning_results.seed_dirs(name):
         path = run_dir / "critic_accuracy.json"
         if path.is_file():
             got = json.loads(path.read_text())
-            errs += [s["abs_err"] for s in got["splits"].values()]
+            if got.get("frames", frames) == frames:
+                errs += [s["abs_err"] for s in got["splits"].values()]
     return sum(errs) / len(errs) if errs else None

@@ -174,5 +174,7 @@ def plan() -> list[lp.Run]:
     # w rescaled to the learned w's norm, then phi online's third seed
     runs += [lp.Run(lp.RECIPE_STD, 0, 100_000)]
     runs += [lp.Run(lp.RECIPE_WL1, s, 20_000) for s in (0, 1, 2)]
+    # that rescaling led SAC at 10k (0.96 against 0.91) and tied the default at 15k: on to 100k
+    runs += [lp.Run(lp.RECIPE_WL1, s, 100_000) for s in (0, 1, 2)]
     runs += [lp.Run(lp.RECIPE_LEARNED[0], 2, 100_000)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

@@ -56,6 +56,7 @@ from learning_tables import agreement, mean_at, table, tables, window_mean
 from learning_targets import at_least, targets
 from learning_variants import (
     RECIPE_FIGURE,
+    early_gap_lines,
     input_lines,
     recipe_ablation_lines,
     recipe_ablation_names,
@@ -304,6 +305,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
     lines += input_lines(results, report_frames, recipe_figure and recipe_figure.name)
     ablation_figure = figures["recipe_ablation"]
     lines += recipe_ablation_lines(results, report_frames, ablation_figure and ablation_figure.name)
+    lines += early_gap_lines(results)
     lines += ["## Multi-goal reacher: the paper's critic (ACSF) vs SAC", ""]
     if figures["main"]:
         lines += ["![reacher learning curves](learning_reacher.png)", ""]

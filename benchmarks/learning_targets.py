@@ -101,5 +101,5 @@ def targets(results, acsf: str, sac: str, learned: tuple[str, ...]) -> list[str]
     ea, eb = critic_error(acsf), critic_error(sac)
     ok = None if ea is None or eb is None else ea <= 2 * eb
     detail = "" if ok is None else f"mean abs(Q - MC) {ea:.2f} vs {eb:.2f}, `critic_accuracy.md`"
-    check(f"critic error at most 2x `{sac}`'s", ok, detail)
+    check(f"critic error at 100k at most 2x `{sac}`'s", ok, detail)
     return lines

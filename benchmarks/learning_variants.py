@@ -29,6 +29,7 @@ from learning_plan import (
     RECIPE_DEFAULT,
     RECIPE_LEARNED,
     RECIPE_SAC,
+    RECIPE_SCREENS,
     SAC_HER_NO_LN_POSES,
     SAC_LN,
     SAC_LN_BATCHED,
@@ -233,3 +234,35 @@ def recipe_ablation_lines(
     ]
     lines += [f"![recipe default ablation learning curves]({figure})", ""] if figure else []
     return lines + tables(results, names, report_frames)
+
+
+EARLY_FRAMES = [5_000, 10_000, 15_000, 20_000, 30_000, 40_000]
+
+
+def early_gap_lines(results) -> list[str]:
+    """The section on the recipe default's early held-out gap (stage 33), once a screen ran."""
+    if not any(results.get(m.name) for m in RECIPE_SCREENS):
+        return []
+    hown, std, wl1 = (m.name for m in RECIPE_SCREENS)
+    default, sac, online = RECIPE_DEFAULT.name, RECIPE_SAC.name, RECIPE_LEARNED[0].name
+    lines = [
+        "### The default's early held-out gap (stage 33)",
+        "",
+        f"`{default}` trails `{sac}` on held-out goals at 10k frames. Its critic's",
+        "`Q = psi[:D] . w(g) + psi_H` reads D + 1 outputs; under Adam each output's last-layer",
+        "weights move by about the learning rate per update whatever the size of their",
+        "gradient, so `Q` moves about `1 + ||w(g)||_1` times as far per update as SAC's",
+        "single-output Q: eq. 8's `w = (-||g||^2, 2g, -1)` has `||w||_1` 1.35 on average over",
+        "the train goals (the learned `reacher_large` features' `w`: 0.21, and their row",
+        f"`{online}` led SAC at 10k). Each screen is the default with one change (20k, 3",
+        f"seeds): `{hown}` = psi_H regressed on its own (`loss.entropy_loss=own`);",
+        f"`{std}` = features standardised (`feature_scaling.method=standardize`: `||w'||_1`",
+        f"0.06, so psi_H gets nearly all of Q's updates; seed 0 on to 100k); `{wl1}` = eq. 8's",
+        "features times one factor, `w` divided by it, to `||w'||_1` = 0.2, as the learned",
+        "features (`feature_scaling.weight_l1=0.2`, the constant feature kept).",
+        "",
+    ]
+    for name in (hown, std, wl1):
+        if results.get(name):
+            lines += _block(results, f"Targets of `{name}` against `{sac}`:", name, sac)
+    return lines + tables(results, [default, sac, online, hown, std, wl1], EARLY_FRAMES)
