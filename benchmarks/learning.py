@@ -97,8 +97,8 @@ def command(run: Run, *, resume: bool) -> list[str]:
     # numbers, tests/recipes/test_learning_pinned.py), stepped Adam parameter by parameter and
     # drew a replay sample per update: kept so that rows compare (the recipe's defaults fused
     # Adam and 64 batches per sample: the *_fused and *_fastloop rows measure them), with raw
-    # network inputs and features (the recipe's default standardises the inputs and drops eq. 8's
-    # constant feature: the *_stdin rows), tau 0.005, psi without a baseline and no goal
+    # network inputs and features (the recipe's default standardises the inputs: the *_stdin
+    # rows; eq. 8 rescaled: the *_wl02 rows), tau 0.005, psi without a baseline and no goal
     # relabelling, whatever the recipe's default (the *_tau, *_base and *_relabel / *_her rows;
     # every ACSF row names its psi_loss)
     recorded = [
@@ -109,6 +109,7 @@ def command(run: Run, *, resume: bool) -> list[str]:
             ("replay_buffer.batches_per_call", "1"),
             ("network.standardize_inputs", "false"),
             ("feature_scaling.method", "none"),
+            ("feature_scaling.weight_l1", "null"),
             ("optim.tau", "0.005"),
             ("network.psi_baseline", "none"),
             ("replay_buffer.relabel_goals", "0"),

@@ -259,7 +259,7 @@ def early_gap_lines(results) -> list[str]:
         f"`{std}` = features standardised (`feature_scaling.method=standardize`: `||w'||_1`",
         f"0.06, so psi_H gets nearly all of Q's updates; seed 0 on to 100k); `{wl1}` = eq. 8's",
         "features times one factor, `w` divided by it, to `||w'||_1` = 0.2, as the learned",
-        "features (`feature_scaling.weight_l1=0.2`, the constant feature kept).",
+        "features (`feature_scaling.weight_l1=0.2`, the constant feature kept; on to 100k).",
         "",
     ]
     for name in (hown, std, wl1):

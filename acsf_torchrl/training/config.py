@@ -142,11 +142,14 @@ def validate_config(cfg: Any, rules: Iterable[ConfigRule] = TRAIN_CONFIG_RULES) 
         )
     head = OmegaConf.select(cfg, "network.psi_head", default="plain")
     scaling = OmegaConf.select(cfg, "feature_scaling.method", default="none")
-    if head != "plain" and (features not in BASELINE_FEATURES or scaling != "none"):
+    weight_l1 = OmegaConf.select(cfg, "feature_scaling.weight_l1", default=None)
+    raw = scaling == "none" and weight_l1 is None
+    if head != "plain" and (features not in BASELINE_FEATURES or not raw):
         raise ValueError(
             f"network.psi_head={head} reads the loss's w(g) in closed form: it needs features in "
-            f"{BASELINE_FEATURES} and feature_scaling.method=none, got features={features!r}, "
-            f"feature_scaling.method={scaling!r}."
+            f"{BASELINE_FEATURES}, feature_scaling.method=none and feature_scaling.weight_l1=null, "
+            f"got features={features!r}, feature_scaling.method={scaling!r}, "
+            f"feature_scaling.weight_l1={weight_l1!r}."
         )
     if OmegaConf.select(cfg, "features_residual"):
         features = OmegaConf.select(cfg, "features")

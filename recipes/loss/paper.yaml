@@ -11,5 +11,6 @@ network:
   standardize_inputs: false
 feature_scaling:
   method: none
+  weight_l1: null
 replay_buffer:
   relabel_goals: 0.0        # the paper relabels no goals

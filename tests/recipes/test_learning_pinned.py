@@ -44,6 +44,7 @@ def run_dir(request, tmp_path_factory) -> Path:
         "replay_buffer.batches_per_call=1",
         "network.standardize_inputs=false",
         "feature_scaling.method=none",
+        "feature_scaling.weight_l1=null",
         "optim.tau=0.005",
         "network.psi_baseline=none",
         "loss.psi_loss=task_metric",

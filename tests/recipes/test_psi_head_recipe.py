@@ -58,6 +58,14 @@ class TestPsiHeadRecipe:
                 },
                 r"feature_scaling\.method=none.*'standardize'",
             ),
+            (
+                {
+                    "network": {"psi_head": "goal_centred"},
+                    "features": "handcrafted",
+                    "feature_scaling": {"method": "none", "weight_l1": 0.2},
+                },
+                r"feature_scaling\.weight_l1=null.*feature_scaling\.weight_l1=0\.2",
+            ),
         ],
     )
     def test_refused_where_it_cannot_read_w(self, overrides, message):
