@@ -57,6 +57,7 @@ from learning_targets import at_least, targets
 from learning_variants import (
     RECIPE_FIGURE,
     early_gap_lines,
+    extra_seed_lines,
     input_lines,
     recipe_ablation_lines,
     recipe_ablation_names,
@@ -306,6 +307,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
     ablation_figure = figures["recipe_ablation"]
     lines += recipe_ablation_lines(results, report_frames, ablation_figure and ablation_figure.name)
     lines += early_gap_lines(results)
+    lines += extra_seed_lines(results)
     lines += ["## Multi-goal reacher: the paper's critic (ACSF) vs SAC", ""]
     if figures["main"]:
         lines += ["![reacher learning curves](learning_reacher.png)", ""]

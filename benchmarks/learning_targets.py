@@ -12,6 +12,8 @@ from learning_tables import mean_at
 # success means over seeds are sums of 1/(12 k)ths (k poses per goal): ties come out of another
 # summation order a few ulps apart, and are ties
 TIE = 1e-9
+#: the seeds the targets are judged on (the issue's 3); more seeds of a method show in its tables
+TARGET_SEEDS = (0, 1, 2)
 
 
 def at_least(a: float, b: float) -> bool:
@@ -38,7 +40,9 @@ def _below(results, acsf: str, sac: str, f: int, a: float, b: float) -> str:
 
 
 def targets(results, acsf: str, sac: str, learned: tuple[str, ...]) -> list[str]:
-    """The default's targets (mean success over seeds), each met or missed, with its numbers."""
+    """The default's targets (mean success over :data:`TARGET_SEEDS`), each met or missed, with
+    its numbers."""
+    results = {n: {s: r for s, r in v.items() if s in TARGET_SEEDS} for n, v in results.items()}
 
     def at(name, frames, split):
         return mean_at(results, name, frames, split)

@@ -39,8 +39,8 @@ from learning_plan import (
     SAC_LN_STDIN_POSES,
     SAC_LN_STDIN_TAU,
 )
-from learning_tables import tables
-from learning_targets import targets
+from learning_tables import mean_at, tables
+from learning_targets import TARGET_SEEDS, gap_in_se, targets
 
 
 def speed_settings_lines(results, report_frames: list[int]) -> list[str]:
@@ -266,3 +266,33 @@ def early_gap_lines(results) -> list[str]:
         if results.get(name):
             lines += _block(results, f"Targets of `{name}` against `{sac}`:", name, sac)
     return lines + tables(results, [default, sac, online, hown, std, wl1], EARLY_FRAMES)
+
+
+def extra_seed_lines(results) -> list[str]:
+    """The section on seeds 3-4 of the default, the rescaling and their SAC to 30k (stage 34),
+    once one ran: each evaluation's gap on all seeds (the targets above read seeds 0-2)."""
+    default, sac, wl1 = RECIPE_DEFAULT.name, RECIPE_SAC.name, RECIPE_SCREENS[2].name
+    if not any(s > max(TARGET_SEEDS) for n in (default, sac, wl1) for s in results.get(n, {})):
+        return []
+    lines = [
+        "### Seeds 3-4 to 30k (stage 34)",
+        "",
+        f"On 3 seeds the gaps of `{default}` and `{wl1}` to `{sac}` from 10k to 30k are",
+        "within 1.8 standard errors: seeds 3 and 4 of all three, to 30k (from 35k all three",
+        "hold 1.00 on seeds 0-2), tell a gap from noise. Each evaluation on every seed run",
+        "(n in the tables; the targets above read seeds 0-2):",
+        "",
+    ]
+    for name in (default, wl1):
+        cells = []
+        for f in EARLY_FRAMES[1:-1]:
+            (a, na), (b, nb) = mean_at(results, name, f, "test"), mean_at(results, sac, f, "test")
+            if a is None or b is None:
+                continue
+            gap = gap_in_se(results, name, sac, f)
+            cells.append(
+                f"{f // 1000}k {a:.2f} (n={na}) vs {b:.2f} (n={nb})"
+                + ("" if gap is None else f", {gap:+.1f} SE")
+            )
+        lines.append(f"- `{name}` against `{sac}`, held-out: " + "; ".join(cells) + ".")
+    return [*lines, "", *tables(results, [default, sac, wl1], EARLY_FRAMES[:-1])]
