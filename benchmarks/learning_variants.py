@@ -275,12 +275,12 @@ def extra_seed_lines(results) -> list[str]:
     if not any(s > max(TARGET_SEEDS) for n in (default, sac, wl1) for s in results.get(n, {})):
         return []
     lines = [
-        "### Seeds 3-4 to 30k (stage 34)",
+        "### More seeds to 30k (stage 34)",
         "",
         f"On 3 seeds the gaps of `{default}` and `{wl1}` to `{sac}` from 10k to 30k are",
         "within 1.8 standard errors: seeds 3 and 4 of all three, to 30k (from 35k all three",
-        "hold 1.00 on seeds 0-2), tell a gap from noise. Each evaluation on every seed run",
-        "(n in the tables; the targets above read seeds 0-2):",
+        "hold 1.00 on seeds 0-2), tell a gap from noise (the Status table says which ran).",
+        "Each evaluation on every seed run (n in the tables; the targets above read seeds 0-2):",
         "",
     ]
     for name in (default, wl1):

@@ -58,3 +58,21 @@ def test_inputs_section_sets_the_defaults_beside_the_faster_target_sac_once_it_r
     # the default is below this SAC at every evaluation: the block says so
     assert "held-out success >= `sac_ln_stdin_tau`'s at every evaluation" in block
     assert "**missed**" in block.split("\n\n")[1]
+
+
+def test_seeds_past_the_targets_show_in_their_own_section_and_not_in_the_targets():
+    default, sac = learning_plan.RECIPE_DEFAULT.name, learning_plan.RECIPE_SAC.name
+    results = {default: {s: rows(0.5) for s in (0, 1, 2)}, sac: {s: rows(0.5) for s in (0, 1, 2)}}
+    assert learning_variants.extra_seed_lines(results) == []
+    results[default][3] = rows(0.0)
+    text = "\n".join(learning_variants.extra_seed_lines(results))
+    assert text.startswith("### More seeds to 30k")
+    assert f"`{default}` against `{sac}`, held-out: 10k 0.38 (n=4) vs 0.50 (n=3)" in text
+    assert f"| {default} | 4 (0,1,2,3) |" in text
+    # the targets read seeds 0-2 only: there the default ties SAC at every evaluation
+    held_out = next(
+        line
+        for line in learning_variants.targets(results, default, sac, ())
+        if line.startswith("- held-out success >=")
+    )
+    assert "below at none" in held_out
