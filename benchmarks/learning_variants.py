@@ -285,7 +285,7 @@ def extra_seed_lines(results) -> list[str]:
     ]
     for name in (default, wl1):
         cells = []
-        for f in EARLY_FRAMES[1:-1]:
+        for f in range(10_000, 30_001, 5_000):
             (a, na), (b, nb) = mean_at(results, name, f, "test"), mean_at(results, sac, f, "test")
             if a is None or b is None:
                 continue
@@ -295,4 +295,4 @@ def extra_seed_lines(results) -> list[str]:
                 + ("" if gap is None else f", {gap:+.1f} SE")
             )
         lines.append(f"- `{name}` against `{sac}`, held-out: " + "; ".join(cells) + ".")
-    return [*lines, "", *tables(results, [default, sac, wl1], EARLY_FRAMES[:-1])]
+    return [*lines, "", *tables(results, [default, sac, wl1], list(range(5_000, 30_001, 5_000)))]
