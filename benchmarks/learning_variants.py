@@ -237,6 +237,8 @@ def recipe_ablation_lines(
 
 
 EARLY_FRAMES = [5_000, 10_000, 15_000, 20_000, 30_000, 40_000]
+#: stage 34's evaluations: every one its extra seeds reach
+EXTRA_SEED_FRAMES = list(range(5_000, 30_001, 5_000))
 
 
 def early_gap_lines(results) -> list[str]:
@@ -285,7 +287,7 @@ def extra_seed_lines(results) -> list[str]:
     ]
     for name in (default, wl1):
         cells = []
-        for f in range(10_000, 30_001, 5_000):
+        for f in EXTRA_SEED_FRAMES[1:]:  # the targets' evaluations start at 10k
             (a, na), (b, nb) = mean_at(results, name, f, "test"), mean_at(results, sac, f, "test")
             if a is None or b is None:
                 continue
@@ -295,4 +297,4 @@ def extra_seed_lines(results) -> list[str]:
                 + ("" if gap is None else f", {gap:+.1f} SE")
             )
         lines.append(f"- `{name}` against `{sac}`, held-out: " + "; ".join(cells) + ".")
-    return [*lines, "", *tables(results, [default, sac, wl1], list(range(5_000, 30_001, 5_000)))]
+    return [*lines, "", *tables(results, [default, sac, wl1], EXTRA_SEED_FRAMES)]

@@ -195,5 +195,5 @@ def feature_scaler(
     goals = TensorDict({w.in_keys[0]: setup.train_goals.cpu()}, [len(setup.train_goals)])
     with torch.no_grad():
         weights = on_device(w, torch.device("cpu"))(goals).get(w.out_keys[0])
-    l1 = scaler.standardize_weights(weights)
-    return scaler.rescaled(float(l1.abs().sum(-1).mean()) / weight_l1)
+    mean_l1 = scaler.standardize_weights(weights).abs().sum(-1).mean()
+    return scaler.rescaled(float(mean_l1) / weight_l1)
