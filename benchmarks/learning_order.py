@@ -179,6 +179,6 @@ def plan() -> list[lp.Run]:
     runs += [lp.Run(lp.RECIPE_LEARNED[0], 2, 100_000)]
     # stage 34: the gaps left from 10k to 30k are within 1.8 standard errors on 3 seeds: seeds
     # 3-4 of the default, the rescaling and their SAC to 30k (from 35k all three hold 1.00)
-    trio = (lp.RECIPE_SAC, lp.RECIPE_DEFAULT, lp.RECIPE_WL1)
+    trio = (lp.RECIPE_SAC, lp.RECIPE_RAW, lp.RECIPE_WL1)
     runs += [lp.Run(m, s, 30_000) for s in (3, 4) for m in trio]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place

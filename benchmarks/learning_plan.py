@@ -276,11 +276,11 @@ def _one_change(name: str, setting: str, value: str | None, base=LN_DEFAULT) -> 
     return replace(base, name=name, overrides=(*kept, f"{setting}={value}"))
 
 
-# LN_DEFAULT without LayerNorm in psi and LN_SAC without it in Q: the recipe default since stage 31
+# LN_DEFAULT / LN_SAC without LayerNorm: the recipe's pair of stages 31-34 (eq. 8's raw features)
 _NO_LN = ("network.layer_norm", "false")
 ACSF_HER_NO_LN_POSES = _one_change("acsf_qloss_stdin_goal_base_her_poses3", *_NO_LN)
 SAC_HER_NO_LN_POSES = _one_change("sac_stdin_her_poses3", *_NO_LN, base=LN_SAC)
-RECIPE_DEFAULT, RECIPE_SAC = ACSF_HER_NO_LN_POSES, SAC_HER_NO_LN_POSES
+RECIPE_RAW, RECIPE_SAC = ACSF_HER_NO_LN_POSES, SAC_HER_NO_LN_POSES
 # the learned-feature rows on it: phi regressed online, phi kept fixed
 RECIPE_LEARNED = tuple(
     _one_change(m.name.replace("_ln_", "_"), *_NO_LN, base=m)
@@ -289,13 +289,14 @@ RECIPE_LEARNED = tuple(
 # stage 33: the default's Q = psi_H - psi_||mu||^2 + ... (its w's ||.||_1 1.35 + psi_H's 1: init Q noise
 # 1.6x SAC's); psi_H on its own, features standardised, or w rescaled to the learned w's ||.||_1 0.21
 RECIPE_HOWN, RECIPE_STD, RECIPE_WL1 = RECIPE_SCREENS = tuple(
-    _one_change(n, setting, v, base=RECIPE_DEFAULT)
+    _one_change(n, setting, v, base=RECIPE_RAW)
     for n, setting, v in (
         ("acsf_qloss_hown_stdin_goal_base_her_poses3", "loss.entropy_loss", "own"),
         ("acsf_qloss_stdin_goal_base_her_poses3_std", "feature_scaling.method", "standardize"),
         ("acsf_qloss_stdin_goal_base_her_poses3_wl02", "feature_scaling.weight_l1", "0.2"),
     )
 )
+RECIPE_DEFAULT = RECIPE_WL1  # since stage 35: feature_scaling.weight_l1=auto is 0.2 here
 # what each part of LN_DEFAULT contributes (1 seed; its task-metric change is ACSF_HER_POSES)
 RECIPE_ABLATIONS = (
     _one_change("acsf_perfeature_ln_stdin_goal_base_her_poses3", "loss.psi_loss", "per_feature"),
@@ -306,8 +307,7 @@ RECIPE_ABLATIONS = (
         "acsf_qloss_ln_stdin_goal_base_her_poses3_std", "feature_scaling.method", "standardize"
     ),
 )
-# Fig. 7 with the reacher default's standardised inputs: the best Meta-World ACSF (the residual
-# feature) and SAC, both reading standardised inputs
+# Fig. 7 on standardised inputs: the best Meta-World ACSF (the residual feature) and SAC
 MW_ACSF_RESIDUAL_STDIN = learned_metric_acsf(
     "mw_acsf_residual_metric_ln_stdin",
     "metaworld_large",

@@ -41,6 +41,7 @@ from learning_plan import (
     MW_SAC_TANH,
     MW_SPLITS,
     RECIPE_DEFAULT,
+    RECIPE_RAW,
     RECIPE_SAC,
     REPORT_FRAMES,
     SAC,
@@ -350,6 +351,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
         recipe = [
             RECIPE_DEFAULT,
             RECIPE_SAC,
+            RECIPE_RAW,
             LN_DEFAULT,
             LN_SAC,
             ACSF_STDIN_GOAL_BASE,

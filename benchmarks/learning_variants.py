@@ -28,6 +28,7 @@ from learning_plan import (
     RECIPE_ABLATIONS,
     RECIPE_DEFAULT,
     RECIPE_LEARNED,
+    RECIPE_RAW,
     RECIPE_SAC,
     RECIPE_SCREENS,
     SAC_HER_NO_LN_POSES,
@@ -71,14 +72,8 @@ def speed_settings_lines(results, report_frames: list[int]) -> list[str]:
     return lines + tables(results, names, report_frames)
 
 
-#: the curves of the recipe default's figure: it, its SAC, the pair before it, learned features
-RECIPE_FIGURE = (
-    RECIPE_DEFAULT,
-    RECIPE_SAC,
-    LN_DEFAULT,
-    LN_SAC,
-    ACSF_LEARNED_ONLINE_HER_QLOSS_POSES,
-)
+#: the curves of the recipe default's figure: it, its SAC, the default before it, learned features
+RECIPE_FIGURE = (RECIPE_DEFAULT, RECIPE_SAC, RECIPE_RAW, ACSF_LEARNED_ONLINE_HER_QLOSS_POSES)
 
 
 def _block(results, title: str, acsf: str, sac: str, learned: tuple[str, ...] = ()) -> list[str]:
@@ -141,11 +136,16 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
         f"with `{LN_SAC.name}` its SAC; `{ACSF_LEARNED_ONLINE_HER_QLOSS_POSES.name}` = the",
         "learned-feature row with phi regressed online (`_online`) on that default's HER and psi",
         f"loss, `{ACSF_LEARNED_HER_QLOSS_POSES.name}` the same with the pretrained phi kept",
-        f"fixed; `{RECIPE_DEFAULT.name}` / `{RECIPE_SAC.name}` = that pair without LayerNorm in",
+        f"fixed; `{RECIPE_RAW.name}` / `{RECIPE_SAC.name}` = that pair without LayerNorm in",
         "the critic (`network.layer_norm=false`, psi's or Q's hidden layers): the recipe default",
-        "since stage 31 (it learned faster than with LayerNorm, section below);",
+        "from stage 31 (it learned faster than with LayerNorm, section below) to stage 34;",
+        f"`{RECIPE_DEFAULT.name}` = that ACSF with eq. 8's features times one factor and `w`",
+        "divided by it, so that the train goals' mean `||w'||_1` is 0.2",
+        "(`feature_scaling.weight_l1=auto`, exact: `phi' . w' = r`): the recipe default since",
+        "stage 35, with the same SAC (why and its screens: the stage 33 and 34 sections);",
         f"`{RECIPE_LEARNED[0].name}` / `{RECIPE_LEARNED[1].name}` = the two learned-feature",
-        "rows on it (phi regressed online / kept fixed, no LayerNorm).",
+        f"rows on `{RECIPE_RAW.name}` (phi regressed online / kept fixed, no LayerNorm, raw; auto",
+        "leaves a regressed phi raw and rescales a fixed one's `||w||_1` of 0.21 to 0.2).",
         "Held-out success from 10 start poses per goal at 100k: `per_goal.md`.",
         "",
         f"Targets of the recipe default `{RECIPE_DEFAULT.name}` against `{RECIPE_SAC.name}`",
@@ -159,6 +159,9 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
     ]
     same = "The same targets of"
     beside = "beside the targets:"
+    acsf = RECIPE_RAW.name
+    title = f"{same} `{acsf}` (the default from stage 31 to stage 34) against `{RECIPE_SAC.name}`:"
+    lines += _block(results, title, acsf, RECIPE_SAC.name, tuple(m.name for m in RECIPE_LEARNED))
     if results.get(RECIPE_DEFAULT.name):  # against SAC with LayerNorm in Q
         acsf, sac = RECIPE_DEFAULT.name, LN_SAC.name
         title = f"`{acsf}` against `{sac}` (SAC with LayerNorm in Q), {beside}"
@@ -196,7 +199,7 @@ def input_lines(results, report_frames: list[int], figure: str | None = None) ->
         for acsf in (ACSF_STDIN_GOAL_BASE.name, ACSF_STDIN_GOAL_BASE_TAU.name):
             lines += _block(results, f"`{acsf}` against `{tau_sac}`, {beside}", acsf, tau_sac)
     lines += [f"![recipe default learning curves]({figure})", ""] if figure else []
-    recipe = (RECIPE_DEFAULT, RECIPE_SAC, *RECIPE_LEARNED)
+    recipe = (RECIPE_DEFAULT, RECIPE_SAC, RECIPE_RAW, *RECIPE_LEARNED)
     names = [m.name for m in (ACSF_DEFAULT, SAC_LN, *INPUT_VARIANTS, *learned, *recipe)]
     return lines + tables(results, names, report_frames)
 
@@ -227,7 +230,7 @@ def recipe_ablation_lines(
         f"`{perfeature}` = the paper's per-feature loss (eq. 12, `loss.psi_loss=per_feature`);",
         f"`{no_her}` = no goal relabelling (`replay_buffer.relabel_goals=0`);",
         f"`{no_ln}` = no LayerNorm in psi (`network.layer_norm=false`), `{SAC_HER_NO_LN_POSES.name}`",
-        "its SAC (none in Q either): the recipe default since stage 31;",
+        "its SAC (none in Q either): the recipe default from stage 31 to stage 34;",
         f"`{no_base}` = psi's MLP alone, not on the goal's baseline (`network.psi_baseline=none`);",
         f"`{std}` = features standardised (`feature_scaling.method=standardize`).",
         "",
@@ -246,7 +249,7 @@ def early_gap_lines(results) -> list[str]:
     if not any(results.get(m.name) for m in RECIPE_SCREENS):
         return []
     hown, std, wl1 = (m.name for m in RECIPE_SCREENS)
-    default, sac, online = RECIPE_DEFAULT.name, RECIPE_SAC.name, RECIPE_LEARNED[0].name
+    default, sac, online = RECIPE_RAW.name, RECIPE_SAC.name, RECIPE_LEARNED[0].name
     lines = [
         "### The default's early held-out gap (stage 33)",
         "",
@@ -261,10 +264,11 @@ def early_gap_lines(results) -> list[str]:
         f"`{std}` = features standardised (`feature_scaling.method=standardize`: `||w'||_1`",
         f"0.06, so psi_H gets nearly all of Q's updates; seed 0 on to 100k); `{wl1}` = eq. 8's",
         "features times one factor, `w` divided by it, to `||w'||_1` = 0.2, as the learned",
-        "features (`feature_scaling.weight_l1=0.2`, the constant feature kept; on to 100k).",
+        "features (`feature_scaling.weight_l1=0.2`, the constant feature kept; on to 100k):",
+        "the recipe default since stage 35 (`weight_l1=auto`), its targets at the top.",
         "",
     ]
-    for name in (hown, std, wl1):
+    for name in (hown, std):
         if results.get(name):
             lines += _block(results, f"Targets of `{name}` against `{sac}`:", name, sac)
     return lines + tables(results, [default, sac, online, hown, std, wl1], EARLY_FRAMES)
@@ -273,7 +277,7 @@ def early_gap_lines(results) -> list[str]:
 def extra_seed_lines(results) -> list[str]:
     """The section on seeds 3-4 of the default, the rescaling and their SAC to 30k (stage 34),
     once one ran: each evaluation's gap on all seeds (the targets above read seeds 0-2)."""
-    default, sac, wl1 = RECIPE_DEFAULT.name, RECIPE_SAC.name, RECIPE_SCREENS[2].name
+    default, sac, wl1 = RECIPE_RAW.name, RECIPE_SAC.name, RECIPE_SCREENS[2].name
     if not any(s > max(TARGET_SEEDS) for n in (default, sac, wl1) for s in results.get(n, {})):
         return []
     lines = [

@@ -34,6 +34,7 @@ network:
 # phi = r have no constant to drop
 feature_scaling:
   method: none
+  weight_l1: null           # phi = r, w = 1 as measured (the reacher's rescaling is unmeasured here)
 # no goal relabelling: HER recomputes a reached goal's reward, and Meta-World's tasks give no
 # goal_reward; psi trained in the task metric, the loss its measured ACSF used
 replay_buffer:

@@ -20,9 +20,11 @@ feature_scaling:            # ACSF only (FeatureStandardizer): phi' = (phi - mea
                             # in closed form, the rest raw; raw where phi or w is trained) | standardize
                             # (that, the rest standardised)
   frames: 2000              # uniformly random transitions the statistics are calibrated on
-  weight_l1: null           # a number: then every kept feature times one factor, w divided by it, so that the
+  weight_l1: auto           # a number: then every kept feature times one factor, w divided by it, so that the
                             # train goals' mean ||w'(g)||_1 is this (how fast Q's reward part learns under Adam:
-                            # FeatureStandardizer.rescaled); with method=none the constant feature too
+                            # FeatureStandardizer.rescaled); with method=none the constant feature too.
+                            # auto: 0.2 with method=none on fixed phi and w (weight_l1_for), else none,
+                            # and on a resume what the run had (older runs: none); null: none
 seed: 0                     # seeds torch, numpy, the envs and the evaluation poses
 device: cpu                 # cpu | cuda | auto (cuda when available): networks, updates, the memory replay;
                             # the training envs step on CPU, the collector moves their data (no GPU here: untested)

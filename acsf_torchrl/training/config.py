@@ -109,8 +109,8 @@ TRAIN_CONFIG_RULES = (
     ConfigRule("feature_scaling.frames", "an integer >= 1", _integer(1)),
     ConfigRule(
         "feature_scaling.weight_l1",
-        "null or a number > 0",
-        _optional(_number(0, math.inf, low_open=True, high_open=True)),
+        "null, auto or a number > 0",
+        lambda v: v == "auto" or _optional(_number(0, math.inf, low_open=True, high_open=True))(v),
     ),
     ConfigRule("logger.exp_name", "a plain name (no path: logs stay in run_dir)", _plain_name),
 )
@@ -143,7 +143,7 @@ def validate_config(cfg: Any, rules: Iterable[ConfigRule] = TRAIN_CONFIG_RULES) 
     head = OmegaConf.select(cfg, "network.psi_head", default="plain")
     scaling = OmegaConf.select(cfg, "feature_scaling.method", default="none")
     weight_l1 = OmegaConf.select(cfg, "feature_scaling.weight_l1", default=None)
-    raw = scaling == "none" and weight_l1 is None
+    raw = scaling == "none" and weight_l1 in (None, "auto")  # auto: raw for these heads
     if head != "plain" and (features not in BASELINE_FEATURES or not raw):
         raise ValueError(
             f"network.psi_head={head} reads the loss's w(g) in closed form: it needs features in "

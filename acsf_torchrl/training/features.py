@@ -22,12 +22,14 @@ from acsf_torchrl.training.collection import on_device
 from acsf_torchrl.training.run_state import load_state
 
 __all__ = [
+    "AUTO_WEIGHT_L1",
     "FEATURE_SCALINGS",
     "feature_scaler",
     "load_features",
     "online_features",
     "pretrain_features",
     "residual_features",
+    "weight_l1_for",
 ]
 
 
@@ -131,6 +133,44 @@ def online_features(
 
 
 FEATURE_SCALINGS = ("standardize", "drop_constant", "none")
+# feature_scaling.weight_l1=auto on eq. 8's raw features: Q's reward part then moves under Adam
+# about as fast as SAC's Q (docs/results/learning.md, "The default's early held-out gap")
+AUTO_WEIGHT_L1 = 0.2
+
+
+def _trains_phi_or_w(setup: TaskSetup) -> bool:
+    return setup.phi is None or setup.task_weights is None or bool(setup.train_task_weights)
+
+
+def weight_l1_for(
+    setting: float | str | None, setup: TaskSetup, *, agent: str, method: str, psi_head: str
+) -> float | None:
+    """What ``feature_scaling.weight_l1`` gives this run (None: no rescaling).
+
+    ``"auto"`` is :data:`AUTO_WEIGHT_L1` where the rescaling was measured and is exact: ACSF
+    with ``method="none"``, phi and w both fixed, the train goals known and a ``"plain"`` psi
+    head (the others read the loss's ``w`` in closed form); else None. A number is kept as it
+    is for ACSF (:func:`feature_scaler` refuses it where it cannot hold); SAC has no features.
+
+    Example:
+        >>> from types import SimpleNamespace
+        >>> fixed = SimpleNamespace(phi=object(), task_weights=object(),
+        ...                         train_task_weights=False, train_goals=object())
+        >>> options = {"method": "none", "psi_head": "plain"}
+        >>> weight_l1_for("auto", fixed, agent="acsf", **options)
+        0.2
+        >>> weight_l1_for("auto", fixed, agent="sac", **options) is None
+        True
+        >>> fixed.train_task_weights = True  # w regressed: no rescaling
+        >>> weight_l1_for("auto", fixed, agent="acsf", **options) is None
+        True
+    """
+    if agent != "acsf":
+        return None
+    if setting != "auto":
+        return setting
+    exact = not _trains_phi_or_w(setup) and setup.train_goals is not None
+    return AUTO_WEIGHT_L1 if exact and method == "none" and psi_head == "plain" else None
 
 
 def feature_scaler(
@@ -161,7 +201,7 @@ def feature_scaler(
         raise ValueError(
             f"unknown feature_scaling.method {method!r}: expected one of {FEATURE_SCALINGS}."
         )
-    trained = setup.phi is None or setup.task_weights is None or setup.train_task_weights
+    trained = _trains_phi_or_w(setup)
     if weight_l1 is None and (method == "none" or (method == "drop_constant" and trained)):
         return None
     if trained:

@@ -56,7 +56,7 @@ from acsf_torchrl.training.config import (
     validate_config,
     write_run_record,
 )
-from acsf_torchrl.training.features import feature_scaler
+from acsf_torchrl.training.features import feature_scaler, weight_l1_for
 from acsf_torchrl.training.relabel import relabelling
 from acsf_torchrl.training.soft_update import FastSoftUpdate
 
@@ -131,7 +131,7 @@ RUN_SETTINGS = (
     "features_checkpoint",
     "features_online",
     "features_residual",
-    "feature_scaling.weight_l1",
+    WEIGHT_L1 := "feature_scaling.weight_l1",
     "env.max_episode_steps",
     "env.frame_skip",
     "env.num_envs",
@@ -204,6 +204,13 @@ def train(
     # --- features (scaled for ACSF unless feature_scaling.method=none)
     phi, task_weights, feature_dim = setup.phi, setup.task_weights, setup.feature_dim
     scaling, scaler = cfg.feature_scaling, None
+    psi_head = cfg.network.get("psi_head", "plain") if agent == "acsf" else "plain"
+    weight_l1 = scaling.get("weight_l1")
+    if weight_l1 == "auto" and found is not None:  # a resume: what auto gave the run it continues
+        weight_l1 = (run_state.load_state(found).get("settings") or {}).get(WEIGHT_L1)
+    weight_l1 = weight_l1_for(
+        weight_l1, setup, agent=agent, method=scaling.method, psi_head=psi_head
+    )
     if agent == "acsf":
         scaler = feature_scaler(
             scaling.method,
@@ -211,7 +218,7 @@ def train(
             frames=scaling.frames,
             seed=cfg.seed,
             checkpoint=found,
-            weight_l1=scaling.get("weight_l1"),
+            weight_l1=weight_l1,
         )
     if scaler is not None:
         phi, task_weights = scaler.features(phi), scaler.task_weights(task_weights)
@@ -237,7 +244,7 @@ def train(
         "entropy_loss": cfg.loss.entropy_loss,
         "layer_norm": cfg.network.layer_norm,
         "psi_baseline": psi_baseline_for(cfg.network.get("psi_baseline"), agent, cfg.features),
-        "psi_head": cfg.network.get("psi_head", "plain") if agent == "acsf" else "plain",
+        "psi_head": psi_head,
         **setup.input_options(cfg.network),
         "alpha_init": cfg.loss.alpha_init,
         "gamma": cfg.optim.gamma,
@@ -296,6 +303,7 @@ def train(
     }
 
     settings = {name: config_value(cfg, name) for name in RUN_SETTINGS}
+    settings[WEIGHT_L1] = weight_l1  # what "auto" gave: checked on a resume
     allowed = list(cfg.resume_allow or [])
     if unknown := sorted(set(allowed) - set(RUN_SETTINGS)):
         raise ValueError(f"resume_allow names {unknown}: expected names in {list(RUN_SETTINGS)}.")

@@ -155,6 +155,7 @@ def test_default_method_is_the_recipe_default():
     from omegaconf import OmegaConf
 
     from acsf_torchrl.training.agent import psi_baseline_for
+    from acsf_torchrl.training.features import AUTO_WEIGHT_L1
 
     cfg = OmegaConf.load(lp.REACHER_RECIPE.with_name("multigoal_reacher.yaml"))
     for override in (*lp.RECIPE_DEFAULT.overrides, *lp.RECIPE_SAC.overrides):
@@ -164,6 +165,8 @@ def test_default_method_is_the_recipe_default():
         default = str(OmegaConf.select(cfg, key)).lower()
         if key == "network.psi_baseline":  # auto: what it gives ACSF on hand-crafted features
             default = psi_baseline_for(default, "acsf", "handcrafted")
+        if key == "feature_scaling.weight_l1" and default == "auto":  # the same: eq. 8 fixed
+            default = str(AUTO_WEIGHT_L1)
         assert default == value, override
     assert "network.standardize_inputs=true" in lp.RECIPE_SAC.overrides  # the same inputs
     # and the paper's critic is what loss=paper gives

@@ -20,7 +20,7 @@ from acsf_torchrl.envs import REACHER_TRAIN_GOALS, make_multigoal_reacher
 from acsf_torchrl.modules import FeatureStandardizer, ReacherL2TaskWeights, ResidualTaskWeights
 from acsf_torchrl.training.agent import make_replay_buffer
 from acsf_torchrl.training.config import validate_config
-from acsf_torchrl.training.features import load_features, pretrain_features
+from acsf_torchrl.training.features import AUTO_WEIGHT_L1, load_features, pretrain_features
 from acsf_torchrl.training.guards import (
     NonFiniteError,
     check_finite,
@@ -30,6 +30,7 @@ from acsf_torchrl.training.guards import (
 from benchmarks.robustness_nan_env import NaNRewardAfter  # the robustness case's broken env
 
 ROOT = Path(__file__).resolve().parents[2]
+WL1 = "feature_scaling.weight_l1"
 
 
 class TestMultiGoalReacherRecipe:
@@ -100,20 +101,28 @@ class TestMultiGoalReacherRecipe:
         assert b["updates"] == a["updates"]
         assert read_rows(cut / "acsf" / "eval.csv")[-1]["frames"] == "600"
 
-    def test_weight_l1_rescales_the_raw_features_and_a_resume_keeps_it(self, tmp_path):
+    def test_the_default_rescales_the_raw_features_and_a_resume_keeps_it(self, tmp_path):
         run_dir = tmp_path / "run"
-        scaled = (*TINY, "feature_scaling.weight_l1=0.25")
-        run_recipe(run_dir, *scaled, "stop_after_frames=300")
+        run_recipe(run_dir, *TINY, "stop_after_frames=300")  # feature_scaling.weight_l1=auto
         state = load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")
+        assert state["settings"][WL1] == AUTO_WEIGHT_L1  # what auto gave
         scaler = FeatureStandardizer.from_state_dict(state["feature_scaler"])
         assert scaler.kept.all() and state["sizes"]["feature_dim"] == 4  # method=none: all kept
         goals = TensorDict({"goal": REACHER_TRAIN_GOALS}, [len(REACHER_TRAIN_GOALS)])
         w = ReacherL2TaskWeights()(goals)["task_weights"]
-        assert scaler.standardize_weights(w).abs().sum(-1).mean().item() == pytest.approx(0.25)
-        bad = run_recipe(run_dir, *TINY, "resume=true", fails=True)  # weight_l1 left out
-        assert "feature_scaling.weight_l1=0.25" in bad.stderr
-        run_recipe(run_dir, *scaled, "resume=true")
+        l1 = scaler.standardize_weights(w).abs().sum(-1).mean().item()
+        assert l1 == pytest.approx(AUTO_WEIGHT_L1)
+        bad = run_recipe(run_dir, *TINY, "resume=true", f"{WL1}=null", fails=True)
+        assert f"{WL1}=0.2" in bad.stderr
+        run_recipe(run_dir, *TINY, "resume=true")  # auto resumes what it gave
         assert load_checkpoint(run_dir / "acsf" / "checkpoint" / "state.pt")["frames"] == 600
+        # a run without rescaling (written before auto, or with null) resumes as it ran
+        raw = tmp_path / "raw"
+        run_recipe(raw, *TINY, f"{WL1}=null", "stop_after_frames=300")
+        run_recipe(raw, *TINY, "resume=true")
+        state = load_checkpoint(raw / "acsf" / "checkpoint" / "state.pt")
+        assert state["frames"] == 600 and "feature_scaler" not in state
+        assert state["settings"][WL1] is None
 
     def test_feature_scaling_is_saved_and_resumed(self, tmp_path):
         run_dir = tmp_path / "run"
@@ -280,7 +289,8 @@ class TestMultiGoalReacherRecipe:
         # the residual is the stored goal's: the default's HER would relabel it away
         with_her = run_recipe(tmp_path / "her", *short, "features_residual=true", fails=True)
         assert "replay_buffer.relabel_goals=0, got" in with_her.stderr
-        short = (*short, "replay_buffer.relabel_goals=0")
+        # raw features (weight_l1=auto rescales frozen ones): the replay's phi is ResidualFeatures'
+        short = (*short, "replay_buffer.relabel_goals=0", "feature_scaling.weight_l1=null")
         run_recipe(run_dir, *short, "features_residual=true")
         found = run_dir / "acsf" / "checkpoint"
         assert load_checkpoint(found / "state.pt")["sizes"]["feature_dim"] == 8 + 1

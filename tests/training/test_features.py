@@ -9,7 +9,7 @@ from tensordict import TensorDict
 from acsf_torchrl.envs import make_multigoal_reacher
 from acsf_torchrl.modules import ReacherL2Features, ReacherL2TaskWeights
 from acsf_torchrl.training.agent import TaskSetup
-from acsf_torchrl.training.features import feature_scaler
+from acsf_torchrl.training.features import AUTO_WEIGHT_L1, feature_scaler, weight_l1_for
 
 
 def reacher_setup() -> TaskSetup:
@@ -95,3 +95,19 @@ def test_weight_l1_needs_fixed_phi_and_w_and_the_train_goals():
     setup.train_goals, setup.train_task_weights = torch.zeros(1, 2), True
     with pytest.raises(ValueError, match=r"method=none with weight_l1=0\.2 needs fixed phi and w"):
         feature_scaler("none", setup, **kwargs)
+
+
+def test_weight_l1_auto_rescales_only_where_it_was_measured_and_is_exact():
+    setup = reacher_setup()
+    setup.train_goals = torch.zeros(1, 2)
+    plain = {"agent": "acsf", "method": "none", "psi_head": "plain"}
+    assert weight_l1_for("auto", setup, **plain) == AUTO_WEIGHT_L1
+    assert weight_l1_for(None, setup, **plain) is None
+    assert weight_l1_for(0.5, setup, **plain) == 0.5
+    for change in ({"agent": "sac"}, {"method": "standardize"}, {"psi_head": "goal_centred"}):
+        assert weight_l1_for("auto", setup, **{**plain, **change}) is None, change
+    assert weight_l1_for(0.5, setup, **{**plain, "agent": "sac"}) is None  # SAC has no features
+    setup.train_task_weights = True  # w regressed: the rescaling would not stay exact
+    assert weight_l1_for("auto", setup, **plain) is None
+    setup.train_task_weights, setup.train_goals = False, None
+    assert weight_l1_for("auto", setup, **plain) is None
