@@ -2,13 +2,16 @@
 
 Episode ``i`` starts from ``env.set_seed(seed + i)``, so two policies (or two points of one
 learning curve) evaluated with the same seed start from the same states and differ by their
-actions only. The training recipes, the transfer recipes and
+actions only. A batched env (``batch_size=[N]``, with a ``seed_each`` method such as
+:meth:`~acsf_torchrl.envs.reacher.MultiGoalReacherEnv.seed_each`) runs N of those episodes at
+once, from the same starts: the policy acts on N states per call, so its actions match the
+one-by-one run's up to float rounding (tests/test_evaluation.py measures how close). The training recipes, the transfer recipes and
 :func:`~acsf_torchrl.transfer.zero_shot_transfer` all evaluate with :func:`evaluate_episodes`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -38,6 +41,44 @@ def _episode_starts(
     return [TensorDict({keys.GOAL: goal})] * num_episodes
 
 
+def _one_by_one(env, policy, starts, max_steps: int, seed: int) -> Iterator[TensorDictBase]:
+    for i, start in enumerate(starts):
+        env.set_seed(seed + i)
+        if start is None:
+            start = env.reset()
+        else:
+            start = env.reset(start.clone().to(env.device), set_state=True)
+        yield env.rollout(max_steps, policy, auto_reset=False, tensordict=start)
+
+
+def _batched(env, policy, starts, max_steps: int, seed: int) -> Iterator[TensorDictBase]:
+    seed_each = getattr(env, "seed_each", None)
+    if len(env.batch_size) != 1 or seed_each is None:
+        raise TypeError(
+            f"evaluate_episodes got an env of batch_size {list(env.batch_size)}: expected an "
+            "unbatched env, or one of batch_size [N] with a seed_each(seeds) method (one seeded "
+            "RNG per env, MultiGoalReacherEnv's)."
+        )
+    n = env.batch_size[0]
+    for first in range(0, len(starts), n):
+        chunk = starts[first : first + n]
+        seed_each([seed + first + j for j in range(n)])  # the last chunk padded with its last
+        if chunk[0] is None:  # _episode_starts: all None or none
+            start = env.reset()
+        else:
+            padded = [*chunk, *[chunk[-1]] * (n - len(chunk))]
+            start = torch.stack([s.clone() for s in padded]).to(env.device)
+            start = env.reset(start, set_state=True)
+        rollout = env.rollout(max_steps, policy, auto_reset=False, tensordict=start)
+        ends = rollout.get(("next", "done"))[:, -1].reshape(n)
+        if ends.any() and not ends.all():  # the rollout stops at the first end
+            raise ValueError(
+                "a batched evaluation's episodes ended at different steps: a batched env runs "
+                "episodes of one length only (a time limit); evaluate on an unbatched env."
+            )
+        yield from rollout[: len(chunk)].unbind(0)
+
+
 @torch.no_grad()
 def evaluate_episodes(
     env: EnvBase,
@@ -54,7 +95,9 @@ def evaluate_episodes(
     """Mean return (success, final distance) of ``policy`` over seeded deterministic episodes.
 
     Args:
-        env: the task's env.
+        env: the task's env: unbatched, or batched (``batch_size=[N]``) with a
+            ``seed_each(seeds)`` method, which then runs N episodes at a time (the last group
+            padded) from the starts they have one by one; its episodes must all end together.
         policy: the policy to evaluate; it acts deterministically (its mode).
 
     Keyword Args:
@@ -86,14 +129,10 @@ def evaluate_episodes(
         (['return', 'success'], True)
     """
     returns, successes, distances = [], [], []
+    starts = _episode_starts(goals, goal, num_episodes)
+    episodes = _one_by_one if env.batch_size == torch.Size([]) else _batched
     with set_exploration_type(ExplorationType.DETERMINISTIC):
-        for i, start in enumerate(_episode_starts(goals, goal, num_episodes)):
-            env.set_seed(seed + i)
-            if start is None:
-                start = env.reset()
-            else:
-                start = env.reset(start.clone().to(env.device), set_state=True)
-            rollout = env.rollout(max_steps, policy, auto_reset=False, tensordict=start)
+        for rollout in episodes(env, policy, starts, max_steps, seed):
             returns.append(rollout.get(keys.NEXT_REWARD).sum().item())
             if success_fn is not None:
                 successes.append(float(success_fn(rollout)))

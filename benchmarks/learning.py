@@ -100,7 +100,7 @@ def command(run: Run, *, resume: bool) -> list[str]:
     # network inputs and features (the recipe's default standardises the inputs: the *_stdin
     # rows; eq. 8 rescaled: the *_wl02 rows), tau 0.005, psi without a baseline and no goal
     # relabelling, whatever the recipe's default (the *_tau, *_base and *_relabel / *_her rows;
-    # every ACSF row names its psi_loss)
+    # every ACSF row names its psi_loss), and evaluated one episode after another
     recorded = [
         f"{name}={value}"
         for name, value in (
@@ -110,6 +110,7 @@ def command(run: Run, *, resume: bool) -> list[str]:
             ("network.standardize_inputs", "false"),
             ("feature_scaling.method", "none"),
             ("feature_scaling.weight_l1", "null"),
+            ("eval.batched", "false"),
             ("optim.tau", "0.005"),
             ("network.psi_baseline", "none"),
             ("replay_buffer.relabel_goals", "0"),

@@ -88,13 +88,18 @@ def reacher_setup(cfg: DictConfig, device: torch.device) -> TaskSetup:
             frame_skip=cfg.env.frame_skip,
         )
 
-    eval_envs = {split: make_env(split, None) for split in ("train", "test")}
     poses = cfg.eval.get("episodes_per_goal", 1)  # checked by validate_config
     # the goals tiled, not interleaved: episode i is goal i % N from seed + i, so the first N
     # episodes are the one-pose evaluation's and more poses only add episodes after them
     eval_goals = {
         split: goals.repeat(poses, 1)
         for split, goals in (("train", REACHER_TRAIN_GOALS), ("test", REACHER_TEST_GOALS))
+    }
+    # eval.batched: all of a split's episodes in one batched env, from the same seeded starts
+    batched = cfg.eval.get("batched", False)
+    eval_envs = {
+        split: make_env(split, None, len(goals) if batched else None)
+        for split, goals in eval_goals.items()
     }
 
     def evaluate(actor) -> dict[str, dict[str, float]]:

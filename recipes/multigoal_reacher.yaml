@@ -123,6 +123,9 @@ eval:
   seed: 1000                # seed of the first evaluation pose: pose j of goal i (of N) is seed + j N + i
   episodes_per_goal: 1      # start poses per goal and evaluation (1: one episode per goal; more: the same
                             # first pose and more after it, a finer curve; training is unchanged)
+  batched: true             # a split's episodes stepped together in one batched env, each from the start
+                            # it has one by one (the actor's actions equal up to float rounding); false:
+                            # one episode after another, as every benchmark row ran (the reacher only)
 
 checkpoint:
   every_frames: 10000       # write run_dir/<agent>/checkpoint every this many frames (and at the end); at a

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 import torch
+from torchrl.testing.mocking_classes import MockBatchedLockedEnv
 
 from acsf_torchrl import keys
 from acsf_torchrl.envs import REACHER_TEST_GOALS, make_multigoal_reacher
@@ -67,3 +68,24 @@ class TestEvaluateEpisodes:
             )
         with pytest.raises(ValueError, match="num_episodes"):
             evaluate_episodes(env, actor, max_steps=5, seed=0)
+
+    @pytest.mark.parametrize("num_envs", [2, 4])  # 4: the last of two groups padded
+    def test_a_batched_env_runs_the_same_seeded_episodes_at_once(self, env_and_actor, num_envs):
+        env, actor = env_and_actor
+        batched = make_multigoal_reacher("test", num_envs=num_envs, max_episode_steps=10)
+        options = {"goals": REACHER_TEST_GOALS[:6], "max_steps": 10, "seed": 3}
+        start = {"distance_fn": lambda r: (r["observation"][0, -2:] - r["goal"][0]).norm()}
+        # the same start states, exactly; the actions equal up to the batched matmul's rounding
+        starts = (evaluate_episodes(e, actor, **options, **start) for e in (env, batched))
+        assert next(starts)["final_distance"] == next(starts)["final_distance"]
+        one, together = (
+            evaluate_episodes(e, actor, **options, success_fn=success) for e in (env, batched)
+        )
+        assert together["success"] == one["success"]
+        assert together["return"] == pytest.approx(one["return"], rel=1e-5)
+
+    def test_a_batched_env_without_seeds_per_env_is_refused(self, env_and_actor):
+        _, actor = env_and_actor
+        batched = MockBatchedLockedEnv(batch_size=torch.Size([2]))
+        with pytest.raises(TypeError, match=r"batch_size \[2\].*seed_each"):
+            evaluate_episodes(batched, actor, num_episodes=2, max_steps=3, seed=0)

@@ -179,6 +179,7 @@ class MultiGoalReacherEnv(EnvBase):
         self._finger_id = self.physics.model.name2id("finger", "geom")
         self._rng = np.random.RandomState(seed)
         self._rng_at_reset = self._rng.get_state()
+        self._env_rngs: list[np.random.RandomState] | None = None  # seed_each's, one per env
         self._goal = self.goals[:1].expand(n, 2).clone()  # [n, 2]
         self._steps = np.zeros(n, dtype=np.int64)
         self._state = np.zeros((n, 6))
@@ -259,13 +260,14 @@ class MultiGoalReacherEnv(EnvBase):
                 )
             goal = goal.expand(n, 2)
         for i in envs:
+            rng = self._rng if self._env_rngs is None else self._env_rngs[i]
             if goal is not None:
                 self._goal[i] = goal[i]
             else:
-                self._goal[i] = self.goals[self._rng.randint(len(self.goals))]
+                self._goal[i] = self.goals[rng.randint(len(self.goals))]
             physics = self._physics[i]
             with physics.reset_context():
-                randomizers.randomize_limited_and_rotational_joints(physics, self._rng)
+                randomizers.randomize_limited_and_rotational_joints(physics, rng)
                 physics.named.model.geom_pos["target", "x"] = float(self._goal[i, 0])
                 physics.named.model.geom_pos["target", "y"] = float(self._goal[i, 1])
             self._steps[i] = 0
@@ -297,6 +299,33 @@ class MultiGoalReacherEnv(EnvBase):
     def _set_seed(self, seed: int | None) -> None:
         self._rng = np.random.RandomState(seed)
         self._rng_at_reset = self._rng.get_state()
+        self._env_rngs = None
+
+    def seed_each(self, seeds: Sequence[int]) -> None:
+        """Gives env ``i`` of the batch its own RNG, seeded with ``seeds[i]``.
+
+        From then on env ``i`` draws its goals (those a reset does not give) and poses as an
+        unbatched env seeded with ``seeds[i]`` would, so N seeded episodes run as one batch
+        start from the states they start from one by one (``evaluate_episodes`` on a batched
+        env). :meth:`set_seed` gives the batch one RNG again.
+
+        Examples:
+            >>> one = MultiGoalReacherEnv(REACHER_TRAIN_GOALS)
+            >>> starts = []
+            >>> for seed in (3, 4):
+            ...     _ = one.set_seed(seed)
+            ...     starts.append(one.reset()["observation"])
+            >>> batch = MultiGoalReacherEnv(REACHER_TRAIN_GOALS, num_envs=2)
+            >>> batch.seed_each([3, 4])
+            >>> torch.equal(batch.reset()["observation"], torch.stack(starts))
+            True
+        """
+        if len(seeds) != len(self._physics):
+            raise ValueError(
+                f"seed_each got {len(seeds)} seeds for {len(self._physics)} envs: expected one "
+                "per env."
+            )
+        self._env_rngs = [np.random.RandomState(seed) for seed in seeds]
 
     def get_rng_state(self) -> dict[str, Any]:
         """The goal / pose RNG as it was before the last reset drew the current episode.

@@ -70,6 +70,7 @@ TRAIN_CONFIG_RULES = (
     ConfigRule("collector.backend", f"one of {BACKENDS}", lambda v: v in BACKENDS),
     ConfigRule("eval.every_frames", "an integer >= 1", _integer(1)),
     ConfigRule("eval.episodes_per_goal", "an integer >= 1", _integer(1)),
+    ConfigRule("eval.batched", "true or false", lambda v: isinstance(v, bool)),
     ConfigRule("eval.episodes_per_task", "an integer >= 1", _integer(1)),
     ConfigRule("checkpoint.every_frames", "an integer >= 1", _integer(1)),
     ConfigRule("replay_buffer.size", "an integer >= 1", _integer(1)),

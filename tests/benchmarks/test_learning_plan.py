@@ -85,6 +85,7 @@ class TestPlan:
             fused = "true" if run.method.name.endswith(("_fused", "_fastloop")) else "false"
             per_call = "64" if run.method.name.endswith("_fastloop") else "1"
             assert [c for c in cmd if "deactivate_vmap" in c] == ["loss.deactivate_vmap=false"]
+            assert [c for c in cmd if c.startswith("eval.batched")] == ["eval.batched=false"]
             assert [c for c in cmd if "optim.fused" in c] == [f"optim.fused={fused}"]
             assert [c for c in cmd if "batches_per_call" in c] == [
                 f"replay_buffer.batches_per_call={per_call}"

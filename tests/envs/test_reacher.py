@@ -201,6 +201,19 @@ class TestBatchedReacher:
         with pytest.raises(ValueError, match="6 goals for 2 envs"):
             env.reset(TensorDict(goal=torch.full((2, 3, 2), 0.1), batch_size=[2]), set_state=True)
 
+    def test_seed_each_draws_what_unbatched_envs_with_those_seeds_draw(self):
+        batch = make_multigoal_reacher(num_envs=3, seed=0)
+        batch.seed_each([5, 6, 7])
+        drawn = batch.reset()  # goals too: none given
+        for i, seed in enumerate((5, 6, 7)):
+            one = make_multigoal_reacher(seed=seed).reset()
+            assert torch.equal(drawn["goal"][i], one["goal"])
+            assert torch.equal(drawn["observation"][i], one["observation"])
+        batch.set_seed(5)  # one RNG for the batch again: env 1 no longer starts as seed 6
+        assert not torch.equal(batch.reset()["observation"][1], drawn["observation"][1])
+        with pytest.raises(ValueError, match="2 seeds for 3 envs"):
+            batch.seed_each([1, 2])
+
     @pytest.mark.parametrize("num_envs", [0, -1, True])
     def test_bad_num_envs(self, num_envs):
         with pytest.raises(ValueError, match=f"num_envs.*{num_envs!r}"):

@@ -33,8 +33,8 @@ PINNED = json.loads(Path(__file__).with_name("pinned_learning.json").read_text()
 @pytest.fixture(
     scope="module",
     params=[
-        ["loss.deactivate_vmap=false", "optim.fused=false"],
-        [],
+        ["loss.deactivate_vmap=false", "optim.fused=false", "eval.batched=false"],
+        [],  # the episodes evaluated at once too (eval.batched): the same rows, rounding aside
     ],
     ids=["recorded", "defaults"],
 )
