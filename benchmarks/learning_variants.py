@@ -290,7 +290,7 @@ def extra_seed_lines(results) -> list[str]:
         "",
     ]
     for name in (default, wl1):
-        cells = []
+        cells, below = [], []
         for f in EXTRA_SEED_FRAMES[1:]:  # the targets' evaluations start at 10k
             (a, na), (b, nb) = mean_at(results, name, f, "test"), mean_at(results, sac, f, "test")
             if a is None or b is None:
@@ -300,5 +300,11 @@ def extra_seed_lines(results) -> list[str]:
                 f"{f // 1000}k {a:.2f} (n={na}) vs {b:.2f} (n={nb})"
                 + ("" if gap is None else f", {gap:+.1f} SE")
             )
-        lines.append(f"- `{name}` against `{sac}`, held-out: " + "; ".join(cells) + ".")
+            below += [f"{f // 1000}k"] if a < b else []
+        if not cells:
+            continue
+        verdict = f"below at {', '.join(below)}" if below else "at or above at every one"
+        lines.append(
+            f"- `{name}` against `{sac}`, held-out: " + "; ".join(cells) + f" ({verdict})."
+        )
     return [*lines, "", *tables(results, [default, sac, wl1], EXTRA_SEED_FRAMES)]

@@ -68,6 +68,7 @@ def test_seeds_past_the_targets_show_in_their_own_section_and_not_in_the_targets
     text = "\n".join(learning_variants.extra_seed_lines(results))
     assert text.startswith("### More seeds to 30k")
     assert f"`{default}` against `{sac}`, held-out: 10k 0.38 (n=4) vs 0.50 (n=3)" in text
+    assert "(below at 10k, 20k, 30k)." in text
     assert f"| {default} | 4 (0,1,2,3) |" in text
     # the targets read seeds 0-2 only: there the default ties SAC at every evaluation
     held_out = next(
