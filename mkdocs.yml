@@ -107,6 +107,7 @@ nav:
       - "HalfCheetah: one agent over w": results/halfcheetah.md
       - Robustness: results/robustness.md
       - Throughput: results/throughput.md
+      - "Evaluation: batched vs one by one": results/evaluation_speed.md
       - "Profile of one iteration": results/profile.md
   - Layout: layout.md
   - API reference:
