@@ -10,7 +10,7 @@ from recipe_runner import TINY, run_recipe
 
 from acsf_torchrl.checkpoint import load_checkpoint
 from acsf_torchrl.envs import make_multigoal_reacher
-from acsf_torchrl.modules import ReacherL2Features, ReacherL2TaskWeights
+from acsf_torchrl.modules import FeatureStandardizer, ReacherL2Features, ReacherL2TaskWeights
 from acsf_torchrl.modules.psi_baseline import BaselinedMLP
 from acsf_torchrl.training.agent import psi_baseline_for
 from acsf_torchrl.training.config import validate_config
@@ -47,8 +47,13 @@ class TestPsiBaselineRecipe:
         for name, value in last["loss"].items():
             assert torch.equal(loss.state_dict()[name], value), name
         weight = loss.psi_network_params.get(("module", "baseline", "weight"))[0]
-        # the default's raw eq. 8 features (the constant kept): 1 / (1 - 0.99) each, psi_H's 0
-        assert weight.shape == (4, 5) and weight[:, :4].diag().tolist() == [100.0] * 4
+        # eq. 8's features (the constant kept) times the default's one factor (weight_l1=auto):
+        # 1 / (1 - 0.99) / scale each, psi_H's 0
+        scale = FeatureStandardizer.from_state_dict(last["feature_scaler"]).scale
+        # one factor for all four, phi scaled up (||w||_1 1.35 -> 0.2)
+        assert torch.allclose(scale, scale[0].expand(4)) and scale[0] < 1
+        assert weight.shape == (4, 5)
+        torch.testing.assert_close(weight[:, :4].diag(), 100.0 / scale)
         assert weight[:, 4].abs().max() == 0
 
     def test_refused_for_features_it_cannot_read(self, tmp_path):
