@@ -5,8 +5,9 @@ learning curve) evaluated with the same seed start from the same states and diff
 actions only. A batched env (``batch_size=[N]``, with a ``seed_each`` method such as
 :meth:`~acsf_torchrl.envs.reacher.MultiGoalReacherEnv.seed_each`) runs N of those episodes at
 once, from the same starts: the policy acts on N states per call, so its actions match the
-one-by-one run's up to float rounding (tests/test_evaluation.py measures how close). The training recipes, the transfer recipes and
-:func:`~acsf_torchrl.transfer.zero_shot_transfer` all evaluate with :func:`evaluate_episodes`.
+one-by-one run's up to float rounding (tests/test_evaluation.py measures how close). The
+training recipes, the transfer recipes and :func:`~acsf_torchrl.transfer.zero_shot_transfer`
+all evaluate with :func:`evaluate_episodes`.
 """
 
 from __future__ import annotations

@@ -204,10 +204,11 @@ def train(
     # --- features (scaled for ACSF unless feature_scaling.method=none)
     phi, task_weights, feature_dim = setup.phi, setup.task_weights, setup.feature_dim
     scaling, scaler = cfg.feature_scaling, None
+    saved = None if found is None else run_state.load_state(found)  # read once, checked below
     psi_head = cfg.network.get("psi_head", "plain") if agent == "acsf" else "plain"
     weight_l1 = scaling.get("weight_l1")
-    if weight_l1 == "auto" and found is not None:  # a resume: what auto gave the run it continues
-        weight_l1 = (run_state.load_state(found).get("settings") or {}).get(WEIGHT_L1)
+    if weight_l1 == "auto" and saved is not None:  # a resume: what auto gave the run it continues
+        weight_l1 = (saved.get("settings") or {}).get(WEIGHT_L1)
     weight_l1 = weight_l1_for(
         weight_l1, setup, agent=agent, method=scaling.method, psi_head=psi_head
     )
@@ -311,8 +312,7 @@ def train(
     base_env = train_env.base_env  # its goal / pose RNG is saved when it offers one
 
     frames, updates, saved_logger = 0, 0, None
-    if found is not None:
-        saved = run_state.load_state(found)
+    if saved is not None:
         saved_settings = saved.get("settings")  # absent from checkpoints written before them
         if saved_settings is not None:  # first: a setting (features_online) changes sizes too
             fixed = [name for name in settings if name not in allowed]
