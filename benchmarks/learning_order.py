@@ -181,4 +181,7 @@ def plan() -> list[lp.Run]:
     # 3-4 of the default, the rescaling and their SAC to 30k (from 35k all three hold 1.00)
     trio = (lp.RECIPE_SAC, lp.RECIPE_RAW, lp.RECIPE_WL1)
     runs += [lp.Run(m, s, 30_000) for s in (3, 4) for m in trio]
+    # stage 35: the rescaled default held SAC at every evaluation to 30k on seeds 3-4; both on
+    # to 100k, so the every-evaluation target can read 5 seeds to 100k
+    runs += [lp.Run(m, s, 100_000) for s in (3, 4) for m in (lp.RECIPE_WL1, lp.RECIPE_SAC)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
