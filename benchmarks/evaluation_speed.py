@@ -22,13 +22,12 @@ from pathlib import Path
 
 import torch
 
-from acsf_torchrl import keys
 from acsf_torchrl.envs import (
     REACHER_TEST_GOALS,
     REACHER_TRAIN_GOALS,
     make_multigoal_reacher,
-    reacher_episode_success,
     reacher_final_distance,
+    reacher_rollout_success,
 )
 from acsf_torchrl.evaluation import evaluate_episodes
 from acsf_torchrl.modules import ReacherL2Features, ReacherL2TaskWeights
@@ -64,7 +63,7 @@ def measure(run_dir: Path) -> dict:
                     goals=goals,
                     max_steps=STEPS,
                     seed=EVAL_SEED,
-                    success_fn=lambda r: reacher_episode_success(r["next", keys.SUCCESS]),
+                    success_fn=reacher_rollout_success,
                     distance_fn=reacher_final_distance,
                 )
                 row[mode]["seconds"] = time.perf_counter() - start

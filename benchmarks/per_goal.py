@@ -44,8 +44,8 @@ from acsf_torchrl.envs import (
     REACHER_TEST_GOALS,
     REACHER_TRAIN_GOALS,
     make_multigoal_reacher,
-    reacher_episode_success,
     reacher_final_distance,
+    reacher_rollout_success,
 )
 from acsf_torchrl.evaluation import evaluate_episodes
 from acsf_torchrl.modules import FeatureStandardizer
@@ -161,7 +161,7 @@ def measure(run_dir: Path, *, poses: int = POSES) -> dict:
                 goal=goal,
                 max_steps=steps,
                 seed=EVAL_SEED,
-                success_fn=lambda r: reacher_episode_success(r["next", keys.SUCCESS]),
+                success_fn=reacher_rollout_success,
             )
             m = episodes(actor, num_episodes=poses, distance_fn=reacher_final_distance)
             greedy_success = episodes(greedy, num_episodes=GREEDY_POSES)["success"]

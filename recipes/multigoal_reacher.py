@@ -19,15 +19,14 @@ import hydra
 import torch
 from omegaconf import DictConfig
 
-from acsf_torchrl import keys
 from acsf_torchrl.envs import (
     REACHER_TEST_GOALS,
     REACHER_TRAIN_GOALS,
     make_multigoal_reacher,
     reacher_annulus_goals,
-    reacher_episode_success,
     reacher_final_distance,
     reacher_goal_reward,
+    reacher_rollout_success,
 )
 from acsf_torchrl.evaluation import evaluate_episodes
 from acsf_torchrl.modules import (
@@ -110,7 +109,7 @@ def reacher_setup(cfg: DictConfig, device: torch.device) -> TaskSetup:
                 goals=eval_goals[split],
                 max_steps=cfg.env.max_episode_steps,
                 seed=cfg.eval.seed,
-                success_fn=lambda r: reacher_episode_success(r["next", keys.SUCCESS]),
+                success_fn=reacher_rollout_success,
                 distance_fn=reacher_final_distance,
             )
             for split, env in eval_envs.items()

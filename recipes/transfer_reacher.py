@@ -43,7 +43,7 @@ from acsf_torchrl.envs import (
     FeatureTransform,
     make_multigoal_reacher,
     reacher_annulus_goals,
-    reacher_episode_success,
+    reacher_rollout_success,
 )
 from acsf_torchrl.modules import FeatureStandardizer, ReacherL2Features, ReacherL2TaskWeights
 from acsf_torchrl.training.agent import get_device
@@ -79,10 +79,6 @@ def task_env(cfg: DictConfig, goal: torch.Tensor, *, w: torch.Tensor | None, see
     if w is not None:
         transforms.append(FeatureRewardTransform(task_weights=FixedTaskWeights(w)))
     return TransformedEnv(base, Compose(*transforms))
-
-
-def success(rollout) -> torch.Tensor:
-    return reacher_episode_success(rollout["next", keys.SUCCESS])
 
 
 def w_of(goal: torch.Tensor) -> torch.Tensor:
@@ -228,7 +224,7 @@ def main(cfg: DictConfig) -> None:
             max_steps=horizon,
             seed=cfg.eval.seed,
             goal=goal,
-            success_fn=success,
+            success_fn=reacher_rollout_success,
         )
 
     def transfer(gpi, env, goal, n: int, episodes: int, data_seed: int) -> dict:
@@ -245,7 +241,7 @@ def main(cfg: DictConfig) -> None:
             l2=cfg.inference.l2,
             reward_noise=cfg.inference.reward_noise,
             goal=goal,
-            success_fn=success,
+            success_fn=reacher_rollout_success,
         )
 
     # --- held-out goals: baselines given the true goal, then inferred w + GPI for each N

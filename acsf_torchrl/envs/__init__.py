@@ -53,6 +53,7 @@ _LAZY = {
             "reacher_episode_success",
             "reacher_final_distance",
             "reacher_goal_reward",
+            "reacher_rollout_success",
         ],
         "reacher",
     ),
@@ -90,4 +91,5 @@ __all__ = [
     "reacher_episode_success",
     "reacher_final_distance",
     "reacher_goal_reward",
+    "reacher_rollout_success",
 ]

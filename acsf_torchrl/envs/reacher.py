@@ -35,6 +35,7 @@ __all__ = [
     "reacher_episode_success",
     "reacher_final_distance",
     "reacher_goal_reward",
+    "reacher_rollout_success",
 ]
 
 #: Shoulder-to-wrist and wrist-to-finger lengths of dm_control's reacher (reacher.xml).
@@ -431,6 +432,19 @@ def reacher_episode_success(success: torch.Tensor, *, tail_fraction: float = 0.1
     horizon = success.shape[-1]
     tail = max(1, math.ceil(tail_fraction * horizon))
     return success[..., -tail:].all(dim=-1)
+
+
+def reacher_rollout_success(rollout: TensorDictBase) -> torch.Tensor:
+    """:func:`reacher_episode_success` of an episode's rollout ``[*B, T]``: the evaluators'
+    ``success_fn`` on the reacher.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> flags = torch.tensor([False] * 9 + [True]).unsqueeze(-1)
+        >>> reacher_rollout_success(TensorDict({"next": {"success": flags}}, [10]))
+        tensor(True)
+    """
+    return reacher_episode_success(rollout["next", keys.SUCCESS])
 
 
 def reacher_final_distance(rollout: TensorDictBase) -> torch.Tensor:
