@@ -35,7 +35,8 @@ from throughput_updates import PlainSAC
 from acsf_torchrl.envs import REACHER_TRAIN_GOALS
 from acsf_torchrl.training.agent import get_device
 from acsf_torchrl.training.config import validate_config
-from acsf_torchrl.training.loop import LoopTimes, train
+from acsf_torchrl.training.loop import train
+from acsf_torchrl.training.loop_times import LoopTimes
 
 ROOT = Path(__file__).resolve().parents[1]
 OBS, GOAL, ACT = 8, 2, 2

@@ -47,7 +47,7 @@ from acsf_torchrl.objectives import SFSACLoss
 from acsf_torchrl.training.agent import get_device, make_replay_buffer
 from acsf_torchrl.training.collection import collection_policy
 from acsf_torchrl.training.config import check_compatible, config_value
-from acsf_torchrl.training.loop import crossed
+from acsf_torchrl.training.loop_times import crossed
 from acsf_torchrl.training.records import (
     append_csv,
     cut_records,

@@ -10,17 +10,15 @@ say what their task is, this module how an agent is trained on it.
 It reads the run config (the keys of ``recipes/multigoal_reacher.yaml``). The counters
 ``frames`` and ``updates`` belong to the loop: ``update``, ``evaluate`` and ``checkpoint``
 get them as arguments, never through a closure over a name the loop rebinds. :func:`train`
-returns the wall time of each phase (:class:`LoopTimes`; ``benchmarks/profile_loop.py`` reads it).
+returns the wall time of each phase (:class:`~acsf_torchrl.training.loop_times.LoopTimes`; ``benchmarks/profile_loop.py`` reads it).
 """
 
 from __future__ import annotations
 
-import contextlib
-import dataclasses
 import functools
 import shutil
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +26,6 @@ import torch
 import tqdm
 from omegaconf import DictConfig
 from tensordict import TensorDictBase
-from torch.profiler import record_function
 from torchrl.envs import TransformedEnv
 
 from acsf_torchrl import keys
@@ -57,72 +54,11 @@ from acsf_torchrl.training.config import (
     write_run_record,
 )
 from acsf_torchrl.training.features import feature_scaler, weight_l1_for
+from acsf_torchrl.training.loop_times import LoopTimes, crossed
 from acsf_torchrl.training.relabel import relabelling
 from acsf_torchrl.training.soft_update import FastSoftUpdate
 
-__all__ = ["PHASES", "RUN_SETTINGS", "SETTING_DEFAULTS", "LoopTimes", "crossed", "run", "train"]
-
-
-def crossed(frames: int, new_frames: int, every: int) -> bool:
-    """Whether the last ``new_frames`` frames crossed a multiple of ``every``.
-
-    Examples:
-        >>> crossed(300, 100, 250), crossed(300, 100, 400)
-        (True, False)
-    """
-    return frames // every > (frames - new_frames) // every
-
-
-# the phases LoopTimes times; each is also a torch.profiler region, loop/<stage>/<phase>
-PHASES = ("collect", "extend", "sample", "update", "log", "evaluate", "checkpoint")
-
-
-@dataclasses.dataclass
-class LoopTimes:
-    """Seconds per phase and frame counts of one training run, random and learning stages apart.
-
-    Attributes:
-        random: ``{phase: seconds}`` of the collector batches before updates start.
-        learning: ``{phase: seconds}`` of the batches followed by updates.
-        random_frames, learning_frames: frames collected in each stage.
-        updates: gradient updates done.
-
-    Examples:
-        >>> times = LoopTimes()
-        >>> with times.phase("collect", learning=True):
-        ...     pass
-        >>> times.learning_frames = 200
-        >>> times.learning["collect"] >= 0.0, sorted(times.learning) == sorted(PHASES)
-        (True, True)
-        >>> times.frames_per_s(learning=True, without=("sample", "update")) > 0
-        True
-    """
-
-    random: dict[str, float] = dataclasses.field(default_factory=lambda: dict.fromkeys(PHASES, 0.0))
-    learning: dict[str, float] = dataclasses.field(
-        default_factory=lambda: dict.fromkeys(PHASES, 0.0)
-    )
-    random_frames: int = 0
-    learning_frames: int = 0
-    updates: int = 0
-
-    @contextlib.contextmanager
-    def phase(self, name: str, *, learning: bool) -> Iterator[None]:
-        """Adds the wall time of the block to ``name`` (a ``loop/<stage>/<name>`` profiler region)."""
-        start = time.perf_counter()
-        with record_function(f"loop/{'learning' if learning else 'random'}/{name}"):
-            yield
-        (self.learning if learning else self.random)[name] += time.perf_counter() - start
-
-    def frames_per_s(self, *, learning: bool, without: tuple[str, ...] = ()) -> float:
-        """Frames per second of a stage, over its collect..log phases less ``without``.
-
-        Evaluation and checkpoints are left out: they are paid per run, not per frame.
-        """
-        seconds = self.learning if learning else self.random
-        frames = self.learning_frames if learning else self.random_frames
-        spent = sum(s for p, s in seconds.items() if p not in ("evaluate", "checkpoint", *without))
-        return frames / spent if spent > 0 else float("nan")
+__all__ = ["RUN_SETTINGS", "SETTING_DEFAULTS", "run", "train"]
 
 
 # settings that change what a run does: a resume must not change them (checkpoint "settings")

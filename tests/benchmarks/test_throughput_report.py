@@ -6,7 +6,7 @@ import dataclasses
 
 import throughput_report
 
-from acsf_torchrl.training.loop import PHASES, LoopTimes
+from acsf_torchrl.training.loop_times import PHASES, LoopTimes
 
 
 def _times(seconds_per_frame: float) -> dict:

@@ -7,7 +7,7 @@ import math
 import pytest
 
 from acsf_torchrl.training import loop
-from acsf_torchrl.training.loop import PHASES, LoopTimes
+from acsf_torchrl.training.loop_times import PHASES, LoopTimes
 
 
 class FakeClock:
