@@ -31,3 +31,14 @@ class TestLayoutPage:
         }
         unnamed = modules - named_paths()
         assert not unnamed, f"docs/layout.md does not say who owns: {sorted(unnamed)}"
+
+
+def test_every_source_file_is_under_500_lines():
+    # issue 14: one concept per file; a file past 500 lines holds more than one
+    long = {
+        path.relative_to(ROOT).as_posix(): n
+        for folder in ("acsf_torchrl", "recipes", "benchmarks", "tests")
+        for path in (ROOT / folder).rglob("*.py")
+        if (n := len(path.read_text().splitlines())) >= 500
+    }
+    assert not long, f"files of 500 lines or more (split them): {long}"
