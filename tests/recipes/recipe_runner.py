@@ -1,12 +1,17 @@
-"""Runs a recipe script in a subprocess, as a user would."""
+"""Runs a recipe script as a user would (a subprocess), or in this process where it must fail."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import importlib
 import os
 import subprocess
 import sys
+import traceback
 from pathlib import Path
+
+from hydra import compose, initialize_config_dir
 
 ROOT = Path(__file__).resolve().parents[2]
 # the reacher recipe on tiny sizes: checkpoints at 200 and 400 fall between episodes (50 steps)
@@ -34,17 +39,55 @@ TINY_PRETRAIN = [
 
 
 def run_recipe(
-    run_dir: Path, *overrides: str, script: str = "multigoal_reacher.py", fails: bool = False
+    run_dir: Path,
+    *overrides: str,
+    script: str = "multigoal_reacher.py",
+    fails: bool = False,
+    in_process: bool | None = None,
 ) -> subprocess.CompletedProcess:
-    """Runs ``recipes/<script> run_dir=<run_dir> <overrides>``; asserts it succeeds (or fails)."""
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "disable", "WANDB_MODE": "offline"}
-    # an absolute script (a test harness) is run as it is
-    cmd = [sys.executable, str(ROOT / "recipes" / script), f"run_dir={run_dir}", *overrides]
-    result = subprocess.run(
-        cmd, cwd=run_dir.parent, env=env, capture_output=True, text=True, timeout=600
-    )
+    """Runs ``recipes/<script> run_dir=<run_dir> <overrides>``; asserts it succeeds (or fails).
+
+    By default the script's ``main`` runs in this process, on the config its command line
+    composes: a fresh interpreter's imports cost ~5-9 s a run, most of the test suite's time,
+    and the recipe seeds and sets up everything it uses from its config. ``stderr`` is then
+    the traceback the script would die of. ``in_process=False`` starts the script as a user
+    would, for what only a real process shows (a fresh interpreter's state, worker processes,
+    the compiler's caches, the logger's files on exit); a harness script (an absolute path)
+    always runs that way.
+    """
+    if Path(script).is_absolute():
+        in_process = False
+    if in_process is None or in_process:
+        result = _run_in_process(run_dir, script, overrides)
+    else:
+        env = {
+            **os.environ,
+            "PYTHONPATH": str(ROOT),
+            "MUJOCO_GL": "disable",
+            "WANDB_MODE": "offline",
+        }
+        cmd = [sys.executable, str(ROOT / "recipes" / script), f"run_dir={run_dir}", *overrides]
+        result = subprocess.run(
+            cmd, cwd=run_dir.parent, env=env, capture_output=True, text=True, timeout=600
+        )
     assert (result.returncode != 0) == fails, result.stderr[-3000:]
     return result
+
+
+def _run_in_process(run_dir: Path, script: str, overrides) -> subprocess.CompletedProcess:
+    # the script's own hydra.main, called with the config its command line would compose
+    recipe = importlib.import_module(Path(script).stem)
+    args = [f"run_dir={run_dir}", *overrides]
+    stderr, returncode = "", 0
+    with (
+        contextlib.chdir(run_dir.parent),
+        initialize_config_dir(str(ROOT / "recipes"), version_base="1.3"),
+    ):
+        try:
+            recipe.main(compose(Path(script).stem, args))
+        except Exception as error:  # what the script would die of, as its traceback
+            stderr, returncode = "".join(traceback.format_exception(error)), 1
+    return subprocess.CompletedProcess(["in-process", script, *args], returncode, "", stderr)
 
 
 def read_rows(path: Path) -> list[dict[str, str]]:

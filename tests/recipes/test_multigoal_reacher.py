@@ -35,7 +35,7 @@ WL1 = "feature_scaling.weight_l1"
 class TestMultiGoalReacherRecipe:
     def test_acsf_and_sac_end_to_end(self, tmp_path):
         run_dir = tmp_path / "run"
-        run_recipe(run_dir, "agent=both", *TINY)
+        run_recipe(run_dir, "agent=both", *TINY, in_process=False)  # as a user runs it
         assert (run_dir / "learning_curves.png").stat().st_size > 0
         for agent in ("acsf", "sac"):
             rows = read_rows(run_dir / agent / "eval.csv")
@@ -172,10 +172,9 @@ class TestMultiGoalReacherRecipe:
         pytest.importorskip("wandb")
         run_dir = tmp_path / "run"
         wandb = [*TINY, "agent=acsf", "logger.backend=wandb"]
-        run_recipe(
-            run_dir, *wandb, "stop_after_frames=300"
-        )  # interrupted after 200 frames' checkpoint
-        run_recipe(run_dir, *wandb, "resume=true")
+        # interrupted after 200 frames' checkpoint; wandb's run finishes as its process exits
+        run_recipe(run_dir, *wandb, "stop_after_frames=300", in_process=False)
+        run_recipe(run_dir, *wandb, "resume=true", in_process=False)
         # wandb's offline folders end in the run id: the resume logged to the same run
         runs = sorted((run_dir / "acsf" / "wandb").glob("offline-run-*"))
         assert len(runs) == 2
@@ -194,13 +193,16 @@ class TestMultiGoalReacherRecipe:
         run_recipe(run_dir, *TINY, "stop_after_frames=300")
         record = (run_dir / ".hydra" / "config.yaml").read_text()
         assert "max_episode_steps: 50" in record
-        for setting, saved in [
-            ("optim.lr=0.001", "optim.lr=0.0003"),
-            ("seed=1", "seed=0"),
-            ("env.frame_skip=3", "env.frame_skip=2"),
-            ("replay_buffer.size=500", "replay_buffer.size=100000"),
-        ]:
-            bad = run_recipe(run_dir, *TINY, "resume=true", setting, fails=True)
+        for i, (setting, saved) in enumerate(
+            [
+                ("optim.lr=0.001", "optim.lr=0.0003"),
+                ("seed=1", "seed=0"),
+                ("env.frame_skip=3", "env.frame_skip=2"),
+                ("replay_buffer.size=500", "replay_buffer.size=100000"),
+            ]
+        ):
+            # the first as a user runs it: Hydra writes the record, the refusal keeps it
+            bad = run_recipe(run_dir, *TINY, "resume=true", setting, fails=True, in_process=i > 0)
             assert f"checkpoint was written with {saved} but the config has {setting}" in bad.stderr
         # a refused resume never rewrites the run's record
         assert (run_dir / ".hydra" / "config.yaml").read_text() == record
@@ -234,7 +236,8 @@ class TestMultiGoalReacherRecipe:
         # compile.compile=true (inductor, as on a GPU) must change speed, not the updates
         short = [*TINY, "collector.total_frames=300", "eval.every_frames=300"]
         run_recipe(tmp_path / "eager", *short)
-        run_recipe(tmp_path / "compiled", *short, "compile.compile=true")
+        # a fresh process: no compiled graph cached by another test
+        run_recipe(tmp_path / "compiled", *short, "compile.compile=true", in_process=False)
         eager = load_checkpoint(tmp_path / "eager" / "acsf" / "checkpoint" / "state.pt")
         compiled = load_checkpoint(tmp_path / "compiled" / "acsf" / "checkpoint" / "state.pt")
         assert compiled["updates"] == eager["updates"] > 0

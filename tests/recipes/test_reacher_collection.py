@@ -25,7 +25,7 @@ def _same_replay(a: Path, b: Path) -> None:
 def two_workers(tmp_path_factory) -> Path:
     """A finished run of TINY collected by two worker processes."""
     run_dir = tmp_path_factory.mktemp("workers") / "run"
-    run_recipe(run_dir, *TINY, "collector.num_workers=2")
+    run_recipe(run_dir, *TINY, "collector.num_workers=2", in_process=False)
     return run_dir
 
 
@@ -44,7 +44,7 @@ class TestCollectorWorkers:
         # a batch stacks the workers' 50 steps: worker 1's episode starts elsewhere than worker 0's
         assert not torch.equal(replay["observation"][0], replay["observation"][50])
         again = tmp_path / "again"
-        run_recipe(again, *TINY, "collector.num_workers=2")
+        run_recipe(again, *TINY, "collector.num_workers=2", in_process=False)
         _same_replay(two_workers, again)  # seeded from `seed`: the same run twice
         assert rows == read_rows(again / "acsf" / "eval.csv")
         # the workers' RNG states are not checkpointed: no resume, and the reason is named
@@ -61,7 +61,7 @@ class TestCollectorWorkers:
         run_dir = tmp_path / "ray"
         # RayCollector starts a local Ray instance in the recipe's process (no RAY_ADDRESS set)
         ray_run = (*TINY, "collector.num_workers=2", "collector.backend=ray")
-        run_recipe(run_dir, *ray_run)
+        run_recipe(run_dir, *ray_run, in_process=False)
         _same_replay(two_workers, run_dir)  # the same seeded worker envs, the same weights
         assert read_rows(run_dir / "acsf" / "eval.csv") == read_rows(
             two_workers / "acsf" / "eval.csv"

@@ -70,7 +70,9 @@ class TestConfigChecks:
             validate_config(compose(name, overrides))
 
     def test_recipe_refuses_before_running(self, tmp_path):
-        bad = run_recipe(tmp_path / "run", *TINY, "collector.frames_per_batch=0", fails=True)
+        bad = run_recipe(
+            tmp_path / "run", *TINY, "collector.frames_per_batch=0", fails=True, in_process=False
+        )
         assert "collector.frames_per_batch=0: expected an integer >= 1" in bad.stderr
         assert "ZeroDivisionError" not in bad.stderr
         assert not (tmp_path / "run" / ".hydra").exists()  # nothing started, nothing recorded
