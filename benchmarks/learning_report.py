@@ -60,6 +60,7 @@ from learning_variants import (
     early_gap_lines,
     extra_seed_lines,
     input_lines,
+    more_seed_target_lines,
     recipe_ablation_lines,
     recipe_ablation_names,
     speed_settings_lines,
@@ -309,6 +310,7 @@ def write_report(plan_runs: list[Run], notes: list[str]) -> Path:
     lines += recipe_ablation_lines(results, report_frames, ablation_figure and ablation_figure.name)
     lines += early_gap_lines(results)
     lines += extra_seed_lines(results)
+    lines += more_seed_target_lines(results)
     lines += ["## Multi-goal reacher: the paper's critic (ACSF) vs SAC", ""]
     if figures["main"]:
         lines += ["![reacher learning curves](learning_reacher.png)", ""]

@@ -14,6 +14,8 @@ from learning_tables import mean_at
 TIE = 1e-9
 #: the seeds the targets are judged on (the issue's 3); more seeds of a method show in its tables
 TARGET_SEEDS = (0, 1, 2)
+#: the seeds the default's targets are read on again, once all of them reach 100k (stage 35)
+MORE_SEEDS = (0, 1, 2, 3, 4)
 
 
 def at_least(a: float, b: float) -> bool:
@@ -39,10 +41,12 @@ def _below(results, acsf: str, sac: str, f: int, a: float, b: float) -> str:
     return f"{f // 1000}k ({a:.2f} vs {b:.2f}" + ("" if gap is None else f", {-gap:.1f} SE") + ")"
 
 
-def targets(results, acsf: str, sac: str, learned: tuple[str, ...]) -> list[str]:
-    """The default's targets (mean success over :data:`TARGET_SEEDS`), each met or missed, with
-    its numbers."""
-    results = {n: {s: r for s, r in v.items() if s in TARGET_SEEDS} for n, v in results.items()}
+def targets(
+    results, acsf: str, sac: str, learned: tuple[str, ...], *, seeds: tuple[int, ...] = TARGET_SEEDS
+) -> list[str]:
+    """The default's targets (mean success over ``seeds``), each met or missed, with its
+    numbers."""
+    results = {n: {s: r for s, r in v.items() if s in seeds} for n, v in results.items()}
 
     def at(name, frames, split):
         return mean_at(results, name, frames, split)

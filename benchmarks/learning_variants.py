@@ -41,7 +41,7 @@ from learning_plan import (
     SAC_LN_STDIN_TAU,
 )
 from learning_tables import mean_at, tables
-from learning_targets import TARGET_SEEDS, gap_in_se, targets
+from learning_targets import MORE_SEEDS, TARGET_SEEDS, gap_in_se, targets
 
 
 def speed_settings_lines(results, report_frames: list[int]) -> list[str]:
@@ -308,3 +308,31 @@ def extra_seed_lines(results) -> list[str]:
             f"- `{name}` against `{sac}`, held-out: " + "; ".join(cells) + f" ({verdict})."
         )
     return [*lines, "", *tables(results, [default, sac, wl1], EXTRA_SEED_FRAMES)]
+
+
+def more_seed_target_lines(results) -> list[str]:
+    """The default's targets read again on :data:`MORE_SEEDS` (stage 35: seeds 3-4 of it and
+    its SAC on to 100k), once one of those runs passed 30k; not judged until every seed of
+    both reached 100k. The targets at the top stay on the issue's 3 seeds."""
+    wl1, sac = RECIPE_SCREENS[2].name, RECIPE_SAC.name
+    last = {
+        (n, s): max((f for f, _ in r), default=0)
+        for n in (wl1, sac)
+        for s, r in results.get(n, {}).items()
+        if s in MORE_SEEDS
+    }
+    if not any(f > 30_000 for (_, s), f in last.items() if s not in TARGET_SEEDS):
+        return []
+    lines = [
+        f"### The default's targets on seeds {MORE_SEEDS[0]}-{MORE_SEEDS[-1]} (stage 35)",
+        "",
+        f"Seeds 3 and 4 of `{wl1}` and `{sac}` on from 30k to 100k: the targets above (seeds",
+        "0-2, the issue's 3) read again on 5 seeds, the learned-feature rows left out. Not judged",
+        "until every one of the 10 runs reached 100k.",
+        "",
+    ]
+    short = sorted(f"`{n}` s{s} ({f // 1000}k)" for (n, s), f in last.items() if f < 100_000)
+    missing = [f"`{n}` s{s}" for n in (wl1, sac) for s in MORE_SEEDS if (n, s) not in last]
+    if short or missing:
+        return [*lines, "Still short of 100k: " + ", ".join([*short, *missing]) + ".", ""]
+    return [*lines, *targets(results, wl1, sac, (), seeds=MORE_SEEDS), ""]

@@ -77,3 +77,34 @@ def test_seeds_past_the_targets_show_in_their_own_section_and_not_in_the_targets
         if line.startswith("- held-out success >=")
     )
     assert "below at none" in held_out
+
+
+def test_the_defaults_targets_on_five_seeds_wait_for_every_run_to_reach_100k():
+    default, sac = learning_plan.RECIPE_DEFAULT.name, learning_plan.RECIPE_SAC.name
+
+    def runs(success, frames):
+        return {
+            (f, split): {"success": success, "return": -success}
+            for f in range(10_000, frames + 1, 10_000)
+            for split in learning_plan.REACHER_SPLITS
+        }
+
+    results = {
+        default: {s: runs(1.0, 100_000 if s < 3 else 30_000) for s in range(5)},
+        sac: {s: runs(1.0, 100_000 if s < 3 else 30_000) for s in range(5)},
+    }
+    assert learning_variants.more_seed_target_lines(results) == []  # seeds 3-4 still at 30k
+    results[default][3] = runs(1.0, 100_000)
+    text = "\n".join(learning_variants.more_seed_target_lines(results))
+    assert text.startswith("### The default's targets on seeds 0-4")
+    assert f"Still short of 100k: `{default}` s4 (30k), `{sac}` s3 (30k), `{sac}` s4 (30k)." in text
+    assert "- held-out" not in text  # not judged on a partial set
+    # all ten at 100k: judged on 5 seeds; seed 4 of the default below SAC at 40k
+    for name in (default, sac):
+        results[name] = {s: runs(1.0, 100_000) for s in range(5)}
+    results[default][4][(40_000, "test")]["success"] = 0.5
+    text = "\n".join(learning_variants.more_seed_target_lines(results))
+    assert "Still short" not in text
+    held_out = next(line for line in text.splitlines() if line.startswith("- held-out success >="))
+    assert "**missed**" in held_out and "below at 40k (0.90 vs 1.00" in held_out
+    assert "n=5" in text
