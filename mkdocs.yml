@@ -84,7 +84,8 @@ nav:
       - Reward fit: results/reward_fit.md
       - Decomposition: results/decomposition.md
       - Decomposition (large pretraining): results/decomposition_reacher_large.md
-      - Transfer: results/transfer.md
+      - Transfer, the recipe default (eq. 8 rescaled): results/transfer_rescaled.md
+      - Transfer, the raw-feature default: results/transfer.md
       - Transfer, the default's seed 1: results/transfer_seed1.md
       - Transfer, standardised features: results/transfer_std.md
       - Transfer, with LayerNorm in the critic: results/transfer_her_ln.md

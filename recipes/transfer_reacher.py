@@ -384,11 +384,14 @@ def write_results(
         d = torch.cdist(REACHER_TEST_GOALS, cover).min(-1).values
         near = f"min {d.min():.3f}, mean {d.mean():.3f}, max {d.max():.3f}"
     sizes = state["sizes"]
+    # eq. 8 rescaled (feature_scaling.weight_l1): a scaler with method none, so said apart
+    l1 = (state.get("settings") or {}).get("feature_scaling.weight_l1")
+    weight_l1 = "" if l1 is None else f" (`feature_scaling.weight_l1={l1}`)"
     text = f"""# Zero-shot transfer on the multi-goal reacher
 
 Written by `recipes/transfer_reacher.py` (do not edit by hand). Agents: ACSF from `{cfg.run_dir}`
 (trained {state["frames"]} frames on the 8 train goals with hand-crafted eq. 8 features,
-`psi_loss={sizes.get("psi_loss", "per_feature")}`, `feature_scaling={sizes.get("feature_scaling", "none")}`,
+`psi_loss={sizes.get("psi_loss", "per_feature")}`, `feature_scaling={sizes.get("feature_scaling", "none")}`{weight_l1},
 `layer_norm={sizes.get("layer_norm", False)}`, `psi_baseline={checkpoint_sizes(state)["psi_baseline"]}`,
 `entropy_in={sizes["entropy_in"]}`, `twin_rule={sizes["twin_rule"]}`, hidden {list(sizes["num_cells"])},
 training seed {training_seed(cfg.run_dir)}); SAC from `{cfg.sac_run_dir}` (the same sizes, {sac_critic},
