@@ -1,4 +1,4 @@
-"""Runs a recipe script as a user would (a subprocess), or in this process where it must fail."""
+"""Runs a recipe script: its ``main`` in this process by default, or as a user would (a subprocess)."""
 
 from __future__ import annotations
 
@@ -43,7 +43,7 @@ def run_recipe(
     *overrides: str,
     script: str = "multigoal_reacher.py",
     fails: bool = False,
-    in_process: bool | None = None,
+    in_process: bool = True,
 ) -> subprocess.CompletedProcess:
     """Runs ``recipes/<script> run_dir=<run_dir> <overrides>``; asserts it succeeds (or fails).
 
@@ -55,9 +55,7 @@ def run_recipe(
     the compiler's caches, the logger's files on exit); a harness script (an absolute path)
     always runs that way.
     """
-    if Path(script).is_absolute():
-        in_process = False
-    if in_process is None or in_process:
+    if in_process and not Path(script).is_absolute():
         result = _run_in_process(run_dir, script, overrides)
     else:
         env = {
