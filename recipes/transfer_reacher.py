@@ -195,7 +195,9 @@ def main(cfg: DictConfig) -> None:
         name = f"GPI, train + cover goals ({8 + cfg.gpi.cover_goals})"
         libraries[name] = torch.cat([REACHER_TRAIN_GOALS, cover])
 
-    def gpi_over(goals: torch.Tensor, num_samples: int | None = None, top_k=-1) -> GPIPolicy:
+    def gpi_over(
+        goals: torch.Tensor, num_samples: int | None = None, top_k=-1, num_uniform: int = 0
+    ) -> GPIPolicy:
         return GPIPolicy(
             actor,
             critic,
@@ -203,6 +205,8 @@ def main(cfg: DictConfig) -> None:
             task_weights=torch.zeros(4),
             num_samples=cfg.gpi.num_samples if num_samples is None else num_samples,
             top_k=cfg.gpi.top_k if top_k == -1 else top_k,
+            num_uniform=num_uniform,
+            action_spec=spec,
             entropy_weight=cfg.gpi.entropy_weight,
             feature_standardizer=scaler,
         )
@@ -212,6 +216,16 @@ def main(cfg: DictConfig) -> None:
         alt = cfg.gpi.alternative
         name = f"GPI, train goals (8), {alt.num_samples} samples + mean of the top {alt.top_k}"
         gpis[name] = gpi_over(REACHER_TRAIN_GOALS, alt.num_samples, alt.top_k)
+    if cfg.gpi.uniform is not None:  # toward the argmax over every action, not only proposals
+        dense = cfg.gpi.uniform
+        kept = "all 8" if dense.top_k is None else f"the top {dense.top_k}"
+        name = (
+            f"GPI, train goals (8), {dense.num_samples} samples + mean of {kept} "
+            f"+ {dense.num_uniform} uniform actions"
+        )
+        gpis[name] = gpi_over(
+            REACHER_TRAIN_GOALS, dense.num_samples, dense.top_k, dense.num_uniform
+        )
     candidates = goal_grid(cfg.inference.goal_grid_step)
     horizon = cfg.env.max_episode_steps
 
@@ -405,7 +419,9 @@ features from eq. 8's `phi = (1, mu, ||mu||^2)`; the policy never sees the goal.
 {cfg.gpi.num_samples} samples + the mean of each of the top {cfg.gpi.top_k} library policies per state by
 `max_i min_twins psi(s, a, g_i)[:D] . w` (the top policies: those whose own mean action has the
 highest `Q_i`; with one and no samples GPI acts with that policy's mean, judged by its own psi
-only; the "samples + mean of the top k" row scores more actions under every kept policy's psi) (entropy weight {cfg.gpi.entropy_weight}: 1 scores
+only; the "samples + mean of the top k" row scores more actions under every kept policy's psi;
+the "uniform actions" row adds actions drawn uniformly in the action box, which no library policy
+proposes, so its argmax approaches GPI's over every action) (entropy weight {cfg.gpi.entropy_weight}: 1 scores
 the soft Q the critic was trained on; 0 reads `psi[:D] . w` alone, whose `||mu||^2` part a critic
 trained with `entropy_loss=in_q` leaves free to drift against `psi_H`, since every goal weighs
 `||mu||^2` by -1; this critic: `entropy_loss={sizes.get("entropy_loss", "in_q")}`); with standardised

@@ -25,6 +25,7 @@ gpi:
   num_samples: 0              # sampled candidate actions per kept library policy (besides its mean)
   top_k: 1                    # per state, score only the k policies whose own mean action is worth most (1 with no samples: act with the best policy's mean)
   alternative: {num_samples: 4, top_k: 4}  # a second GPI over the train goals for comparison (null: none)
+  uniform: {num_samples: 4, top_k: 4, num_uniform: 64}  # a third: the second + actions drawn uniformly in the action box, scored under every kept Q_i (null: none)
   entropy_weight: 1.0         # weight of psi_H in Q: 1, the soft Q psi was trained on; 0 reads psi[:D] alone, whose
                               # ||mu||^2 part drifts with psi_H under loss.entropy_loss=in_q (see SFSACLoss)
   cover_goals: 32             # extra library goals drawn uniformly in the reachable annulus (0: train goals only)

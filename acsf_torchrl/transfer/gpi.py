@@ -7,10 +7,14 @@ the value of ``pi_i = pi(.|s, g_i)`` on that task (eq. 4), and GPI acts with::
 
     pi_GPI(s) = argmax_a max_i Q_i(s, a)
 
-With continuous actions the ``argmax_a`` runs over candidate actions proposed by the
-library itself: each ``pi_i``'s mean and ``num_samples`` samples. Because every
-``pi_i``'s own action is a candidate, the GPI theorem still holds for this restricted
-argmax: ``Q^{pi_GPI} >= max_i Q^{pi_i}`` (up to the error in ``psi``).
+With continuous actions the ``argmax_a`` runs over candidate actions: each ``pi_i``'s mean
+and ``num_samples`` samples, and optionally ``num_uniform`` actions drawn uniformly in the
+action space, which no library policy proposes. Because every ``pi_i``'s own action is a
+candidate, the GPI theorem still holds for this restricted argmax:
+``Q^{pi_GPI} >= max_i Q^{pi_i}`` (up to the error in ``psi``). The library's proposals alone
+stay near where its policies go; the uniform ones let GPI take the action that no policy
+takes but that is worth most under some ``Q_i`` (on a new goal between the library's goals:
+staying there), as the theorem's ``argmax`` over all actions does.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from tensordict import TensorDict, TensorDictBase, TensorDictParams
 from tensordict.nn import TensorDictModuleBase
 from tensordict.utils import NestedKey
 from torch import Tensor, nn
+from torchrl.data import TensorSpec
 
 from acsf_torchrl import keys
 from acsf_torchrl.modules import FeatureStandardizer
@@ -128,6 +133,10 @@ class GPIPolicy(TensorDictModuleBase):
             (``[*B, D]``: a batch of envs with a task each), instead of ``task_weights``.
         num_samples: sampled candidate actions per library policy (besides its mean).
         include_mean: add each policy's deterministic action to the candidates.
+        num_uniform: candidate actions per state drawn uniformly from ``action_spec`` (``0``:
+            none), each scored under every kept policy's ``Q_i``.
+        action_spec: the bounded action spec ``num_uniform`` draws from (``spec.rand``);
+            needed when ``num_uniform > 0``.
         entropy_weight: weight of the entropy component ``psi_H`` in ``Q`` (1, the default:
             the soft value the agent was trained with; 0: the task's reward alone). Keep 1 for
             a critic trained with ``SFSACLoss(entropy_loss="in_q")``: it learns ``psi_H`` only
@@ -148,7 +157,8 @@ class GPIPolicy(TensorDictModuleBase):
         action_key: where the action is written.
         value_key: where ``max_i Q_i(s, a)`` of the chosen action is written.
         index_key: where the index of the library policy (over all agents' goals, in
-            order) that proposed the chosen action is written.
+            order) that proposed the chosen action is written; for a uniform candidate, the
+            policy whose ``Q_i`` is the highest at it.
 
     Examples:
         >>> from acsf_torchrl.modules import SuccessorFeatureNet, make_actor
@@ -177,6 +187,8 @@ class GPIPolicy(TensorDictModuleBase):
         task_weights_key: NestedKey | None = None,
         num_samples: int = 8,
         include_mean: bool = True,
+        num_uniform: int = 0,
+        action_spec: TensorSpec | None = None,
         entropy_weight: float = 1.0,
         top_k: int | None = None,
         feature_standardizer: FeatureStandardizer | None = None,
@@ -211,6 +223,17 @@ class GPIPolicy(TensorDictModuleBase):
             self.set_task_weights(task_weights)
         self.task_weights_key = task_weights_key
         self.num_samples, self.include_mean = num_samples, include_mean
+        if num_uniform < 0 or (num_uniform and action_spec is None):
+            raise ValueError(
+                f"num_uniform must be >= 0 and needs an action_spec to draw from, got "
+                f"num_uniform={num_uniform} and action_spec={action_spec}."
+            )
+        if action_spec is not None and len(action_spec.shape) != 1:
+            raise ValueError(
+                f"action_spec must be one action's spec, of shape [A], got shape "
+                f"{list(action_spec.shape)} (a batched env's: pass the spec of one of its envs)."
+            )
+        self.num_uniform, self.action_spec = num_uniform, action_spec
         self.entropy_weight = float(entropy_weight)
         if top_k is not None and top_k < 1:
             raise ValueError(f"top_k must be >= 1 or None, got {top_k}.")
@@ -258,7 +281,7 @@ class GPIPolicy(TensorDictModuleBase):
     def num_candidates(self) -> int:
         """Candidate actions scored per state."""
         kept = sum(min(g.shape[0], self.top_k or g.shape[0]) for g in self.goals)
-        return kept * (self.num_samples + int(self.include_mean))
+        return kept * (self.num_samples + int(self.include_mean)) + self.num_uniform
 
     def _batch(self, obs: Tensor, goal: Tensor, lead: tuple[int, ...] = ()) -> TensorDict:
         # obs [N, o], goal [K, N, g] (per-state goals) -> a [K, *lead, N] batch of pairs
@@ -303,7 +326,8 @@ class GPIPolicy(TensorDictModuleBase):
         return out
 
     def _candidates(self, obs: Tensor, library: list) -> tuple[Tensor, Tensor]:
-        """``[C, N, A]`` candidate actions and ``[C, N]`` the library index that proposed each."""
+        """``[C, N, A]`` candidate actions and ``[C, N]`` the library index that proposed each
+        (``-1`` for the last ``num_uniform``, which no policy proposed)."""
         actions, sources = [], []
         for actor, (goals, index) in zip(self.actors, library, strict=True):
             dist = actor.get_dist(self._batch(obs, goals))
@@ -313,6 +337,10 @@ class GPIPolicy(TensorDictModuleBase):
             proposed = torch.cat(parts)  # [S, k, N, A]
             actions.append(proposed.flatten(0, 1))
             sources.append(index.repeat(proposed.shape[0], 1))
+        if self.num_uniform:
+            uniform = self.action_spec.rand((self.num_uniform, obs.shape[0])).to(obs.device)
+            actions.append(uniform.to(actions[0].dtype))
+            sources.append(torch.full(uniform.shape[:2], -1, device=obs.device))
         return torch.cat(actions), torch.cat(sources)
 
     def _scores(self, obs: Tensor, actions: Tensor, library: list, w: Tensor) -> Tensor:
@@ -360,9 +388,12 @@ class GPIPolicy(TensorDictModuleBase):
             w = self._in_psi_space(given.reshape(flat.shape[0], given.shape[-1]))
         library = self._library(flat, w)
         actions, sources = self._candidates(flat, library)
-        value = self._scores(flat, actions, library, w).max(0).values  # max_i Q_i(s, a): [C, N]
+        value, row = self._scores(flat, actions, library, w).max(0)  # max_i Q_i(s, a): [C, N]
         best = value.argmax(0)  # the GPI argmax over candidates: [N]
         cols = torch.arange(flat.shape[0], device=flat.device)
+        if self.num_uniform:  # a uniform candidate's source: its best policy
+            kept = torch.cat([index for _, index in library])  # [rows of the scores, N]
+            sources = torch.where(sources < 0, kept.gather(0, row), sources)
         tensordict.set(self.action_key, actions[best, cols].reshape(*batch, -1))
         tensordict.set(self.out_keys[1], value[best, cols].reshape(batch))
         tensordict.set(self.out_keys[2], sources[best, cols].reshape(batch))

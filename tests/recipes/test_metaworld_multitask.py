@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import pytest
 from recipe_runner import read_rows, run_recipe
 
 from acsf_torchrl.checkpoint import load_checkpoint
@@ -19,10 +22,17 @@ TINY = [
 ]
 
 
+@pytest.fixture(scope="module")
+def joint_run(tmp_path_factory) -> Path:
+    """ACSF and SAC trained jointly on both tasks (TINY); the transfer test fine-tunes its ACSF."""
+    run_dir = tmp_path_factory.mktemp("metaworld") / "run"
+    run_recipe(run_dir, "agent=both", *TINY, script="metaworld_multitask.py")
+    return run_dir
+
+
 class TestMetaWorldRecipe:
-    def test_joint_acsf_and_sac(self, tmp_path):
-        run_dir = tmp_path / "run"
-        run_recipe(run_dir, "agent=both", *TINY, script="metaworld_multitask.py")
+    def test_joint_acsf_and_sac(self, joint_run):
+        run_dir = joint_run
         assert (run_dir / "learning_curves.png").stat().st_size > 0
         for agent in ("acsf", "sac"):
             rows = read_rows(run_dir / agent / "eval.csv")
@@ -44,11 +54,10 @@ class TestMetaWorldRecipe:
 
 
 class TestTransferMetaWorld:
-    def test_each_agent_from_its_own_pretraining(self, tmp_path):
+    def test_each_agent_from_its_own_pretraining(self, tmp_path, joint_run):
         # ACSF and SAC pretrained in different folders with different settings, as the
         # learning benchmark leaves them; per_agent gives each arm its own pretraining's
-        acsf, sac = tmp_path / "acsf_run", tmp_path / "sac_run"
-        run_recipe(acsf, "agent=acsf", *TINY, script="metaworld_multitask.py")
+        acsf, sac = joint_run, tmp_path / "sac_run"
         run_recipe(
             sac, "agent=sac", "network.layer_norm=false", *TINY, script="metaworld_multitask.py"
         )

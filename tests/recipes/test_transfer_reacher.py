@@ -34,6 +34,7 @@ class TestTransferReacherRecipe:
             "inference.num_transitions=[10]",
             "gpi.cover_goals=2",
             "gpi.num_samples=1",
+            "gpi.uniform.num_uniform=4",
             "eval.episodes_per_goal=1",
             "nongoal.episodes=1",
             "nongoal.num_transitions=10",
@@ -48,6 +49,8 @@ class TestTransferReacherRecipe:
         assert "| best single train-goal policy (hindsight) | - |" in text
         assert "| held-out goals |" in text
         assert "| GPI, train goals (8), 4 samples + mean of the top 4 | 10 |" in text
+        row = "| GPI, train goals (8), 4 samples + mean of the top 4 + 4 uniform actions | 10 |"
+        assert row in text
         assert "hidden [16, 16],\ntraining seed 0); SAC from" in text
         assert "(the same sizes, relu in Q,\ntraining seed 5). Transfer seed 0" in text
         assert (run_dir / "transfer.csv").stat().st_size > 0

@@ -132,6 +132,30 @@ class TestGPIPolicyToy:
         q_gpi = _successor_features(P, phi, chosen) @ w
         assert (q_gpi[rows, chosen] >= v_best.values - 1e-9).all()
 
+    def test_uniform_candidates_reach_the_argmax_over_all_actions(self):
+        P, phi, policies, w = _toy(seed=3)
+        torch.manual_seed(0)  # 64 uniform draws cover the A = 3 actions (rounded)
+        spec = Bounded(-0.49, A - 0.51, (1,))
+        gpi, psi = _gpi_on_toy(P, phi, policies, w, num_uniform=64, action_spec=spec)
+        library_only, _ = _gpi_on_toy(P, phi, policies, w)
+        assert gpi.num_candidates == library_only.num_candidates + 64
+        obs = TensorDict(observation=torch.eye(S), batch_size=[S])
+        out, proposals = gpi(obs.clone()), library_only(obs.clone())
+        chosen = out["action"].squeeze(-1).round().long()
+
+        q = psi @ w  # [L, S, A]
+        rows = torch.arange(S)
+        best = q.max(0)  # max_i Q_i(s, a): [S, A]
+        assert torch.equal(chosen, best.values.argmax(-1))  # GPI's argmax over every action
+        torch.testing.assert_close(
+            out["gpi_value"].double(), best.values[rows, chosen], atol=1e-5, rtol=0
+        )
+        unproposed = (policies != chosen).all(0)  # a uniform candidate's source: its best policy
+        assert unproposed.any()
+        assert torch.equal(out["gpi_index"][unproposed], best.indices[rows, chosen][unproposed])
+        assert (out["gpi_value"] >= proposals["gpi_value"] - 1e-6).all()
+        assert (out["gpi_value"] > proposals["gpi_value"] + 1e-6).any()  # an action no pi_i takes
+
     def test_batch_shapes(self):
         P, phi, policies, w = _toy()
         gpi, _ = _gpi_on_toy(P, phi, policies, w)
@@ -145,6 +169,13 @@ class TestGPIPolicyToy:
         gpi, _ = _gpi_on_toy(P, phi, policies, w)
         with pytest.raises(ValueError, match="one actor, critic and goal set"):
             GPIPolicy([gpi.actors[0]], [gpi.critics[0]] * 2, torch.eye(L), task_weights=w)
+        with pytest.raises(ValueError, match="num_uniform=4 and action_spec=None"):
+            GPIPolicy(gpi.actors[0], gpi.critics[0], torch.eye(L), task_weights=w, num_uniform=4)
+        with pytest.raises(ValueError, match=r"of shape \[A\], got shape \[5, 1\]"):
+            batched = Bounded(0.0, A - 1.0, (5, 1))
+            GPIPolicy(
+                gpi.actors[0], gpi.critics[0], torch.eye(L), task_weights=w, action_spec=batched
+            )
         with pytest.raises(ValueError, match="finite"):
             gpi.set_task_weights(torch.tensor([float("nan")] * D))
         gpi.set_task_weights(torch.ones(D + 2))
