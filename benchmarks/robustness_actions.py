@@ -10,11 +10,9 @@ script and its Hydra overrides. The cases themselves are listed in ``robustness_
 
 from __future__ import annotations
 
-import os
 import re
 import shutil
 import subprocess
-import sys
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -23,6 +21,8 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
+
+from benchmarks import recipe_process
 
 ROOT = Path(__file__).resolve().parents[1]
 RECIPE = ROOT / "recipes" / "multigoal_reacher.py"
@@ -70,10 +70,17 @@ class Outcome:
 
 
 class Workspace:
-    """Scratch folders of one catalogue run, and the trained run the checkpoint cases damage."""
+    """Scratch folders of one catalogue run, and the trained run the checkpoint cases damage.
 
-    def __init__(self, root: Path):
+    ``in_process`` runs the config cases' recipe runs in this process
+    (:mod:`benchmarks.recipe_process`): they read only the error a run stops with, the same
+    either way, without a fresh interpreter's imports each. The other cases' runs, which read
+    what a process leaves on disk and prints, always run as processes.
+    """
+
+    def __init__(self, root: Path, *, in_process: bool = False):
         self.root = Path(root)
+        self.in_process = in_process
         self._trained: Path | None = None
 
     def folder(self, name: str) -> Path:
@@ -102,18 +109,7 @@ def run_recipe(
     run_dir: Path, *overrides: str, script: Path = RECIPE
 ) -> subprocess.CompletedProcess:
     """``python <script> run_dir=<run_dir> <overrides>`` from the run's parent folder."""
-    run_dir.parent.mkdir(parents=True, exist_ok=True)
-    env = {
-        **os.environ,
-        "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])),
-        "MUJOCO_GL": "disable",
-        "WANDB_MODE": "offline",
-        "OMP_NUM_THREADS": "1",
-    }
-    cmd = [sys.executable, str(script), f"run_dir={run_dir}", *overrides]
-    return subprocess.run(
-        cmd, cwd=run_dir.parent, env=env, capture_output=True, text=True, timeout=600
-    )
+    return recipe_process.run_recipe(run_dir, overrides, script=script)
 
 
 def last_error(stderr: str) -> str:
@@ -307,7 +303,9 @@ def gpi_wrong_d(_: Workspace) -> Outcome:
 def config(override: str, match: str, *extra: str) -> Callable[[Workspace], Outcome]:
     def run(ws: Workspace) -> Outcome:
         run_dir = ws.folder(override) / "run"
-        return expect_refusal(run_recipe(run_dir, *TINY, *extra, override), match)
+        overrides = (*TINY, *extra, override)
+        result = recipe_process.run_recipe(run_dir, overrides, in_process=ws.in_process)
+        return expect_refusal(result, match)
 
     return run
 

@@ -14,8 +14,9 @@ PAGE = ROOT / "docs" / "results" / "robustness.md"
 
 @pytest.fixture(scope="module")
 def workspace(tmp_path_factory) -> Workspace:
-    # one per module: the damaged-checkpoint cases share one trained run
-    return Workspace(tmp_path_factory.mktemp("robustness"))
+    # one per module: the damaged-checkpoint cases share one trained run; the config cases run
+    # the recipe in this process (their command line is tested in tests/recipes)
+    return Workspace(tmp_path_factory.mktemp("robustness"), in_process=True)
 
 
 class TestRobustnessCases:

@@ -2,18 +2,13 @@
 
 from __future__ import annotations
 
-import contextlib
 import csv
-import importlib
-import os
 import subprocess
-import sys
-import traceback
 from pathlib import Path
 
-from hydra import compose, initialize_config_dir
+from benchmarks import recipe_process
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = recipe_process.ROOT
 # the reacher recipe on tiny sizes: checkpoints at 200 and 400 fall between episodes (50 steps)
 TINY = [
     "collector.total_frames=600",
@@ -48,44 +43,16 @@ def run_recipe(
     """Runs ``recipes/<script> run_dir=<run_dir> <overrides>``; asserts it succeeds (or fails).
 
     By default the script's ``main`` runs in this process, on the config its command line
-    composes: a fresh interpreter's imports cost ~5-9 s a run, most of the test suite's time,
-    and the recipe seeds and sets up everything it uses from its config. ``stderr`` is then
-    the traceback the script would die of. ``in_process=False`` starts the script as a user
-    would, for what only a real process shows (a fresh interpreter's state, worker processes,
-    the compiler's caches, the logger's files on exit); a harness script (an absolute path)
-    always runs that way.
+    composes (:func:`benchmarks.recipe_process.run_recipe`): a fresh interpreter's imports cost
+    ~5-9 s a run, most of the test suite's time, and the recipe seeds and sets up everything it
+    uses from its config. ``stderr`` is then the traceback the script would die of.
+    ``in_process=False`` starts the script as a user would, for what only a real process shows
+    (a fresh interpreter's state, worker processes, the compiler's caches, the logger's files on
+    exit); a harness script (an absolute path) always runs that way.
     """
-    if in_process and not Path(script).is_absolute():
-        result = _run_in_process(run_dir, script, overrides)
-    else:
-        env = {
-            **os.environ,
-            "PYTHONPATH": str(ROOT),
-            "MUJOCO_GL": "disable",
-            "WANDB_MODE": "offline",
-        }
-        cmd = [sys.executable, str(ROOT / "recipes" / script), f"run_dir={run_dir}", *overrides]
-        result = subprocess.run(
-            cmd, cwd=run_dir.parent, env=env, capture_output=True, text=True, timeout=600
-        )
+    result = recipe_process.run_recipe(run_dir, overrides, script=script, in_process=in_process)
     assert (result.returncode != 0) == fails, result.stderr[-3000:]
     return result
-
-
-def _run_in_process(run_dir: Path, script: str, overrides) -> subprocess.CompletedProcess:
-    # the script's own hydra.main, called with the config its command line would compose
-    recipe = importlib.import_module(Path(script).stem)
-    args = [f"run_dir={run_dir}", *overrides]
-    stderr, returncode = "", 0
-    with (
-        contextlib.chdir(run_dir.parent),
-        initialize_config_dir(str(ROOT / "recipes"), version_base="1.3"),
-    ):
-        try:
-            recipe.main(compose(Path(script).stem, args))
-        except Exception as error:  # what the script would die of, as its traceback
-            stderr, returncode = "".join(traceback.format_exception(error)), 1
-    return subprocess.CompletedProcess(["in-process", script, *args], returncode, "", stderr)
 
 
 def read_rows(path: Path) -> list[dict[str, str]]:
