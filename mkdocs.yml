@@ -85,6 +85,7 @@ nav:
       - Decomposition: results/decomposition.md
       - Decomposition (large pretraining): results/decomposition_reacher_large.md
       - Transfer, the recipe default (eq. 8 rescaled): results/transfer_rescaled.md
+      - Transfer, the recipe default, seed 4: results/transfer_rescaled_seed4.md
       - Transfer, the raw-feature default: results/transfer.md
       - Transfer, the default's seed 1: results/transfer_seed1.md
       - Transfer, standardised features: results/transfer_std.md
