@@ -24,8 +24,8 @@ from tensordict.nn import TensorDictModule
 
 from benchmarks import recipe_process
 
-ROOT = Path(__file__).resolve().parents[1]
-RECIPE = ROOT / "recipes" / "multigoal_reacher.py"
+ROOT = recipe_process.ROOT
+RECIPE = recipe_process.RECIPES / "multigoal_reacher.py"
 NAN_ENV_RUNNER = Path(__file__).with_name("robustness_nan_env.py")
 
 # outcome categories
