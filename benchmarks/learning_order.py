@@ -184,4 +184,7 @@ def plan() -> list[lp.Run]:
     # stage 35: the rescaled default held SAC at every evaluation to 30k on seeds 3-4; both on
     # to 100k, so the every-evaluation target can read 5 seeds to 100k
     runs += [lp.Run(m, s, 100_000) for s in (3, 4) for m in (lp.RECIPE_WL1, lp.RECIPE_SAC)]
+    # stage 36: the fixed pretrained phi on that default had one seed (0.83 held-out at 100k, SAC
+    # 1.00 on 3): its seeds 1-2, so the learned-feature target reads 3 seeds for both rows
+    runs += [lp.Run(lp.RECIPE_LEARNED[1], s, 100_000) for s in (1, 2)]
     return list(dict.fromkeys(runs))  # a run listed twice runs at its first place
