@@ -7,7 +7,9 @@ actions only. A batched env (``batch_size=[N]``, with a ``seed_each`` method suc
 once, from the same starts: the policy acts on N states per call, so its actions match the
 one-by-one run's up to float rounding (tests/test_evaluation.py measures how close). The
 training recipes, the transfer recipes and :func:`~acsf_torchrl.transfer.zero_shot_transfer`
-all evaluate with :func:`evaluate_episodes`.
+all evaluate with :func:`evaluate_episodes`; the reacher's evaluation (its splits' goals, its
+success rule and final distance) is :func:`reacher_evaluation_goals` and
+:func:`evaluate_reacher`, for its recipe and the benchmarks that evaluate its agents.
 """
 
 from __future__ import annotations
@@ -21,9 +23,9 @@ from torch import Tensor
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from acsf_torchrl import keys
+from acsf_torchrl import envs, keys  # envs' reacher names import dm_control on first use
 
-__all__ = ["evaluate_episodes"]
+__all__ = ["evaluate_episodes", "evaluate_reacher", "reacher_evaluation_goals"]
 
 
 def _episode_starts(
@@ -145,3 +147,47 @@ def evaluate_episodes(
     if distances:
         metrics["final_distance"] = sum(distances) / len(distances)
     return metrics
+
+
+def reacher_evaluation_goals(poses: int = 1) -> dict[str, Tensor]:
+    """The reacher's evaluation goals, ``{"train": [8 * poses, 2], "test": [12 * poses, 2]}``:
+    each split's goals (``REACHER_TRAIN_GOALS``, ``REACHER_TEST_GOALS`` of
+    :mod:`acsf_torchrl.envs`) tiled ``poses`` times, not interleaved.
+
+    With one episode per goal (:func:`evaluate_reacher`), episode ``i`` is goal ``i % N`` from
+    ``seed + i``: the first ``N`` episodes are the one-pose evaluation's, and more poses only
+    add episodes after them.
+
+    Examples:
+        >>> goals = reacher_evaluation_goals(2)
+        >>> {split: tuple(g.shape) for split, g in goals.items()}
+        {'train': (16, 2), 'test': (24, 2)}
+        >>> torch.equal(goals["test"][12:], goals["test"][:12])
+        True
+    """
+    return {
+        "train": envs.REACHER_TRAIN_GOALS.repeat(poses, 1),
+        "test": envs.REACHER_TEST_GOALS.repeat(poses, 1),
+    }
+
+
+def evaluate_reacher(
+    env: EnvBase, policy: TensorDictModuleBase, goals: Tensor, *, max_steps: int, seed: int
+) -> dict[str, float]:
+    """The reacher's evaluation of ``policy``: :func:`evaluate_episodes` with one episode per
+    row of ``goals`` (``[N, 2]``; episode ``i`` after ``env.set_seed(seed + i)``), scored by
+    the reacher's success rule and final distance
+    (``reacher_rollout_success``, ``reacher_final_distance`` of :mod:`acsf_torchrl.envs`).
+
+    Returns:
+        ``{"return", "success", "final_distance"}``, means over the episodes.
+    """
+    return evaluate_episodes(
+        env,
+        policy,
+        goals=goals,
+        max_steps=max_steps,
+        seed=seed,
+        success_fn=envs.reacher_rollout_success,
+        distance_fn=envs.reacher_final_distance,
+    )

@@ -22,21 +22,14 @@ from pathlib import Path
 
 import torch
 
-from acsf_torchrl.envs import (
-    REACHER_TEST_GOALS,
-    REACHER_TRAIN_GOALS,
-    make_multigoal_reacher,
-    reacher_final_distance,
-    reacher_rollout_success,
-)
-from acsf_torchrl.evaluation import evaluate_episodes
+from acsf_torchrl.envs import make_multigoal_reacher
+from acsf_torchrl.evaluation import evaluate_reacher, reacher_evaluation_goals
 from acsf_torchrl.modules import ReacherL2Features, ReacherL2TaskWeights
 from acsf_torchrl.training.run_state import load_agent
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results"
 POSES = (1, 3, 10)
-SPLITS = {"train": REACHER_TRAIN_GOALS, "test": REACHER_TEST_GOALS}
 EVAL_SEED, STEPS = 1000, 100  # the recipe's eval.seed and env.max_episode_steps
 
 
@@ -51,21 +44,12 @@ def measure(run_dir: Path) -> dict:
     )
     out = {}
     for poses in POSES:
-        for split, goals in SPLITS.items():
-            goals = goals.repeat(poses, 1)
+        for split, goals in reacher_evaluation_goals(poses).items():
             row = {"episodes": len(goals)}
             for mode, num_envs in (("one_by_one", None), ("batched", len(goals))):
                 env = make_multigoal_reacher(split, num_envs=num_envs, max_episode_steps=STEPS)
                 start = time.perf_counter()
-                row[mode] = evaluate_episodes(
-                    env,
-                    actor,
-                    goals=goals,
-                    max_steps=STEPS,
-                    seed=EVAL_SEED,
-                    success_fn=reacher_rollout_success,
-                    distance_fn=reacher_final_distance,
-                )
+                row[mode] = evaluate_reacher(env, actor, goals, max_steps=STEPS, seed=EVAL_SEED)
                 row[mode]["seconds"] = time.perf_counter() - start
             out[f"{poses}/{split}"] = row
     return out

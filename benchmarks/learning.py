@@ -178,7 +178,6 @@ def main() -> None:
         __doc__,
         dry_run="run each method once for FRAMES frames under benchmarks/runs_dry/ (a smoke test)",
     )
-    parser.add_argument("--max-frames", type=int, default=None, help="skip runs longer than this")
     parser.add_argument(
         "--only",
         nargs="+",
@@ -188,6 +187,7 @@ def main() -> None:
     parser.add_argument(
         "--seeds", type=int, nargs="+", default=None, help="run only these seeds (e.g. 1 2)"
     )
+    parser.add_argument("--max-frames", type=int, default=None, help="skip runs longer than this")
     args = parser.parse_args()
     runs = plan()
     if args.dry_run is not None:

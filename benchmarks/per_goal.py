@@ -40,14 +40,8 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from acsf_torchrl import keys
-from acsf_torchrl.envs import (
-    REACHER_TEST_GOALS,
-    REACHER_TRAIN_GOALS,
-    make_multigoal_reacher,
-    reacher_final_distance,
-    reacher_rollout_success,
-)
-from acsf_torchrl.evaluation import evaluate_episodes
+from acsf_torchrl.envs import REACHER_TEST_GOALS, REACHER_TRAIN_GOALS, make_multigoal_reacher
+from acsf_torchrl.evaluation import evaluate_reacher
 from acsf_torchrl.modules import FeatureStandardizer
 from acsf_torchrl.training.run_state import find_checkpoint, load_agent, load_state
 
@@ -155,16 +149,10 @@ def measure(run_dir: Path, *, poses: int = POSES) -> dict:
     for split, goals in SPLITS.items():
         rows = []
         for goal in goals:
-            episodes = functools.partial(
-                evaluate_episodes,
-                env,
-                goal=goal,
-                max_steps=steps,
-                seed=EVAL_SEED,
-                success_fn=reacher_rollout_success,
-            )
-            m = episodes(actor, num_episodes=poses, distance_fn=reacher_final_distance)
-            greedy_success = episodes(greedy, num_episodes=GREEDY_POSES)["success"]
+            # pose i of the goal after env.set_seed(EVAL_SEED + i): one episode per copy of it
+            episodes = functools.partial(evaluate_reacher, env, max_steps=steps, seed=EVAL_SEED)
+            m = episodes(actor, goal.expand(poses, -1))
+            greedy_success = episodes(greedy, goal.expand(GREEDY_POSES, -1))["success"]
             rows.append(
                 {"goal": goal.tolist(), **m, "q_gap": q_gap(goal), "greedy_success": greedy_success}
             )

@@ -143,15 +143,16 @@ def plain_loop(
     total_frames: int,
     init_random_frames: int,
     hidden: int = 256,
+    fused: bool = False,
     batch_size: int = 256,
     utd_ratio: float = 1.0,
     seed: int = 0,
     log_every: int = 100,
-    fused: bool = False,
 ) -> LoopTimes:
     """Trains plain SAC for ``total_frames`` frames; the wall time of each phase, as the recipe's.
 
-    ``fused``: the Adams with torch's fused kernel (the recipe's ``optim.fused``).
+    ``hidden`` and ``fused`` are :class:`~throughput_updates.PlainSAC`'s: its hidden width, and
+    its Adams with torch's fused kernel (the recipe's ``optim.fused``).
     """
     torch.manual_seed(seed)
     env, sac = PlainReacher(seed), PlainSAC(OBS, GOAL, ACT, hidden, fused=fused)

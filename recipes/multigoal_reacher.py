@@ -20,15 +20,12 @@ import torch
 from omegaconf import DictConfig
 
 from acsf_torchrl.envs import (
-    REACHER_TEST_GOALS,
     REACHER_TRAIN_GOALS,
     make_multigoal_reacher,
     reacher_annulus_goals,
-    reacher_final_distance,
     reacher_goal_reward,
-    reacher_rollout_success,
 )
-from acsf_torchrl.evaluation import evaluate_episodes
+from acsf_torchrl.evaluation import evaluate_reacher, reacher_evaluation_goals
 from acsf_torchrl.modules import (
     REACHER_L2_DIM,
     FeatureNet,
@@ -87,13 +84,8 @@ def reacher_setup(cfg: DictConfig, device: torch.device) -> TaskSetup:
             frame_skip=cfg.env.frame_skip,
         )
 
-    poses = cfg.eval.get("episodes_per_goal", 1)  # checked by validate_config
-    # the goals tiled, not interleaved: episode i is goal i % N from seed + i, so the first N
-    # episodes are the one-pose evaluation's and more poses only add episodes after them
-    eval_goals = {
-        split: goals.repeat(poses, 1)
-        for split, goals in (("train", REACHER_TRAIN_GOALS), ("test", REACHER_TEST_GOALS))
-    }
+    # eval.episodes_per_goal start poses per goal (checked by validate_config)
+    eval_goals = reacher_evaluation_goals(cfg.eval.get("episodes_per_goal", 1))
     # eval.batched: all of a split's episodes in one batched env, from the same seeded starts
     batched = cfg.eval.get("batched", False)
     eval_envs = {
@@ -102,33 +94,26 @@ def reacher_setup(cfg: DictConfig, device: torch.device) -> TaskSetup:
     }
 
     def evaluate(actor) -> dict[str, dict[str, float]]:
+        steps, seed = cfg.env.max_episode_steps, cfg.eval.seed
         return {
-            split: evaluate_episodes(
-                env,
-                actor,
-                goals=eval_goals[split],
-                max_steps=cfg.env.max_episode_steps,
-                seed=cfg.eval.seed,
-                success_fn=reacher_rollout_success,
-                distance_fn=reacher_final_distance,
-            )
+            split: evaluate_reacher(env, actor, eval_goals[split], max_steps=steps, seed=seed)
             for split, env in eval_envs.items()
         }
 
     return TaskSetup(
         observation_dim=OBS_DIM,
         goal_dim=GOAL_DIM,
+        goal_offset=(OBS_DIM - GOAL_DIM, OBS_DIM),  # the finger's xy ends the observation
         feature_dim=dim,
-        # on CPU: the collector moves its data to the actor's device
-        make_train_env=lambda: make_env("train", cfg.seed, cfg.env.num_envs, on="cpu"),
-        evaluate=evaluate,
         phi=phi,
         task_weights=w,
         train_task_weights=train_w,
         online_phi=online_phi,
+        # on CPU: the collector moves its data to the actor's device
+        make_train_env=lambda: make_env("train", cfg.seed, cfg.env.num_envs, on="cpu"),
+        evaluate=evaluate,
         train_goals=REACHER_TRAIN_GOALS,
         goal_space=lambda n, seed: reacher_annulus_goals(n, seed=seed),
-        goal_offset=(OBS_DIM - GOAL_DIM, OBS_DIM),  # the finger's xy ends the observation
         goal_reward=reacher_goal_reward,
     )
 

@@ -227,19 +227,16 @@ def main(cfg: DictConfig) -> None:
             REACHER_TRAIN_GOALS, dense.num_samples, dense.top_k, dense.num_uniform
         )
     candidates = goal_grid(cfg.inference.goal_grid_step)
-    horizon = cfg.env.max_episode_steps
+    # every method's episodes: the run's length, from eval.seed on, the reacher's success rule
+    scoring = {
+        "max_steps": cfg.env.max_episode_steps,
+        "seed": cfg.eval.seed,
+        "success_fn": reacher_rollout_success,
+    }
 
     def evaluate(env, policy, goal, episodes: int) -> dict:
         torch.manual_seed(cfg.seed)  # GPI's candidate samples: the same draw for every method
-        return evaluate_episodes(
-            env,
-            policy,
-            num_episodes=episodes,
-            max_steps=horizon,
-            seed=cfg.eval.seed,
-            goal=goal,
-            success_fn=reacher_rollout_success,
-        )
+        return evaluate_episodes(env, policy, num_episodes=episodes, goal=goal, **scoring)
 
     def transfer(gpi, env, goal, n: int, episodes: int, data_seed: int) -> dict:
         env.set_seed(data_seed)  # the exploration data: the same for every library
@@ -248,14 +245,12 @@ def main(cfg: DictConfig) -> None:
             gpi,
             env,
             num_transitions=n,
-            num_episodes=episodes,
-            max_steps=horizon,
-            seed=cfg.eval.seed,
             p=cfg.inference.p,
             l2=cfg.inference.l2,
             reward_noise=cfg.inference.reward_noise,
+            num_episodes=episodes,
             goal=goal,
-            success_fn=reacher_rollout_success,
+            **scoring,
         )
 
     # --- held-out goals: baselines given the true goal, then inferred w + GPI for each N

@@ -43,9 +43,9 @@ class GaussianHead(nn.Module):
         action_dim: size of the action.
 
     Keyword Args:
+        scale_lb: lower bound of the scale (after the softplus mapping).
         num_cells: hidden layer sizes.
         activation: activation class between layers.
-        scale_lb: lower bound of the scale (after the softplus mapping).
         goal_offset: ``(start, stop)`` of the observation's entries the goal is for: the
             MLP (an :class:`~acsf_torchrl.modules.input_mlp.InputMLP`) also reads
             ``goal - observation[..., start:stop]``; the first input must be the
@@ -65,9 +65,9 @@ class GaussianHead(nn.Module):
         in_features: int,
         action_dim: int,
         *,
+        scale_lb: float = 1e-4,
         num_cells: Sequence[int] = (1024, 1024),
         activation: type[nn.Module] = nn.ReLU,
-        scale_lb: float = 1e-4,
         goal_offset: Sequence[int] | None = None,
         standardize_inputs: bool = False,
     ) -> None:

@@ -47,7 +47,7 @@ class FeatureNet(TensorDictModule):
         observation_key: key of ``s``.
         action_key: key of ``a``.
         next_observation_key: key of ``s'``.
-        out_key: where ``phi`` is written.
+        out_key: where ``phi``, ``[*B, D]``, is written.
 
     Examples:
         >>> import torch
@@ -103,7 +103,7 @@ class TaskWeightNet(TensorDictModule):
         activation: activation class between layers.
         weight_norm: apply weight normalisation to every ``Linear`` layer.
         goal_key: key of ``g``.
-        out_key: where ``w`` is written.
+        out_key: where ``w``, ``[*B, D]``, is written.
 
     Examples:
         >>> import torch
@@ -175,7 +175,8 @@ class SuccessorFeatureNet(TensorDictModule):
         observation_key: key of ``s``.
         action_key: key of ``a``.
         goal_key: key of ``g``.
-        out_key: where ``psi`` is written.
+        out_key: where ``psi``, ``[*B, D]`` (``[*B, D + 1]`` with ``entropy_component``), is
+            written.
 
     Examples:
         >>> import torch

@@ -198,9 +198,9 @@ class JointRewardMLP(TensorDictModule):
         goal_dim: size of the goal; 0 leaves the goal out of the input.
 
     Keyword Args:
+        out_key: where the predicted reward ``[*B, 1]`` is written.
         num_cells: hidden layer sizes.
         activation: activation class between layers.
-        out_key: where the predicted reward ``[*B, 1]`` is written.
 
     Examples:
         >>> JointRewardMLP(8, 2, 2, num_cells=(16,)).in_keys
@@ -215,9 +215,9 @@ class JointRewardMLP(TensorDictModule):
         action_dim: int,
         goal_dim: int,
         *,
+        out_key: NestedKey = keys.PREDICTED_REWARD,
         num_cells: Sequence[int] = (256, 256),
         activation: type[nn.Module] = nn.ReLU,
-        out_key: NestedKey = keys.PREDICTED_REWARD,
     ) -> None:
         in_keys: list[NestedKey] = [keys.OBSERVATION, keys.ACTION, keys.NEXT_OBSERVATION]
         in_keys += [keys.GOAL] if goal_dim > 0 else []

@@ -77,8 +77,8 @@ class DecompositionLoss(LossModule):
         features: NestedKey = keys.FEATURES
         task_weights: NestedKey = keys.TASK_WEIGHTS
 
-    default_keys = _AcceptedKeys
     tensor_keys: _AcceptedKeys
+    default_keys = _AcceptedKeys
 
     def __init__(
         self,
