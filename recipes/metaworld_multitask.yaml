@@ -39,6 +39,6 @@ feature_scaling:
 # goal_reward; psi trained in the task metric, the loss its measured ACSF used
 replay_buffer:
   relabel_goals: 0.0
-  relabel_from: train_goals # what runs before 2026-12-24 recorded: their checkpoints resume
+  relabel_from: train_goals # the setting its benchmark runs recorded: their checkpoints resume
 loss:
   psi_loss: task_metric

@@ -85,8 +85,8 @@ optim:
 network:
   num_cells: [256, 256]     # hidden sizes of actor and critic (psi or Q), the same for both agents
   activation: relu          # relu | tanh | elu, between layers of actor and critic (TorchRL's SAC recipe: relu)
-  critic_activation: null   # null: activation; tanh gives SAC's Q the Tanh of TorchRL MLP's default,
-                            # as before 2026-12-15 (benchmarks: sac_tanh_critic)
+  critic_activation: null   # null: activation; tanh gives SAC's Q the Tanh of TorchRL MLP's default
+                            # (what the benchmark's sac_tanh_critic runs used)
   layer_norm: false         # LayerNorm after every hidden layer of the critic (psi or SAC's Q; both agents);
                             # off: with HER and psi's goal baseline both learned faster without (learning.md)
   goal_offset: false        # actor and critic also read goal - finger xy (InputMLP; both agents)
