@@ -55,3 +55,70 @@ class TestFrontDoor:
         # one home: the README links the example the site includes and the tests run
         assert "<!-- sfsac-loop" not in (ROOT / "README.md").read_text()
         assert (ROOT / "docs" / "examples" / "reacher_loop.py").is_file()
+
+
+def _readme_block(marker: str, fence: str) -> str:
+    """The fenced block right after ``<!-- marker -->`` in the README."""
+    readme = (ROOT / "README.md").read_text()
+    match = re.search(rf"<!-- {marker} -->\s*```{fence}\n(.*?)\n```", readme, flags=re.S)
+    assert match is not None, f"README has no <!-- {marker} --> {fence} block"
+    return match.group(1)
+
+
+class TestOwnLoopSnippet:
+    def test_the_snippet_computes_the_losses_and_steps_the_optimizer(self):
+        import torch
+        from torch.optim.optimizer import register_optimizer_step_pre_hook
+
+        code = _readme_block("own-loop", "python")
+        # the public API only: everything it needs from the package is re-exported at the top
+        assert "from acsf_torchrl import" in code and "acsf_torchrl." not in code
+        before: dict[int, torch.Tensor] = {}
+
+        def keep_parameters(optimizer, args, kwargs):
+            for group in optimizer.param_groups:
+                for p in group["params"]:
+                    before[id(p)] = p.detach().clone()
+
+        hook = register_optimizer_step_pre_hook(keep_parameters)
+        try:
+            namespace: dict = {}
+            exec(compile(code, "README.md <!-- own-loop -->", "exec"), namespace)
+        finally:
+            hook.remove()
+
+        losses, loss = namespace["losses"], namespace["loss"]
+        for key in ("loss_psi", "loss_actor", "loss_alpha", "alpha", "entropy", "q_value"):
+            assert key in losses.keys(), key
+            assert torch.isfinite(losses[key]).all(), key
+        assert before, "the snippet never stepped an optimizer"
+        # the step moved psi's and the actor's parameters (one gradient reached both)
+        for name, params in (
+            ("psi", loss.qvalue_network_params),
+            ("actor", loss.actor_network_params),
+        ):
+            moved = [
+                not torch.equal(before[id(p)], p.detach())
+                for p in params.values(include_nested=True, leaves_only=True)
+                if id(p) in before
+            ]
+            assert moved and any(moved), f"the optimizer step left the {name} unchanged"
+
+
+class TestOptions:
+    def test_every_listed_override_composes_and_validates(self):
+        from hydra import compose, initialize_config_dir
+        from omegaconf import OmegaConf
+
+        from acsf_torchrl.training.config import validate_config
+
+        readme = (ROOT / "README.md").read_text()
+        listed = readme.split("<!-- options -->", 1)[1].split("\n\n", 1)[0]
+        items = [line for line in listed.splitlines() if line.startswith("- ")]
+        spans = [s for item in items for s in re.findall(r"`([^`]+)`", item) if "=" in s]
+        assert len(items) >= 10 and len(spans) >= len(items)
+        with initialize_config_dir(config_dir=str(ROOT / "recipes"), version_base="1.3"):
+            for span in spans:
+                cfg = compose(config_name="multigoal_reacher", overrides=span.split())
+                OmegaConf.resolve(cfg)
+                validate_config(cfg)
