@@ -53,6 +53,25 @@ class TestTorchRLObjectivesUtils:
             SFSACLoss(actor, psi, gamma=0.9)
         assert str(sac_error.value) == _GAMMA_LMBDA_DEPREC_ERROR == str(sf_error.value)
 
+    def test_cache_values_keeps_a_property_until_loss_module_erases_it(self):
+        """``SFSACLoss._cached_detached_psi_params`` uses it, as SACLoss its detached Q params."""
+        from torchrl.objectives.utils import _cache_values
+
+        calls = []
+
+        class Loss(LossModule):
+            @property
+            @_cache_values
+            def _cached_thing(self):
+                calls.append(1)
+                return torch.zeros(1)
+
+        loss = Loss()
+        first = loss._cached_thing
+        assert loss._cached_thing is first and len(calls) == 1
+        loss.double()  # LossModule._apply erases every "_cache*" entry
+        assert loss._cached_thing is not first and len(calls) == 2
+
 
 class TestTorchRLLossModuleHelpers:
     """The protected ``LossModule`` helpers ``SFSACLoss`` calls, as SACLoss does."""

@@ -12,8 +12,9 @@ from tensordict.utils import NestedKey
 from torch import Tensor
 from torchrl.data import TensorSpec
 from torchrl.objectives import LossModule
-from torchrl.objectives.utils import (
-    _vmap_func,  # private in TorchRL (SACLoss uses it): pinned by tests/test_private_names.py
+from torchrl.objectives.utils import (  # private in TorchRL (SACLoss uses both): pinned by
+    _cache_values,  # tests/test_private_names.py
+    _vmap_func,
 )
 
 from acsf_torchrl import keys
@@ -447,6 +448,14 @@ class SFSACLoss(SACLossProtocol, LossModule):
         )
         return self._reduce(loss.sum(0), tensordict), td_error
 
+    @property
+    @_cache_values
+    def _cached_detached_psi_params(self) -> TensorDictBase:
+        # as SACLoss's _cached_detached_qvalue_params: made once, not per update; the detached
+        # tensors share the parameters' storage (Adam steps them in place), and LossModule
+        # drops the cache when .to() / .double() replace them
+        return self.psi_network_params.detach()
+
     def _actor_loss(self, tensordict: TensorDictBase, w: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         with self._bound_actor(self.actor_network, self.actor_network_params) as actor:
             action, log_prob = actor_rsample_log_prob(actor, tensordict)
@@ -454,7 +463,7 @@ class SFSACLoss(SACLossProtocol, LossModule):
         td_q.set(self.tensor_keys.action, action)
         # Algorithm 1 evaluates the actor's Q with psi_target; like SAC and pytorch_sac (which
         # the paper extends) we use the online psi, detached, so the actor trains psi not at all.
-        psi = self._vmap_psi(td_q, self.psi_network_params.detach())
+        psi = self._vmap_psi(td_q, self._cached_detached_psi_params)
         q = successor_q(psi.get(self.tensor_keys.successor_features), w).min(0).values
         loss = self._reduce(self._alpha * log_prob - q, tensordict)
         return loss, log_prob.detach(), q.detach()

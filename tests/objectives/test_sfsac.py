@@ -90,6 +90,26 @@ class TestSFSACLossGradients:
         assert all(p.grad is None for p in leaves(loss.target_psi_network_params))
         assert all(p.grad is not None for p in leaves(loss.psi_network_params))
 
+    def test_actor_reads_the_psi_parameters_after_each_step_and_cast(self) -> None:
+        # the actor's detached psi parameters are made once (cached): they must follow the
+        # optimiser's in-place steps and a cast that replaces the tensors
+        loss, batch = make_loss(), make_batch()
+        optimizer = torch.optim.Adam(loss.parameters(), lr=0.1)
+        for _ in range(2):
+            out = loss(batch.clone())
+            optimizer.zero_grad()
+            sum(v for k, v in out.items() if k.startswith("loss_")).backward()
+            optimizer.step()
+        fresh = make_loss()
+        fresh.load_state_dict(loss.state_dict())
+        torch.manual_seed(0)
+        after = loss(batch.clone())["q_value"]
+        torch.manual_seed(0)
+        torch.testing.assert_close(after, fresh(batch.clone())["q_value"])
+        loss.double()
+        out = loss(batch.clone().apply(lambda t: t.double() if t.is_floating_point() else t))
+        assert out["q_value"].dtype == torch.float64
+
     def test_soft_update_moves_targets(self) -> None:
         loss = make_loss(updater=False)
         updater = SoftUpdate(loss, tau=0.25)
