@@ -208,6 +208,7 @@ def main() -> None:
             ["optim.steps=50", "data.episodes_per_task=1", "data.test_episodes_per_task=2"]
         )
         runs = [Run(m, 0, n) for m in (ACSF, SAC, ACSF_LEARNED, ABLATIONS[0], *MW_METHODS)]
+    planned = runs  # the page always reports the whole plan; the filters pick what runs
     if args.only:
         runs = [r for r in runs if r.method.name.startswith(tuple(args.only))]
     if args.seeds is not None:
@@ -220,7 +221,7 @@ def main() -> None:
         return
     notes: list[str] = []
     if args.report_only:
-        print(write_report(runs, notes))
+        print(write_report(planned, notes))
         return
     runs_dir = learning_plan.RUNS
     runs_dir.mkdir(parents=True, exist_ok=True)
@@ -240,8 +241,8 @@ def main() -> None:
             cmd += ["--runs-root", str(learning_plan.RUNS)]  # --dry-run: its own folders
             cmd += ["--out", str(learning_plan.RESULTS / "critic_accuracy.md")]
             subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, env=_env(), check=False)
-        write_report(runs, notes)
-    print(write_report(runs, notes))
+        write_report(planned, notes)
+    print(write_report(planned, notes))
 
 
 if __name__ == "__main__":
