@@ -145,12 +145,12 @@ def measure(run_dir: Path, *, poses: int = POSES) -> dict:
         _, q = greedy.candidates(last.select(*actor.in_keys))
         return float(q[1:].max() - q[0])
 
+    # pose i of a goal after env.set_seed(EVAL_SEED + i): one episode per copy of the goal
+    episodes = functools.partial(evaluate_reacher, env, max_steps=steps, seed=EVAL_SEED)
     out = {"frames": state["frames"], "poses": poses, "seed": EVAL_SEED, "splits": {}}
     for split, goals in SPLITS.items():
         rows = []
         for goal in goals:
-            # pose i of the goal after env.set_seed(EVAL_SEED + i): one episode per copy of it
-            episodes = functools.partial(evaluate_reacher, env, max_steps=steps, seed=EVAL_SEED)
             m = episodes(actor, goal.expand(poses, -1))
             greedy_success = episodes(greedy, goal.expand(GREEDY_POSES, -1))["success"]
             rows.append(
